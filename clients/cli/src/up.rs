@@ -1,0 +1,211 @@
+//! `rumbo up`: the whole stack on this machine, one child process per service.
+
+use std::path::PathBuf;
+use std::process::{ExitCode, Stdio};
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Args;
+use rumbo_kit::client::{ConnectOptions, wait_serving};
+use tokio::io::{AsyncBufReadExt, AsyncRead, BufReader};
+use tokio::process::{Child, Command};
+use tokio::sync::mpsc;
+
+use crate::lab::{DEFAULT_BASE_PORT, SERVICES, ServiceInfo, address};
+
+#[derive(Debug, Args)]
+pub struct UpArgs {
+    /// Port of the planner; trajectory, controller, gateway and simulator take the next
+    /// four (defaults 50051-50055).
+    #[arg(long, default_value_t = DEFAULT_BASE_PORT)]
+    base_port: u16,
+    /// Interface to listen on (127.0.0.1 keeps the lab private to this machine; 0.0.0.0
+    /// opens it to the network).
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    /// Directory of the service binaries (default: the directory of this `rumbo`).
+    #[arg(long, value_name = "DIR")]
+    bin_dir: Option<PathBuf>,
+    /// How long each service gets to report SERVING (s).
+    #[arg(long, default_value_t = 20.0)]
+    start_timeout: f64,
+    /// Log format of the services.
+    #[arg(long, default_value = "human", value_parser = ["human", "json"])]
+    log_format: String,
+}
+
+struct Running {
+    info: ServiceInfo,
+    child: Child,
+    address: String,
+}
+
+fn bin_dir(args: &UpArgs) -> anyhow::Result<PathBuf> {
+    match &args.bin_dir {
+        Some(dir) => Ok(dir.clone()),
+        None => {
+            let exe = std::env::current_exe().context("cannot locate the rumbo binary")?;
+            Ok(exe
+                .parent()
+                .context("the rumbo binary has no directory")?
+                .to_path_buf())
+        }
+    }
+}
+
+/// Forwards a child's output lines to `lines`, prefixed with the service's name.
+fn forward(
+    name: &'static str,
+    stream: impl AsyncRead + Unpin + Send + 'static,
+    lines: mpsc::UnboundedSender<String>,
+) {
+    tokio::spawn(async move {
+        let mut reader = BufReader::new(stream).lines();
+        while let Ok(Some(line)) = reader.next_line().await {
+            if lines.send(format!("[{name:<10}] {line}")).is_err() {
+                break;
+            }
+        }
+    });
+}
+
+fn terminate(child: &Child) {
+    if let Some(pid) = child.id() {
+        // SAFETY: kill(2) on our own child with a valid signal number.
+        unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+    }
+}
+
+/// Stops every child: SIGTERM, then SIGKILL after 3 s.
+async fn stop_all(running: &mut [Running]) {
+    for r in running.iter() {
+        terminate(&r.child);
+    }
+    for r in running.iter_mut() {
+        match tokio::time::timeout(Duration::from_secs(3), r.child.wait()).await {
+            Ok(Ok(status)) if status.success() => {}
+            Ok(Ok(status)) => eprintln!("rumbo: {} exited with {status}", r.info.name),
+            _ => {
+                eprintln!("rumbo: {} did not stop within 3 s; killing it", r.info.name);
+                let _ = r.child.kill().await;
+            }
+        }
+    }
+}
+
+pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(
+        args.start_timeout.is_finite() && args.start_timeout > 0.0,
+        "--start-timeout {}: must be > 0",
+        args.start_timeout
+    );
+    let dir = bin_dir(&args)?;
+    let (log_tx, mut log_rx) = mpsc::unbounded_channel::<String>();
+    let printer = tokio::spawn(async move {
+        while let Some(line) = log_rx.recv().await {
+            println!("{line}");
+        }
+    });
+
+    let mut running: Vec<Running> = Vec::new();
+    let options = ConnectOptions {
+        deadline: Duration::from_secs_f64(args.start_timeout),
+        ..Default::default()
+    };
+    let started = async {
+        for info in SERVICES {
+            let addr = address(&args.host, args.base_port, &info)?;
+            let path = dir.join(info.binary);
+            anyhow::ensure!(
+                path.is_file(),
+                "{} not found in {} (build with `cargo build --workspace --bins`, or pass --bin-dir)",
+                info.binary,
+                dir.display()
+            );
+            let mut child = Command::new(&path)
+                .arg("--listen")
+                .arg(&addr)
+                .arg("--log-format")
+                .arg(&args.log_format)
+                .stdin(Stdio::null())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .kill_on_drop(true)
+                .spawn()
+                .with_context(|| format!("cannot start {}", path.display()))?;
+            forward(
+                info.name,
+                child.stdout.take().expect("piped"),
+                log_tx.clone(),
+            );
+            forward(
+                info.name,
+                child.stderr.take().expect("piped"),
+                log_tx.clone(),
+            );
+            running.push(Running {
+                info,
+                child,
+                address: addr,
+            });
+        }
+        for r in running.iter_mut() {
+            tokio::select! {
+                ready = wait_serving(&r.address, r.info.grpc, &options) => {
+                    ready.with_context(|| format!("{} did not come up", r.info.name))?;
+                }
+                exited = r.child.wait() => {
+                    anyhow::bail!("{} exited during start-up ({}); is {} already in use? (see its log above, or try --base-port)",
+                        r.info.name, exited.map(|s| s.to_string()).unwrap_or_default(), r.address);
+                }
+            }
+        }
+        anyhow::Ok(())
+    };
+    let started = tokio::select! {
+        result = started => result,
+        _ = rumbo_kit::shutdown::termination_signal() => Err(anyhow::anyhow!("interrupted during start-up")),
+    };
+    if let Err(err) = started {
+        stop_all(&mut running).await;
+        return Err(err);
+    }
+
+    let _ = log_tx.send(String::new());
+    let _ = log_tx.send("rumbo is up:".into());
+    for r in &running {
+        let _ = log_tx.send(format!(
+            "  {:<11} {:<22} {}",
+            r.info.name, r.address, r.info.grpc
+        ));
+    }
+    let _ = log_tx.send("Ctrl-C stops all of them.".into());
+    let _ = log_tx.send(String::new());
+
+    // Run until a signal, or until a service dies on its own.
+    let failed = {
+        let waits = running.iter_mut().map(|r| {
+            let name = r.info.name;
+            Box::pin(async move { (name, r.child.wait().await) })
+        });
+        tokio::select! {
+            _ = rumbo_kit::shutdown::termination_signal() => None,
+            ((name, status), _, _) = futures::future::select_all(waits) => Some((name, status)),
+        }
+    };
+    if let Some((name, status)) = &failed {
+        let _ = log_tx.send(format!(
+            "rumbo: {name} stopped unexpectedly ({status:?}); stopping the others"
+        ));
+    } else {
+        let _ = log_tx.send("rumbo: stopping".into());
+    }
+    stop_all(&mut running).await;
+    drop(log_tx);
+    let _ = tokio::time::timeout(Duration::from_secs(1), printer).await;
+    Ok(if failed.is_some() {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
+}

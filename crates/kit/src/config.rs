@@ -1,0 +1,389 @@
+//! Configuration: defaults, then a TOML file, then environment variables, then flags;
+//! parsed once at start and validated before anything is served.
+//!
+//! A file has up to three tables: `[server]` ([`ServerConfig`]), `[log]` ([`LogConfig`])
+//! and one named after the service (for example `[planner]`) holding the service's own
+//! settings. Environment variables `RUMBO_<SERVICE>_<KEY>` override it, with `__` between
+//! nested keys: `RUMBO_PLANNER_SERVER__LISTEN=0.0.0.0:50051`,
+//! `RUMBO_PLANNER_LOG__FORMAT=json`; keys that are not under `SERVER__` or `LOG__` belong to
+//! the service's table (`RUMBO_PLANNER_DATA_DIR` is `planner.data_dir`).
+
+use std::net::SocketAddr;
+use std::path::Path;
+
+use figment::Figment;
+use figment::providers::{Env, Format, Serialized, Toml};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// A configuration error: which setting, and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct ConfigError {
+    /// The setting's dotted path, e.g. `server.max_deadline`.
+    pub field: String,
+    /// What is wrong, including the offending value.
+    pub message: String,
+}
+
+impl ConfigError {
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// A service's own settings (the table named after the service).
+pub trait ServiceConfig:
+    Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static
+{
+    /// Checks the settings once at start; errors name the setting relative to the
+    /// service's table (the caller prefixes the table name).
+    fn validate(&self) -> Result<(), ConfigError> {
+        Ok(())
+    }
+}
+
+/// An empty settings table, for services that have none (yet).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoSettings {}
+impl ServiceConfig for NoSettings {}
+
+/// How a server listens and what it accepts. Shared by every service.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServerConfig {
+    /// Address to bind, `host:port`; port 0 picks a free port.
+    pub listen: String,
+    /// Requests (including open streams) served at once; more are answered
+    /// RESOURCE_EXHAUSTED. Health checks do not count.
+    pub max_concurrent_requests: usize,
+    /// Longest time (s) any RPC may take, streams included; the caller's `grpc-timeout`
+    /// can only shorten it. 0 means no cap (for services whose streams last as long as a
+    /// robot runs).
+    pub max_deadline: f64,
+    /// Largest request message (bytes).
+    pub max_request_bytes: usize,
+    /// How long (s) open connections get to finish after a shutdown signal.
+    pub drain_timeout: f64,
+}
+
+impl ServerConfig {
+    /// The defaults of a service listening on `port` of the loopback interface.
+    pub fn with_port(port: u16) -> Self {
+        Self {
+            listen: format!("127.0.0.1:{port}"),
+            max_concurrent_requests: 1024,
+            max_deadline: 0.0,
+            max_request_bytes: 16 * 1024 * 1024,
+            drain_timeout: 1.0,
+        }
+    }
+
+    /// The bind address, validated.
+    pub fn listen_addr(&self) -> Result<SocketAddr, ConfigError> {
+        self.listen.parse().map_err(|err| {
+            ConfigError::new(
+                "server.listen",
+                format!("{:?} is not a host:port address ({err})", self.listen),
+            )
+        })
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.listen_addr()?;
+        if self.max_concurrent_requests == 0 {
+            return Err(ConfigError::new(
+                "server.max_concurrent_requests",
+                "0: must be at least 1",
+            ));
+        }
+        if !self.max_deadline.is_finite() || self.max_deadline < 0.0 {
+            return Err(ConfigError::new(
+                "server.max_deadline",
+                format!(
+                    "{}: must be a finite number of seconds >= 0 (0 = no cap)",
+                    self.max_deadline
+                ),
+            ));
+        }
+        if self.max_request_bytes < 1024 {
+            return Err(ConfigError::new(
+                "server.max_request_bytes",
+                format!("{}: must be at least 1024", self.max_request_bytes),
+            ));
+        }
+        if !self.drain_timeout.is_finite() || self.drain_timeout < 0.0 || self.drain_timeout > 60.0
+        {
+            return Err(ConfigError::new(
+                "server.drain_timeout",
+                format!("{}: must be between 0 and 60 s", self.drain_timeout),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self::with_port(0)
+    }
+}
+
+/// Log output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum LogFormat {
+    /// One readable line per event.
+    #[default]
+    Human,
+    /// One JSON object per event.
+    Json,
+}
+
+/// Logging settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    /// Output format.
+    pub format: LogFormat,
+    /// A `tracing` filter, e.g. `info` or `rumbo_planner=debug,info`.
+    pub level: String,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        Self {
+            format: LogFormat::Human,
+            level: "info".into(),
+        }
+    }
+}
+
+/// A service's whole configuration.
+#[derive(Debug, Clone)]
+pub struct Config<S> {
+    pub server: ServerConfig,
+    pub log: LogConfig,
+    pub service: S,
+}
+
+/// Overrides given as command-line flags (they win over file and environment).
+#[derive(Debug, Clone, Default)]
+pub struct FlagOverrides {
+    pub listen: Option<String>,
+    pub log_format: Option<LogFormat>,
+    pub log_level: Option<String>,
+}
+
+/// Loads and validates a service's configuration.
+///
+/// `section` names the service's table (`planner`), `env_prefix` its variables
+/// (`RUMBO_PLANNER_`), `server_defaults` its defaults (port, deadline cap).
+pub fn load<S: ServiceConfig>(
+    section: &str,
+    env_prefix: &str,
+    server_defaults: ServerConfig,
+    file: Option<&Path>,
+    flags: &FlagOverrides,
+) -> Result<Config<S>, ConfigError> {
+    let mut figment = Figment::new()
+        .merge(Serialized::default("server", &server_defaults))
+        .merge(Serialized::default("log", LogConfig::default()))
+        .merge(Serialized::default(section, S::default()));
+    if let Some(path) = file {
+        if !path.is_file() {
+            return Err(ConfigError::new(
+                "--config",
+                format!("{}: no such file", path.display()),
+            ));
+        }
+        figment = figment.merge(Toml::file_exact(path));
+    }
+    let owned_section = section.to_owned();
+    figment = figment.merge(Env::prefixed(env_prefix).map(move |key| {
+        let key = key.as_str().to_ascii_lowercase().replace("__", ".");
+        if key.starts_with("server.") || key.starts_with("log.") {
+            key.into()
+        } else {
+            format!("{owned_section}.{key}").into()
+        }
+    }));
+    if let Some(listen) = &flags.listen {
+        figment = figment.merge(Serialized::default("server.listen", listen));
+    }
+    if let Some(format) = flags.log_format {
+        figment = figment.merge(Serialized::default("log.format", format));
+    }
+    if let Some(level) = &flags.log_level {
+        figment = figment.merge(Serialized::default("log.level", level));
+    }
+
+    let top: std::collections::BTreeMap<String, figment::value::Value> =
+        figment.extract().map_err(|e| figment_error(e, ""))?;
+    for key in top.keys() {
+        if key != "server" && key != "log" && key != section {
+            return Err(ConfigError::new(
+                key.clone(),
+                format!("unknown table; expected [server], [log] or [{section}]"),
+            ));
+        }
+    }
+    let server: ServerConfig = figment
+        .extract_inner("server")
+        .map_err(|e| figment_error(e, "server"))?;
+    let log: LogConfig = figment
+        .extract_inner("log")
+        .map_err(|e| figment_error(e, "log"))?;
+    let service: S = figment
+        .extract_inner(section)
+        .map_err(|e| figment_error(e, section))?;
+    server.validate()?;
+    service
+        .validate()
+        .map_err(|e| ConfigError::new(format!("{section}.{}", e.field), e.message))?;
+    Ok(Config {
+        server,
+        log,
+        service,
+    })
+}
+
+/// Names the setting of a figment error. `extract_inner(table)` appends the table's name
+/// after the key's own path, so the key is the path without that suffix.
+fn figment_error(err: figment::Error, table: &str) -> ConfigError {
+    let mut path = err.path.clone();
+    if !table.is_empty() && path.last().map(String::as_str) == Some(table) {
+        path.pop();
+    }
+    let mut field = table.to_owned();
+    for part in path {
+        if !field.is_empty() {
+            field.push('.');
+        }
+        field.push_str(&part);
+    }
+    let source = err.metadata.as_ref().map(|m| m.name.to_string());
+    let message = match source {
+        Some(source) => format!("{} (from {source})", err.kind),
+        None => err.kind.to_string(),
+    };
+    ConfigError::new(
+        if field.is_empty() {
+            "config".to_owned()
+        } else {
+            field
+        },
+        message,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, Clone, Default, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Demo {
+        cache: usize,
+    }
+    impl ServiceConfig for Demo {
+        fn validate(&self) -> Result<(), ConfigError> {
+            if self.cache > 10 {
+                return Err(ConfigError::new(
+                    "cache",
+                    format!("{}: at most 10", self.cache),
+                ));
+            }
+            Ok(())
+        }
+    }
+
+    fn write(text: &str) -> tempfile::NamedTempFile {
+        let file = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(file.path(), text).unwrap();
+        file
+    }
+
+    #[test]
+    fn file_then_flags_override_defaults() {
+        let file = write("[server]\nmax_concurrent_requests = 7\n[demo]\ncache = 3\n");
+        let flags = FlagOverrides {
+            listen: Some("127.0.0.1:9".into()),
+            ..Default::default()
+        };
+        let cfg: Config<Demo> = load(
+            "demo",
+            "RUMBO_TEST_NOPE_",
+            ServerConfig::with_port(5),
+            Some(file.path()),
+            &flags,
+        )
+        .unwrap();
+        assert_eq!(cfg.server.max_concurrent_requests, 7);
+        assert_eq!(cfg.server.listen, "127.0.0.1:9");
+        assert_eq!(cfg.service.cache, 3);
+        assert_eq!(cfg.log.format, LogFormat::Human);
+    }
+
+    #[test]
+    fn environment_overrides_file() {
+        // Unique prefix: tests run in parallel within one process.
+        unsafe { std::env::set_var("RUMBO_ENVTEST_SERVER__MAX_DEADLINE", "2.5") };
+        unsafe { std::env::set_var("RUMBO_ENVTEST_CACHE", "4") };
+        let file = write("[server]\nmax_deadline = 9.0\n");
+        let cfg: Config<Demo> = load(
+            "demo",
+            "RUMBO_ENVTEST_",
+            ServerConfig::with_port(5),
+            Some(file.path()),
+            &FlagOverrides::default(),
+        )
+        .unwrap();
+        assert_eq!(cfg.server.max_deadline, 2.5);
+        assert_eq!(cfg.service.cache, 4);
+    }
+
+    #[test]
+    fn errors_name_the_setting() {
+        let cases = [
+            ("[server]\nlisten = \"nowhere\"\n", "server.listen"),
+            ("[server]\nmax_deadline = -1.0\n", "server.max_deadline"),
+            (
+                "[server]\nmax_concurrent_requests = \"many\"\n",
+                "server.max_concurrent_requests",
+            ),
+            ("[server]\nlisten_on = \"x\"\n", "server"),
+            ("[demo]\ncache = 11\n", "demo.cache"),
+            ("[plannr]\n", "plannr"),
+        ];
+        for (text, field) in cases {
+            let file = write(text);
+            let err = load::<Demo>(
+                "demo",
+                "RUMBO_TEST_NOPE_",
+                ServerConfig::with_port(5),
+                Some(file.path()),
+                &FlagOverrides::default(),
+            )
+            .unwrap_err();
+            assert!(err.field.starts_with(field), "{text:?}: got {err}");
+        }
+    }
+
+    #[test]
+    fn missing_file_is_an_error() {
+        let err = load::<Demo>(
+            "demo",
+            "RUMBO_TEST_NOPE_",
+            ServerConfig::default(),
+            Some(Path::new("/nonexistent/rumbo.toml")),
+            &FlagOverrides::default(),
+        )
+        .unwrap_err();
+        assert_eq!(err.field, "--config");
+    }
+}

@@ -1,0 +1,26 @@
+//! What every rumbo server does the same way (DESIGN.md sections 3, 6 and 8).
+//!
+//! - [`serve`]: serves a [`ServiceSet`] on an already-bound listener with
+//!   `grpc.health.v1.Health` (SERVING once ready, NOT_SERVING while draining) and server
+//!   reflection v1 and v1alpha, behind the global [`layer::RpcLayer`] (deadlines, load
+//!   shedding, tracing spans) and ending every open stream on shutdown.
+//! - [`config`]: configuration from a TOML file, environment overrides and flags,
+//!   validated at start; [`app::run`] turns a bad configuration into exit code 64.
+//! - [`telemetry`]: logs through `tracing`, human-readable or JSON.
+//! - [`client`]: connection with retry, backoff and a deadline; waiting for SERVING.
+//!
+//! No domain code lives here.
+
+pub mod app;
+pub mod client;
+pub mod config;
+pub mod layer;
+pub mod rpc;
+pub mod serve;
+pub mod shutdown;
+pub mod telemetry;
+
+pub use app::{ServiceContext, run};
+pub use config::{LogFormat, ServerConfig, ServiceConfig};
+pub use serve::{ServiceSet, serve};
+pub use shutdown::Shutdown;

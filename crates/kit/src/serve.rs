@@ -1,0 +1,142 @@
+//! Serving a set of gRPC services with health, reflection, the global layer and a
+//! graceful shutdown.
+
+use std::convert::Infallible;
+use std::future::Future;
+use std::time::Duration;
+
+use tokio::net::TcpListener;
+use tokio_stream::wrappers::TcpListenerStream;
+use tonic::body::Body;
+use tonic::server::NamedService;
+use tonic::service::Routes;
+use tonic_health::ServingStatus;
+use tower::Service;
+
+use crate::config::ServerConfig;
+use crate::layer::RpcLayer;
+use crate::shutdown::Shutdown;
+
+/// The gRPC services one server offers, besides health and reflection.
+#[derive(Default)]
+pub struct ServiceSet {
+    routes: Routes,
+    names: Vec<&'static str>,
+}
+
+impl ServiceSet {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a generated service server (e.g. `PlannerServiceServer::new(handler)`).
+    pub fn add<S>(mut self, service: S) -> Self
+    where
+        S: Service<http::Request<Body>, Response = http::Response<Body>, Error = Infallible>
+            + NamedService
+            + Clone
+            + Send
+            + Sync
+            + 'static,
+        S::Future: Send + 'static,
+    {
+        self.names.push(S::NAME);
+        self.routes = self.routes.add_service(service);
+        self
+    }
+
+    /// Fully qualified names of the services added.
+    pub fn names(&self) -> &[&'static str] {
+        &self.names
+    }
+}
+
+/// Errors of [`serve`].
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    #[error("reflection: {0}")]
+    Reflection(#[from] tonic_reflection::server::Error),
+    #[error("transport: {0}")]
+    Transport(#[from] tonic::transport::Error),
+}
+
+/// Serves `services` on `listener` until `stop` completes, then drains.
+///
+/// Health (`grpc.health.v1.Health`) reports SERVING for each service and for the server
+/// as a whole (`""`) from the start; when `stop` completes it reports NOT_SERVING,
+/// `shutdown` fires (ending open streams through [`RpcLayer`]), the listener closes, and
+/// open connections get `config.drain_timeout` to finish. Reflection v1 and v1alpha list
+/// every service of [`rumbo_proto::FILE_DESCRIPTOR_SET`] plus health.
+pub async fn serve(
+    listener: TcpListener,
+    stop: impl Future<Output = ()> + Send,
+    shutdown: Shutdown,
+    config: &ServerConfig,
+    services: ServiceSet,
+) -> Result<(), ServeError> {
+    let (reporter, health) = tonic_health::server::health_reporter();
+    let reflection_v1 = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(rumbo_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()?;
+    let reflection_v1alpha = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(rumbo_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1alpha()?;
+
+    let names = services.names.clone();
+    let routes = services
+        .routes
+        .add_service(health)
+        .add_service(reflection_v1)
+        .add_service(reflection_v1alpha);
+    for name in &names {
+        reporter
+            .set_service_status(*name, ServingStatus::Serving)
+            .await;
+    }
+    reporter
+        .set_service_status("", ServingStatus::Serving)
+        .await;
+
+    let max_deadline =
+        (config.max_deadline > 0.0).then(|| Duration::from_secs_f64(config.max_deadline));
+    let layer = RpcLayer::new(
+        config.max_concurrent_requests,
+        max_deadline,
+        shutdown.clone(),
+    );
+    let drain = Duration::from_secs_f64(config.drain_timeout);
+
+    let draining = {
+        let shutdown = shutdown.clone();
+        let reporter = reporter.clone();
+        let names = names.clone();
+        async move {
+            stop.await;
+            tracing::info!("draining");
+            for name in &names {
+                reporter
+                    .set_service_status(*name, ServingStatus::NotServing)
+                    .await;
+            }
+            reporter
+                .set_service_status("", ServingStatus::NotServing)
+                .await;
+            shutdown.trigger();
+        }
+    };
+    let server = tonic::transport::Server::builder()
+        .layer(layer)
+        .add_routes(routes)
+        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), draining);
+    tokio::pin!(server);
+    tokio::select! {
+        result = &mut server => result?,
+        _ = async { shutdown.wait().await; tokio::time::sleep(drain).await } => {
+            tracing::warn!(?drain, "connections still open after the drain timeout; closing them");
+        }
+    }
+    tracing::info!("stopped");
+    Ok(())
+}

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The test command of rumbo (README.md): lints the protobuf contract, builds every binary
+# (the contract tests start them), prepares the test-only Python oracles, and runs every
+# test of the workspace.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+
+echo "== proto: buf lint and buf format"
+if [ ! -x node_modules/.bin/buf ]; then
+  npm ci --no-audit --no-fund --loglevel=error
+fi
+(cd proto && ../node_modules/.bin/buf lint && ../node_modules/.bin/buf format --diff --exit-code)
+
+echo "== oracles: test-only Python environment"
+RUMBO_PYTHON=$(bash scripts/oracle-venv.sh)
+export RUMBO_PYTHON
+
+echo "== build"
+cargo build --workspace --bins --locked
+
+echo "== test"
+cargo test --workspace --locked "$@"

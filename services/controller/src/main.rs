@@ -1,0 +1,27 @@
+//! `rumbo-controller`: serves `rumbo.controller.v1.ControllerService`.
+
+use std::process::ExitCode;
+
+use rumbo_controller::grpc::Handler;
+use rumbo_kit::app::ServiceDescriptor;
+use rumbo_kit::config::NoSettings;
+use rumbo_kit::{ServerConfig, ServiceSet};
+use rumbo_proto::controller::v1::controller_service_server::ControllerServiceServer;
+
+fn main() -> ExitCode {
+    let descriptor = ServiceDescriptor {
+        binary: "rumbo-controller",
+        about: "The rumbo pilot: the thesis's trajectory-tracking laws in a closed loop (gRPC).",
+        section: "controller",
+        env_prefix: "RUMBO_CONTROLLER_",
+        server_defaults: ServerConfig {
+            max_deadline: 0.0,
+            ..ServerConfig::with_port(rumbo_controller::DEFAULT_PORT)
+        },
+    };
+    rumbo_kit::run::<NoSettings, _, _>(descriptor, |ctx| async move {
+        let server = ControllerServiceServer::new(Handler)
+            .max_decoding_message_size(ctx.config.server.max_request_bytes);
+        Ok(ServiceSet::new().add(server))
+    })
+}

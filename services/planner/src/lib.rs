@@ -1,0 +1,6 @@
+//! The mission planner service (thesis section 2.7; DESIGN.md section 2).
+
+pub mod grpc;
+
+/// Default port (DESIGN.md section 3).
+pub const DEFAULT_PORT: u16 = 50051;

@@ -1,0 +1,27 @@
+//! `rumbo-trajectory`: serves `rumbo.trajectory.v1.TrajectoryService`.
+
+use std::process::ExitCode;
+
+use rumbo_kit::app::ServiceDescriptor;
+use rumbo_kit::config::NoSettings;
+use rumbo_kit::{ServerConfig, ServiceSet};
+use rumbo_proto::trajectory::v1::trajectory_service_server::TrajectoryServiceServer;
+use rumbo_trajectory::grpc::Handler;
+
+fn main() -> ExitCode {
+    let descriptor = ServiceDescriptor {
+        binary: "rumbo-trajectory",
+        about: "The rumbo navigator: time-parametrised cubic-spline references with exact derivatives (gRPC).",
+        section: "trajectory",
+        env_prefix: "RUMBO_TRAJECTORY_",
+        server_defaults: ServerConfig {
+            max_deadline: 300.0,
+            ..ServerConfig::with_port(rumbo_trajectory::DEFAULT_PORT)
+        },
+    };
+    rumbo_kit::run::<NoSettings, _, _>(descriptor, |ctx| async move {
+        let server = TrajectoryServiceServer::new(Handler)
+            .max_decoding_message_size(ctx.config.server.max_request_bytes);
+        Ok(ServiceSet::new().add(server))
+    })
+}

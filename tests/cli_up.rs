@@ -1,0 +1,104 @@
+//! `rumbo up` and `rumbo status` through the real binaries.
+
+use std::net::TcpListener;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use rumbo_contract_tests::binary;
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::process::Command;
+
+/// A base port P such that P..P+4 are free now.
+fn free_base_port() -> u16 {
+    for _ in 0..200 {
+        let probe = TcpListener::bind("127.0.0.1:0").unwrap();
+        let base = probe.local_addr().unwrap().port();
+        drop(probe);
+        if base > 65530 {
+            continue;
+        }
+        let all_free = (0..5).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok());
+        if all_free {
+            return base;
+        }
+    }
+    panic!("no 5 consecutive free ports");
+}
+
+async fn status(base: u16) -> (bool, String) {
+    let out = Command::new(binary("rumbo"))
+        .args(["status", "--base-port", &base.to_string()])
+        .output()
+        .await
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
+}
+
+#[tokio::test]
+async fn up_starts_all_five_and_stops_them_on_sigterm() {
+    let base = free_base_port();
+    let (up_before, _) = status(base).await;
+    assert!(!up_before, "nothing should be listening yet");
+
+    let mut up = Command::new(binary("rumbo"))
+        .args(["up", "--base-port", &base.to_string()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(up.stdout.take().unwrap()).lines();
+    let mut seen = String::new();
+    tokio::time::timeout(Duration::from_secs(30), async {
+        while let Ok(Some(line)) = lines.next_line().await {
+            seen.push_str(&line);
+            seen.push('\n');
+            if line.starts_with("Ctrl-C stops all") {
+                return;
+            }
+        }
+        panic!("rumbo up ended before it was up:\n{seen}");
+    })
+    .await
+    .unwrap_or_else(|_| panic!("rumbo up was not up within 30 s"));
+    for (i, name) in [
+        "planner",
+        "trajectory",
+        "controller",
+        "gateway",
+        "simulator",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let line = format!("127.0.0.1:{}", base + i as u16);
+        assert!(
+            seen.lines().any(|l| l.contains(name) && l.contains(&line)),
+            "{name} at {line} not listed:\n{seen}"
+        );
+    }
+    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+
+    let (all_up, table) = status(base).await;
+    assert!(all_up, "rumbo status says not all up:\n{table}");
+    assert_eq!(table.matches("SERVING").count(), 5, "{table}");
+
+    let started = Instant::now();
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(up.id().unwrap() as i32, libc::SIGTERM) };
+    let code = tokio::time::timeout(Duration::from_secs(10), up.wait())
+        .await
+        .expect("rumbo up did not stop")
+        .unwrap();
+    assert!(code.success(), "rumbo up exited with {code}");
+    assert!(started.elapsed() < Duration::from_secs(5));
+    let (still_up, table) = status(base).await;
+    assert!(
+        !still_up,
+        "services still up after rumbo up stopped:\n{table}"
+    );
+    assert_eq!(table.matches("SERVING").count(), 0, "{table}");
+}
