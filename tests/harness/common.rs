@@ -149,17 +149,11 @@ pub async fn assert_reflection(server: &Server, service: &str, rpcs: &[&str]) {
 }
 
 /// Opens a health `Watch` stream and returns it after its first (SERVING) message.
-async fn open_watch(
-    channel: Channel,
-    timeout: Option<Duration>,
-) -> tonic::Streaming<HealthCheckResponse> {
+async fn open_watch(channel: Channel) -> tonic::Streaming<HealthCheckResponse> {
     let mut health = HealthClient::new(channel);
-    let mut request = tonic::Request::new(HealthCheckRequest {
+    let request = tonic::Request::new(HealthCheckRequest {
         service: String::new(),
     });
-    if let Some(t) = timeout {
-        request.set_timeout(t);
-    }
     let mut stream = health.watch(request).await.expect("watch").into_inner();
     let first = stream
         .next()
@@ -174,7 +168,7 @@ async fn open_watch(
 /// streams end (they are not left hanging).
 pub async fn assert_sigterm_with_open_stream(binary: &str) {
     let mut server = Server::start(binary).await;
-    let mut watch = open_watch(server.channel(), None).await;
+    let mut watch = open_watch(server.channel()).await;
     // A reflection stream left open too (it is counted by the load-shed layer).
     let (_tx, rx) = tokio::sync::mpsc::channel::<refl::ServerReflectionRequest>(1);
     let mut client = refl::server_reflection_client::ServerReflectionClient::new(server.channel());
@@ -254,10 +248,16 @@ pub async fn assert_bad_config_exits_64(binary: &str, section: &str) {
 }
 
 /// The deadline layer: a caller's grpc-timeout ends a stream with DEADLINE_EXCEEDED; the
-/// configured maximum does the same without a grpc-timeout.
+/// configured maximum does the same without a grpc-timeout. The client is a
+/// [`crate::RawChannel`], so the DEADLINE_EXCEEDED can only come from the server.
 pub async fn assert_deadlines(binary: &str) {
     let server = Server::start(binary).await;
-    let mut watch = open_watch(server.channel(), Some(Duration::from_millis(300))).await;
+    let (raw, origin) = crate::raw_channel(server.address());
+    let mut health = HealthClient::with_origin(raw, origin);
+    let request = crate::with_grpc_timeout(HealthCheckRequest { service: String::new() }, "300m");
+    let mut watch = health.watch(request).await.expect("watch").into_inner();
+    let first = watch.next().await.expect("first watch message").expect("watch ok");
+    assert_eq!(first.status(), ServingStatus::Serving);
     let started = Instant::now();
     let err = watch
         .next()
@@ -279,7 +279,7 @@ pub async fn assert_deadlines(binary: &str) {
         },
     )
     .await;
-    let mut watch = open_watch(capped.channel(), None).await;
+    let mut watch = open_watch(capped.channel()).await;
     let err = watch
         .next()
         .await

@@ -7,6 +7,7 @@
 //! (`cargo build --workspace --bins`, which the README's test command does).
 
 pub mod common;
+pub mod maps;
 
 use std::path::PathBuf;
 use std::process::{ExitStatus, Stdio};
@@ -64,6 +65,7 @@ pub struct Server {
     channel: Channel,
     stderr: Arc<Mutex<String>>,
     _config: Option<tempfile::NamedTempFile>,
+    _state: tempfile::TempDir,
 }
 
 impl Server {
@@ -88,6 +90,10 @@ impl Server {
             command.arg("--config").arg(file.path());
             file
         });
+        // Per-server state directory (e.g. the planner's default map store), so that tests
+        // never share or touch the user's state.
+        let state = tempfile::tempdir().expect("state dir");
+        command.env("XDG_STATE_HOME", state.path());
         command.envs(options.env.iter().map(|(k, v)| (k.as_str(), v.as_str())));
         command.env(
             "RUST_LOG",
@@ -154,6 +160,7 @@ impl Server {
             channel,
             stderr,
             _config: config,
+            _state: state,
         }
     }
 
@@ -222,4 +229,24 @@ pub async fn run_to_exit(
         output.status,
         String::from_utf8_lossy(&output.stderr).into_owned(),
     )
+}
+
+/// A client transport without tonic's own client-side deadline timer, so that a test sees
+/// what the *server* answers when a `grpc-timeout` passes.
+pub type RawChannel = hyper_util::client::legacy::Client<hyper_util::client::legacy::connect::HttpConnector, tonic::body::Body>;
+
+/// A [`RawChannel`] and the origin to give a generated client's `with_origin`.
+pub fn raw_channel(address: &str) -> (RawChannel, http::Uri) {
+    let client = hyper_util::client::legacy::Client::builder(hyper_util::rt::TokioExecutor::new())
+        .http2_only(true)
+        .build_http();
+    (client, format!("http://{address}").parse().expect("address"))
+}
+
+/// A request carrying `grpc-timeout` (set by hand: with a [`RawChannel`] only the server
+/// enforces it).
+pub fn with_grpc_timeout<T>(message: T, timeout: &str) -> tonic::Request<T> {
+    let mut request = tonic::Request::new(message);
+    request.metadata_mut().insert("grpc-timeout", timeout.parse().expect("timeout"));
+    request
 }

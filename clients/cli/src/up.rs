@@ -100,6 +100,8 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
         args.start_timeout
     );
     let dir = bin_dir(&args)?;
+    // Watch for Ctrl-C/SIGTERM from the start, so that none is lost during start-up.
+    let mut signal = rumbo_kit::shutdown::TerminationSignal::install().context("cannot watch SIGTERM/SIGINT")?;
     let (log_tx, mut log_rx) = mpsc::unbounded_channel::<String>();
     let printer = tokio::spawn(async move {
         while let Some(line) = log_rx.recv().await {
@@ -164,7 +166,7 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
     };
     let started = tokio::select! {
         result = started => result,
-        _ = rumbo_kit::shutdown::termination_signal() => Err(anyhow::anyhow!("interrupted during start-up")),
+        _ = signal.wait() => Err(anyhow::anyhow!("interrupted during start-up")),
     };
     if let Err(err) = started {
         stop_all(&mut running).await;
@@ -189,7 +191,7 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
             Box::pin(async move { (name, r.child.wait().await) })
         });
         tokio::select! {
-            _ = rumbo_kit::shutdown::termination_signal() => None,
+            _ = signal.wait() => None,
             ((name, status), _, _) = futures::future::select_all(waits) => Some((name, status)),
         }
     };

@@ -1,1 +1,51 @@
-//! placeholder: filled in by its issue
+//! Geometry of rumbo's mission planner (thesis section 2.7): polygons, convex
+//! decomposition, Minkowski sums (eq. 2.33, Algorithm 3), the visibility graph of the grown
+//! obstacles (figure 2.6), Dijkstra and A* (Algorithms 1 and 2), and clearance.
+//!
+//! Pure domain code: all positions are in the map frame (metres) except footprints, which
+//! are in the robot frame. Every combinatorial decision uses exact orientation predicates
+//! ([`predicates`]), so degenerate maps (collinear walls, paths through vertices, touching
+//! obstacles) are handled exactly.
+//!
+//! ```
+//! use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome, Polygon, WorkspaceMap};
+//! use rumbo_math::Point2;
+//! let tri = |v: [(f64, f64); 3]| Polygon::new_validated(v.iter().map(|&(x, y)| Point2::new(x, y)).collect()).unwrap();
+//! let map = WorkspaceMap {
+//!     bounds: Polygon::rectangle(-2.0, -2.0, 2.0, 2.0).unwrap(),
+//!     obstacles: vec![
+//!         ("a".into(), tri([(0.35, -0.3), (0.7, 0.05), (0.3, 0.25)])),
+//!         ("b".into(), tri([(-0.55, -0.2), (-0.15, -0.25), (-0.35, 0.3)])),
+//!     ],
+//! };
+//! let cs = ConfigSpace::build(&map, &Footprint::point()).unwrap();
+//! let plan = cs.plan(Point2::new(1.2, 0.0), Point2::new(-1.0, 0.0), Algorithm::AStar).unwrap();
+//! let PlanOutcome::Found { length, .. } = plan else { panic!() };
+//! assert!((length - 2.2994373774267745).abs() < 1e-12);
+//! ```
+
+pub mod config_space;
+pub mod decompose;
+pub mod index;
+pub mod minkowski;
+pub mod polygon;
+pub mod predicates;
+pub mod search;
+pub mod visibility;
+
+pub use config_space::{
+    ConfigSpace, ConfigSpaceStats, Endpoint, GeometryError, GrownObstacle, PlanOutcome, QueryError,
+    WorkspaceMap,
+};
+pub use minkowski::{Footprint, FootprintError, FootprintShape};
+pub use polygon::{Polygon, PolygonError};
+pub use search::Algorithm;
+
+#[cfg(test)]
+mod send_sync {
+    fn assert_send_sync<T: Send + Sync>() {}
+    #[test]
+    fn config_space_is_send_and_sync() {
+        assert_send_sync::<super::ConfigSpace>();
+    }
+}

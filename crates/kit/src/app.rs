@@ -11,7 +11,7 @@ use crate::config::{
     self, Config, ConfigError, FlagOverrides, LogFormat, ServerConfig, ServiceConfig,
 };
 use crate::serve::{ServiceSet, serve};
-use crate::shutdown::{Shutdown, termination_signal};
+use crate::shutdown::{Shutdown, TerminationSignal};
 use crate::telemetry;
 
 /// Exit code of a bad flag or configuration (EX_USAGE).
@@ -119,6 +119,14 @@ where
         }
     };
     runtime.block_on(async move {
+        // Watch for SIGTERM/SIGINT before anything can report SERVING.
+        let mut signal = match TerminationSignal::install() {
+            Ok(signal) => signal,
+            Err(err) => {
+                eprintln!("{}: cannot watch SIGTERM/SIGINT: {err}", descriptor.binary);
+                return ExitCode::from(EXIT_SOFTWARE);
+            }
+        };
         let addr = match config.server.listen_addr() {
             Ok(addr) => addr,
             Err(err) => return config_failure(descriptor.binary, &err),
@@ -151,7 +159,7 @@ where
             let _ = writeln!(stdout, "listening on {bound}");
             let _ = stdout.flush();
         }
-        match serve(listener, termination_signal(), shutdown, &server, services).await {
+        match serve(listener, async move { signal.wait().await }, shutdown, &server, services).await {
             Ok(()) => ExitCode::SUCCESS,
             Err(err) => {
                 tracing::error!(error = %err, "server failed");

@@ -35,27 +35,52 @@ impl Shutdown {
     }
 }
 
-/// Completes on SIGTERM or SIGINT (Ctrl-C).
-pub async fn termination_signal() {
-    let ctrl_c = tokio::signal::ctrl_c();
+/// SIGTERM and SIGINT (Ctrl-C), watched from the moment [`TerminationSignal::install`]
+/// returns: a signal that arrives before anyone awaits [`TerminationSignal::wait`] is kept,
+/// not lost (and does not kill the process with the default action).
+pub struct TerminationSignal {
     #[cfg(unix)]
-    {
-        let mut term =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(s) => s,
-                Err(err) => {
-                    tracing::warn!(%err, "cannot watch SIGTERM; only Ctrl-C stops the server");
-                    let _ = ctrl_c.await;
-                    return;
-                }
-            };
-        tokio::select! {
-            _ = ctrl_c => tracing::info!("received SIGINT"),
-            _ = term.recv() => tracing::info!("received SIGTERM"),
+    term: tokio::signal::unix::Signal,
+    #[cfg(unix)]
+    int: tokio::signal::unix::Signal,
+}
+
+impl TerminationSignal {
+    /// Registers the handlers now. Must be called inside a tokio runtime.
+    pub fn install() -> std::io::Result<Self> {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{SignalKind, signal};
+            Ok(Self { term: signal(SignalKind::terminate())?, int: signal(SignalKind::interrupt())? })
+        }
+        #[cfg(not(unix))]
+        {
+            Ok(Self {})
         }
     }
-    #[cfg(not(unix))]
-    {
-        let _ = ctrl_c.await;
+
+    /// Completes when SIGTERM or SIGINT arrives (or has arrived since `install`).
+    pub async fn wait(&mut self) {
+        #[cfg(unix)]
+        tokio::select! {
+            _ = self.int.recv() => tracing::info!("received SIGINT"),
+            _ = self.term.recv() => tracing::info!("received SIGTERM"),
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = &mut self;
+            let _ = tokio::signal::ctrl_c().await;
+        }
+    }
+}
+
+/// Completes on SIGTERM or SIGINT (Ctrl-C), watching from the first poll.
+pub async fn termination_signal() {
+    match TerminationSignal::install() {
+        Ok(mut signal) => signal.wait().await,
+        Err(err) => {
+            tracing::warn!(%err, "cannot watch SIGTERM/SIGINT; only Ctrl-C stops this process");
+            let _ = tokio::signal::ctrl_c().await;
+        }
     }
 }

@@ -1,52 +1,84 @@
-//! The gRPC adapter of the planner.
+//! The gRPC adapter of the planner: convert, call, map the error.
+
+use std::sync::Arc;
 
 use rumbo_kit::rpc::{BoxStream, not_yet};
 use rumbo_proto::planner::v1 as pb;
 use tonic::{Request, Response, Status};
 
-/// The handler of `rumbo.planner.v1.PlannerService`.
-#[derive(Debug, Default, Clone)]
-pub struct Handler;
+use crate::convert;
+use crate::error::PlannerError;
+use crate::planner::Planner;
 
-const ISSUE: u32 = 3;
+/// The handler of `rumbo.planner.v1.PlannerService`.
+#[derive(Clone)]
+pub struct Handler {
+    planner: Arc<Planner>,
+}
+
+impl Handler {
+    pub fn new(planner: Planner) -> Self {
+        Self { planner: Arc::new(planner) }
+    }
+}
+
+/// Runs CPU-bound planner work off the async threads. The global layer's deadline still
+/// answers the caller on time; the work then finishes in the background (and, for a
+/// stored map, fills the cache for the next call).
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, PlannerError> + Send + 'static) -> Result<T, Status> {
+    match tokio::task::spawn_blocking(f).await {
+        Ok(result) => result.map_err(Status::from),
+        Err(err) => {
+            tracing::error!(error = %err, "planner task failed");
+            Err(Status::internal("planner task failed; see its log"))
+        }
+    }
+}
 
 #[tonic::async_trait]
 impl pb::planner_service_server::PlannerService for Handler {
-    async fn put_map(
-        &self,
-        _: Request<pb::PutMapRequest>,
-    ) -> Result<Response<pb::PutMapResponse>, Status> {
-        Err(not_yet("PlannerService.PutMap", ISSUE))
+    async fn put_map(&self, req: Request<pb::PutMapRequest>) -> Result<Response<pb::PutMapResponse>, Status> {
+        let pb::PutMapRequest { map } = req.into_inner();
+        let map = map.ok_or_else(|| Status::from(PlannerError::invalid("map", "is required")))?;
+        let raw = convert::raw_map(&map);
+        let planner = self.planner.clone();
+        let stored = blocking(move || planner.put_map(&raw)).await?;
+        Ok(Response::new(pb::PutMapResponse { info: Some(convert::map_info(&stored)) }))
     }
-    async fn get_map(
-        &self,
-        _: Request<pb::GetMapRequest>,
-    ) -> Result<Response<pb::GetMapResponse>, Status> {
-        Err(not_yet("PlannerService.GetMap", ISSUE))
+
+    async fn get_map(&self, req: Request<pb::GetMapRequest>) -> Result<Response<pb::GetMapResponse>, Status> {
+        let pb::GetMapRequest { map_id } = req.into_inner();
+        let record = self.planner.get_map(&map_id)?;
+        Ok(Response::new(pb::GetMapResponse { map: Some(convert::map(&record)), info: Some(convert::map_info(&record)) }))
     }
-    async fn list_maps(
-        &self,
-        _: Request<pb::ListMapsRequest>,
-    ) -> Result<Response<pb::ListMapsResponse>, Status> {
-        Err(not_yet("PlannerService.ListMaps", ISSUE))
+
+    async fn list_maps(&self, req: Request<pb::ListMapsRequest>) -> Result<Response<pb::ListMapsResponse>, Status> {
+        let pb::ListMapsRequest {} = req.into_inner();
+        let maps = self.planner.list_maps().iter().map(convert::map_info).collect();
+        Ok(Response::new(pb::ListMapsResponse { maps }))
     }
-    async fn delete_map(
-        &self,
-        _: Request<pb::DeleteMapRequest>,
-    ) -> Result<Response<pb::DeleteMapResponse>, Status> {
-        Err(not_yet("PlannerService.DeleteMap", ISSUE))
+
+    async fn delete_map(&self, req: Request<pb::DeleteMapRequest>) -> Result<Response<pb::DeleteMapResponse>, Status> {
+        let pb::DeleteMapRequest { map_id } = req.into_inner();
+        let planner = self.planner.clone();
+        blocking(move || planner.delete_map(&map_id)).await?;
+        Ok(Response::new(pb::DeleteMapResponse {}))
     }
-    async fn plan(
-        &self,
-        _: Request<pb::PlanRequest>,
-    ) -> Result<Response<pb::PlanResponse>, Status> {
-        Err(not_yet("PlannerService.Plan", ISSUE))
+
+    async fn plan(&self, req: Request<pb::PlanRequest>) -> Result<Response<pb::PlanResponse>, Status> {
+        let req = req.into_inner();
+        let planner = self.planner.clone();
+        let response = blocking(move || {
+            let (query, include_graph) = convert::plan_query(&req)?;
+            let report = planner.plan(&query)?;
+            Ok(convert::plan_response(&report, &query, include_graph))
+        })
+        .await?;
+        Ok(Response::new(response))
     }
+
     type NavigateStream = BoxStream<pb::NavigateResponse>;
-    async fn navigate(
-        &self,
-        _: Request<pb::NavigateRequest>,
-    ) -> Result<Response<Self::NavigateStream>, Status> {
+    async fn navigate(&self, _: Request<pb::NavigateRequest>) -> Result<Response<Self::NavigateStream>, Status> {
         Err(not_yet("PlannerService.Navigate", 8))
     }
 }

@@ -1,6 +1,14 @@
-//! The mission planner service (thesis section 2.7; DESIGN.md section 2).
+//! The mission planner service (thesis section 2.7; DESIGN.md section 2): stored maps,
+//! configuration spaces cached per (map version, footprint), and shortest paths.
 
+pub mod cache;
+pub mod convert;
+pub mod error;
 pub mod grpc;
+pub mod maps;
+pub mod planner;
+pub mod settings;
+pub mod store;
 
 /// Default port (DESIGN.md section 3).
 pub const DEFAULT_PORT: u16 = 50051;

@@ -1,0 +1,112 @@
+//! Live oracle: random free start/goal queries on the small benchmark maps, answered by
+//! pyvisgraph and extremitypathfinder (tests/oracle/visgraph_oracle.py) and by the crate;
+//! lengths must agree to 1e-9 relative.
+//!
+//! The interpreter is `$RUMBO_PYTHON`, else `target/oracle-venv/bin/python` (created by
+//! `scripts/oracle-venv.sh`). If neither runs the script, the test FAILS with a message —
+//! it never passes silently.
+
+mod common;
+
+use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome};
+use rumbo_math::Point2;
+use std::path::PathBuf;
+use std::process::Command;
+
+fn python() -> PathBuf {
+    if let Ok(p) = std::env::var("RUMBO_PYTHON") {
+        return PathBuf::from(p);
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/oracle-venv/bin/python")
+}
+
+/// SplitMix64 in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[test]
+fn random_queries_match_pyvisgraph_and_extremitypathfinder() {
+    let names = ["thesis", "random_10", "random_50", "maze_50"];
+    let mut maps = Vec::new();
+    let mut ours = Vec::new();
+    for (mi, name) in names.iter().enumerate() {
+        let (map, start, goal) = common::load(name);
+        let cs = ConfigSpace::build(&map, &Footprint::point()).unwrap();
+        let (lo, hi) = cs.shrunk_bounds().aabb();
+        let mut rng = Rng(1234 + mi as u64);
+        let mut pick = || loop {
+            let p = Point2::new(
+                lo.x + (hi.x - lo.x) * rng.next(),
+                lo.y + (hi.y - lo.y) * rng.next(),
+            );
+            if cs.signed_distance(p) > 0.05 {
+                return p;
+            }
+        };
+        let mut queries = vec![(start, goal)];
+        queries.extend((0..25).map(|_| (pick(), pick())));
+        let lengths: Vec<f64> = queries
+            .iter()
+            .map(|&(s, g)| match cs.plan(s, g, Algorithm::AStar).unwrap() {
+                PlanOutcome::Found { length, .. } => length,
+                other => panic!("{name}: {other:?}"),
+            })
+            .collect();
+        let text =
+            std::fs::read_to_string(common::maps_dir().join(format!("{name}.json"))).unwrap();
+        let file: common::MapFile = serde_json::from_str(&text).unwrap();
+        maps.push(serde_json::json!({
+            "name": name,
+            "bounds": file.bounds,
+            "obstacles": file.obstacles,
+            "queries": queries.iter().map(|(s, g)| [[s.x, s.y], [g.x, g.y]]).collect::<Vec<_>>(),
+        }));
+        ours.push(lengths);
+    }
+    let dir = std::env::temp_dir().join(format!("rumbo-geometry-oracle-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let input = dir.join("queries.json");
+    std::fs::write(&input, serde_json::json!({ "maps": maps }).to_string()).unwrap();
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/oracle/visgraph_oracle.py");
+    let py = python();
+    let out = Command::new(&py).arg("-B").arg(&script).arg(&input).output().unwrap_or_else(|e| {
+        panic!(
+            "cannot run the Python oracle {}: {e}. Set RUMBO_PYTHON or run scripts/oracle-venv.sh",
+            py.display()
+        )
+    });
+    assert!(
+        out.status.success(),
+        "the Python oracle failed ({}): {}. Set RUMBO_PYTHON or run scripts/oracle-venv.sh",
+        py.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("oracle output is JSON");
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), names.len());
+    for (r, lengths) in results.iter().zip(&ours) {
+        let name = r["name"].as_str().unwrap();
+        for lib in ["pyvisgraph", "extremitypathfinder"] {
+            let theirs = r[lib].as_array().unwrap();
+            assert_eq!(theirs.len(), lengths.len());
+            for (i, (t, &l)) in theirs.iter().zip(lengths).enumerate() {
+                let t = t
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("{name} query {i}: {lib} found no path"));
+                assert!(
+                    ((l - t) / t).abs() <= 1e-9,
+                    "{name} query {i}: crate {l} vs {lib} {t}"
+                );
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

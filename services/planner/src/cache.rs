@@ -1,0 +1,77 @@
+//! A bounded cache of configuration spaces, keyed by (map id, map version, footprint), so
+//! that a repeated plan on a stored map only connects start and goal.
+
+use std::num::NonZeroUsize;
+use std::sync::{Arc, Mutex};
+
+use lru::LruCache;
+use rumbo_geometry::{ConfigSpace, Footprint, FootprintShape};
+
+/// The exact identity of a footprint: every number by its bit pattern.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct FootprintKey(Vec<u64>);
+
+impl From<&Footprint> for FootprintKey {
+    fn from(f: &Footprint) -> Self {
+        let mut bits = vec![f.margin.to_bits(), f.max_circle_error.to_bits()];
+        match &f.shape {
+            FootprintShape::Radius(r) => {
+                bits.push(0);
+                bits.push(r.to_bits());
+            }
+            FootprintShape::Polygon(p) => {
+                bits.push(1);
+                for v in p.vertices() {
+                    bits.push(v.x.to_bits());
+                    bits.push(v.y.to_bits());
+                }
+            }
+        }
+        FootprintKey(bits)
+    }
+}
+
+/// Cache key.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct SpaceKey {
+    pub map_id: String,
+    pub version: u64,
+    pub footprint: FootprintKey,
+}
+
+/// Least-recently-used cache of shared configuration spaces.
+pub struct SpaceCache {
+    inner: Mutex<LruCache<SpaceKey, Arc<ConfigSpace>>>,
+}
+
+impl SpaceCache {
+    pub fn new(capacity: usize) -> Self {
+        let capacity = NonZeroUsize::new(capacity).unwrap_or(NonZeroUsize::MIN);
+        Self { inner: Mutex::new(LruCache::new(capacity)) }
+    }
+
+    pub fn get(&self, key: &SpaceKey) -> Option<Arc<ConfigSpace>> {
+        self.inner.lock().expect("cache lock").get(key).cloned()
+    }
+
+    pub fn insert(&self, key: SpaceKey, space: Arc<ConfigSpace>) {
+        self.inner.lock().expect("cache lock").put(key, space);
+    }
+
+    /// Drops every entry of a map (all versions), e.g. when it is deleted.
+    pub fn forget_map(&self, map_id: &str) {
+        let mut inner = self.inner.lock().expect("cache lock");
+        let stale: Vec<SpaceKey> = inner.iter().filter(|(k, _)| k.map_id == map_id).map(|(k, _)| k.clone()).collect();
+        for key in stale {
+            inner.pop(&key);
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.inner.lock().expect("cache lock").len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
