@@ -1,1 +1,51 @@
-//! placeholder: filled in by its issue
+//! Time-parametrised reference curves for rumbo: the navigator of thesis section 2.7
+//! (annex C, code E.3) and the test curves of chapter 4.
+//!
+//! * [`spline`]: cubic splines per coordinate through waypoints at knot times (natural,
+//!   not-a-knot, clamped ends), O(n) by the Thomas algorithm;
+//! * [`piecewise`]: the segment representation (`t0`, `t1`, `cx`, `cy`) and its analytic
+//!   evaluation; [`sample`]: v, ω, v̇, ω̇ by (2.19)-(2.20) with rest-point limits;
+//! * [`timing`]: waypoints → knot times, for a duration or for kinematic limits checked
+//!   on the continuous curve with the certified maxima of [`mod@peaks`];
+//! * [`mod@reference`]: the epicycle (4.1)-(4.2), circle and line with exact derivatives;
+//! * [`clearance`]: certified minimum clearance against a distance field, and repair;
+//! * [`Curve`]: what the controller tracks, implemented by all of them.
+//!
+//! Units SI; positions in the caller's frame (the `map` frame in rumbo); times in s.
+//!
+//! ```
+//! use rumbo_curve::{Curve, Duplicates, EndCondition, Limits, Spacing, Timing, fit_timed};
+//! use rumbo_math::Point2;
+//!
+//! let path = [Point2::new(0.0, 0.0), Point2::new(2.0, 0.0), Point2::new(2.0, 2.0)];
+//! let limits = Limits { v_max: Some(0.5), a_max: Some(0.3), ..Limits::default() };
+//! let timing = Timing::Limits { limits, spacing: Spacing::ChordLength };
+//! let timed = fit_timed(&path, &timing, &EndCondition::at_rest(), Duplicates::Reject)?;
+//! let samples = timed.curve.sample(0.1, 100_000)?;
+//! assert!(samples.iter().all(|s| s.v <= 0.5 + 1e-9 && s.theta.is_finite()));
+//! # Ok::<(), rumbo_curve::CurveError>(())
+//! ```
+
+pub mod clearance;
+pub mod curve;
+pub mod error;
+mod interval;
+pub mod peaks;
+pub mod piecewise;
+mod poly;
+pub mod reference;
+pub mod sample;
+pub mod spline;
+pub mod timing;
+
+pub use clearance::{
+    ClearanceReport, DistanceField, RepairOptions, Repaired, min_clearance, repair,
+};
+pub use curve::{Cursor, Curve, sample_times};
+pub use error::CurveError;
+pub use peaks::{Peak, Peaks, peaks};
+pub use piecewise::{PiecewiseCubic, Segment};
+pub use reference::{Circle, Epicycle, Line};
+pub use sample::{Derivatives, Sample, Side, kinematics};
+pub use spline::{EndCondition, ScalarEnd, fit, fit_scalar};
+pub use timing::{Duplicates, Limits, Spacing, TimedSpline, Timing, fit_timed, knot_times};

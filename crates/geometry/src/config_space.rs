@@ -140,6 +140,17 @@ impl ConfigSpace {
         footprint: &Footprint,
         threads: usize,
     ) -> Result<ConfigSpace, GeometryError> {
+        Self::build_inner(map, footprint, threads, true)
+    }
+
+    /// Builds the grown obstacles, shrunk bounds and index, and the visibility graph only
+    /// when `graph` (a space without it only answers [`FreeSpace`]'s queries).
+    fn build_inner(
+        map: &WorkspaceMap,
+        footprint: &Footprint,
+        threads: usize,
+        graph: bool,
+    ) -> Result<ConfigSpace, GeometryError> {
         let region = footprint.region()?;
         let b = &map.bounds;
         let n = b.len();
@@ -177,7 +188,7 @@ impl ConfigSpace {
         // Nodes: distinct grown vertices inside the closed shrunk bounds, not interior.
         let mut index: HashMap<(u64, u64), ()> = HashMap::new();
         let mut nodes = Vec::new();
-        for part in &obstacles.parts {
+        for part in obstacles.parts.iter().filter(|_| graph) {
             for &v in &part.vertices {
                 let key = ((v.x + 0.0).to_bits(), (v.y + 0.0).to_bits());
                 if index.insert(key, ()).is_some() || !in_closed_convex(&bounds, v) {
@@ -388,6 +399,45 @@ impl ConfigSpace {
 
     fn grid_origin(&self) -> Point2 {
         self.obstacles.grid.origin()
+    }
+}
+
+/// The free configuration space without the visibility graph: grown obstacles, shrunk
+/// bounds and the spatial index, for clearance checks (the trajectory service checks a
+/// smoothed curve against exactly the obstacles the planner avoided, grown the same way).
+/// Building it skips the O(n²) graph.
+#[derive(Debug, Clone)]
+pub struct FreeSpace(ConfigSpace);
+
+impl FreeSpace {
+    /// Grows the obstacles of `map` by `footprint` (as [`ConfigSpace::build`] does).
+    pub fn build(map: &WorkspaceMap, footprint: &Footprint) -> Result<FreeSpace, GeometryError> {
+        ConfigSpace::build_inner(map, footprint, 1, false).map(FreeSpace)
+    }
+
+    /// See [`ConfigSpace::signed_distance`].
+    pub fn signed_distance(&self, p: Point2) -> Real {
+        self.0.signed_distance(p)
+    }
+
+    /// See [`ConfigSpace::is_free`].
+    pub fn is_free(&self, p: Point2) -> bool {
+        self.0.is_free(p)
+    }
+
+    /// See [`ConfigSpace::segment_is_free`].
+    pub fn segment_is_free(&self, a: Point2, b: Point2) -> bool {
+        self.0.segment_is_free(a, b)
+    }
+
+    /// See [`ConfigSpace::grown_obstacles`].
+    pub fn grown_obstacles(&self) -> &[GrownObstacle] {
+        self.0.grown_obstacles()
+    }
+
+    /// See [`ConfigSpace::shrunk_bounds`].
+    pub fn shrunk_bounds(&self) -> &Polygon {
+        self.0.shrunk_bounds()
     }
 }
 
@@ -656,6 +706,25 @@ mod tests {
         let (_, ld) = found(cs.plan(p(2., 2.), p(9., 9.), Algorithm::Dijkstra).unwrap());
         assert_relative_eq!(l, ld, max_relative = 1e-12);
         assert_eq!(w.len(), 4, "{w:?}");
+    }
+
+    #[test]
+    fn free_space_answers_like_the_config_space() {
+        let m = map(vec![
+            poly(&[(0.35, -0.3), (0.7, 0.05), (0.3, 0.25)]),
+            poly(&[(-0.55, -0.2), (-0.15, -0.25), (-0.35, 0.3)]),
+        ]);
+        let fp = Footprint::disc(0.1);
+        let cs = ConfigSpace::build(&m, &fp).unwrap();
+        let fs = FreeSpace::build(&m, &fp).unwrap();
+        for i in 0..50 {
+            for j in 0..50 {
+                let q = p(-2.0 + 0.08 * i as f64, -2.0 + 0.08 * j as f64);
+                assert_eq!(cs.signed_distance(q), fs.signed_distance(q));
+                assert_eq!(cs.is_free(q), fs.is_free(q));
+            }
+        }
+        assert_eq!(fs.grown_obstacles(), cs.grown_obstacles());
     }
 
     #[test]

@@ -34,7 +34,7 @@ pub mod search;
 pub mod visibility;
 
 pub use config_space::{
-    ConfigSpace, ConfigSpaceStats, Endpoint, GeometryError, GrownObstacle, PlanOutcome, QueryError,
+    ConfigSpace, ConfigSpaceStats, Endpoint, FreeSpace, GeometryError, GrownObstacle, PlanOutcome, QueryError,
     WorkspaceMap,
 };
 pub use minkowski::{Footprint, FootprintError, FootprintShape};
