@@ -156,7 +156,7 @@ async fn every_validation_error_names_its_field() {
         }
     }
 
-    let base = plan_on("thesis", thesis.start.clone(), thesis.goal.clone());
+    let base = plan_on("thesis", thesis.start, thesis.goal);
     let plan_with = |f: &dyn Fn(&mut pb::PlanRequest)| {
         let mut r = base.clone();
         f(&mut r);
@@ -221,8 +221,8 @@ async fn plans_the_thesis_map_with_both_algorithms_and_the_graph() {
         let reply = c
             .plan(pb::PlanRequest {
                 map_source: Some(pb::plan_request::MapSource::Map(thesis.map.clone())),
-                start: Some(thesis.start.clone()),
-                goal: Some(thesis.goal.clone()),
+                start: Some(thesis.start),
+                goal: Some(thesis.goal),
                 algorithm: algorithm as i32,
                 include_graph: true,
                 ..Default::default()
@@ -259,8 +259,8 @@ async fn a_footprint_grows_the_obstacles() {
     let reply = c
         .plan(pb::PlanRequest {
             map_source: Some(pb::plan_request::MapSource::Map(thesis.map.clone())),
-            start: Some(thesis.start.clone()),
-            goal: Some(thesis.goal.clone()),
+            start: Some(thesis.start),
+            goal: Some(thesis.goal),
             footprint: Some(square),
             ..Default::default()
         })
@@ -317,8 +317,8 @@ async fn a_repeated_plan_hits_the_cache() {
     let mut c = client(server.channel());
     let map = bench_map("random_50");
     c.put_map(pb::PutMapRequest { map: Some(map.map.clone()) }).await.unwrap();
-    let first = c.plan(plan_on("random_50", map.start.clone(), map.goal.clone())).await.unwrap().into_inner();
-    let second = c.plan(plan_on("random_50", map.start.clone(), map.goal.clone())).await.unwrap().into_inner();
+    let first = c.plan(plan_on("random_50", map.start, map.goal)).await.unwrap().into_inner();
+    let second = c.plan(plan_on("random_50", map.start, map.goal)).await.unwrap().into_inner();
     let (s1, s2) = (first.stats.unwrap(), second.stats.unwrap());
     assert!(!s1.cache_hit && s1.build_time > 0.0);
     assert!(s2.cache_hit, "second plan on a stored map reuses the graph");
@@ -326,12 +326,12 @@ async fn a_repeated_plan_hits_the_cache() {
     let l = second.path.unwrap().length;
     assert!((l - 89.78225471378695).abs() < 1e-9 * l, "{l}");
     // A different footprint is a different configuration space.
-    let mut other = plan_on("random_50", map.start.clone(), map.goal.clone());
+    let mut other = plan_on("random_50", map.start, map.goal);
     other.footprint = Some(common::Footprint { shape: Some(common::footprint::Shape::Radius(0.1)), margin: 0.0 });
     assert!(!c.plan(other).await.unwrap().into_inner().stats.unwrap().cache_hit);
     // A new version of the map is too.
     c.put_map(pb::PutMapRequest { map: Some(map.map.clone()) }).await.unwrap();
-    let third = c.plan(plan_on("random_50", map.start.clone(), map.goal.clone())).await.unwrap().into_inner();
+    let third = c.plan(plan_on("random_50", map.start, map.goal)).await.unwrap().into_inner();
     assert!(!third.stats.unwrap().cache_hit);
 }
 

@@ -30,6 +30,7 @@ impl ServiceSet {
     }
 
     /// Adds a generated service server (e.g. `PlannerServiceServer::new(handler)`).
+    #[allow(clippy::should_implement_trait)]
     pub fn add<S>(mut self, service: S) -> Self
     where
         S: Service<http::Request<Body>, Response = http::Response<Body>, Error = Infallible>

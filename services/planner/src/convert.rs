@@ -1,69 +1,14 @@
 //! Conversions between the contract (`rumbo.planner.v1`, `rumbo.common.v1`) and the domain,
 //! with the field-naming checks of the service edge.
 
-use rumbo_geometry::{Algorithm, Footprint, Polygon};
+use rumbo_geometry::{Algorithm, Polygon};
 use rumbo_math::Point2;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::planner::v1 as pb;
 
 use crate::error::PlannerError;
-use crate::maps::RawMap;
 use crate::planner::{MapSource, PlanQuery, PlanReport};
 use crate::store::MapRecord;
-
-fn points(polygon: Option<&common::Polygon>) -> Vec<Point2> {
-    polygon.map(|p| p.points.iter().map(|v| Point2::new(v.x, v.y)).collect()).unwrap_or_default()
-}
-
-/// A contract map as raw domain input (checked by [`crate::maps::validate`]).
-pub fn raw_map(map: &common::Map) -> RawMap {
-    let common::Map { id, bounds, obstacles } = map;
-    RawMap {
-        id: id.clone(),
-        bounds: points(bounds.as_ref()),
-        obstacles: obstacles
-            .iter()
-            .map(|o| {
-                let common::Obstacle { id, polygon } = o;
-                (id.clone(), points(polygon.as_ref()))
-            })
-            .collect(),
-    }
-}
-
-/// A required point; `field` names it.
-pub fn point(v: Option<&common::Vec2>, field: &str) -> Result<Point2, PlannerError> {
-    let v = v.ok_or_else(|| PlannerError::invalid(field, "is required"))?;
-    if !(v.x.is_finite() && v.y.is_finite()) {
-        return Err(PlannerError::invalid(field, format!("({}, {}) is not finite", v.x, v.y)));
-    }
-    Ok(Point2::new(v.x, v.y))
-}
-
-/// The robot footprint (unset: a point robot).
-pub fn footprint(f: Option<&common::Footprint>) -> Result<Footprint, PlannerError> {
-    let Some(common::Footprint { shape, margin }) = f else {
-        return Ok(Footprint::point());
-    };
-    if !(margin.is_finite() && *margin >= 0.0) {
-        return Err(PlannerError::invalid("footprint.margin", format!("{margin} must be finite and >= 0")));
-    }
-    let base = match shape {
-        None => Footprint::point(),
-        Some(common::footprint::Shape::Radius(r)) => {
-            if !(r.is_finite() && *r >= 0.0) {
-                return Err(PlannerError::invalid("footprint.radius", format!("{r} must be finite and >= 0")));
-            }
-            Footprint::disc(*r)
-        }
-        Some(common::footprint::Shape::Polygon(p)) => {
-            let polygon = Polygon::new_convex(points(Some(p)))
-                .map_err(|e| PlannerError::invalid("footprint.polygon", e.to_string()))?;
-            Footprint::polygon(polygon)
-        }
-    };
-    Ok(base.with_margin(*margin))
-}
 
 /// The search algorithm (unspecified: A*).
 pub fn algorithm(value: i32) -> Result<Algorithm, PlannerError> {
@@ -80,13 +25,13 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, bool), PlannerErr
     let map = match map_source {
         None => return Err(PlannerError::invalid("map_source", "one of map_id or map is required")),
         Some(pb::plan_request::MapSource::MapId(id)) => MapSource::Stored(id.clone()),
-        Some(pb::plan_request::MapSource::Map(m)) => MapSource::Inline(crate::maps::validate(&raw_map(m), "map")?),
+        Some(pb::plan_request::MapSource::Map(m)) => MapSource::Inline(rumbo_edge::map(m, "map")?),
     };
     let query = PlanQuery {
         map,
-        start: point(start.as_ref(), "start")?,
-        goal: point(goal.as_ref(), "goal")?,
-        footprint: footprint(fp.as_ref())?,
+        start: rumbo_edge::point(start.as_ref(), "start")?,
+        goal: rumbo_edge::point(goal.as_ref(), "goal")?,
+        footprint: rumbo_edge::footprint(fp.as_ref(), "footprint")?,
         algorithm: algorithm(*alg)?,
     };
     Ok((query, *include_graph))

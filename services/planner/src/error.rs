@@ -28,6 +28,12 @@ impl PlannerError {
     }
 }
 
+impl From<rumbo_edge::FieldError> for PlannerError {
+    fn from(err: rumbo_edge::FieldError) -> Self {
+        Self::InvalidArgument { field: err.field, message: err.message }
+    }
+}
+
 impl From<StoreError> for PlannerError {
     fn from(err: StoreError) -> Self {
         match err {

@@ -40,7 +40,7 @@ impl pb::planner_service_server::PlannerService for Handler {
     async fn put_map(&self, req: Request<pb::PutMapRequest>) -> Result<Response<pb::PutMapResponse>, Status> {
         let pb::PutMapRequest { map } = req.into_inner();
         let map = map.ok_or_else(|| Status::from(PlannerError::invalid("map", "is required")))?;
-        let raw = convert::raw_map(&map);
+        let raw = rumbo_edge::RawMap::from(&map);
         let planner = self.planner.clone();
         let stored = blocking(move || planner.put_map(&raw)).await?;
         Ok(Response::new(pb::PutMapResponse { info: Some(convert::map_info(&stored)) }))

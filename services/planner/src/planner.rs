@@ -9,7 +9,8 @@ use rumbo_math::Point2;
 
 use crate::cache::{SpaceCache, SpaceKey};
 use crate::error::PlannerError;
-use crate::maps::{self, RawMap};
+use crate::maps;
+use rumbo_edge::RawMap;
 use crate::store::{MapRecord, MapStore, check_id};
 
 /// Which map a query plans on.
@@ -60,7 +61,7 @@ impl Planner {
     /// Validates and stores a map under a new version.
     pub fn put_map(&self, raw: &RawMap) -> Result<MapRecord, PlannerError> {
         check_id(&raw.id).map_err(|m| PlannerError::invalid("map.id", m))?;
-        let map = maps::validate(raw, "map")?;
+        let map = rumbo_edge::validate_map(raw, "map")?;
         let stored = self.store.put(maps::to_record(&raw.id, &map))?;
         tracing::info!(map = %stored.id, version = stored.version, obstacles = stored.obstacles.len(), "map stored");
         Ok(stored)
@@ -86,16 +87,7 @@ impl Planner {
     fn space(&self, source: &MapSource, footprint: &Footprint) -> Result<(Arc<ConfigSpace>, u64, bool, f64), PlannerError> {
         let build = |map: &WorkspaceMap| -> Result<(Arc<ConfigSpace>, f64), PlannerError> {
             let started = Instant::now();
-            let space = ConfigSpace::build(map, footprint).map_err(|e| match e {
-                rumbo_geometry::GeometryError::Footprint(f) => PlannerError::invalid("footprint", f.to_string()),
-                rumbo_geometry::GeometryError::BoundsNotConvex { vertex } => {
-                    PlannerError::invalid("map.bounds", format!("not convex at vertex {vertex}"))
-                }
-                rumbo_geometry::GeometryError::EmptyShrunkBounds => PlannerError::invalid(
-                    "footprint",
-                    "the robot does not fit inside the map's bounds (the bounds shrunk by the footprint are empty)",
-                ),
-            })?;
+            let space = ConfigSpace::build(map, footprint).map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
             Ok((Arc::new(space), started.elapsed().as_secs_f64()))
         };
         match source {
@@ -179,7 +171,7 @@ mod tests {
     #[test]
     fn a_goal_inside_an_obstacle_names_it() {
         let planner = Planner::new(MapStore::in_memory(), 4);
-        let map = maps::validate(&thesis_map(), "map").unwrap();
+        let map = rumbo_edge::validate_map(&thesis_map(), "map").unwrap();
         let mut q = query(MapSource::Inline(map));
         q.goal = p(0.45, 0.0);
         let err = planner.plan(&q).unwrap_err();

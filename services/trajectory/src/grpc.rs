@@ -1,27 +1,71 @@
-//! The gRPC adapter of the navigator.
+//! The gRPC adapter of the navigator: convert, call, map the error.
 
-use rumbo_kit::rpc::not_yet;
 use rumbo_proto::trajectory::v1 as pb;
 use tonic::{Request, Response, Status};
 
-/// The handler of `rumbo.trajectory.v1.TrajectoryService`.
-#[derive(Debug, Default, Clone)]
-pub struct Handler;
+use crate::convert;
+use crate::error::NavigatorError;
+use crate::navigator;
+use crate::settings::TrajectorySettings;
 
-const ISSUE: u32 = 4;
+/// The handler of `rumbo.trajectory.v1.TrajectoryService`.
+#[derive(Debug, Clone)]
+pub struct Handler {
+    settings: TrajectorySettings,
+}
+
+impl Handler {
+    pub fn new(settings: TrajectorySettings) -> Self {
+        Self { settings }
+    }
+}
+
+/// Runs CPU-bound work off the async threads (the global layer's deadline still answers
+/// the caller on time).
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, NavigatorError> + Send + 'static) -> Result<T, Status> {
+    match tokio::task::spawn_blocking(f).await {
+        Ok(result) => result.map_err(Status::from),
+        Err(err) => {
+            tracing::error!(error = %err, "navigator task failed");
+            Err(Status::internal("navigator task failed; see its log"))
+        }
+    }
+}
 
 #[tonic::async_trait]
 impl pb::trajectory_service_server::TrajectoryService for Handler {
-    async fn generate(
-        &self,
-        _: Request<pb::GenerateRequest>,
-    ) -> Result<Response<pb::GenerateResponse>, Status> {
-        Err(not_yet("TrajectoryService.Generate", ISSUE))
+    async fn generate(&self, req: Request<pb::GenerateRequest>) -> Result<Response<pb::GenerateResponse>, Status> {
+        let req = req.into_inner();
+        let settings = self.settings.clone();
+        let response = blocking(move || {
+            let query = convert::generate_query(&req)?;
+            let generated = navigator::generate(&query, settings.max_samples, settings.clearance_tolerance)?;
+            Ok(convert::generate_response(&generated))
+        })
+        .await?;
+        Ok(Response::new(response))
     }
-    async fn reference(
-        &self,
-        _: Request<pb::ReferenceRequest>,
-    ) -> Result<Response<pb::ReferenceResponse>, Status> {
-        Err(not_yet("TrajectoryService.Reference", ISSUE))
+
+    async fn reference(&self, req: Request<pb::ReferenceRequest>) -> Result<Response<pb::ReferenceResponse>, Status> {
+        let pb::ReferenceRequest { curve, duration, sample_period } = req.into_inner();
+        let max_samples = self.settings.max_samples;
+        let response = blocking(move || {
+            if !(duration.is_finite() && duration > 0.0 && duration <= 86_400.0) {
+                return Err(NavigatorError::invalid("duration", format!("{duration} s must be > 0 and at most 86400")));
+            }
+            let period = convert::sample_period(sample_period)?;
+            let analytic = rumbo_edge::trajectory::reference_curve(curve.as_ref(), duration, "curve")?;
+            let (samples, summary) = navigator::reference(analytic.as_ref(), period, max_samples)?;
+            Ok(pb::ReferenceResponse {
+                trajectory: Some(rumbo_proto::common::v1::Trajectory {
+                    samples: samples.iter().map(rumbo_edge::trajectory::sample_pb).collect(),
+                    segments: Vec::new(),
+                    summary: Some(convert::summary_pb(&summary)),
+                    curve,
+                }),
+            })
+        })
+        .await?;
+        Ok(Response::new(response))
     }
 }

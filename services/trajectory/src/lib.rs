@@ -1,6 +1,11 @@
-//! The trajectory service (DESIGN.md section 2).
+//! The navigator service (thesis section 2.7, annex C; DESIGN.md section 2):
+//! time-parametrised, limit-respecting, collision-checked references.
 
+pub mod convert;
+pub mod error;
 pub mod grpc;
+pub mod navigator;
+pub mod settings;
 
 /// Default port (DESIGN.md section 3).
 pub const DEFAULT_PORT: u16 = 50052;

@@ -3,10 +3,10 @@
 use std::process::ExitCode;
 
 use rumbo_kit::app::ServiceDescriptor;
-use rumbo_kit::config::NoSettings;
 use rumbo_kit::{ServerConfig, ServiceSet};
 use rumbo_proto::trajectory::v1::trajectory_service_server::TrajectoryServiceServer;
 use rumbo_trajectory::grpc::Handler;
+use rumbo_trajectory::settings::TrajectorySettings;
 
 fn main() -> ExitCode {
     let descriptor = ServiceDescriptor {
@@ -14,14 +14,11 @@ fn main() -> ExitCode {
         about: "The rumbo navigator: time-parametrised cubic-spline references with exact derivatives (gRPC).",
         section: "trajectory",
         env_prefix: "RUMBO_TRAJECTORY_",
-        server_defaults: ServerConfig {
-            max_deadline: 300.0,
-            ..ServerConfig::with_port(rumbo_trajectory::DEFAULT_PORT)
-        },
+        server_defaults: ServerConfig { max_deadline: 300.0, ..ServerConfig::with_port(rumbo_trajectory::DEFAULT_PORT) },
     };
-    rumbo_kit::run::<NoSettings, _, _>(descriptor, |ctx| async move {
-        let server = TrajectoryServiceServer::new(Handler)
-            .max_decoding_message_size(ctx.config.server.max_request_bytes);
+    rumbo_kit::run::<TrajectorySettings, _, _>(descriptor, |ctx| async move {
+        let handler = Handler::new(ctx.config.service.clone());
+        let server = TrajectoryServiceServer::new(handler).max_decoding_message_size(ctx.config.server.max_request_bytes);
         Ok(ServiceSet::new().add(server))
     })
 }

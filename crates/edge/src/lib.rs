@@ -1,0 +1,228 @@
+//! The service edge that several rumbo services share: `rumbo.common.v1` messages to
+//! validated domain types. The planner and the trajectory service (and the simulator's
+//! collision map) accept the same `Map` and `Footprint` and must grow obstacles the same
+//! way, so they convert them here, once.
+//!
+//! Every error is a [`FieldError`] naming the request field (as the proto spells it, with
+//! indices, e.g. `map.obstacles[2].polygon`) and what is wrong with which value.
+
+pub mod trajectory;
+
+use std::collections::HashSet;
+
+use rumbo_geometry::{Footprint, Polygon, WorkspaceMap};
+use rumbo_math::Point2;
+use rumbo_proto::common::v1 as common;
+
+/// A malformed request field.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct FieldError {
+    /// The field's path in the request, e.g. `map.obstacles[2].polygon`.
+    pub field: String,
+    /// What is wrong, with the offending value.
+    pub message: String,
+}
+
+impl FieldError {
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self { field: field.into(), message: message.into() }
+    }
+}
+
+/// A map as numbers only, before validation (from a request or from storage).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RawMap {
+    pub id: String,
+    pub bounds: Vec<Point2>,
+    pub obstacles: Vec<(String, Vec<Point2>)>,
+}
+
+fn points(polygon: Option<&common::Polygon>) -> Vec<Point2> {
+    polygon.map(|p| p.points.iter().map(|v| Point2::new(v.x, v.y)).collect()).unwrap_or_default()
+}
+
+impl From<&common::Map> for RawMap {
+    fn from(map: &common::Map) -> Self {
+        let common::Map { id, bounds, obstacles } = map;
+        RawMap {
+            id: id.clone(),
+            bounds: points(bounds.as_ref()),
+            obstacles: obstacles
+                .iter()
+                .map(|o| {
+                    let common::Obstacle { id, polygon } = o;
+                    (id.clone(), points(polygon.as_ref()))
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Checks an obstacle id: up to 128 characters of `[A-Za-z0-9._-]`.
+fn check_obstacle_id(id: &str) -> Result<(), String> {
+    if id.len() > 128 || !id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-') {
+        return Err(format!("id {id:?} must be up to 128 characters of letters, digits, '.', '_' and '-'"));
+    }
+    Ok(())
+}
+
+/// Validates and normalises a map (DESIGN.md section 3): every polygon has at least 3
+/// distinct finite vertices and is simple; clockwise input is turned counter-clockwise and
+/// repeated and collinear vertices are removed ([`Polygon::new_validated`]); the bounds
+/// are convex; obstacle ids are unique (empty ids become `obstacle-<index>`). `field` is
+/// the map's request field (`map`).
+pub fn validate_map(raw: &RawMap, field: &str) -> Result<WorkspaceMap, FieldError> {
+    let bounds = Polygon::new_convex(raw.bounds.clone()).map_err(|e| FieldError::new(format!("{field}.bounds"), e.to_string()))?;
+    let mut seen = HashSet::new();
+    let mut obstacles = Vec::with_capacity(raw.obstacles.len());
+    for (i, (id, pts)) in raw.obstacles.iter().enumerate() {
+        let id = if id.is_empty() { format!("obstacle-{i}") } else { id.clone() };
+        let at = format!("{field}.obstacles[{i}]");
+        check_obstacle_id(&id).map_err(|m| FieldError::new(format!("{at}.id"), m))?;
+        if !seen.insert(id.clone()) {
+            return Err(FieldError::new(format!("{at}.id"), format!("id {id:?} is used by an earlier obstacle")));
+        }
+        let polygon = Polygon::new_validated(pts.clone())
+            .map_err(|e| FieldError::new(format!("{at}.polygon"), format!("obstacle {id:?}: {e}")))?;
+        obstacles.push((id, polygon));
+    }
+    Ok(WorkspaceMap { bounds, obstacles })
+}
+
+/// A contract map, validated.
+pub fn map(map: &common::Map, field: &str) -> Result<WorkspaceMap, FieldError> {
+    validate_map(&RawMap::from(map), field)
+}
+
+/// A required, finite point; `field` names it.
+pub fn point(v: Option<&common::Vec2>, field: &str) -> Result<Point2, FieldError> {
+    let v = v.ok_or_else(|| FieldError::new(field, "is required"))?;
+    if !(v.x.is_finite() && v.y.is_finite()) {
+        return Err(FieldError::new(field, format!("({}, {}) is not finite", v.x, v.y)));
+    }
+    Ok(Point2::new(v.x, v.y))
+}
+
+/// Finite points of a repeated field (`waypoints[3]` named on error).
+pub fn points_of(values: &[common::Vec2], field: &str) -> Result<Vec<Point2>, FieldError> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            if v.x.is_finite() && v.y.is_finite() {
+                Ok(Point2::new(v.x, v.y))
+            } else {
+                Err(FieldError::new(format!("{field}[{i}]"), format!("({}, {}) is not finite", v.x, v.y)))
+            }
+        })
+        .collect()
+}
+
+/// The robot footprint; unset is a point robot. `field` is its request field.
+pub fn footprint(f: Option<&common::Footprint>, field: &str) -> Result<Footprint, FieldError> {
+    let Some(common::Footprint { shape, margin }) = f else {
+        return Ok(Footprint::point());
+    };
+    if !(margin.is_finite() && *margin >= 0.0) {
+        return Err(FieldError::new(format!("{field}.margin"), format!("{margin} must be finite and >= 0")));
+    }
+    let base = match shape {
+        None => Footprint::point(),
+        Some(common::footprint::Shape::Radius(r)) => {
+            if !(r.is_finite() && *r >= 0.0) {
+                return Err(FieldError::new(format!("{field}.radius"), format!("{r} must be finite and >= 0")));
+            }
+            Footprint::disc(*r)
+        }
+        Some(common::footprint::Shape::Polygon(p)) => {
+            let polygon =
+                Polygon::new_convex(points(Some(p))).map_err(|e| FieldError::new(format!("{field}.polygon"), e.to_string()))?;
+            Footprint::polygon(polygon)
+        }
+    };
+    Ok(base.with_margin(*margin))
+}
+
+/// A geometry error of building a configuration space, as the field it is about.
+pub fn geometry_error(err: rumbo_geometry::GeometryError, map_field: &str, footprint_field: &str) -> FieldError {
+    use rumbo_geometry::GeometryError;
+    match err {
+        GeometryError::Footprint(f) => FieldError::new(footprint_field, f.to_string()),
+        GeometryError::BoundsNotConvex { vertex } => FieldError::new(format!("{map_field}.bounds"), format!("not convex at vertex {vertex}")),
+        GeometryError::EmptyShrunkBounds => FieldError::new(
+            footprint_field,
+            "the robot does not fit inside the map's bounds (the bounds shrunk by the footprint are empty)",
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(x: f64, y: f64) -> Point2 {
+        Point2::new(x, y)
+    }
+
+    fn square() -> Vec<Point2> {
+        vec![p(0.0, 0.0), p(4.0, 0.0), p(4.0, 4.0), p(0.0, 4.0)]
+    }
+
+    #[test]
+    fn clockwise_repeated_and_collinear_vertices_are_normalised() {
+        let raw = RawMap {
+            id: "m".into(),
+            bounds: square(),
+            obstacles: vec![("a".into(), vec![p(1.0, 1.0), p(1.0, 2.0), p(1.0, 2.0), p(2.0, 2.0), p(2.0, 1.5), p(2.0, 1.0)])],
+        };
+        let map = validate_map(&raw, "map").unwrap();
+        assert_eq!(map.obstacles[0].1.vertices().len(), 4);
+        assert!(map.obstacles[0].1.area() > 0.0, "counter-clockwise");
+    }
+
+    #[test]
+    fn errors_name_field_and_obstacle() {
+        let tri = |id: &str, o: f64| (id.to_string(), vec![p(o, o), p(o + 1.0, o), p(o, o + 1.0)]);
+        let bowtie = vec![p(1.0, 1.0), p(2.0, 2.0), p(2.0, 1.0), p(1.0, 2.0)];
+        let cases: Vec<(RawMap, &str, &str)> = vec![
+            (RawMap { bounds: vec![p(0.0, 0.0), p(1.0, 0.0)], ..Default::default() }, "map.bounds", "fewer than 3"),
+            (RawMap { bounds: vec![p(0.0, 0.0), p(4.0, 0.0), p(1.0, 1.0), p(0.0, 4.0)], ..Default::default() }, "map.bounds", "not convex"),
+            (RawMap { bounds: square(), obstacles: vec![("box".into(), bowtie)], ..Default::default() }, "map.obstacles[0].polygon", "\"box\""),
+            (RawMap { bounds: square(), obstacles: vec![("n".into(), vec![p(1.0, 1.0), p(f64::NAN, 2.0), p(2.0, 1.0)])], ..Default::default() }, "map.obstacles[0].polygon", "not finite"),
+            (RawMap { bounds: square(), obstacles: vec![tri("a", 0.5), tri("a", 2.0)], ..Default::default() }, "map.obstacles[1].id", "earlier obstacle"),
+            (RawMap { bounds: square(), obstacles: vec![tri("a b", 0.5)], ..Default::default() }, "map.obstacles[0].id", "a b"),
+        ];
+        for (raw, field, needle) in cases {
+            let err = validate_map(&raw, "map").unwrap_err();
+            assert_eq!(err.field, field, "{err}");
+            assert!(err.message.contains(needle), "{err}");
+        }
+    }
+
+    #[test]
+    fn empty_obstacle_ids_are_assigned() {
+        let raw = RawMap { bounds: square(), obstacles: vec![(String::new(), vec![p(1.0, 1.0), p(2.0, 1.0), p(1.0, 2.0)])], ..Default::default() };
+        assert_eq!(validate_map(&raw, "map").unwrap().obstacles[0].0, "obstacle-0");
+    }
+
+    #[test]
+    fn footprints_are_checked() {
+        let f = |shape, margin| common::Footprint { shape: Some(shape), margin };
+        use common::footprint::Shape;
+        assert_eq!(footprint(Some(&f(Shape::Radius(-1.0), 0.0)), "footprint").unwrap_err().field, "footprint.radius");
+        assert_eq!(footprint(Some(&f(Shape::Radius(0.1), f64::NAN)), "footprint").unwrap_err().field, "footprint.margin");
+        let concave = common::Polygon {
+            points: [(0.0, 0.0), (1.0, 0.0), (0.2, 0.2), (0.0, 1.0)].iter().map(|&(x, y)| common::Vec2 { x, y }).collect(),
+        };
+        assert_eq!(footprint(Some(&f(Shape::Polygon(concave), 0.0)), "footprint").unwrap_err().field, "footprint.polygon");
+        assert_eq!(footprint(None, "footprint").unwrap(), Footprint::point());
+    }
+
+    #[test]
+    fn points_name_their_index() {
+        let v = [common::Vec2 { x: 0.0, y: 0.0 }, common::Vec2 { x: f64::NAN, y: 0.0 }];
+        assert_eq!(points_of(&v, "waypoints").unwrap_err().field, "waypoints[1]");
+        assert_eq!(point(None, "start").unwrap_err().message, "is required");
+    }
+}

@@ -1,0 +1,270 @@
+//! The navigator (thesis section 2.7, annex C, code E.3) as a domain service: waypoints →
+//! a timed cubic spline with exact derivatives, checked (and repaired) against the grown
+//! obstacles, and sampled. It fixes what code E.3 got wrong (DESIGN.md section 4): knot
+//! times follow the chord length unless uniform spacing is asked for, v and ω come from
+//! the spline's analytic derivatives with ω = (ÿẋ − ẏẍ)/v² (2.20), and the continuous
+//! curve is checked against the obstacles the planner avoided.
+
+use rumbo_curve::{
+    Curve, Duplicates, EndCondition, PiecewiseCubic, RepairOptions, Sample, Timing, fit_timed, min_clearance, peaks, repair,
+};
+use rumbo_geometry::FreeSpace;
+use rumbo_math::{Point2, Real};
+
+use crate::error::NavigatorError;
+
+/// What to do when the smoothed curve enters a grown obstacle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClearancePolicy {
+    /// Add knots along the original polyline near each violation and re-fit until clear.
+    Repair,
+    /// Refuse, saying where the curve is not clear.
+    Reject,
+    /// Only report the minimum clearance.
+    Report,
+}
+
+/// The obstacles to check the curve against.
+pub struct ClearanceCheck {
+    /// The obstacles grown by the robot's footprint and the shrunk bounds, grown exactly as
+    /// the planner grows them.
+    pub space: FreeSpace,
+    pub policy: ClearancePolicy,
+}
+
+/// A validated Generate request.
+pub struct GenerateQuery {
+    pub waypoints: Vec<Point2>,
+    pub timing: Timing,
+    pub end: EndCondition,
+    pub duplicates: Duplicates,
+    pub sample_period: Real,
+    pub clearance: Option<ClearanceCheck>,
+}
+
+/// Summary figures, on the continuous curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Summary {
+    pub duration: Real,
+    pub length: Real,
+    pub max_speed: Real,
+    pub max_turn_rate: Real,
+    pub max_acceleration: Real,
+    pub min_clearance: Option<Real>,
+}
+
+/// A generated trajectory.
+pub struct Generated {
+    pub curve: PiecewiseCubic,
+    pub samples: Vec<Sample>,
+    pub summary: Summary,
+    /// Knots the repair added (0 when none was needed).
+    pub repair_knots: usize,
+    /// The plain spline's minimum clearance, when a map was given.
+    pub unrepaired_min_clearance: Option<Real>,
+}
+
+/// The clearance the repaired curve must keep (m). The planner's path runs through grown
+/// vertices, where the exact clearance is 0, and each repair round shrinks a cut-in by a
+/// constant factor; a micrometre — three orders below the 1 mm by which circles are
+/// over-approximated and far below any tracking error — ends that refinement.
+pub const REQUIRED_CLEARANCE: Real = -1e-6;
+
+/// Repair rounds before giving up.
+pub const REPAIR_ROUNDS: usize = 24;
+
+/// Fits, times, checks and samples (see the module documentation). `max_samples` and
+/// `tolerance` (m, of the certified clearance) come from the configuration.
+///
+/// Cost: O(n) for the fit, the certified peaks and clearance are O(n) per refinement, and
+/// sampling is O(duration / sample_period).
+pub fn generate(query: &GenerateQuery, max_samples: usize, tolerance: Real) -> Result<Generated, NavigatorError> {
+    let plain = fit_timed(&query.waypoints, &query.timing, &query.end, query.duplicates)?;
+    let (curve, min_clear, unrepaired, repair_knots) = match &query.clearance {
+        None => (plain.curve, None, None, 0),
+        Some(check) => {
+            let field = |p: Point2| check.space.signed_distance(p);
+            let before = min_clearance(&plain.curve, &field, tolerance)?;
+            let clear = before.min_clearance >= REQUIRED_CLEARANCE;
+            match check.policy {
+                _ if clear => (plain.curve, Some(before.min_clearance), Some(before.min_clearance), 0),
+                ClearancePolicy::Report => (plain.curve, Some(before.min_clearance), Some(before.min_clearance), 0),
+                ClearancePolicy::Reject => {
+                    return Err(NavigatorError::NotClear(format!(
+                        "the smoothed curve enters a grown obstacle by {:.4} m at t = {:.3} s, ({:.4}, {:.4}) (clearance_policy REJECT)",
+                        -before.min_clearance, before.at_t, before.point.x, before.point.y
+                    )));
+                }
+                ClearancePolicy::Repair => {
+                    let options = RepairOptions { required_clearance: REQUIRED_CLEARANCE, tolerance, max_rounds: REPAIR_ROUNDS };
+                    let repaired = repair(&query.waypoints, &query.timing, &query.end, query.duplicates, &field, &options)?;
+                    tracing::debug!(rounds = repaired.rounds, added = repaired.added_waypoints, "clearance repaired");
+                    (
+                        repaired.timed.curve,
+                        Some(repaired.clearance.min_clearance),
+                        Some(before.min_clearance),
+                        repaired.added_waypoints,
+                    )
+                }
+            }
+        }
+    };
+    let samples = curve.sample(query.sample_period, max_samples)?;
+    let p = peaks(&curve, None);
+    let summary = Summary {
+        duration: curve.t_end() - curve.t_start(),
+        length: curve.arc_length(),
+        max_speed: p.speed.attained,
+        max_turn_rate: p.turn_rate.attained,
+        max_acceleration: p.acceleration.attained,
+        min_clearance: min_clear,
+    };
+    Ok(Generated { curve, samples, summary, repair_knots, unrepaired_min_clearance: unrepaired })
+}
+
+/// Samples an analytic reference curve and summarises it. The summary's maxima come from
+/// the samples and a grid ten times finer (at most every 10 ms); the length integrates the
+/// speed on that grid by Simpson's rule.
+pub fn reference(curve: &dyn Curve, sample_period: Real, max_samples: usize) -> Result<(Vec<Sample>, Summary), NavigatorError> {
+    let samples = curve.sample(sample_period, max_samples)?;
+    let (t0, t1) = curve.t_range();
+    let fine = (sample_period / 10.0).min(0.01);
+    let steps = (((t1 - t0) / fine).ceil() as usize).clamp(2, 10_000_000);
+    let steps = steps + steps % 2;
+    let h = (t1 - t0) / steps as Real;
+    let (mut length, mut max_v, mut max_w, mut max_a) = (0.0, 0.0_f64, 0.0_f64, 0.0_f64);
+    for k in 0..=steps {
+        let s = curve.eval(t0 + h * k as Real);
+        let weight = if k == 0 || k == steps { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 };
+        length += weight * s.v;
+        max_v = max_v.max(s.v);
+        max_w = max_w.max(s.omega.abs());
+        max_a = max_a.max(s.ddx.hypot(s.ddy));
+    }
+    let summary = Summary {
+        duration: t1 - t0,
+        length: length * h / 3.0,
+        max_speed: max_v,
+        max_turn_rate: max_w,
+        max_acceleration: max_a,
+        min_clearance: None,
+    };
+    Ok((samples, summary))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rumbo_curve::{Circle, Limits, Spacing};
+    use rumbo_geometry::{Footprint, Polygon, WorkspaceMap};
+
+    fn p(x: f64, y: f64) -> Point2 {
+        Point2::new(x, y)
+    }
+
+    /// The AmigoBot's planning footprint (DESIGN.md section 5): the square of half-side
+    /// 0.18 m that bounds it at every heading, plus a 5 cm margin.
+    fn amigo_footprint() -> Footprint {
+        Footprint::polygon(Polygon::rectangle(-0.18, -0.18, 0.18, 0.18).unwrap()).with_margin(0.05)
+    }
+
+    /// The thesis's E3 map (DESIGN.md section 5) grown by the AmigoBot's footprint.
+    fn e3_space() -> FreeSpace {
+        let tri = |v: [(f64, f64); 3]| Polygon::new_validated(v.iter().map(|&(x, y)| p(x, y)).collect()).unwrap();
+        let map = WorkspaceMap {
+            bounds: Polygon::rectangle(-2.0, -2.0, 2.0, 2.0).unwrap(),
+            obstacles: vec![
+                ("a".into(), tri([(0.35, -0.30), (0.70, 0.05), (0.30, 0.25)])),
+                ("b".into(), tri([(-0.55, -0.20), (-0.15, -0.25), (-0.35, 0.30)])),
+            ],
+        };
+        FreeSpace::build(&map, &amigo_footprint()).unwrap()
+    }
+
+    /// The shortest path on E3 with the square footprint, from the geometry crate.
+    fn e3_path() -> Vec<Point2> {
+        let tri = |v: [(f64, f64); 3]| Polygon::new_validated(v.iter().map(|&(x, y)| p(x, y)).collect()).unwrap();
+        let map = WorkspaceMap {
+            bounds: Polygon::rectangle(-2.0, -2.0, 2.0, 2.0).unwrap(),
+            obstacles: vec![
+                ("a".into(), tri([(0.35, -0.30), (0.70, 0.05), (0.30, 0.25)])),
+                ("b".into(), tri([(-0.55, -0.20), (-0.15, -0.25), (-0.35, 0.30)])),
+            ],
+        };
+        let cs = rumbo_geometry::ConfigSpace::build(&map, &amigo_footprint()).unwrap();
+        match cs.plan(p(1.2, 0.0), p(-1.0, 0.0), rumbo_geometry::Algorithm::AStar).unwrap() {
+            rumbo_geometry::PlanOutcome::Found { waypoints, .. } => waypoints,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// E3 with MATLAB's not-a-knot `spline` (what the thesis ran) over 20 s, knots by chord
+    /// length.
+    fn query(policy: ClearancePolicy) -> GenerateQuery {
+        GenerateQuery {
+            waypoints: e3_path(),
+            timing: Timing::Duration { duration: 20.0, spacing: Spacing::ChordLength },
+            end: EndCondition::NotAKnot,
+            duplicates: Duplicates::Reject,
+            sample_period: 0.1,
+            clearance: Some(ClearanceCheck { space: e3_space(), policy }),
+        }
+    }
+
+    /// The demonstration on the E3 map: the plain spline through the visibility
+    /// path's vertices cuts into a grown triangle; the repaired one is clear.
+    #[test]
+    fn e3_plain_spline_cuts_in_and_the_repaired_one_is_clear() {
+        let reported = generate(&query(ClearancePolicy::Report), 1_000_000, 1e-5).unwrap();
+        let plain = reported.summary.min_clearance.unwrap();
+        let repaired = generate(&query(ClearancePolicy::Repair), 1_000_000, 1e-5).unwrap();
+        let fixed = repaired.summary.min_clearance.unwrap();
+        println!("E3: plain spline clearance {plain:.5} m, repaired {fixed:.6} m with {} added knots", repaired.repair_knots);
+        assert!(plain < -1e-3, "the plain spline should cut in: {plain}");
+        assert!(fixed >= REQUIRED_CLEARANCE, "repaired clearance {fixed}");
+        assert!(repaired.repair_knots > 0);
+        assert_eq!(repaired.unrepaired_min_clearance, Some(plain));
+        // Independent check on dense samples of the repaired curve.
+        let space = e3_space();
+        let worst = repaired.curve.sample(0.001, 100_000).unwrap().iter().map(|s| space.signed_distance(s.position())).fold(f64::INFINITY, f64::min);
+        assert!(worst >= -2e-6, "dense samples of the repaired curve reach {worst}");
+        let err = generate(&query(ClearancePolicy::Reject), 1_000_000, 1e-5).err().expect("rejected");
+        assert!(matches!(err, NavigatorError::NotClear(_)), "{err}");
+
+        // rumbo's defaults (clamped ends, chord-length knots) on the same path.
+        let mut ours = query(ClearancePolicy::Report);
+        ours.timing = Timing::Duration { duration: 20.0, spacing: Spacing::ChordLength };
+        ours.end = EndCondition::at_rest();
+        let ours = generate(&ours, 1_000_000, 1e-5).unwrap().summary.min_clearance.unwrap();
+        println!("E3: rumbo's clamped chord-length spline clearance {ours:.6} m");
+    }
+
+    #[test]
+    fn limits_time_the_curve_and_samples_end_exactly() {
+        let mut q = query(ClearancePolicy::Repair);
+        q.end = EndCondition::at_rest();
+        q.timing = Timing::Limits {
+            limits: Limits { v_max: Some(0.3), a_max: Some(0.3), omega_max: Some(0.87), ..Limits::default() },
+            spacing: Spacing::ChordLength,
+        };
+        let g = generate(&q, 1_000_000, 1e-4).unwrap();
+        assert!(g.summary.max_speed <= 0.3 + 1e-9 && g.summary.max_turn_rate <= 0.87 + 1e-9, "{:?}", g.summary);
+        assert!(g.summary.max_acceleration <= 0.3 + 1e-9);
+        let last = g.samples.last().unwrap();
+        assert_eq!(last.t, g.summary.duration);
+        assert!(last.v.abs() < 1e-9 && g.samples[0].v.abs() < 1e-9, "clamped: starts and ends at rest");
+        assert!(g.samples.iter().all(|s| s.theta.is_finite() && s.omega.is_finite()));
+    }
+
+    #[test]
+    fn a_circle_reference_has_exact_figures() {
+        let c = Circle { center: p(0.0, 0.0), radius: 1.0, angular_speed: 0.5, phase: 0.0, duration: 10.0 }
+            .validated()
+            .unwrap();
+        let (samples, summary) = reference(&c, 0.1, 1000).unwrap();
+        assert_eq!(samples.len(), 101);
+        assert!((summary.length - 5.0).abs() < 1e-9, "{}", summary.length);
+        assert!((summary.max_speed - 0.5).abs() < 1e-12);
+        assert!((summary.max_turn_rate - 0.5).abs() < 1e-12);
+    }
+}
