@@ -21,7 +21,10 @@ fn client(channel: Channel) -> Client {
 }
 
 async fn probe(channel: Channel) -> Result<(), tonic::Status> {
-    client(channel).list_maps(pb::ListMapsRequest {}).await.map(drop)
+    client(channel)
+        .list_maps(pb::ListMapsRequest {})
+        .await
+        .map(drop)
 }
 
 fn v(x: f64, y: f64) -> common::Vec2 {
@@ -29,11 +32,16 @@ fn v(x: f64, y: f64) -> common::Vec2 {
 }
 
 fn poly(points: &[(f64, f64)]) -> common::Polygon {
-    common::Polygon { points: points.iter().map(|&(x, y)| v(x, y)).collect() }
+    common::Polygon {
+        points: points.iter().map(|&(x, y)| v(x, y)).collect(),
+    }
 }
 
 fn obstacle(id: &str, points: &[(f64, f64)]) -> common::Obstacle {
-    common::Obstacle { id: id.into(), polygon: Some(poly(points)) }
+    common::Obstacle {
+        id: id.into(),
+        polygon: Some(poly(points)),
+    }
 }
 
 fn square_bounds(h: f64) -> common::Polygon {
@@ -45,7 +53,10 @@ async fn planner_in(dir: &std::path::Path) -> Server {
     Server::start_with(
         BIN,
         StartOptions {
-            config_toml: Some(format!("[planner]\ndata_dir = {:?}\n", dir.display().to_string())),
+            config_toml: Some(format!(
+                "[planner]\ndata_dir = {:?}\n",
+                dir.display().to_string()
+            )),
             ..Default::default()
         },
     )
@@ -66,7 +77,19 @@ async fn health_and_reflection() {
     let dir = tempfile::tempdir().unwrap();
     let server = planner_in(dir.path()).await;
     assert_serving(&server, SERVICE_NAME).await;
-    assert_reflection(&server, SERVICE_NAME, &["PutMap", "GetMap", "ListMaps", "DeleteMap", "Plan", "Navigate"]).await;
+    assert_reflection(
+        &server,
+        SERVICE_NAME,
+        &[
+            "PutMap",
+            "GetMap",
+            "ListMaps",
+            "DeleteMap",
+            "Plan",
+            "Navigate",
+        ],
+    )
+    .await;
 }
 
 #[tokio::test]
@@ -75,27 +98,76 @@ async fn maps_are_stored_versioned_listed_and_deleted() {
     let server = planner_in(dir.path()).await;
     let mut c = client(server.channel());
     let thesis = bench_map("thesis").map;
-    let first = c.put_map(pb::PutMapRequest { map: Some(thesis.clone()) }).await.unwrap().into_inner().info.unwrap();
-    assert_eq!((first.id.as_str(), first.obstacle_count, first.vertex_count), ("thesis", 2, 6));
-    let second = c.put_map(pb::PutMapRequest { map: Some(thesis.clone()) }).await.unwrap().into_inner().info.unwrap();
-    assert!(second.version > first.version, "version changes on every put");
+    let first = c
+        .put_map(pb::PutMapRequest {
+            map: Some(thesis.clone()),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .info
+        .unwrap();
+    assert_eq!(
+        (first.id.as_str(), first.obstacle_count, first.vertex_count),
+        ("thesis", 2, 6)
+    );
+    let second = c
+        .put_map(pb::PutMapRequest {
+            map: Some(thesis.clone()),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .info
+        .unwrap();
+    assert!(
+        second.version > first.version,
+        "version changes on every put"
+    );
 
-    let got = c.get_map(pb::GetMapRequest { map_id: "thesis".into() }).await.unwrap().into_inner();
+    let got = c
+        .get_map(pb::GetMapRequest {
+            map_id: "thesis".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
     assert_eq!(got.info.unwrap().version, second.version);
     assert_eq!(got.map.unwrap().obstacles.len(), 2);
 
     let mut other = bench_map("random_10").map;
     other.id = "r10".into();
-    c.put_map(pb::PutMapRequest { map: Some(other) }).await.unwrap();
-    let list = c.list_maps(pb::ListMapsRequest {}).await.unwrap().into_inner().maps;
+    c.put_map(pb::PutMapRequest { map: Some(other) })
+        .await
+        .unwrap();
+    let list = c
+        .list_maps(pb::ListMapsRequest {})
+        .await
+        .unwrap()
+        .into_inner()
+        .maps;
     let ids: Vec<&str> = list.iter().map(|m| m.id.as_str()).collect();
     assert_eq!(ids, ["r10", "thesis"]);
 
-    c.delete_map(pb::DeleteMapRequest { map_id: "r10".into() }).await.unwrap();
+    c.delete_map(pb::DeleteMapRequest {
+        map_id: "r10".into(),
+    })
+    .await
+    .unwrap();
     for status in [
-        c.get_map(pb::GetMapRequest { map_id: "r10".into() }).await.unwrap_err(),
-        c.delete_map(pb::DeleteMapRequest { map_id: "r10".into() }).await.unwrap_err(),
-        c.plan(plan_on("r10", v(1.0, 1.0), v(2.0, 2.0))).await.unwrap_err(),
+        c.get_map(pb::GetMapRequest {
+            map_id: "r10".into(),
+        })
+        .await
+        .unwrap_err(),
+        c.delete_map(pb::DeleteMapRequest {
+            map_id: "r10".into(),
+        })
+        .await
+        .unwrap_err(),
+        c.plan(plan_on("r10", v(1.0, 1.0), v(2.0, 2.0)))
+            .await
+            .unwrap_err(),
     ] {
         assert_eq!(status.code(), Code::NotFound, "{status}");
         assert!(status.message().contains("r10"), "{status}");
@@ -111,16 +183,38 @@ async fn normalises_clockwise_and_redundant_vertices() {
         id: "cw".into(),
         bounds: Some(square_bounds(2.0)),
         // Clockwise, with a repeated and a collinear vertex.
-        obstacles: vec![obstacle("box", &[(0.0, 0.0), (0.0, 0.5), (0.0, 0.5), (0.5, 0.5), (0.5, 0.25), (0.5, 0.0)])],
+        obstacles: vec![obstacle(
+            "box",
+            &[
+                (0.0, 0.0),
+                (0.0, 0.5),
+                (0.0, 0.5),
+                (0.5, 0.5),
+                (0.5, 0.25),
+                (0.5, 0.0),
+            ],
+        )],
     };
-    c.put_map(pb::PutMapRequest { map: Some(map) }).await.unwrap();
-    let stored = c.get_map(pb::GetMapRequest { map_id: "cw".into() }).await.unwrap().into_inner().map.unwrap();
+    c.put_map(pb::PutMapRequest { map: Some(map) })
+        .await
+        .unwrap();
+    let stored = c
+        .get_map(pb::GetMapRequest {
+            map_id: "cw".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .map
+        .unwrap();
     let pts = &stored.obstacles[0].polygon.as_ref().unwrap().points;
     assert_eq!(pts.len(), 4, "{pts:?}");
-    let area2: f64 = (0..pts.len()).map(|i| {
-        let (a, b) = (&pts[i], &pts[(i + 1) % pts.len()]);
-        a.x * b.y - b.x * a.y
-    }).sum();
+    let area2: f64 = (0..pts.len())
+        .map(|i| {
+            let (a, b) = (&pts[i], &pts[(i + 1) % pts.len()]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum();
     assert!(area2 > 0.0, "stored counter-clockwise");
 }
 
@@ -130,7 +224,11 @@ async fn every_validation_error_names_its_field() {
     let server = planner_in(dir.path()).await;
     let mut c = client(server.channel());
     let thesis = bench_map("thesis");
-    c.put_map(pb::PutMapRequest { map: Some(thesis.map.clone()) }).await.unwrap();
+    c.put_map(pb::PutMapRequest {
+        map: Some(thesis.map.clone()),
+    })
+    .await
+    .unwrap();
 
     let with = |f: &dyn Fn(&mut common::Map)| {
         let mut m = thesis.map.clone();
@@ -141,18 +239,50 @@ async fn every_validation_error_names_its_field() {
         (pb::PutMapRequest { map: None }, &["map", "required"]),
         (with(&|m| m.id = "a/b".into()), &["map.id", "a/b"]),
         (with(&|m| m.id = String::new()), &["map.id"]),
-        (with(&|m| m.bounds = Some(poly(&[(0.0, 0.0), (1.0, 0.0)]))), &["map.bounds", "fewer than 3"]),
-        (with(&|m| m.bounds = Some(poly(&[(-2.0, -2.0), (2.0, -2.0), (0.0, 0.0), (2.0, 2.0), (-2.0, 2.0)]))), &["map.bounds", "not convex"]),
-        (with(&|m| m.obstacles[1] = obstacle("bow", &[(0.0, 0.0), (1.0, 1.0), (1.0, 0.0), (0.0, 1.0)])), &["map.obstacles[1].polygon", "\"bow\"", "cross"]),
-        (with(&|m| m.obstacles[0].polygon.as_mut().unwrap().points[1].x = f64::NAN), &["map.obstacles[0].polygon", "not finite"]),
-        (with(&|m| m.obstacles[1].id = m.obstacles[0].id.clone()), &["map.obstacles[1].id", "earlier obstacle"]),
-        (with(&|m| m.obstacles[0].polygon.as_mut().unwrap().points.truncate(2)), &["map.obstacles[0].polygon", "fewer than 3"]),
+        (
+            with(&|m| m.bounds = Some(poly(&[(0.0, 0.0), (1.0, 0.0)]))),
+            &["map.bounds", "fewer than 3"],
+        ),
+        (
+            with(&|m| {
+                m.bounds = Some(poly(&[
+                    (-2.0, -2.0),
+                    (2.0, -2.0),
+                    (0.0, 0.0),
+                    (2.0, 2.0),
+                    (-2.0, 2.0),
+                ]))
+            }),
+            &["map.bounds", "not convex"],
+        ),
+        (
+            with(&|m| {
+                m.obstacles[1] = obstacle("bow", &[(0.0, 0.0), (1.0, 1.0), (1.0, 0.0), (0.0, 1.0)])
+            }),
+            &["map.obstacles[1].polygon", "\"bow\"", "cross"],
+        ),
+        (
+            with(&|m| m.obstacles[0].polygon.as_mut().unwrap().points[1].x = f64::NAN),
+            &["map.obstacles[0].polygon", "not finite"],
+        ),
+        (
+            with(&|m| m.obstacles[1].id = m.obstacles[0].id.clone()),
+            &["map.obstacles[1].id", "earlier obstacle"],
+        ),
+        (
+            with(&|m| m.obstacles[0].polygon.as_mut().unwrap().points.truncate(2)),
+            &["map.obstacles[0].polygon", "fewer than 3"],
+        ),
     ];
     for (request, needles) in bad_maps {
         let status = c.put_map(request).await.unwrap_err();
         assert_eq!(status.code(), Code::InvalidArgument, "{status}");
         for needle in needles {
-            assert!(status.message().contains(needle), "{:?} lacks {needle:?}", status.message());
+            assert!(
+                status.message().contains(needle),
+                "{:?} lacks {needle:?}",
+                status.message()
+            );
         }
     }
 
@@ -165,29 +295,58 @@ async fn every_validation_error_names_its_field() {
     let bad_plans: Vec<(pb::PlanRequest, &[&str])> = vec![
         (plan_with(&|r| r.map_source = None), &["map_source"]),
         (plan_with(&|r| r.start = None), &["start", "required"]),
-        (plan_with(&|r| r.goal = Some(v(f64::INFINITY, 0.0))), &["goal", "not finite"]),
-        (plan_with(&|r| r.goal = Some(v(0.45, 0.0))), &["goal", "inside", "o0"]),
-        (plan_with(&|r| r.start = Some(v(5.0, 0.0))), &["start", "outside the bounds"]),
+        (
+            plan_with(&|r| r.goal = Some(v(f64::INFINITY, 0.0))),
+            &["goal", "not finite"],
+        ),
+        (
+            plan_with(&|r| r.goal = Some(v(0.45, 0.0))),
+            &["goal", "inside", "o0"],
+        ),
+        (
+            plan_with(&|r| r.start = Some(v(5.0, 0.0))),
+            &["start", "outside the bounds"],
+        ),
         (plan_with(&|r| r.algorithm = 42), &["algorithm", "42"]),
         (
-            plan_with(&|r| r.footprint = Some(common::Footprint { shape: Some(common::footprint::Shape::Radius(-1.0)), margin: 0.0 })),
+            plan_with(&|r| {
+                r.footprint = Some(common::Footprint {
+                    shape: Some(common::footprint::Shape::Radius(-1.0)),
+                    margin: 0.0,
+                })
+            }),
             &["footprint.radius", "-1"],
         ),
         (
-            plan_with(&|r| r.footprint = Some(common::Footprint { shape: None, margin: f64::NAN })),
+            plan_with(&|r| {
+                r.footprint = Some(common::Footprint {
+                    shape: None,
+                    margin: f64::NAN,
+                })
+            }),
             &["footprint.margin", "NaN"],
         ),
         (
             plan_with(&|r| {
                 r.footprint = Some(common::Footprint {
-                    shape: Some(common::footprint::Shape::Polygon(poly(&[(0.0, 0.0), (1.0, 0.0), (0.2, 0.2), (0.0, 1.0)]))),
+                    shape: Some(common::footprint::Shape::Polygon(poly(&[
+                        (0.0, 0.0),
+                        (1.0, 0.0),
+                        (0.2, 0.2),
+                        (0.0, 1.0),
+                    ]))),
                     margin: 0.0,
                 })
             }),
             &["footprint.polygon", "not convex"],
         ),
         (
-            plan_with(&|r| r.footprint = Some(common::Footprint { shape: Some(common::footprint::Shape::Radius(3.0)), margin: 0.0 })),
+            plan_with(&|r| {
+                r.footprint = Some(common::Footprint {
+                    shape: Some(common::footprint::Shape::Radius(3.0)),
+                    margin: 0.0,
+                })
+            }),
             &["footprint", "does not fit"],
         ),
         (
@@ -201,9 +360,17 @@ async fn every_validation_error_names_its_field() {
     ];
     for (request, needles) in bad_plans {
         let status = c.plan(request.clone()).await.unwrap_err();
-        assert_eq!(status.code(), Code::InvalidArgument, "{request:?}: {status}");
+        assert_eq!(
+            status.code(),
+            Code::InvalidArgument,
+            "{request:?}: {status}"
+        );
         for needle in needles {
-            assert!(status.message().contains(needle), "{:?} lacks {needle:?}", status.message());
+            assert!(
+                status.message().contains(needle),
+                "{:?} lacks {needle:?}",
+                status.message()
+            );
         }
     }
     // The server is still fine after all that.
@@ -232,14 +399,37 @@ async fn plans_the_thesis_map_with_both_algorithms_and_the_graph() {
             .into_inner();
         assert_eq!(reply.outcome(), pb::PlanOutcome::Found);
         let path = reply.path.unwrap();
-        assert!((path.length - THESIS_LENGTH).abs() < 1e-12 * THESIS_LENGTH, "{}", path.length);
+        assert!(
+            (path.length - THESIS_LENGTH).abs() < 1e-12 * THESIS_LENGTH,
+            "{}",
+            path.length
+        );
         let xs: Vec<(f64, f64)> = path.waypoints.iter().map(|p| (p.x, p.y)).collect();
-        assert_eq!(xs, [(1.2, 0.0), (0.35, -0.3), (-0.15, -0.25), (-0.55, -0.2), (-1.0, 0.0)]);
+        assert_eq!(
+            xs,
+            [
+                (1.2, 0.0),
+                (0.35, -0.3),
+                (-0.15, -0.25),
+                (-0.55, -0.2),
+                (-1.0, 0.0)
+            ]
+        );
         let stats = reply.stats.unwrap();
         let graph = reply.graph.unwrap();
-        assert_eq!(graph.nodes.len() as u32, stats.nodes + 2, "grown vertices, then start and goal");
+        assert_eq!(
+            graph.nodes.len() as u32,
+            stats.nodes + 2,
+            "grown vertices, then start and goal"
+        );
         assert!(graph.edges.len() as u32 >= stats.edges);
-        assert!(graph.edges.iter().all(|e| (e.from_node as usize) < graph.nodes.len() && (e.to_node as usize) < graph.nodes.len()));
+        assert!(
+            graph
+                .edges
+                .iter()
+                .all(|e| (e.from_node as usize) < graph.nodes.len()
+                    && (e.to_node as usize) < graph.nodes.len())
+        );
         assert_eq!(reply.inflated_obstacles.len(), 2);
         assert_eq!(reply.map_version, 0, "inline map");
         assert!(stats.expanded > 0);
@@ -253,7 +443,12 @@ async fn a_footprint_grows_the_obstacles() {
     let mut c = client(server.channel());
     let thesis = bench_map("thesis");
     let square = common::Footprint {
-        shape: Some(common::footprint::Shape::Polygon(poly(&[(-0.18, -0.18), (0.18, -0.18), (0.18, 0.18), (-0.18, 0.18)]))),
+        shape: Some(common::footprint::Shape::Polygon(poly(&[
+            (-0.18, -0.18),
+            (0.18, -0.18),
+            (0.18, 0.18),
+            (-0.18, 0.18),
+        ]))),
         margin: 0.0,
     };
     let reply = c
@@ -274,9 +469,16 @@ async fn a_footprint_grows_the_obstacles() {
         assert!((4..=7).contains(&n), "{n}");
     }
     let length = reply.path.unwrap().length;
-    assert!(length > THESIS_LENGTH, "a larger robot takes a longer path: {length}");
+    assert!(
+        length > THESIS_LENGTH,
+        "a larger robot takes a longer path: {length}"
+    );
     let free = reply.free_bounds.unwrap();
-    assert!(free.points.iter().all(|p| p.x.abs() <= 2.0 - 0.18 + 1e-12 && p.y.abs() <= 2.0 - 0.18 + 1e-12));
+    assert!(
+        free.points
+            .iter()
+            .all(|p| p.x.abs() <= 2.0 - 0.18 + 1e-12 && p.y.abs() <= 2.0 - 0.18 + 1e-12)
+    );
 }
 
 #[tokio::test]
@@ -316,9 +518,21 @@ async fn a_repeated_plan_hits_the_cache() {
     let server = planner_in(dir.path()).await;
     let mut c = client(server.channel());
     let map = bench_map("random_50");
-    c.put_map(pb::PutMapRequest { map: Some(map.map.clone()) }).await.unwrap();
-    let first = c.plan(plan_on("random_50", map.start, map.goal)).await.unwrap().into_inner();
-    let second = c.plan(plan_on("random_50", map.start, map.goal)).await.unwrap().into_inner();
+    c.put_map(pb::PutMapRequest {
+        map: Some(map.map.clone()),
+    })
+    .await
+    .unwrap();
+    let first = c
+        .plan(plan_on("random_50", map.start, map.goal))
+        .await
+        .unwrap()
+        .into_inner();
+    let second = c
+        .plan(plan_on("random_50", map.start, map.goal))
+        .await
+        .unwrap()
+        .into_inner();
     let (s1, s2) = (first.stats.unwrap(), second.stats.unwrap());
     assert!(!s1.cache_hit && s1.build_time > 0.0);
     assert!(s2.cache_hit, "second plan on a stored map reuses the graph");
@@ -327,11 +541,30 @@ async fn a_repeated_plan_hits_the_cache() {
     assert!((l - 89.78225471378695).abs() < 1e-9 * l, "{l}");
     // A different footprint is a different configuration space.
     let mut other = plan_on("random_50", map.start, map.goal);
-    other.footprint = Some(common::Footprint { shape: Some(common::footprint::Shape::Radius(0.1)), margin: 0.0 });
-    assert!(!c.plan(other).await.unwrap().into_inner().stats.unwrap().cache_hit);
+    other.footprint = Some(common::Footprint {
+        shape: Some(common::footprint::Shape::Radius(0.1)),
+        margin: 0.0,
+    });
+    assert!(
+        !c.plan(other)
+            .await
+            .unwrap()
+            .into_inner()
+            .stats
+            .unwrap()
+            .cache_hit
+    );
     // A new version of the map is too.
-    c.put_map(pb::PutMapRequest { map: Some(map.map.clone()) }).await.unwrap();
-    let third = c.plan(plan_on("random_50", map.start, map.goal)).await.unwrap().into_inner();
+    c.put_map(pb::PutMapRequest {
+        map: Some(map.map.clone()),
+    })
+    .await
+    .unwrap();
+    let third = c
+        .plan(plan_on("random_50", map.start, map.goal))
+        .await
+        .unwrap()
+        .into_inner();
     assert!(!third.stats.unwrap().cache_hit);
 }
 
@@ -342,16 +575,45 @@ async fn maps_survive_a_restart() {
     let version = {
         let server = planner_in(dir.path()).await;
         let mut c = client(server.channel());
-        c.put_map(pb::PutMapRequest { map: Some(thesis.map.clone()) }).await.unwrap().into_inner().info.unwrap().version
+        c.put_map(pb::PutMapRequest {
+            map: Some(thesis.map.clone()),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .info
+        .unwrap()
+        .version
     };
     let server = planner_in(dir.path()).await;
     let mut c = client(server.channel());
-    let got = c.get_map(pb::GetMapRequest { map_id: "thesis".into() }).await.unwrap().into_inner();
+    let got = c
+        .get_map(pb::GetMapRequest {
+            map_id: "thesis".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
     assert_eq!(got.info.unwrap().version, version);
-    let reply = c.plan(plan_on("thesis", thesis.start, thesis.goal)).await.unwrap().into_inner();
+    let reply = c
+        .plan(plan_on("thesis", thesis.start, thesis.goal))
+        .await
+        .unwrap()
+        .into_inner();
     assert!((reply.path.unwrap().length - THESIS_LENGTH).abs() < 1e-12);
-    let again = c.put_map(pb::PutMapRequest { map: Some(thesis.map) }).await.unwrap().into_inner().info.unwrap();
-    assert!(again.version > version, "versions keep increasing after a restart");
+    let again = c
+        .put_map(pb::PutMapRequest {
+            map: Some(thesis.map),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .info
+        .unwrap();
+    assert!(
+        again.version > version,
+        "versions keep increasing after a restart"
+    );
 }
 
 #[tokio::test]
@@ -371,8 +633,15 @@ async fn a_deadline_shorter_than_the_work_is_exceeded() {
     // Without tonic's client-side timer: the answer must come from the server, on time.
     let (raw, origin) = raw_channel(server.address());
     let started = std::time::Instant::now();
-    let status = pb::planner_service_client::PlannerServiceClient::with_origin(raw, origin).plan(request).await.unwrap_err();
-    assert!(started.elapsed() < Duration::from_secs(1), "answered after {:?}", started.elapsed());
+    let status = pb::planner_service_client::PlannerServiceClient::with_origin(raw, origin)
+        .plan(request)
+        .await
+        .unwrap_err();
+    assert!(
+        started.elapsed() < Duration::from_secs(1),
+        "answered after {:?}",
+        started.elapsed()
+    );
     assert_eq!(status.code(), Code::DeadlineExceeded, "{status}");
     // The server keeps answering.
     probe(server.channel()).await.unwrap();
@@ -382,7 +651,10 @@ async fn a_deadline_shorter_than_the_work_is_exceeded() {
 async fn navigate_is_not_implemented_yet() {
     let dir = tempfile::tempdir().unwrap();
     let server = planner_in(dir.path()).await;
-    let status = client(server.channel()).navigate(pb::NavigateRequest::default()).await.unwrap_err();
+    let status = client(server.channel())
+        .navigate(pb::NavigateRequest::default())
+        .await
+        .unwrap_err();
     assert_not_yet(status);
 }
 

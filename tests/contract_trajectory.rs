@@ -15,7 +15,10 @@ fn client(channel: Channel) -> pb::trajectory_service_client::TrajectoryServiceC
 }
 
 async fn probe(channel: Channel) -> Result<(), tonic::Status> {
-    client(channel).reference(pb::ReferenceRequest::default()).await.map(drop)
+    client(channel)
+        .reference(pb::ReferenceRequest::default())
+        .await
+        .map(drop)
 }
 
 fn v(x: f64, y: f64) -> common::Vec2 {
@@ -24,7 +27,13 @@ fn v(x: f64, y: f64) -> common::Vec2 {
 
 /// The thesis map's point-robot shortest path.
 fn thesis_path() -> Vec<common::Vec2> {
-    vec![v(1.2, 0.0), v(0.35, -0.3), v(-0.15, -0.25), v(-0.55, -0.2), v(-1.0, 0.0)]
+    vec![
+        v(1.2, 0.0),
+        v(0.35, -0.3),
+        v(-0.15, -0.25),
+        v(-0.55, -0.2),
+        v(-1.0, 0.0),
+    ]
 }
 
 fn generate(waypoints: Vec<common::Vec2>, duration: f64) -> pb::GenerateRequest {
@@ -45,17 +54,32 @@ async fn health_and_reflection() {
 #[tokio::test]
 async fn generates_a_clamped_trajectory_through_the_waypoints() {
     let server = Server::start(BIN).await;
-    let reply = client(server.channel()).generate(generate(thesis_path(), 20.0)).await.unwrap().into_inner();
+    let reply = client(server.channel())
+        .generate(generate(thesis_path(), 20.0))
+        .await
+        .unwrap()
+        .into_inner();
     let t = reply.trajectory.unwrap();
     let summary = t.summary.unwrap();
     assert!((summary.duration - 20.0).abs() < 1e-12);
-    assert_eq!(t.samples.len(), 201, "0.1 s default period, last sample at the end");
-    assert_eq!(t.segments.len(), 4, "one segment per interval between knots");
+    assert_eq!(
+        t.samples.len(),
+        201,
+        "0.1 s default period, last sample at the end"
+    );
+    assert_eq!(
+        t.segments.len(),
+        4,
+        "one segment per interval between knots"
+    );
     let first = &t.samples[0];
     let last = t.samples.last().unwrap();
     assert!((first.x - 1.2).abs() < 1e-12 && first.y.abs() < 1e-12);
     assert!((last.x + 1.0).abs() < 1e-12 && (last.t - 20.0).abs() < 1e-12);
-    assert!(first.v.abs() < 1e-12 && last.v.abs() < 1e-12, "clamped: at rest at both ends");
+    assert!(
+        first.v.abs() < 1e-12 && last.v.abs() < 1e-12,
+        "clamped: at rest at both ends"
+    );
     for s in &t.segments {
         assert_eq!((s.cx.len(), s.cy.len()), (4, 4));
     }
@@ -92,11 +116,29 @@ async fn limits_give_the_shortest_duration_that_respects_them() {
         sample_period: 0.01,
         ..Default::default()
     };
-    let t = client(server.channel()).generate(request).await.unwrap().into_inner().trajectory.unwrap();
+    let t = client(server.channel())
+        .generate(request)
+        .await
+        .unwrap()
+        .into_inner()
+        .trajectory
+        .unwrap();
     let s = t.summary.unwrap();
-    assert!(s.max_speed <= 0.3 + 1e-9 && s.max_turn_rate <= 0.87 + 1e-9 && s.max_acceleration <= 0.3 + 1e-9, "{s:?}");
-    let binding = [s.max_speed / 0.3, s.max_turn_rate / 0.87, (s.max_acceleration / 0.3).sqrt()];
-    assert!(binding.iter().any(|r| *r > 0.999), "some limit is reached (shortest duration): {binding:?}");
+    assert!(
+        s.max_speed <= 0.3 + 1e-9
+            && s.max_turn_rate <= 0.87 + 1e-9
+            && s.max_acceleration <= 0.3 + 1e-9,
+        "{s:?}"
+    );
+    let binding = [
+        s.max_speed / 0.3,
+        s.max_turn_rate / 0.87,
+        (s.max_acceleration / 0.3).sqrt(),
+    ];
+    assert!(
+        binding.iter().any(|r| *r > 0.999),
+        "some limit is reached (shortest duration): {binding:?}"
+    );
     for x in &t.samples {
         assert!(x.v <= 0.3 + 1e-9 && x.omega.abs() <= 0.87 + 1e-9);
         let wheels = [(x.v + 0.09 * x.omega) / 0.05, (x.v - 0.09 * x.omega) / 0.05];
@@ -113,21 +155,30 @@ async fn clearance_is_checked_and_repaired_on_a_map() {
     let planner = Server::start("rumbo-planner").await;
     let footprint = common::Footprint {
         shape: Some(common::footprint::Shape::Polygon(common::Polygon {
-            points: vec![v(-0.18, -0.18), v(0.18, -0.18), v(0.18, 0.18), v(-0.18, 0.18)],
+            points: vec![
+                v(-0.18, -0.18),
+                v(0.18, -0.18),
+                v(0.18, 0.18),
+                v(-0.18, 0.18),
+            ],
         })),
         margin: 0.05,
     };
-    let plan = rumbo_proto::planner::v1::planner_service_client::PlannerServiceClient::new(planner.channel())
-        .plan(rumbo_proto::planner::v1::PlanRequest {
-            map_source: Some(rumbo_proto::planner::v1::plan_request::MapSource::Map(map.clone())),
-            start: Some(v(1.2, 0.0)),
-            goal: Some(v(-1.0, 0.0)),
-            footprint: Some(footprint.clone()),
-            ..Default::default()
-        })
-        .await
-        .unwrap()
-        .into_inner();
+    let plan = rumbo_proto::planner::v1::planner_service_client::PlannerServiceClient::new(
+        planner.channel(),
+    )
+    .plan(rumbo_proto::planner::v1::PlanRequest {
+        map_source: Some(rumbo_proto::planner::v1::plan_request::MapSource::Map(
+            map.clone(),
+        )),
+        start: Some(v(1.2, 0.0)),
+        goal: Some(v(-1.0, 0.0)),
+        footprint: Some(footprint.clone()),
+        ..Default::default()
+    })
+    .await
+    .unwrap()
+    .into_inner();
     let path = plan.path.unwrap().waypoints;
     let request = |policy: pb::ClearancePolicy| pb::GenerateRequest {
         waypoints: path.clone(),
@@ -139,17 +190,44 @@ async fn clearance_is_checked_and_repaired_on_a_map() {
         ..Default::default()
     };
     let mut c = client(server.channel());
-    let reported = c.generate(request(pb::ClearancePolicy::Report)).await.unwrap().into_inner();
-    let plain = reported.trajectory.unwrap().summary.unwrap().min_clearance.unwrap();
+    let reported = c
+        .generate(request(pb::ClearancePolicy::Report))
+        .await
+        .unwrap()
+        .into_inner();
+    let plain = reported
+        .trajectory
+        .unwrap()
+        .summary
+        .unwrap()
+        .min_clearance
+        .unwrap();
     assert!(plain < -0.01, "{plain}");
-    let repaired = c.generate(request(pb::ClearancePolicy::Repair)).await.unwrap().into_inner();
+    let repaired = c
+        .generate(request(pb::ClearancePolicy::Repair))
+        .await
+        .unwrap()
+        .into_inner();
     assert_eq!(repaired.unrepaired_min_clearance, Some(plain));
     assert!(repaired.repair_knots > 0);
-    let fixed = repaired.trajectory.unwrap().summary.unwrap().min_clearance.unwrap();
+    let fixed = repaired
+        .trajectory
+        .unwrap()
+        .summary
+        .unwrap()
+        .min_clearance
+        .unwrap();
     assert!(fixed >= -1e-6, "{fixed}");
-    let rejected = c.generate(request(pb::ClearancePolicy::Reject)).await.unwrap_err();
+    let rejected = c
+        .generate(request(pb::ClearancePolicy::Reject))
+        .await
+        .unwrap_err();
     assert_eq!(rejected.code(), Code::FailedPrecondition, "{rejected}");
-    assert!(rejected.message().contains("enters a grown obstacle"), "{}", rejected.message());
+    assert!(
+        rejected.message().contains("enters a grown obstacle"),
+        "{}",
+        rejected.message()
+    );
 }
 
 #[tokio::test]
@@ -163,29 +241,72 @@ async fn every_generate_error_names_its_field() {
         r
     };
     let cases: Vec<(pb::GenerateRequest, &[&str])> = vec![
-        (with(&|r| r.waypoints.truncate(1)), &["waypoints", "at least 2"]),
-        (with(&|r| r.waypoints[2].y = f64::NAN), &["waypoints[2]", "not finite"]),
-        (with(&|r| r.waypoints.insert(2, r.waypoints[1])), &["waypoints[2]", "repeats"]),
-        (with(&|r| r.timing = None), &["timing"]),
-        (with(&|r| r.timing = Some(pb::generate_request::Timing::Duration(0.0))), &["duration", "0"]),
-        (with(&|r| r.timing = Some(pb::generate_request::Timing::Duration(-5.0))), &["duration", "-5"]),
-        (with(&|r| r.timing = Some(pb::generate_request::Timing::Duration(1e9))), &["duration"]),
-        (with(&|r| r.timing = Some(pb::generate_request::Timing::Limits(pb::Limits::default()))), &["limits", "at least one"]),
         (
-            with(&|r| r.timing = Some(pb::generate_request::Timing::Limits(pb::Limits { max_speed: -1.0, ..Default::default() }))),
+            with(&|r| r.waypoints.truncate(1)),
+            &["waypoints", "at least 2"],
+        ),
+        (
+            with(&|r| r.waypoints[2].y = f64::NAN),
+            &["waypoints[2]", "not finite"],
+        ),
+        (
+            with(&|r| r.waypoints.insert(2, r.waypoints[1])),
+            &["waypoints[2]", "repeats"],
+        ),
+        (with(&|r| r.timing = None), &["timing"]),
+        (
+            with(&|r| r.timing = Some(pb::generate_request::Timing::Duration(0.0))),
+            &["duration", "0"],
+        ),
+        (
+            with(&|r| r.timing = Some(pb::generate_request::Timing::Duration(-5.0))),
+            &["duration", "-5"],
+        ),
+        (
+            with(&|r| r.timing = Some(pb::generate_request::Timing::Duration(1e9))),
+            &["duration"],
+        ),
+        (
+            with(&|r| r.timing = Some(pb::generate_request::Timing::Limits(pb::Limits::default()))),
+            &["limits", "at least one"],
+        ),
+        (
+            with(&|r| {
+                r.timing = Some(pb::generate_request::Timing::Limits(pb::Limits {
+                    max_speed: -1.0,
+                    ..Default::default()
+                }))
+            }),
             &["limits.max_speed", "-1"],
         ),
         (
-            with(&|r| r.timing = Some(pb::generate_request::Timing::Limits(pb::Limits { max_wheel_speed: 5.0, ..Default::default() }))),
+            with(&|r| {
+                r.timing = Some(pb::generate_request::Timing::Limits(pb::Limits {
+                    max_wheel_speed: 5.0,
+                    ..Default::default()
+                }))
+            }),
             &["limits.wheel_radius"],
         ),
-        (with(&|r| r.sample_period = -0.1), &["sample_period", "-0.1"]),
+        (
+            with(&|r| r.sample_period = -0.1),
+            &["sample_period", "-0.1"],
+        ),
         (with(&|r| r.sample_period = f64::NAN), &["sample_period"]),
-        (with(&|r| r.sample_period = 1e-9), &["sample_period", "maximum"]),
+        (
+            with(&|r| r.sample_period = 1e-9),
+            &["sample_period", "maximum"],
+        ),
         (with(&|r| r.spline = 9), &["spline", "9"]),
         (with(&|r| r.knot_spacing = 7), &["knot_spacing", "7"]),
-        (with(&|r| r.clearance_policy = 5), &["clearance_policy", "5"]),
-        (with(&|r| r.footprint = Some(common::Footprint::default())), &["map", "footprint"]),
+        (
+            with(&|r| r.clearance_policy = 5),
+            &["clearance_policy", "5"],
+        ),
+        (
+            with(&|r| r.footprint = Some(common::Footprint::default())),
+            &["map", "footprint"],
+        ),
         (
             with(&|r| {
                 let mut m = bench_map("thesis").map;
@@ -197,22 +318,40 @@ async fn every_generate_error_names_its_field() {
         (
             with(&|r| {
                 r.map = Some(bench_map("thesis").map);
-                r.footprint = Some(common::Footprint { shape: Some(common::footprint::Shape::Radius(-0.2)), margin: 0.0 });
+                r.footprint = Some(common::Footprint {
+                    shape: Some(common::footprint::Shape::Radius(-0.2)),
+                    margin: 0.0,
+                });
             }),
             &["footprint.radius"],
         ),
     ];
     for (request, needles) in cases {
         let status = c.generate(request.clone()).await.unwrap_err();
-        assert_eq!(status.code(), Code::InvalidArgument, "{:?}: {status}", request.timing);
+        assert_eq!(
+            status.code(),
+            Code::InvalidArgument,
+            "{:?}: {status}",
+            request.timing
+        );
         for needle in needles {
-            assert!(status.message().contains(needle), "{:?} lacks {needle:?}", status.message());
+            assert!(
+                status.message().contains(needle),
+                "{:?} lacks {needle:?}",
+                status.message()
+            );
         }
     }
     // Repeated waypoints can be merged on request.
     let mut merged = with(&|r| r.waypoints.insert(2, r.waypoints[1]));
     merged.merge_repeated_waypoints = true;
-    let t = c.generate(merged).await.unwrap().into_inner().trajectory.unwrap();
+    let t = c
+        .generate(merged)
+        .await
+        .unwrap()
+        .into_inner()
+        .trajectory
+        .unwrap();
     assert_eq!(t.segments.len(), 4);
 }
 
@@ -221,10 +360,24 @@ async fn references_are_exact() {
     let server = Server::start(BIN).await;
     let mut c = client(server.channel());
     // The thesis's E1/E2 epicycle (DESIGN.md section 5).
-    let epicycle = common::Epicycle { a1: 1.0, a2: 0.25, w1: 0.2, w2: 0.6, phi1: 0.0, phi2: 0.0, center: Some(v(0.0, 0.0)) };
-    let curve = common::ReferenceCurve { curve: Some(common::reference_curve::Curve::Epicycle(epicycle)) };
+    let epicycle = common::Epicycle {
+        a1: 1.0,
+        a2: 0.25,
+        w1: 0.2,
+        w2: 0.6,
+        phi1: 0.0,
+        phi2: 0.0,
+        center: Some(v(0.0, 0.0)),
+    };
+    let curve = common::ReferenceCurve {
+        curve: Some(common::reference_curve::Curve::Epicycle(epicycle)),
+    };
     let t = c
-        .reference(pb::ReferenceRequest { curve: Some(curve), duration: 60.0, sample_period: 0.1 })
+        .reference(pb::ReferenceRequest {
+            curve: Some(curve),
+            duration: 60.0,
+            sample_period: 0.1,
+        })
         .await
         .unwrap()
         .into_inner()
@@ -241,9 +394,24 @@ async fn references_are_exact() {
     }
     // A circle: v = rω, ω constant, length = v·T.
     let circle = common::ReferenceCurve {
-        curve: Some(common::reference_curve::Curve::Circle(common::Circle { center: None, radius: 0.5, angular_rate: -0.4, phase: 0.3 })),
+        curve: Some(common::reference_curve::Curve::Circle(common::Circle {
+            center: None,
+            radius: 0.5,
+            angular_rate: -0.4,
+            phase: 0.3,
+        })),
     };
-    let t = c.reference(pb::ReferenceRequest { curve: Some(circle), duration: 10.0, sample_period: 0.5 }).await.unwrap().into_inner().trajectory.unwrap();
+    let t = c
+        .reference(pb::ReferenceRequest {
+            curve: Some(circle),
+            duration: 10.0,
+            sample_period: 0.5,
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .trajectory
+        .unwrap();
     let s = t.summary.unwrap();
     assert!((s.max_speed - 0.2).abs() < 1e-12 && (s.max_turn_rate - 0.4).abs() < 1e-12);
     assert!((s.length - 2.0).abs() < 1e-9);
@@ -255,19 +423,70 @@ async fn every_reference_error_names_its_field() {
     let server = Server::start(BIN).await;
     let mut c = client(server.channel());
     let line = |speed: f64| common::ReferenceCurve {
-        curve: Some(common::reference_curve::Curve::Line(common::Line { start: Some(v(0.0, 0.0)), heading: 0.0, speed })),
+        curve: Some(common::reference_curve::Curve::Line(common::Line {
+            start: Some(v(0.0, 0.0)),
+            heading: 0.0,
+            speed,
+        })),
     };
     let cases: Vec<(pb::ReferenceRequest, &[&str])> = vec![
-        (pb::ReferenceRequest { curve: None, duration: 1.0, sample_period: 0.1 }, &["curve", "required"]),
-        (pb::ReferenceRequest { curve: Some(line(1.0)), duration: 0.0, sample_period: 0.1 }, &["duration"]),
-        (pb::ReferenceRequest { curve: Some(line(1.0)), duration: f64::NAN, sample_period: 0.1 }, &["duration"]),
-        (pb::ReferenceRequest { curve: Some(line(0.0)), duration: 1.0, sample_period: 0.1 }, &["curve.line.speed"]),
-        (pb::ReferenceRequest { curve: Some(line(1.0)), duration: 1.0, sample_period: -1.0 }, &["sample_period"]),
-        (pb::ReferenceRequest { curve: Some(line(1.0)), duration: 86_000.0, sample_period: 1e-5 }, &["sample_period", "maximum"]),
+        (
+            pb::ReferenceRequest {
+                curve: None,
+                duration: 1.0,
+                sample_period: 0.1,
+            },
+            &["curve", "required"],
+        ),
+        (
+            pb::ReferenceRequest {
+                curve: Some(line(1.0)),
+                duration: 0.0,
+                sample_period: 0.1,
+            },
+            &["duration"],
+        ),
+        (
+            pb::ReferenceRequest {
+                curve: Some(line(1.0)),
+                duration: f64::NAN,
+                sample_period: 0.1,
+            },
+            &["duration"],
+        ),
+        (
+            pb::ReferenceRequest {
+                curve: Some(line(0.0)),
+                duration: 1.0,
+                sample_period: 0.1,
+            },
+            &["curve.line.speed"],
+        ),
+        (
+            pb::ReferenceRequest {
+                curve: Some(line(1.0)),
+                duration: 1.0,
+                sample_period: -1.0,
+            },
+            &["sample_period"],
+        ),
+        (
+            pb::ReferenceRequest {
+                curve: Some(line(1.0)),
+                duration: 86_000.0,
+                sample_period: 1e-5,
+            },
+            &["sample_period", "maximum"],
+        ),
         (
             pb::ReferenceRequest {
                 curve: Some(common::ReferenceCurve {
-                    curve: Some(common::reference_curve::Curve::Circle(common::Circle { center: None, radius: 0.0, angular_rate: 1.0, phase: 0.0 })),
+                    curve: Some(common::reference_curve::Curve::Circle(common::Circle {
+                        center: None,
+                        radius: 0.0,
+                        angular_rate: 1.0,
+                        phase: 0.0,
+                    })),
                 }),
                 duration: 1.0,
                 sample_period: 0.1,
@@ -277,7 +496,10 @@ async fn every_reference_error_names_its_field() {
         (
             pb::ReferenceRequest {
                 curve: Some(common::ReferenceCurve {
-                    curve: Some(common::reference_curve::Curve::Epicycle(common::Epicycle { a1: f64::INFINITY, ..Default::default() })),
+                    curve: Some(common::reference_curve::Curve::Epicycle(common::Epicycle {
+                        a1: f64::INFINITY,
+                        ..Default::default()
+                    })),
                 }),
                 duration: 1.0,
                 sample_period: 0.1,
@@ -287,9 +509,17 @@ async fn every_reference_error_names_its_field() {
     ];
     for (request, needles) in cases {
         let status = c.reference(request).await.unwrap_err();
-        assert_eq!(status.code(), Code::InvalidArgument, "{request:?}: {status}");
+        assert_eq!(
+            status.code(),
+            Code::InvalidArgument,
+            "{request:?}: {status}"
+        );
         for needle in needles {
-            assert!(status.message().contains(needle), "{:?} lacks {needle:?}", status.message());
+            assert!(
+                status.message().contains(needle),
+                "{:?} lacks {needle:?}",
+                status.message()
+            );
         }
     }
 }

@@ -254,9 +254,18 @@ pub async fn assert_deadlines(binary: &str) {
     let server = Server::start(binary).await;
     let (raw, origin) = crate::raw_channel(server.address());
     let mut health = HealthClient::with_origin(raw, origin);
-    let request = crate::with_grpc_timeout(HealthCheckRequest { service: String::new() }, "300m");
+    let request = crate::with_grpc_timeout(
+        HealthCheckRequest {
+            service: String::new(),
+        },
+        "300m",
+    );
     let mut watch = health.watch(request).await.expect("watch").into_inner();
-    let first = watch.next().await.expect("first watch message").expect("watch ok");
+    let first = watch
+        .next()
+        .await
+        .expect("first watch message")
+        .expect("watch ok");
     assert_eq!(first.status(), ServingStatus::Serving);
     let started = Instant::now();
     let err = watch

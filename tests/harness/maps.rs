@@ -11,15 +11,25 @@ pub struct BenchMap {
 }
 
 fn vec2(v: &serde_json::Value) -> common::Vec2 {
-    common::Vec2 { x: v[0].as_f64().unwrap(), y: v[1].as_f64().unwrap() }
+    common::Vec2 {
+        x: v[0].as_f64().unwrap(),
+        y: v[1].as_f64().unwrap(),
+    }
 }
 
 /// Loads `scenarios/maps/<name>.json` under the map id `name`.
 pub fn bench_map(name: &str) -> BenchMap {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/maps").join(format!("{name}.json"));
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/maps")
+        .join(format!("{name}.json"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let json: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let b: Vec<f64> = json["bounds"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let b: Vec<f64> = json["bounds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
     let bounds = common::Polygon {
         points: vec![
             common::Vec2 { x: b[0], y: b[1] },
@@ -35,11 +45,17 @@ pub fn bench_map(name: &str) -> BenchMap {
         .enumerate()
         .map(|(i, o)| common::Obstacle {
             id: format!("o{i}"),
-            polygon: Some(common::Polygon { points: o.as_array().unwrap().iter().map(vec2).collect() }),
+            polygon: Some(common::Polygon {
+                points: o.as_array().unwrap().iter().map(vec2).collect(),
+            }),
         })
         .collect();
     BenchMap {
-        map: common::Map { id: name.into(), bounds: Some(bounds), obstacles },
+        map: common::Map {
+            id: name.into(),
+            bounds: Some(bounds),
+            obstacles,
+        },
         start: vec2(&json["start"]),
         goal: vec2(&json["goal"]),
     }

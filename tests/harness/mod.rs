@@ -6,6 +6,7 @@
 //! holds the running test (`target/debug`); build them first
 //! (`cargo build --workspace --bins`, which the README's test command does).
 
+pub mod arcos_emulator;
 pub mod common;
 pub mod maps;
 
@@ -233,20 +234,28 @@ pub async fn run_to_exit(
 
 /// A client transport without tonic's own client-side deadline timer, so that a test sees
 /// what the *server* answers when a `grpc-timeout` passes.
-pub type RawChannel = hyper_util::client::legacy::Client<hyper_util::client::legacy::connect::HttpConnector, tonic::body::Body>;
+pub type RawChannel = hyper_util::client::legacy::Client<
+    hyper_util::client::legacy::connect::HttpConnector,
+    tonic::body::Body,
+>;
 
 /// A [`RawChannel`] and the origin to give a generated client's `with_origin`.
 pub fn raw_channel(address: &str) -> (RawChannel, http::Uri) {
     let client = hyper_util::client::legacy::Client::builder(hyper_util::rt::TokioExecutor::new())
         .http2_only(true)
         .build_http();
-    (client, format!("http://{address}").parse().expect("address"))
+    (
+        client,
+        format!("http://{address}").parse().expect("address"),
+    )
 }
 
 /// A request carrying `grpc-timeout` (set by hand: with a [`RawChannel`] only the server
 /// enforces it).
 pub fn with_grpc_timeout<T>(message: T, timeout: &str) -> tonic::Request<T> {
     let mut request = tonic::Request::new(message);
-    request.metadata_mut().insert("grpc-timeout", timeout.parse().expect("timeout"));
+    request
+        .metadata_mut()
+        .insert("grpc-timeout", timeout.parse().expect("timeout"));
     request
 }

@@ -101,7 +101,8 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
     );
     let dir = bin_dir(&args)?;
     // Watch for Ctrl-C/SIGTERM from the start, so that none is lost during start-up.
-    let mut signal = rumbo_kit::shutdown::TerminationSignal::install().context("cannot watch SIGTERM/SIGINT")?;
+    let mut signal =
+        rumbo_kit::shutdown::TerminationSignal::install().context("cannot watch SIGTERM/SIGINT")?;
     let (log_tx, mut log_rx) = mpsc::unbounded_channel::<String>();
     let printer = tokio::spawn(async move {
         while let Some(line) = log_rx.recv().await {

@@ -26,7 +26,10 @@ pub struct FieldError {
 
 impl FieldError {
     pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self { field: field.into(), message: message.into() }
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
     }
 }
 
@@ -39,12 +42,18 @@ pub struct RawMap {
 }
 
 fn points(polygon: Option<&common::Polygon>) -> Vec<Point2> {
-    polygon.map(|p| p.points.iter().map(|v| Point2::new(v.x, v.y)).collect()).unwrap_or_default()
+    polygon
+        .map(|p| p.points.iter().map(|v| Point2::new(v.x, v.y)).collect())
+        .unwrap_or_default()
 }
 
 impl From<&common::Map> for RawMap {
     fn from(map: &common::Map) -> Self {
-        let common::Map { id, bounds, obstacles } = map;
+        let common::Map {
+            id,
+            bounds,
+            obstacles,
+        } = map;
         RawMap {
             id: id.clone(),
             bounds: points(bounds.as_ref()),
@@ -61,8 +70,14 @@ impl From<&common::Map> for RawMap {
 
 /// Checks an obstacle id: up to 128 characters of `[A-Za-z0-9._-]`.
 fn check_obstacle_id(id: &str) -> Result<(), String> {
-    if id.len() > 128 || !id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-') {
-        return Err(format!("id {id:?} must be up to 128 characters of letters, digits, '.', '_' and '-'"));
+    if id.len() > 128
+        || !id
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-')
+    {
+        return Err(format!(
+            "id {id:?} must be up to 128 characters of letters, digits, '.', '_' and '-'"
+        ));
     }
     Ok(())
 }
@@ -73,18 +88,27 @@ fn check_obstacle_id(id: &str) -> Result<(), String> {
 /// are convex; obstacle ids are unique (empty ids become `obstacle-<index>`). `field` is
 /// the map's request field (`map`).
 pub fn validate_map(raw: &RawMap, field: &str) -> Result<WorkspaceMap, FieldError> {
-    let bounds = Polygon::new_convex(raw.bounds.clone()).map_err(|e| FieldError::new(format!("{field}.bounds"), e.to_string()))?;
+    let bounds = Polygon::new_convex(raw.bounds.clone())
+        .map_err(|e| FieldError::new(format!("{field}.bounds"), e.to_string()))?;
     let mut seen = HashSet::new();
     let mut obstacles = Vec::with_capacity(raw.obstacles.len());
     for (i, (id, pts)) in raw.obstacles.iter().enumerate() {
-        let id = if id.is_empty() { format!("obstacle-{i}") } else { id.clone() };
+        let id = if id.is_empty() {
+            format!("obstacle-{i}")
+        } else {
+            id.clone()
+        };
         let at = format!("{field}.obstacles[{i}]");
         check_obstacle_id(&id).map_err(|m| FieldError::new(format!("{at}.id"), m))?;
         if !seen.insert(id.clone()) {
-            return Err(FieldError::new(format!("{at}.id"), format!("id {id:?} is used by an earlier obstacle")));
+            return Err(FieldError::new(
+                format!("{at}.id"),
+                format!("id {id:?} is used by an earlier obstacle"),
+            ));
         }
-        let polygon = Polygon::new_validated(pts.clone())
-            .map_err(|e| FieldError::new(format!("{at}.polygon"), format!("obstacle {id:?}: {e}")))?;
+        let polygon = Polygon::new_validated(pts.clone()).map_err(|e| {
+            FieldError::new(format!("{at}.polygon"), format!("obstacle {id:?}: {e}"))
+        })?;
         obstacles.push((id, polygon));
     }
     Ok(WorkspaceMap { bounds, obstacles })
@@ -99,7 +123,10 @@ pub fn map(map: &common::Map, field: &str) -> Result<WorkspaceMap, FieldError> {
 pub fn point(v: Option<&common::Vec2>, field: &str) -> Result<Point2, FieldError> {
     let v = v.ok_or_else(|| FieldError::new(field, "is required"))?;
     if !(v.x.is_finite() && v.y.is_finite()) {
-        return Err(FieldError::new(field, format!("({}, {}) is not finite", v.x, v.y)));
+        return Err(FieldError::new(
+            field,
+            format!("({}, {}) is not finite", v.x, v.y),
+        ));
     }
     Ok(Point2::new(v.x, v.y))
 }
@@ -113,7 +140,10 @@ pub fn points_of(values: &[common::Vec2], field: &str) -> Result<Vec<Point2>, Fi
             if v.x.is_finite() && v.y.is_finite() {
                 Ok(Point2::new(v.x, v.y))
             } else {
-                Err(FieldError::new(format!("{field}[{i}]"), format!("({}, {}) is not finite", v.x, v.y)))
+                Err(FieldError::new(
+                    format!("{field}[{i}]"),
+                    format!("({}, {}) is not finite", v.x, v.y),
+                ))
             }
         })
         .collect()
@@ -125,19 +155,25 @@ pub fn footprint(f: Option<&common::Footprint>, field: &str) -> Result<Footprint
         return Ok(Footprint::point());
     };
     if !(margin.is_finite() && *margin >= 0.0) {
-        return Err(FieldError::new(format!("{field}.margin"), format!("{margin} must be finite and >= 0")));
+        return Err(FieldError::new(
+            format!("{field}.margin"),
+            format!("{margin} must be finite and >= 0"),
+        ));
     }
     let base = match shape {
         None => Footprint::point(),
         Some(common::footprint::Shape::Radius(r)) => {
             if !(r.is_finite() && *r >= 0.0) {
-                return Err(FieldError::new(format!("{field}.radius"), format!("{r} must be finite and >= 0")));
+                return Err(FieldError::new(
+                    format!("{field}.radius"),
+                    format!("{r} must be finite and >= 0"),
+                ));
             }
             Footprint::disc(*r)
         }
         Some(common::footprint::Shape::Polygon(p)) => {
-            let polygon =
-                Polygon::new_convex(points(Some(p))).map_err(|e| FieldError::new(format!("{field}.polygon"), e.to_string()))?;
+            let polygon = Polygon::new_convex(points(Some(p)))
+                .map_err(|e| FieldError::new(format!("{field}.polygon"), e.to_string()))?;
             Footprint::polygon(polygon)
         }
     };
@@ -145,11 +181,18 @@ pub fn footprint(f: Option<&common::Footprint>, field: &str) -> Result<Footprint
 }
 
 /// A geometry error of building a configuration space, as the field it is about.
-pub fn geometry_error(err: rumbo_geometry::GeometryError, map_field: &str, footprint_field: &str) -> FieldError {
+pub fn geometry_error(
+    err: rumbo_geometry::GeometryError,
+    map_field: &str,
+    footprint_field: &str,
+) -> FieldError {
     use rumbo_geometry::GeometryError;
     match err {
         GeometryError::Footprint(f) => FieldError::new(footprint_field, f.to_string()),
-        GeometryError::BoundsNotConvex { vertex } => FieldError::new(format!("{map_field}.bounds"), format!("not convex at vertex {vertex}")),
+        GeometryError::BoundsNotConvex { vertex } => FieldError::new(
+            format!("{map_field}.bounds"),
+            format!("not convex at vertex {vertex}"),
+        ),
         GeometryError::EmptyShrunkBounds => FieldError::new(
             footprint_field,
             "the robot does not fit inside the map's bounds (the bounds shrunk by the footprint are empty)",
@@ -174,7 +217,17 @@ mod tests {
         let raw = RawMap {
             id: "m".into(),
             bounds: square(),
-            obstacles: vec![("a".into(), vec![p(1.0, 1.0), p(1.0, 2.0), p(1.0, 2.0), p(2.0, 2.0), p(2.0, 1.5), p(2.0, 1.0)])],
+            obstacles: vec![(
+                "a".into(),
+                vec![
+                    p(1.0, 1.0),
+                    p(1.0, 2.0),
+                    p(1.0, 2.0),
+                    p(2.0, 2.0),
+                    p(2.0, 1.5),
+                    p(2.0, 1.0),
+                ],
+            )],
         };
         let map = validate_map(&raw, "map").unwrap();
         assert_eq!(map.obstacles[0].1.vertices().len(), 4);
@@ -186,12 +239,58 @@ mod tests {
         let tri = |id: &str, o: f64| (id.to_string(), vec![p(o, o), p(o + 1.0, o), p(o, o + 1.0)]);
         let bowtie = vec![p(1.0, 1.0), p(2.0, 2.0), p(2.0, 1.0), p(1.0, 2.0)];
         let cases: Vec<(RawMap, &str, &str)> = vec![
-            (RawMap { bounds: vec![p(0.0, 0.0), p(1.0, 0.0)], ..Default::default() }, "map.bounds", "fewer than 3"),
-            (RawMap { bounds: vec![p(0.0, 0.0), p(4.0, 0.0), p(1.0, 1.0), p(0.0, 4.0)], ..Default::default() }, "map.bounds", "not convex"),
-            (RawMap { bounds: square(), obstacles: vec![("box".into(), bowtie)], ..Default::default() }, "map.obstacles[0].polygon", "\"box\""),
-            (RawMap { bounds: square(), obstacles: vec![("n".into(), vec![p(1.0, 1.0), p(f64::NAN, 2.0), p(2.0, 1.0)])], ..Default::default() }, "map.obstacles[0].polygon", "not finite"),
-            (RawMap { bounds: square(), obstacles: vec![tri("a", 0.5), tri("a", 2.0)], ..Default::default() }, "map.obstacles[1].id", "earlier obstacle"),
-            (RawMap { bounds: square(), obstacles: vec![tri("a b", 0.5)], ..Default::default() }, "map.obstacles[0].id", "a b"),
+            (
+                RawMap {
+                    bounds: vec![p(0.0, 0.0), p(1.0, 0.0)],
+                    ..Default::default()
+                },
+                "map.bounds",
+                "fewer than 3",
+            ),
+            (
+                RawMap {
+                    bounds: vec![p(0.0, 0.0), p(4.0, 0.0), p(1.0, 1.0), p(0.0, 4.0)],
+                    ..Default::default()
+                },
+                "map.bounds",
+                "not convex",
+            ),
+            (
+                RawMap {
+                    bounds: square(),
+                    obstacles: vec![("box".into(), bowtie)],
+                    ..Default::default()
+                },
+                "map.obstacles[0].polygon",
+                "\"box\"",
+            ),
+            (
+                RawMap {
+                    bounds: square(),
+                    obstacles: vec![("n".into(), vec![p(1.0, 1.0), p(f64::NAN, 2.0), p(2.0, 1.0)])],
+                    ..Default::default()
+                },
+                "map.obstacles[0].polygon",
+                "not finite",
+            ),
+            (
+                RawMap {
+                    bounds: square(),
+                    obstacles: vec![tri("a", 0.5), tri("a", 2.0)],
+                    ..Default::default()
+                },
+                "map.obstacles[1].id",
+                "earlier obstacle",
+            ),
+            (
+                RawMap {
+                    bounds: square(),
+                    obstacles: vec![tri("a b", 0.5)],
+                    ..Default::default()
+                },
+                "map.obstacles[0].id",
+                "a b",
+            ),
         ];
         for (raw, field, needle) in cases {
             let err = validate_map(&raw, "map").unwrap_err();
@@ -202,27 +301,64 @@ mod tests {
 
     #[test]
     fn empty_obstacle_ids_are_assigned() {
-        let raw = RawMap { bounds: square(), obstacles: vec![(String::new(), vec![p(1.0, 1.0), p(2.0, 1.0), p(1.0, 2.0)])], ..Default::default() };
-        assert_eq!(validate_map(&raw, "map").unwrap().obstacles[0].0, "obstacle-0");
+        let raw = RawMap {
+            bounds: square(),
+            obstacles: vec![(String::new(), vec![p(1.0, 1.0), p(2.0, 1.0), p(1.0, 2.0)])],
+            ..Default::default()
+        };
+        assert_eq!(
+            validate_map(&raw, "map").unwrap().obstacles[0].0,
+            "obstacle-0"
+        );
     }
 
     #[test]
     fn footprints_are_checked() {
-        let f = |shape, margin| common::Footprint { shape: Some(shape), margin };
-        use common::footprint::Shape;
-        assert_eq!(footprint(Some(&f(Shape::Radius(-1.0), 0.0)), "footprint").unwrap_err().field, "footprint.radius");
-        assert_eq!(footprint(Some(&f(Shape::Radius(0.1), f64::NAN)), "footprint").unwrap_err().field, "footprint.margin");
-        let concave = common::Polygon {
-            points: [(0.0, 0.0), (1.0, 0.0), (0.2, 0.2), (0.0, 1.0)].iter().map(|&(x, y)| common::Vec2 { x, y }).collect(),
+        let f = |shape, margin| common::Footprint {
+            shape: Some(shape),
+            margin,
         };
-        assert_eq!(footprint(Some(&f(Shape::Polygon(concave), 0.0)), "footprint").unwrap_err().field, "footprint.polygon");
+        use common::footprint::Shape;
+        assert_eq!(
+            footprint(Some(&f(Shape::Radius(-1.0), 0.0)), "footprint")
+                .unwrap_err()
+                .field,
+            "footprint.radius"
+        );
+        assert_eq!(
+            footprint(Some(&f(Shape::Radius(0.1), f64::NAN)), "footprint")
+                .unwrap_err()
+                .field,
+            "footprint.margin"
+        );
+        let concave = common::Polygon {
+            points: [(0.0, 0.0), (1.0, 0.0), (0.2, 0.2), (0.0, 1.0)]
+                .iter()
+                .map(|&(x, y)| common::Vec2 { x, y })
+                .collect(),
+        };
+        assert_eq!(
+            footprint(Some(&f(Shape::Polygon(concave), 0.0)), "footprint")
+                .unwrap_err()
+                .field,
+            "footprint.polygon"
+        );
         assert_eq!(footprint(None, "footprint").unwrap(), Footprint::point());
     }
 
     #[test]
     fn points_name_their_index() {
-        let v = [common::Vec2 { x: 0.0, y: 0.0 }, common::Vec2 { x: f64::NAN, y: 0.0 }];
-        assert_eq!(points_of(&v, "waypoints").unwrap_err().field, "waypoints[1]");
+        let v = [
+            common::Vec2 { x: 0.0, y: 0.0 },
+            common::Vec2 {
+                x: f64::NAN,
+                y: 0.0,
+            },
+        ];
+        assert_eq!(
+            points_of(&v, "waypoints").unwrap_err().field,
+            "waypoints[1]"
+        );
         assert_eq!(point(None, "start").unwrap_err().message, "is required");
     }
 }

@@ -13,28 +13,72 @@ pub fn curve_error(err: &CurveError, prefix: &str) -> FieldError {
 }
 
 fn center(v: Option<&common::Vec2>) -> Point2 {
-    v.map(|v| Point2::new(v.x, v.y)).unwrap_or_else(|| Point2::new(0.0, 0.0))
+    v.map(|v| Point2::new(v.x, v.y))
+        .unwrap_or_else(|| Point2::new(0.0, 0.0))
 }
 
 /// An analytic reference curve on `[0, duration]`; `field` is its request field (`curve`).
-pub fn reference_curve(curve: Option<&common::ReferenceCurve>, duration: Real, field: &str) -> Result<Box<dyn Curve + Send + Sync>, FieldError> {
+pub fn reference_curve(
+    curve: Option<&common::ReferenceCurve>,
+    duration: Real,
+    field: &str,
+) -> Result<Box<dyn Curve + Send + Sync>, FieldError> {
     use common::reference_curve::Curve as Kind;
-    let kind = curve.and_then(|c| c.curve.as_ref()).ok_or_else(|| FieldError::new(field, "one of epicycle, circle or line is required"))?;
+    let kind = curve
+        .and_then(|c| c.curve.as_ref())
+        .ok_or_else(|| FieldError::new(field, "one of epicycle, circle or line is required"))?;
     let prefix = format!("{field}.");
     let boxed: Box<dyn Curve + Send + Sync> = match kind {
         Kind::Epicycle(e) => {
-            let common::Epicycle { a1, a2, w1, w2, phi1, phi2, center: c } = e;
-            let e = Epicycle { a1: *a1, a2: *a2, w1: *w1, w2: *w2, phi1: *phi1, phi2: *phi2, center: center(c.as_ref()), duration };
+            let common::Epicycle {
+                a1,
+                a2,
+                w1,
+                w2,
+                phi1,
+                phi2,
+                center: c,
+            } = e;
+            let e = Epicycle {
+                a1: *a1,
+                a2: *a2,
+                w1: *w1,
+                w2: *w2,
+                phi1: *phi1,
+                phi2: *phi2,
+                center: center(c.as_ref()),
+                duration,
+            };
             Box::new(e.validated().map_err(|e| curve_error(&e, &prefix))?)
         }
         Kind::Circle(c) => {
-            let common::Circle { center: ctr, radius, angular_rate, phase } = c;
-            let c = Circle { center: center(ctr.as_ref()), radius: *radius, angular_speed: *angular_rate, phase: *phase, duration };
+            let common::Circle {
+                center: ctr,
+                radius,
+                angular_rate,
+                phase,
+            } = c;
+            let c = Circle {
+                center: center(ctr.as_ref()),
+                radius: *radius,
+                angular_speed: *angular_rate,
+                phase: *phase,
+                duration,
+            };
             Box::new(c.validated().map_err(|e| curve_error(&e, &prefix))?)
         }
         Kind::Line(l) => {
-            let common::Line { start, heading, speed } = l;
-            let l = Line { start: center(start.as_ref()), heading: *heading, speed: *speed, duration };
+            let common::Line {
+                start,
+                heading,
+                speed,
+            } = l;
+            let l = Line {
+                start: center(start.as_ref()),
+                heading: *heading,
+                speed: *speed,
+                duration,
+            };
             Box::new(l.validated().map_err(|e| curve_error(&e, &prefix))?)
         }
     };
@@ -42,28 +86,93 @@ pub fn reference_curve(curve: Option<&common::ReferenceCurve>, duration: Real, f
 }
 
 /// Contract segments → the exact piecewise cubic.
-pub fn segments(segments: &[common::TrajectorySegment], field: &str) -> Result<PiecewiseCubic, FieldError> {
+pub fn segments(
+    segments: &[common::TrajectorySegment],
+    field: &str,
+) -> Result<PiecewiseCubic, FieldError> {
     let mut out = Vec::with_capacity(segments.len());
     for (i, s) in segments.iter().enumerate() {
         let common::TrajectorySegment { t0, t1, cx, cy } = s;
         let four = |c: &Vec<f64>, name: &str| -> Result<[Real; 4], FieldError> {
-            c.as_slice().try_into().map_err(|_| FieldError::new(format!("{field}[{i}].{name}"), format!("needs exactly 4 coefficients, got {}", c.len())))
+            c.as_slice().try_into().map_err(|_| {
+                FieldError::new(
+                    format!("{field}[{i}].{name}"),
+                    format!("needs exactly 4 coefficients, got {}", c.len()),
+                )
+            })
         };
-        out.push(Segment { t0: *t0, t1: *t1, cx: four(cx, "cx")?, cy: four(cy, "cy")? });
+        out.push(Segment {
+            t0: *t0,
+            t1: *t1,
+            cx: four(cx, "cx")?,
+            cy: four(cy, "cy")?,
+        });
     }
     PiecewiseCubic::new(out).map_err(|e| curve_error(&e, ""))
 }
 
 /// A sample as the contract's message.
 pub fn sample_pb(s: &Sample) -> common::TrajectorySample {
-    let Sample { t, x, y, theta, v, omega, dx, dy, ddx, ddy, dv, domega } = *s;
-    common::TrajectorySample { t, x, y, theta, v, omega, dx, dy, ddx, ddy, dv, domega }
+    let Sample {
+        t,
+        x,
+        y,
+        theta,
+        v,
+        omega,
+        dx,
+        dy,
+        ddx,
+        ddy,
+        dv,
+        domega,
+    } = *s;
+    common::TrajectorySample {
+        t,
+        x,
+        y,
+        theta,
+        v,
+        omega,
+        dx,
+        dy,
+        ddx,
+        ddy,
+        dv,
+        domega,
+    }
 }
 
 /// A contract sample as the curve library's.
 pub fn sample(s: &common::TrajectorySample) -> Sample {
-    let common::TrajectorySample { t, x, y, theta, v, omega, dx, dy, ddx, ddy, dv, domega } = *s;
-    Sample { t, x, y, theta, v, omega, dx, dy, ddx, ddy, dv, domega }
+    let common::TrajectorySample {
+        t,
+        x,
+        y,
+        theta,
+        v,
+        omega,
+        dx,
+        dy,
+        ddx,
+        ddy,
+        dv,
+        domega,
+    } = *s;
+    Sample {
+        t,
+        x,
+        y,
+        theta,
+        v,
+        omega,
+        dx,
+        dy,
+        ddx,
+        ddy,
+        dv,
+        domega,
+    }
 }
 
 /// The exact segments as the contract's messages.
@@ -71,14 +180,27 @@ pub fn segments_pb(curve: &PiecewiseCubic) -> Vec<common::TrajectorySegment> {
     curve
         .segments()
         .iter()
-        .map(|s| common::TrajectorySegment { t0: s.t0, t1: s.t1, cx: s.cx.to_vec(), cy: s.cy.to_vec() })
+        .map(|s| common::TrajectorySegment {
+            t0: s.t0,
+            t1: s.t1,
+            cx: s.cx.to_vec(),
+            cy: s.cy.to_vec(),
+        })
         .collect()
 }
 
 /// A contract trajectory as a curve the pilot can evaluate exactly: its segments, or its
 /// analytic curve (over `[0, summary.duration]`). `field` is its request field.
-pub fn trajectory_curve(t: &common::Trajectory, field: &str) -> Result<Box<dyn Curve + Send + Sync>, FieldError> {
-    let common::Trajectory { samples: _, segments: segs, summary, curve } = t;
+pub fn trajectory_curve(
+    t: &common::Trajectory,
+    field: &str,
+) -> Result<Box<dyn Curve + Send + Sync>, FieldError> {
+    let common::Trajectory {
+        samples: _,
+        segments: segs,
+        summary,
+        curve,
+    } = t;
     if !segs.is_empty() {
         return Ok(Box::new(segments(segs, &format!("{field}.segments"))?));
     }
@@ -86,5 +208,8 @@ pub fn trajectory_curve(t: &common::Trajectory, field: &str) -> Result<Box<dyn C
         let duration = summary.as_ref().map(|s| s.duration).unwrap_or(0.0);
         return reference_curve(curve.as_ref(), duration, &format!("{field}.curve"));
     }
-    Err(FieldError::new(field, "needs segments or an analytic curve (with summary.duration)"))
+    Err(FieldError::new(
+        field,
+        "needs segments or an analytic curve (with summary.duration)",
+    ))
 }

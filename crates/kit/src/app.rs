@@ -159,7 +159,15 @@ where
             let _ = writeln!(stdout, "listening on {bound}");
             let _ = stdout.flush();
         }
-        match serve(listener, async move { signal.wait().await }, shutdown, &server, services).await {
+        match serve(
+            listener,
+            async move { signal.wait().await },
+            shutdown,
+            &server,
+            services,
+        )
+        .await
+        {
             Ok(()) => ExitCode::SUCCESS,
             Err(err) => {
                 tracing::error!(error = %err, "server failed");

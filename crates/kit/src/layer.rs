@@ -248,11 +248,12 @@ where
             };
         }
         if let Some(sleep) = this.deadline.as_mut()
-            && sleep.as_mut().poll(cx).is_ready() {
-                tracing::info!("deadline exceeded while streaming");
-                let status = deadline_status(this.timeout);
-                return this.end_with(status);
-            }
+            && sleep.as_mut().poll(cx).is_ready()
+        {
+            tracing::info!("deadline exceeded while streaming");
+            let status = deadline_status(this.timeout);
+            return this.end_with(status);
+        }
         if this.shutdown.as_mut().poll(cx).is_ready() {
             return this.end_with(Status::unavailable("the server is shutting down"));
         }

@@ -47,7 +47,9 @@ pub struct SpaceCache {
 impl SpaceCache {
     pub fn new(capacity: usize) -> Self {
         let capacity = NonZeroUsize::new(capacity).unwrap_or(NonZeroUsize::MIN);
-        Self { inner: Mutex::new(LruCache::new(capacity)) }
+        Self {
+            inner: Mutex::new(LruCache::new(capacity)),
+        }
     }
 
     pub fn get(&self, key: &SpaceKey) -> Option<Arc<ConfigSpace>> {
@@ -61,7 +63,11 @@ impl SpaceCache {
     /// Drops every entry of a map (all versions), e.g. when it is deleted.
     pub fn forget_map(&self, map_id: &str) {
         let mut inner = self.inner.lock().expect("cache lock");
-        let stale: Vec<SpaceKey> = inner.iter().filter(|(k, _)| k.map_id == map_id).map(|(k, _)| k.clone()).collect();
+        let stale: Vec<SpaceKey> = inner
+            .iter()
+            .filter(|(k, _)| k.map_id == map_id)
+            .map(|(k, _)| k.clone())
+            .collect();
         for key in stale {
             inner.pop(&key);
         }

@@ -15,15 +15,30 @@ pub fn algorithm(value: i32) -> Result<Algorithm, PlannerError> {
     match pb::Algorithm::try_from(value) {
         Ok(pb::Algorithm::Unspecified | pb::Algorithm::AStar) => Ok(Algorithm::AStar),
         Ok(pb::Algorithm::Dijkstra) => Ok(Algorithm::Dijkstra),
-        Err(_) => Err(PlannerError::invalid("algorithm", format!("{value} is not a known Algorithm"))),
+        Err(_) => Err(PlannerError::invalid(
+            "algorithm",
+            format!("{value} is not a known Algorithm"),
+        )),
     }
 }
 
 /// A plan request as a query, the map still to be validated for an inline map.
 pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, bool), PlannerError> {
-    let pb::PlanRequest { map_source, start, goal, footprint: fp, algorithm: alg, include_graph } = req;
+    let pb::PlanRequest {
+        map_source,
+        start,
+        goal,
+        footprint: fp,
+        algorithm: alg,
+        include_graph,
+    } = req;
     let map = match map_source {
-        None => return Err(PlannerError::invalid("map_source", "one of map_id or map is required")),
+        None => {
+            return Err(PlannerError::invalid(
+                "map_source",
+                "one of map_id or map is required",
+            ));
+        }
         Some(pb::plan_request::MapSource::MapId(id)) => MapSource::Stored(id.clone()),
         Some(pb::plan_request::MapSource::Map(m)) => MapSource::Inline(rumbo_edge::map(m, "map")?),
     };
@@ -42,11 +57,15 @@ fn vec2(p: Point2) -> common::Vec2 {
 }
 
 fn polygon(p: &Polygon) -> common::Polygon {
-    common::Polygon { points: p.vertices().iter().map(|&v| vec2(v)).collect() }
+    common::Polygon {
+        points: p.vertices().iter().map(|&v| vec2(v)).collect(),
+    }
 }
 
 fn record_polygon(points: &[[f64; 2]]) -> common::Polygon {
-    common::Polygon { points: points.iter().map(|&[x, y]| common::Vec2 { x, y }).collect() }
+    common::Polygon {
+        points: points.iter().map(|&[x, y]| common::Vec2 { x, y }).collect(),
+    }
 }
 
 /// Facts of a stored map.
@@ -67,23 +86,39 @@ pub fn map(record: &MapRecord) -> common::Map {
         obstacles: record
             .obstacles
             .iter()
-            .map(|o| common::Obstacle { id: o.id.clone(), polygon: Some(record_polygon(&o.points)) })
+            .map(|o| common::Obstacle {
+                id: o.id.clone(),
+                polygon: Some(record_polygon(&o.points)),
+            })
             .collect(),
     }
 }
 
 /// The response of a plan.
-pub fn plan_response(report: &PlanReport, query: &PlanQuery, include_graph: bool) -> pb::PlanResponse {
+pub fn plan_response(
+    report: &PlanReport,
+    query: &PlanQuery,
+    include_graph: bool,
+) -> pb::PlanResponse {
     let space = &report.space;
     let stats = space.stats();
     let (outcome, reason, path, expanded) = match &report.outcome {
-        rumbo_geometry::PlanOutcome::Found { waypoints, length, expanded } => (
+        rumbo_geometry::PlanOutcome::Found {
+            waypoints,
+            length,
+            expanded,
+        } => (
             pb::PlanOutcome::Found,
             String::new(),
-            Some(pb::Path { waypoints: waypoints.iter().map(|&p| vec2(p)).collect(), length: *length }),
+            Some(pb::Path {
+                waypoints: waypoints.iter().map(|&p| vec2(p)).collect(),
+                length: *length,
+            }),
             *expanded,
         ),
-        rumbo_geometry::PlanOutcome::NoPath { reason } => (pb::PlanOutcome::NoPath, reason.clone(), None, 0),
+        rumbo_geometry::PlanOutcome::NoPath { reason } => {
+            (pb::PlanOutcome::NoPath, reason.clone(), None, 0)
+        }
     };
     let graph = include_graph.then(|| {
         let mut nodes: Vec<common::Vec2> = space.nodes().iter().map(|&p| vec2(p)).collect();
@@ -102,13 +137,21 @@ pub fn plan_response(report: &PlanReport, query: &PlanQuery, include_graph: bool
             nodes.push(vec2(end));
             for (k, &n) in space.nodes().iter().enumerate() {
                 if space.segment_is_free(end, n) {
-                    edges.push(pb::GraphEdge { from_node: index, to_node: k as u32, length: (end - n).norm() });
+                    edges.push(pb::GraphEdge {
+                        from_node: index,
+                        to_node: k as u32,
+                        length: (end - n).norm(),
+                    });
                 }
             }
         }
         if space.segment_is_free(query.start, query.goal) {
             let s = nodes.len() as u32 - 2;
-            edges.push(pb::GraphEdge { from_node: s, to_node: s + 1, length: (query.start - query.goal).norm() });
+            edges.push(pb::GraphEdge {
+                from_node: s,
+                to_node: s + 1,
+                length: (query.start - query.goal).norm(),
+            });
         }
         pb::Graph { nodes, edges }
     });
@@ -119,7 +162,10 @@ pub fn plan_response(report: &PlanReport, query: &PlanQuery, include_graph: bool
         inflated_obstacles: space
             .grown_obstacles()
             .iter()
-            .map(|g| pb::InflatedObstacle { obstacle_id: g.id.clone(), parts: g.parts.iter().map(polygon).collect() })
+            .map(|g| pb::InflatedObstacle {
+                obstacle_id: g.id.clone(),
+                parts: g.parts.iter().map(polygon).collect(),
+            })
             .collect(),
         graph,
         stats: Some(pb::PlanStats {

@@ -24,13 +24,19 @@ pub enum PlannerError {
 
 impl PlannerError {
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self::InvalidArgument { field: field.into(), message: message.into() }
+        Self::InvalidArgument {
+            field: field.into(),
+            message: message.into(),
+        }
     }
 }
 
 impl From<rumbo_edge::FieldError> for PlannerError {
     fn from(err: rumbo_edge::FieldError) -> Self {
-        Self::InvalidArgument { field: err.field, message: err.message }
+        Self::InvalidArgument {
+            field: err.field,
+            message: err.message,
+        }
     }
 }
 
@@ -46,7 +52,9 @@ impl From<StoreError> for PlannerError {
 impl From<PlannerError> for Status {
     fn from(err: PlannerError) -> Status {
         match &err {
-            PlannerError::InvalidArgument { .. } | PlannerError::Query(_) => Status::invalid_argument(err.to_string()),
+            PlannerError::InvalidArgument { .. } | PlannerError::Query(_) => {
+                Status::invalid_argument(err.to_string())
+            }
             PlannerError::MapNotFound(_) => Status::not_found(err.to_string()),
             PlannerError::Storage(inner) => {
                 tracing::error!(error = %inner, "map storage failed");

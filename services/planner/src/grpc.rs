@@ -18,14 +18,18 @@ pub struct Handler {
 
 impl Handler {
     pub fn new(planner: Planner) -> Self {
-        Self { planner: Arc::new(planner) }
+        Self {
+            planner: Arc::new(planner),
+        }
     }
 }
 
 /// Runs CPU-bound planner work off the async threads. The global layer's deadline still
 /// answers the caller on time; the work then finishes in the background (and, for a
 /// stored map, fills the cache for the next call).
-async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, PlannerError> + Send + 'static) -> Result<T, Status> {
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, PlannerError> + Send + 'static,
+) -> Result<T, Status> {
     match tokio::task::spawn_blocking(f).await {
         Ok(result) => result.map_err(Status::from),
         Err(err) => {
@@ -37,35 +41,60 @@ async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, PlannerError>
 
 #[tonic::async_trait]
 impl pb::planner_service_server::PlannerService for Handler {
-    async fn put_map(&self, req: Request<pb::PutMapRequest>) -> Result<Response<pb::PutMapResponse>, Status> {
+    async fn put_map(
+        &self,
+        req: Request<pb::PutMapRequest>,
+    ) -> Result<Response<pb::PutMapResponse>, Status> {
         let pb::PutMapRequest { map } = req.into_inner();
         let map = map.ok_or_else(|| Status::from(PlannerError::invalid("map", "is required")))?;
         let raw = rumbo_edge::RawMap::from(&map);
         let planner = self.planner.clone();
         let stored = blocking(move || planner.put_map(&raw)).await?;
-        Ok(Response::new(pb::PutMapResponse { info: Some(convert::map_info(&stored)) }))
+        Ok(Response::new(pb::PutMapResponse {
+            info: Some(convert::map_info(&stored)),
+        }))
     }
 
-    async fn get_map(&self, req: Request<pb::GetMapRequest>) -> Result<Response<pb::GetMapResponse>, Status> {
+    async fn get_map(
+        &self,
+        req: Request<pb::GetMapRequest>,
+    ) -> Result<Response<pb::GetMapResponse>, Status> {
         let pb::GetMapRequest { map_id } = req.into_inner();
         let record = self.planner.get_map(&map_id)?;
-        Ok(Response::new(pb::GetMapResponse { map: Some(convert::map(&record)), info: Some(convert::map_info(&record)) }))
+        Ok(Response::new(pb::GetMapResponse {
+            map: Some(convert::map(&record)),
+            info: Some(convert::map_info(&record)),
+        }))
     }
 
-    async fn list_maps(&self, req: Request<pb::ListMapsRequest>) -> Result<Response<pb::ListMapsResponse>, Status> {
+    async fn list_maps(
+        &self,
+        req: Request<pb::ListMapsRequest>,
+    ) -> Result<Response<pb::ListMapsResponse>, Status> {
         let pb::ListMapsRequest {} = req.into_inner();
-        let maps = self.planner.list_maps().iter().map(convert::map_info).collect();
+        let maps = self
+            .planner
+            .list_maps()
+            .iter()
+            .map(convert::map_info)
+            .collect();
         Ok(Response::new(pb::ListMapsResponse { maps }))
     }
 
-    async fn delete_map(&self, req: Request<pb::DeleteMapRequest>) -> Result<Response<pb::DeleteMapResponse>, Status> {
+    async fn delete_map(
+        &self,
+        req: Request<pb::DeleteMapRequest>,
+    ) -> Result<Response<pb::DeleteMapResponse>, Status> {
         let pb::DeleteMapRequest { map_id } = req.into_inner();
         let planner = self.planner.clone();
         blocking(move || planner.delete_map(&map_id)).await?;
         Ok(Response::new(pb::DeleteMapResponse {}))
     }
 
-    async fn plan(&self, req: Request<pb::PlanRequest>) -> Result<Response<pb::PlanResponse>, Status> {
+    async fn plan(
+        &self,
+        req: Request<pb::PlanRequest>,
+    ) -> Result<Response<pb::PlanResponse>, Status> {
         let req = req.into_inner();
         let planner = self.planner.clone();
         let response = blocking(move || {
@@ -78,7 +107,10 @@ impl pb::planner_service_server::PlannerService for Handler {
     }
 
     type NavigateStream = BoxStream<pb::NavigateResponse>;
-    async fn navigate(&self, _: Request<pb::NavigateRequest>) -> Result<Response<Self::NavigateStream>, Status> {
+    async fn navigate(
+        &self,
+        _: Request<pb::NavigateRequest>,
+    ) -> Result<Response<Self::NavigateStream>, Status> {
         Err(not_yet("PlannerService.Navigate", 8))
     }
 }

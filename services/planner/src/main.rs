@@ -18,7 +18,10 @@ fn main() -> ExitCode {
         about: "The rumbo mission planner: shortest collision-free paths among grown polygons (gRPC).",
         section: "planner",
         env_prefix: "RUMBO_PLANNER_",
-        server_defaults: ServerConfig { max_deadline: 300.0, ..ServerConfig::with_port(rumbo_planner::DEFAULT_PORT) },
+        server_defaults: ServerConfig {
+            max_deadline: 300.0,
+            ..ServerConfig::with_port(rumbo_planner::DEFAULT_PORT)
+        },
     };
     rumbo_kit::run::<PlannerSettings, _, _>(descriptor, |ctx| async move {
         let settings = &ctx.config.service;
@@ -32,7 +35,8 @@ fn main() -> ExitCode {
             store
         };
         let handler = Handler::new(Planner::new(store, settings.cache_capacity));
-        let server = PlannerServiceServer::new(handler).max_decoding_message_size(ctx.config.server.max_request_bytes);
+        let server = PlannerServiceServer::new(handler)
+            .max_decoding_message_size(ctx.config.server.max_request_bytes);
         Ok(ServiceSet::new().add(server))
     })
 }

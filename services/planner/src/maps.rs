@@ -15,17 +15,32 @@ pub fn to_record(id: &str, map: &WorkspaceMap) -> MapRecord {
         id: id.to_owned(),
         version: 0,
         bounds: pts(&map.bounds),
-        obstacles: map.obstacles.iter().map(|(id, p)| ObstacleRecord { id: id.clone(), points: pts(p) }).collect(),
+        obstacles: map
+            .obstacles
+            .iter()
+            .map(|(id, p)| ObstacleRecord {
+                id: id.clone(),
+                points: pts(p),
+            })
+            .collect(),
     }
 }
 
 /// A stored map back as a workspace (re-validated: a file edited by hand is checked too).
 pub fn from_record(record: &MapRecord) -> Result<WorkspaceMap, PlannerError> {
-    let pts = |v: &[[f64; 2]]| v.iter().map(|&[x, y]| Point2::new(x, y)).collect::<Vec<_>>();
+    let pts = |v: &[[f64; 2]]| {
+        v.iter()
+            .map(|&[x, y]| Point2::new(x, y))
+            .collect::<Vec<_>>()
+    };
     let raw = RawMap {
         id: record.id.clone(),
         bounds: pts(&record.bounds),
-        obstacles: record.obstacles.iter().map(|o| (o.id.clone(), pts(&o.points))).collect(),
+        obstacles: record
+            .obstacles
+            .iter()
+            .map(|o| (o.id.clone(), pts(&o.points)))
+            .collect(),
     };
     Ok(validate_map(&raw, &format!("stored map {:?}", record.id))?)
 }

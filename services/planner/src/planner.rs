@@ -10,8 +10,8 @@ use rumbo_math::Point2;
 use crate::cache::{SpaceCache, SpaceKey};
 use crate::error::PlannerError;
 use crate::maps;
-use rumbo_edge::RawMap;
 use crate::store::{MapRecord, MapStore, check_id};
+use rumbo_edge::RawMap;
 
 /// Which map a query plans on.
 #[derive(Debug, Clone)]
@@ -55,7 +55,10 @@ pub struct Planner {
 
 impl Planner {
     pub fn new(store: MapStore, cache_capacity: usize) -> Self {
-        Self { store, cache: SpaceCache::new(cache_capacity) }
+        Self {
+            store,
+            cache: SpaceCache::new(cache_capacity),
+        }
     }
 
     /// Validates and stores a map under a new version.
@@ -84,10 +87,15 @@ impl Planner {
 
     /// The configuration space of a map source and footprint: from the cache for a stored
     /// map when possible, else built (and cached for a stored map).
-    fn space(&self, source: &MapSource, footprint: &Footprint) -> Result<(Arc<ConfigSpace>, u64, bool, f64), PlannerError> {
+    fn space(
+        &self,
+        source: &MapSource,
+        footprint: &Footprint,
+    ) -> Result<(Arc<ConfigSpace>, u64, bool, f64), PlannerError> {
         let build = |map: &WorkspaceMap| -> Result<(Arc<ConfigSpace>, f64), PlannerError> {
             let started = Instant::now();
-            let space = ConfigSpace::build(map, footprint).map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
+            let space = ConfigSpace::build(map, footprint)
+                .map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
             Ok((Arc::new(space), started.elapsed().as_secs_f64()))
         };
         match source {
@@ -97,7 +105,11 @@ impl Planner {
             }
             MapSource::Stored(id) => {
                 let record = self.store.get(id)?;
-                let key = SpaceKey { map_id: id.clone(), version: record.version, footprint: footprint.into() };
+                let key = SpaceKey {
+                    map_id: id.clone(),
+                    version: record.version,
+                    footprint: footprint.into(),
+                };
                 if let Some(space) = self.cache.get(&key) {
                     return Ok((space, record.version, true, 0.0));
                 }
@@ -113,11 +125,19 @@ impl Planner {
     /// Plans the shortest collision-free path (a NO_PATH outcome is an answer, not an
     /// error).
     pub fn plan(&self, query: &PlanQuery) -> Result<PlanReport, PlannerError> {
-        let (space, map_version, cache_hit, build_time) = self.space(&query.map, &query.footprint)?;
+        let (space, map_version, cache_hit, build_time) =
+            self.space(&query.map, &query.footprint)?;
         let started = Instant::now();
         let outcome = space.plan(query.start, query.goal, query.algorithm)?;
         let search_time = started.elapsed().as_secs_f64();
-        Ok(PlanReport { outcome, space, map_version, cache_hit, build_time, search_time })
+        Ok(PlanReport {
+            outcome,
+            space,
+            map_version,
+            cache_hit,
+            build_time,
+            search_time,
+        })
     }
 }
 
@@ -134,38 +154,67 @@ mod tests {
             id: "thesis".into(),
             bounds: vec![p(-2.0, -2.0), p(2.0, -2.0), p(2.0, 2.0), p(-2.0, 2.0)],
             obstacles: vec![
-                ("a".into(), vec![p(0.35, -0.30), p(0.70, 0.05), p(0.30, 0.25)]),
-                ("b".into(), vec![p(-0.55, -0.20), p(-0.15, -0.25), p(-0.35, 0.30)]),
+                (
+                    "a".into(),
+                    vec![p(0.35, -0.30), p(0.70, 0.05), p(0.30, 0.25)],
+                ),
+                (
+                    "b".into(),
+                    vec![p(-0.55, -0.20), p(-0.15, -0.25), p(-0.35, 0.30)],
+                ),
             ],
         }
     }
 
     fn query(map: MapSource) -> PlanQuery {
-        PlanQuery { map, start: p(1.2, 0.0), goal: p(-1.0, 0.0), footprint: Footprint::point(), algorithm: Algorithm::AStar }
+        PlanQuery {
+            map,
+            start: p(1.2, 0.0),
+            goal: p(-1.0, 0.0),
+            footprint: Footprint::point(),
+            algorithm: Algorithm::AStar,
+        }
     }
 
     #[test]
     fn a_repeated_plan_hits_the_cache_until_the_map_changes() {
         let planner = Planner::new(MapStore::in_memory(), 4);
         planner.put_map(&thesis_map()).unwrap();
-        let first = planner.plan(&query(MapSource::Stored("thesis".into()))).unwrap();
+        let first = planner
+            .plan(&query(MapSource::Stored("thesis".into())))
+            .unwrap();
         assert!(!first.cache_hit);
-        let second = planner.plan(&query(MapSource::Stored("thesis".into()))).unwrap();
+        let second = planner
+            .plan(&query(MapSource::Stored("thesis".into())))
+            .unwrap();
         assert!(second.cache_hit);
         assert_eq!(second.build_time, 0.0);
-        let PlanOutcome::Found { length, .. } = second.outcome else { panic!() };
+        let PlanOutcome::Found { length, .. } = second.outcome else {
+            panic!()
+        };
         assert!((length - 2.2994373774267745).abs() < 1e-12);
         planner.put_map(&thesis_map()).unwrap();
-        let third = planner.plan(&query(MapSource::Stored("thesis".into()))).unwrap();
-        assert!(!third.cache_hit, "a new version is a new configuration space");
+        let third = planner
+            .plan(&query(MapSource::Stored("thesis".into())))
+            .unwrap();
+        assert!(
+            !third.cache_hit,
+            "a new version is a new configuration space"
+        );
         assert!(third.map_version > second.map_version);
     }
 
     #[test]
     fn unknown_maps_are_not_found() {
         let planner = Planner::new(MapStore::in_memory(), 4);
-        assert!(matches!(planner.plan(&query(MapSource::Stored("nope".into()))), Err(PlannerError::MapNotFound(_))));
-        assert!(matches!(planner.delete_map("nope"), Err(PlannerError::MapNotFound(_))));
+        assert!(matches!(
+            planner.plan(&query(MapSource::Stored("nope".into()))),
+            Err(PlannerError::MapNotFound(_))
+        ));
+        assert!(matches!(
+            planner.delete_map("nope"),
+            Err(PlannerError::MapNotFound(_))
+        ));
     }
 
     #[test]
@@ -175,6 +224,9 @@ mod tests {
         let mut q = query(MapSource::Inline(map));
         q.goal = p(0.45, 0.0);
         let err = planner.plan(&q).unwrap_err();
-        assert!(err.to_string().contains("goal") && err.to_string().contains("\"a\""), "{err}");
+        assert!(
+            err.to_string().contains("goal") && err.to_string().contains("\"a\""),
+            "{err}"
+        );
     }
 }

@@ -22,15 +22,23 @@ impl Default for PlannerSettings {
         let state = std::env::var_os("XDG_STATE_HOME")
             .map(PathBuf::from)
             .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state")));
-        let data_dir = state.map(|s| s.join("rumbo/planner/maps").display().to_string()).unwrap_or_default();
-        Self { data_dir, cache_capacity: 32 }
+        let data_dir = state
+            .map(|s| s.join("rumbo/planner/maps").display().to_string())
+            .unwrap_or_default();
+        Self {
+            data_dir,
+            cache_capacity: 32,
+        }
     }
 }
 
 impl ServiceConfig for PlannerSettings {
     fn validate(&self) -> Result<(), ConfigError> {
         if self.cache_capacity == 0 || self.cache_capacity > 100_000 {
-            return Err(ConfigError::new("cache_capacity", format!("{}: must be between 1 and 100000", self.cache_capacity)));
+            return Err(ConfigError::new(
+                "cache_capacity",
+                format!("{}: must be between 1 and 100000", self.cache_capacity),
+            ));
         }
         Ok(())
     }

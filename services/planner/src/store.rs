@@ -46,13 +46,19 @@ pub enum StoreError {
     #[error("map {0:?} not found")]
     NotFound(String),
     #[error("cannot use the data directory {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("stored map {path} is unreadable: {reason}")]
     Corrupt { path: PathBuf, reason: String },
 }
 
 fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
-    move |source| StoreError::Io { path: path.to_owned(), source }
+    move |source| StoreError::Io {
+        path: path.to_owned(),
+        source,
+    }
 }
 
 /// Checks a map id: 1-128 characters of `[A-Za-z0-9._-]`, not starting with a dot (it
@@ -61,8 +67,14 @@ pub fn check_id(id: &str) -> Result<(), String> {
     if id.is_empty() || id.len() > 128 {
         return Err(format!("{id:?} must have 1 to 128 characters"));
     }
-    if id.starts_with('.') || !id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-') {
-        return Err(format!("{id:?} may only hold letters, digits, '.', '_' and '-', and may not start with '.'"));
+    if id.starts_with('.')
+        || !id
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-')
+    {
+        return Err(format!(
+            "{id:?} may only hold letters, digits, '.', '_' and '-', and may not start with '.'"
+        ));
     }
     Ok(())
 }
@@ -81,7 +93,13 @@ pub struct MapStore {
 impl MapStore {
     /// A store that keeps maps in memory only.
     pub fn in_memory() -> Self {
-        Self { dir: None, inner: RwLock::new(Inner { maps: BTreeMap::new(), next_version: 1 }) }
+        Self {
+            dir: None,
+            inner: RwLock::new(Inner {
+                maps: BTreeMap::new(),
+                next_version: 1,
+            }),
+        }
     }
 
     /// Opens (creating if needed) a store in `dir` and loads every map in it.
@@ -98,10 +116,15 @@ impl MapStore {
                 let _ = std::fs::remove_file(&path);
                 continue;
             }
-            let Some(id) = name.strip_suffix(".json") else { continue };
+            let Some(id) = name.strip_suffix(".json") else {
+                continue;
+            };
             let bytes = std::fs::read(&path).map_err(io_error(&path))?;
-            let record: MapRecord = serde_json::from_slice(&bytes)
-                .map_err(|e| StoreError::Corrupt { path: path.clone(), reason: e.to_string() })?;
+            let record: MapRecord =
+                serde_json::from_slice(&bytes).map_err(|e| StoreError::Corrupt {
+                    path: path.clone(),
+                    reason: e.to_string(),
+                })?;
             if record.id != id {
                 return Err(StoreError::Corrupt {
                     path,
@@ -111,7 +134,10 @@ impl MapStore {
             next_version = next_version.max(record.version + 1);
             maps.insert(record.id.clone(), record);
         }
-        Ok(Self { dir: Some(dir.to_owned()), inner: RwLock::new(Inner { maps, next_version }) })
+        Ok(Self {
+            dir: Some(dir.to_owned()),
+            inner: RwLock::new(Inner { maps, next_version }),
+        })
     }
 
     /// Stores `record` under its id with a new version, replacing any earlier map, and
@@ -130,12 +156,22 @@ impl MapStore {
     /// The map with this id.
     pub fn get(&self, id: &str) -> Result<MapRecord, StoreError> {
         let inner = self.inner.read().expect("map store lock");
-        inner.maps.get(id).cloned().ok_or_else(|| StoreError::NotFound(id.to_owned()))
+        inner
+            .maps
+            .get(id)
+            .cloned()
+            .ok_or_else(|| StoreError::NotFound(id.to_owned()))
     }
 
     /// Every map, ordered by id.
     pub fn list(&self) -> Vec<MapRecord> {
-        self.inner.read().expect("map store lock").maps.values().cloned().collect()
+        self.inner
+            .read()
+            .expect("map store lock")
+            .maps
+            .values()
+            .cloned()
+            .collect()
     }
 
     /// Removes the map with this id.
@@ -168,7 +204,9 @@ fn write_atomically(dir: &Path, record: &MapRecord) -> Result<(), StoreError> {
 }
 
 fn sync_dir(dir: &Path) -> Result<(), StoreError> {
-    std::fs::File::open(dir).and_then(|d| d.sync_all()).map_err(io_error(dir))
+    std::fs::File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(io_error(dir))
 }
 
 #[cfg(test)]
@@ -180,7 +218,10 @@ mod tests {
             id: id.into(),
             version: 0,
             bounds: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
-            obstacles: vec![ObstacleRecord { id: "a".into(), points: vec![[0.2, 0.2], [0.4, 0.2], [0.3, 0.4]] }],
+            obstacles: vec![ObstacleRecord {
+                id: "a".into(),
+                points: vec![[0.2, 0.2], [0.4, 0.2], [0.3, 0.4]],
+            }],
         }
     }
 
@@ -197,7 +238,10 @@ mod tests {
 
         let reopened = MapStore::open(dir.path()).unwrap();
         assert_eq!(reopened.get("lab").unwrap().version, v2);
-        assert!(matches!(reopened.get("other"), Err(StoreError::NotFound(_))));
+        assert!(matches!(
+            reopened.get("other"),
+            Err(StoreError::NotFound(_))
+        ));
         let v3 = reopened.put(record("other")).unwrap().version;
         assert!(v3 > v2, "a version is never reused");
         assert_eq!(reopened.list().len(), 2);
@@ -220,7 +264,10 @@ mod tests {
     fn a_corrupt_file_is_reported_not_ignored() {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("bad.json"), b"not json").unwrap();
-        assert!(matches!(MapStore::open(dir.path()), Err(StoreError::Corrupt { .. })));
+        assert!(matches!(
+            MapStore::open(dir.path()),
+            Err(StoreError::Corrupt { .. })
+        ));
     }
 
     #[test]

@@ -9,7 +9,7 @@ use rumbo_proto::common::v1 as common;
 use rumbo_proto::trajectory::v1 as pb;
 
 use crate::error::NavigatorError;
-use crate::navigator::{ClearanceCheck, ClearancePolicy, Generated, GenerateQuery, Summary};
+use crate::navigator::{ClearanceCheck, ClearancePolicy, GenerateQuery, Generated, Summary};
 
 /// Default sampling period (s): the thesis's 10 Hz.
 pub const DEFAULT_SAMPLE_PERIOD: Real = 0.1;
@@ -20,7 +20,10 @@ pub fn sample_period(value: Real) -> Result<Real, NavigatorError> {
         return Ok(DEFAULT_SAMPLE_PERIOD);
     }
     if !(value.is_finite() && value > 0.0 && value <= 3600.0) {
-        return Err(NavigatorError::invalid("sample_period", format!("{value} must be > 0 s and at most 3600 s (0 = 0.1 s)")));
+        return Err(NavigatorError::invalid(
+            "sample_period",
+            format!("{value} must be > 0 s and at most 3600 s (0 = 0.1 s)"),
+        ));
     }
     Ok(value)
 }
@@ -30,14 +33,24 @@ fn limit(value: Real, field: &str) -> Result<Option<Real>, NavigatorError> {
         return Ok(None);
     }
     if !(value.is_finite() && value > 0.0) {
-        return Err(NavigatorError::invalid(field, format!("{value} must be > 0 (0 = not limited)")));
+        return Err(NavigatorError::invalid(
+            field,
+            format!("{value} must be > 0 (0 = not limited)"),
+        ));
     }
     Ok(Some(value))
 }
 
 /// Motion limits (0 = not limited; at least one must be set).
 pub fn limits(l: &pb::Limits) -> Result<Limits, NavigatorError> {
-    let pb::Limits { max_speed, max_acceleration, max_turn_rate, max_wheel_speed, wheel_radius, half_track } = *l;
+    let pb::Limits {
+        max_speed,
+        max_acceleration,
+        max_turn_rate,
+        max_wheel_speed,
+        wheel_radius,
+        half_track,
+    } = *l;
     let limits = Limits {
         v_max: limit(max_speed, "limits.max_speed")?,
         a_max: limit(max_acceleration, "limits.max_acceleration")?,
@@ -46,8 +59,15 @@ pub fn limits(l: &pb::Limits) -> Result<Limits, NavigatorError> {
         wheel_radius: limit(wheel_radius, "limits.wheel_radius")?,
         half_track: limit(half_track, "limits.half_track")?,
     };
-    if limits.v_max.is_none() && limits.a_max.is_none() && limits.omega_max.is_none() && limits.wheel_speed_max.is_none() {
-        return Err(NavigatorError::invalid("limits", "set at least one of max_speed, max_acceleration, max_turn_rate, max_wheel_speed"));
+    if limits.v_max.is_none()
+        && limits.a_max.is_none()
+        && limits.omega_max.is_none()
+        && limits.wheel_speed_max.is_none()
+    {
+        return Err(NavigatorError::invalid(
+            "limits",
+            "set at least one of max_speed, max_acceleration, max_turn_rate, max_wheel_speed",
+        ));
     }
     limits.validate()?;
     Ok(limits)
@@ -70,37 +90,74 @@ pub fn generate_query(req: &pb::GenerateRequest) -> Result<GenerateQuery, Naviga
     let spacing = match pb::KnotSpacing::try_from(*knot_spacing) {
         Ok(pb::KnotSpacing::Unspecified | pb::KnotSpacing::ChordLength) => Spacing::ChordLength,
         Ok(pb::KnotSpacing::Uniform) => Spacing::Uniform,
-        Err(_) => return Err(NavigatorError::invalid("knot_spacing", format!("{knot_spacing} is not a known KnotSpacing"))),
+        Err(_) => {
+            return Err(NavigatorError::invalid(
+                "knot_spacing",
+                format!("{knot_spacing} is not a known KnotSpacing"),
+            ));
+        }
     };
     let timing = match timing {
-        None => return Err(NavigatorError::invalid("timing", "one of duration or limits is required")),
+        None => {
+            return Err(NavigatorError::invalid(
+                "timing",
+                "one of duration or limits is required",
+            ));
+        }
         Some(pb::generate_request::Timing::Duration(d)) => {
             if !(d.is_finite() && *d > 0.0 && *d <= 86_400.0) {
-                return Err(NavigatorError::invalid("duration", format!("{d} s must be > 0 and at most 86400")));
+                return Err(NavigatorError::invalid(
+                    "duration",
+                    format!("{d} s must be > 0 and at most 86400"),
+                ));
             }
-            Timing::Duration { duration: *d, spacing }
+            Timing::Duration {
+                duration: *d,
+                spacing,
+            }
         }
-        Some(pb::generate_request::Timing::Limits(l)) => Timing::Limits { limits: limits(l)?, spacing },
+        Some(pb::generate_request::Timing::Limits(l)) => Timing::Limits {
+            limits: limits(l)?,
+            spacing,
+        },
     };
     let end = match pb::SplineType::try_from(*spline) {
         Ok(pb::SplineType::Unspecified | pb::SplineType::Clamped) => EndCondition::at_rest(),
         Ok(pb::SplineType::Natural) => EndCondition::Natural,
         Ok(pb::SplineType::NotAKnot) => EndCondition::NotAKnot,
-        Err(_) => return Err(NavigatorError::invalid("spline", format!("{spline} is not a known SplineType"))),
+        Err(_) => {
+            return Err(NavigatorError::invalid(
+                "spline",
+                format!("{spline} is not a known SplineType"),
+            ));
+        }
     };
     let policy = match pb::ClearancePolicy::try_from(*clearance_policy) {
-        Ok(pb::ClearancePolicy::Unspecified | pb::ClearancePolicy::Repair) => ClearancePolicy::Repair,
+        Ok(pb::ClearancePolicy::Unspecified | pb::ClearancePolicy::Repair) => {
+            ClearancePolicy::Repair
+        }
         Ok(pb::ClearancePolicy::Reject) => ClearancePolicy::Reject,
         Ok(pb::ClearancePolicy::Report) => ClearancePolicy::Report,
-        Err(_) => return Err(NavigatorError::invalid("clearance_policy", format!("{clearance_policy} is not a known ClearancePolicy"))),
+        Err(_) => {
+            return Err(NavigatorError::invalid(
+                "clearance_policy",
+                format!("{clearance_policy} is not a known ClearancePolicy"),
+            ));
+        }
     };
     let clearance = match map {
-        None if footprint.is_some() => return Err(NavigatorError::invalid("map", "is required when footprint is given")),
+        None if footprint.is_some() => {
+            return Err(NavigatorError::invalid(
+                "map",
+                "is required when footprint is given",
+            ));
+        }
         None => None,
         Some(m) => {
             let map = rumbo_edge::map(m, "map")?;
             let footprint = rumbo_edge::footprint(footprint.as_ref(), "footprint")?;
-            let space = FreeSpace::build(&map, &footprint).map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
+            let space = FreeSpace::build(&map, &footprint)
+                .map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
             Some(ClearanceCheck { space, policy })
         }
     };
@@ -108,7 +165,11 @@ pub fn generate_query(req: &pb::GenerateRequest) -> Result<GenerateQuery, Naviga
         waypoints,
         timing,
         end,
-        duplicates: if *merge_repeated_waypoints { Duplicates::Merge } else { Duplicates::Reject },
+        duplicates: if *merge_repeated_waypoints {
+            Duplicates::Merge
+        } else {
+            Duplicates::Reject
+        },
         sample_period: sample_period(*period)?,
         clearance,
     })
@@ -116,8 +177,22 @@ pub fn generate_query(req: &pb::GenerateRequest) -> Result<GenerateQuery, Naviga
 
 /// The summary as the contract's message.
 pub fn summary_pb(s: &Summary) -> common::TrajectorySummary {
-    let Summary { duration, length, max_speed, max_turn_rate, max_acceleration, min_clearance } = *s;
-    common::TrajectorySummary { duration, length, max_speed, max_turn_rate, max_acceleration, min_clearance }
+    let Summary {
+        duration,
+        length,
+        max_speed,
+        max_turn_rate,
+        max_acceleration,
+        min_clearance,
+    } = *s;
+    common::TrajectorySummary {
+        duration,
+        length,
+        max_speed,
+        max_turn_rate,
+        max_acceleration,
+        min_clearance,
+    }
 }
 
 /// A generated trajectory as the response.

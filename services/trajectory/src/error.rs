@@ -19,20 +19,28 @@ pub enum NavigatorError {
 
 impl NavigatorError {
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self::InvalidArgument { field: field.into(), message: message.into() }
+        Self::InvalidArgument {
+            field: field.into(),
+            message: message.into(),
+        }
     }
 }
 
 impl From<rumbo_edge::FieldError> for NavigatorError {
     fn from(err: rumbo_edge::FieldError) -> Self {
-        Self::InvalidArgument { field: err.field, message: err.message }
+        Self::InvalidArgument {
+            field: err.field,
+            message: err.message,
+        }
     }
 }
 
 impl From<CurveError> for NavigatorError {
     fn from(err: CurveError) -> Self {
         match err {
-            CurveError::Collision { .. } => Self::NotClear(format!("the smoothed curve cannot be made clear of the obstacles: {err}")),
+            CurveError::Collision { .. } => Self::NotClear(format!(
+                "the smoothed curve cannot be made clear of the obstacles: {err}"
+            )),
             other => Self::Curve(other),
         }
     }
@@ -41,7 +49,9 @@ impl From<CurveError> for NavigatorError {
 impl From<NavigatorError> for Status {
     fn from(err: NavigatorError) -> Status {
         match &err {
-            NavigatorError::InvalidArgument { .. } | NavigatorError::Curve(_) => Status::invalid_argument(err.to_string()),
+            NavigatorError::InvalidArgument { .. } | NavigatorError::Curve(_) => {
+                Status::invalid_argument(err.to_string())
+            }
             NavigatorError::NotClear(_) => Status::failed_precondition(err.to_string()),
         }
     }

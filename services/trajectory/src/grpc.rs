@@ -22,7 +22,9 @@ impl Handler {
 
 /// Runs CPU-bound work off the async threads (the global layer's deadline still answers
 /// the caller on time).
-async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, NavigatorError> + Send + 'static) -> Result<T, Status> {
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, NavigatorError> + Send + 'static,
+) -> Result<T, Status> {
     match tokio::task::spawn_blocking(f).await {
         Ok(result) => result.map_err(Status::from),
         Err(err) => {
@@ -34,31 +36,49 @@ async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, NavigatorErro
 
 #[tonic::async_trait]
 impl pb::trajectory_service_server::TrajectoryService for Handler {
-    async fn generate(&self, req: Request<pb::GenerateRequest>) -> Result<Response<pb::GenerateResponse>, Status> {
+    async fn generate(
+        &self,
+        req: Request<pb::GenerateRequest>,
+    ) -> Result<Response<pb::GenerateResponse>, Status> {
         let req = req.into_inner();
         let settings = self.settings.clone();
         let response = blocking(move || {
             let query = convert::generate_query(&req)?;
-            let generated = navigator::generate(&query, settings.max_samples, settings.clearance_tolerance)?;
+            let generated =
+                navigator::generate(&query, settings.max_samples, settings.clearance_tolerance)?;
             Ok(convert::generate_response(&generated))
         })
         .await?;
         Ok(Response::new(response))
     }
 
-    async fn reference(&self, req: Request<pb::ReferenceRequest>) -> Result<Response<pb::ReferenceResponse>, Status> {
-        let pb::ReferenceRequest { curve, duration, sample_period } = req.into_inner();
+    async fn reference(
+        &self,
+        req: Request<pb::ReferenceRequest>,
+    ) -> Result<Response<pb::ReferenceResponse>, Status> {
+        let pb::ReferenceRequest {
+            curve,
+            duration,
+            sample_period,
+        } = req.into_inner();
         let max_samples = self.settings.max_samples;
         let response = blocking(move || {
             if !(duration.is_finite() && duration > 0.0 && duration <= 86_400.0) {
-                return Err(NavigatorError::invalid("duration", format!("{duration} s must be > 0 and at most 86400")));
+                return Err(NavigatorError::invalid(
+                    "duration",
+                    format!("{duration} s must be > 0 and at most 86400"),
+                ));
             }
             let period = convert::sample_period(sample_period)?;
-            let analytic = rumbo_edge::trajectory::reference_curve(curve.as_ref(), duration, "curve")?;
+            let analytic =
+                rumbo_edge::trajectory::reference_curve(curve.as_ref(), duration, "curve")?;
             let (samples, summary) = navigator::reference(analytic.as_ref(), period, max_samples)?;
             Ok(pb::ReferenceResponse {
                 trajectory: Some(rumbo_proto::common::v1::Trajectory {
-                    samples: samples.iter().map(rumbo_edge::trajectory::sample_pb).collect(),
+                    samples: samples
+                        .iter()
+                        .map(rumbo_edge::trajectory::sample_pb)
+                        .collect(),
                     segments: Vec::new(),
                     summary: Some(convert::summary_pb(&summary)),
                     curve,

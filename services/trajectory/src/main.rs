@@ -14,11 +14,15 @@ fn main() -> ExitCode {
         about: "The rumbo navigator: time-parametrised cubic-spline references with exact derivatives (gRPC).",
         section: "trajectory",
         env_prefix: "RUMBO_TRAJECTORY_",
-        server_defaults: ServerConfig { max_deadline: 300.0, ..ServerConfig::with_port(rumbo_trajectory::DEFAULT_PORT) },
+        server_defaults: ServerConfig {
+            max_deadline: 300.0,
+            ..ServerConfig::with_port(rumbo_trajectory::DEFAULT_PORT)
+        },
     };
     rumbo_kit::run::<TrajectorySettings, _, _>(descriptor, |ctx| async move {
         let handler = Handler::new(ctx.config.service.clone());
-        let server = TrajectoryServiceServer::new(handler).max_decoding_message_size(ctx.config.server.max_request_bytes);
+        let server = TrajectoryServiceServer::new(handler)
+            .max_decoding_message_size(ctx.config.server.max_request_bytes);
         Ok(ServiceSet::new().add(server))
     })
 }

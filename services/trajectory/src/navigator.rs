@@ -6,7 +6,8 @@
 //! curve is checked against the obstacles the planner avoided.
 
 use rumbo_curve::{
-    Curve, Duplicates, EndCondition, PiecewiseCubic, RepairOptions, Sample, Timing, fit_timed, min_clearance, peaks, repair,
+    Curve, Duplicates, EndCondition, PiecewiseCubic, RepairOptions, Sample, Timing, fit_timed,
+    min_clearance, peaks, repair,
 };
 use rumbo_geometry::FreeSpace;
 use rumbo_math::{Point2, Real};
@@ -78,8 +79,17 @@ pub const REPAIR_ROUNDS: usize = 24;
 ///
 /// Cost: O(n) for the fit, the certified peaks and clearance are O(n) per refinement, and
 /// sampling is O(duration / sample_period).
-pub fn generate(query: &GenerateQuery, max_samples: usize, tolerance: Real) -> Result<Generated, NavigatorError> {
-    let plain = fit_timed(&query.waypoints, &query.timing, &query.end, query.duplicates)?;
+pub fn generate(
+    query: &GenerateQuery,
+    max_samples: usize,
+    tolerance: Real,
+) -> Result<Generated, NavigatorError> {
+    let plain = fit_timed(
+        &query.waypoints,
+        &query.timing,
+        &query.end,
+        query.duplicates,
+    )?;
     let (curve, min_clear, unrepaired, repair_knots) = match &query.clearance {
         None => (plain.curve, None, None, 0),
         Some(check) => {
@@ -87,8 +97,18 @@ pub fn generate(query: &GenerateQuery, max_samples: usize, tolerance: Real) -> R
             let before = min_clearance(&plain.curve, &field, tolerance)?;
             let clear = before.min_clearance >= REQUIRED_CLEARANCE;
             match check.policy {
-                _ if clear => (plain.curve, Some(before.min_clearance), Some(before.min_clearance), 0),
-                ClearancePolicy::Report => (plain.curve, Some(before.min_clearance), Some(before.min_clearance), 0),
+                _ if clear => (
+                    plain.curve,
+                    Some(before.min_clearance),
+                    Some(before.min_clearance),
+                    0,
+                ),
+                ClearancePolicy::Report => (
+                    plain.curve,
+                    Some(before.min_clearance),
+                    Some(before.min_clearance),
+                    0,
+                ),
                 ClearancePolicy::Reject => {
                     return Err(NavigatorError::NotClear(format!(
                         "the smoothed curve enters a grown obstacle by {:.4} m at t = {:.3} s, ({:.4}, {:.4}) (clearance_policy REJECT)",
@@ -96,9 +116,24 @@ pub fn generate(query: &GenerateQuery, max_samples: usize, tolerance: Real) -> R
                     )));
                 }
                 ClearancePolicy::Repair => {
-                    let options = RepairOptions { required_clearance: REQUIRED_CLEARANCE, tolerance, max_rounds: REPAIR_ROUNDS };
-                    let repaired = repair(&query.waypoints, &query.timing, &query.end, query.duplicates, &field, &options)?;
-                    tracing::debug!(rounds = repaired.rounds, added = repaired.added_waypoints, "clearance repaired");
+                    let options = RepairOptions {
+                        required_clearance: REQUIRED_CLEARANCE,
+                        tolerance,
+                        max_rounds: REPAIR_ROUNDS,
+                    };
+                    let repaired = repair(
+                        &query.waypoints,
+                        &query.timing,
+                        &query.end,
+                        query.duplicates,
+                        &field,
+                        &options,
+                    )?;
+                    tracing::debug!(
+                        rounds = repaired.rounds,
+                        added = repaired.added_waypoints,
+                        "clearance repaired"
+                    );
                     (
                         repaired.timed.curve,
                         Some(repaired.clearance.min_clearance),
@@ -119,13 +154,23 @@ pub fn generate(query: &GenerateQuery, max_samples: usize, tolerance: Real) -> R
         max_acceleration: p.acceleration.attained,
         min_clearance: min_clear,
     };
-    Ok(Generated { curve, samples, summary, repair_knots, unrepaired_min_clearance: unrepaired })
+    Ok(Generated {
+        curve,
+        samples,
+        summary,
+        repair_knots,
+        unrepaired_min_clearance: unrepaired,
+    })
 }
 
 /// Samples an analytic reference curve and summarises it. The summary's maxima come from
 /// the samples and a grid ten times finer (at most every 10 ms); the length integrates the
 /// speed on that grid by Simpson's rule.
-pub fn reference(curve: &dyn Curve, sample_period: Real, max_samples: usize) -> Result<(Vec<Sample>, Summary), NavigatorError> {
+pub fn reference(
+    curve: &dyn Curve,
+    sample_period: Real,
+    max_samples: usize,
+) -> Result<(Vec<Sample>, Summary), NavigatorError> {
     let samples = curve.sample(sample_period, max_samples)?;
     let (t0, t1) = curve.t_range();
     let fine = (sample_period / 10.0).min(0.01);
@@ -135,7 +180,13 @@ pub fn reference(curve: &dyn Curve, sample_period: Real, max_samples: usize) -> 
     let (mut length, mut max_v, mut max_w, mut max_a) = (0.0, 0.0_f64, 0.0_f64, 0.0_f64);
     for k in 0..=steps {
         let s = curve.eval(t0 + h * k as Real);
-        let weight = if k == 0 || k == steps { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 };
+        let weight = if k == 0 || k == steps {
+            1.0
+        } else if k % 2 == 1 {
+            4.0
+        } else {
+            2.0
+        };
         length += weight * s.v;
         max_v = max_v.max(s.v);
         max_w = max_w.max(s.omega.abs());
@@ -170,12 +221,17 @@ mod tests {
 
     /// The thesis's E3 map (DESIGN.md section 5) grown by the AmigoBot's footprint.
     fn e3_space() -> FreeSpace {
-        let tri = |v: [(f64, f64); 3]| Polygon::new_validated(v.iter().map(|&(x, y)| p(x, y)).collect()).unwrap();
+        let tri = |v: [(f64, f64); 3]| {
+            Polygon::new_validated(v.iter().map(|&(x, y)| p(x, y)).collect()).unwrap()
+        };
         let map = WorkspaceMap {
             bounds: Polygon::rectangle(-2.0, -2.0, 2.0, 2.0).unwrap(),
             obstacles: vec![
                 ("a".into(), tri([(0.35, -0.30), (0.70, 0.05), (0.30, 0.25)])),
-                ("b".into(), tri([(-0.55, -0.20), (-0.15, -0.25), (-0.35, 0.30)])),
+                (
+                    "b".into(),
+                    tri([(-0.55, -0.20), (-0.15, -0.25), (-0.35, 0.30)]),
+                ),
             ],
         };
         FreeSpace::build(&map, &amigo_footprint()).unwrap()
@@ -183,16 +239,24 @@ mod tests {
 
     /// The shortest path on E3 with the square footprint, from the geometry crate.
     fn e3_path() -> Vec<Point2> {
-        let tri = |v: [(f64, f64); 3]| Polygon::new_validated(v.iter().map(|&(x, y)| p(x, y)).collect()).unwrap();
+        let tri = |v: [(f64, f64); 3]| {
+            Polygon::new_validated(v.iter().map(|&(x, y)| p(x, y)).collect()).unwrap()
+        };
         let map = WorkspaceMap {
             bounds: Polygon::rectangle(-2.0, -2.0, 2.0, 2.0).unwrap(),
             obstacles: vec![
                 ("a".into(), tri([(0.35, -0.30), (0.70, 0.05), (0.30, 0.25)])),
-                ("b".into(), tri([(-0.55, -0.20), (-0.15, -0.25), (-0.35, 0.30)])),
+                (
+                    "b".into(),
+                    tri([(-0.55, -0.20), (-0.15, -0.25), (-0.35, 0.30)]),
+                ),
             ],
         };
         let cs = rumbo_geometry::ConfigSpace::build(&map, &amigo_footprint()).unwrap();
-        match cs.plan(p(1.2, 0.0), p(-1.0, 0.0), rumbo_geometry::Algorithm::AStar).unwrap() {
+        match cs
+            .plan(p(1.2, 0.0), p(-1.0, 0.0), rumbo_geometry::Algorithm::AStar)
+            .unwrap()
+        {
             rumbo_geometry::PlanOutcome::Found { waypoints, .. } => waypoints,
             other => panic!("{other:?}"),
         }
@@ -203,11 +267,17 @@ mod tests {
     fn query(policy: ClearancePolicy) -> GenerateQuery {
         GenerateQuery {
             waypoints: e3_path(),
-            timing: Timing::Duration { duration: 20.0, spacing: Spacing::ChordLength },
+            timing: Timing::Duration {
+                duration: 20.0,
+                spacing: Spacing::ChordLength,
+            },
             end: EndCondition::NotAKnot,
             duplicates: Duplicates::Reject,
             sample_period: 0.1,
-            clearance: Some(ClearanceCheck { space: e3_space(), policy }),
+            clearance: Some(ClearanceCheck {
+                space: e3_space(),
+                policy,
+            }),
         }
     }
 
@@ -219,23 +289,44 @@ mod tests {
         let plain = reported.summary.min_clearance.unwrap();
         let repaired = generate(&query(ClearancePolicy::Repair), 1_000_000, 1e-5).unwrap();
         let fixed = repaired.summary.min_clearance.unwrap();
-        println!("E3: plain spline clearance {plain:.5} m, repaired {fixed:.6} m with {} added knots", repaired.repair_knots);
+        println!(
+            "E3: plain spline clearance {plain:.5} m, repaired {fixed:.6} m with {} added knots",
+            repaired.repair_knots
+        );
         assert!(plain < -1e-3, "the plain spline should cut in: {plain}");
         assert!(fixed >= REQUIRED_CLEARANCE, "repaired clearance {fixed}");
         assert!(repaired.repair_knots > 0);
         assert_eq!(repaired.unrepaired_min_clearance, Some(plain));
         // Independent check on dense samples of the repaired curve.
         let space = e3_space();
-        let worst = repaired.curve.sample(0.001, 100_000).unwrap().iter().map(|s| space.signed_distance(s.position())).fold(f64::INFINITY, f64::min);
-        assert!(worst >= -2e-6, "dense samples of the repaired curve reach {worst}");
-        let err = generate(&query(ClearancePolicy::Reject), 1_000_000, 1e-5).err().expect("rejected");
+        let worst = repaired
+            .curve
+            .sample(0.001, 100_000)
+            .unwrap()
+            .iter()
+            .map(|s| space.signed_distance(s.position()))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            worst >= -2e-6,
+            "dense samples of the repaired curve reach {worst}"
+        );
+        let err = generate(&query(ClearancePolicy::Reject), 1_000_000, 1e-5)
+            .err()
+            .expect("rejected");
         assert!(matches!(err, NavigatorError::NotClear(_)), "{err}");
 
         // rumbo's defaults (clamped ends, chord-length knots) on the same path.
         let mut ours = query(ClearancePolicy::Report);
-        ours.timing = Timing::Duration { duration: 20.0, spacing: Spacing::ChordLength };
+        ours.timing = Timing::Duration {
+            duration: 20.0,
+            spacing: Spacing::ChordLength,
+        };
         ours.end = EndCondition::at_rest();
-        let ours = generate(&ours, 1_000_000, 1e-5).unwrap().summary.min_clearance.unwrap();
+        let ours = generate(&ours, 1_000_000, 1e-5)
+            .unwrap()
+            .summary
+            .min_clearance
+            .unwrap();
         println!("E3: rumbo's clamped chord-length spline clearance {ours:.6} m");
     }
 
@@ -244,23 +335,45 @@ mod tests {
         let mut q = query(ClearancePolicy::Repair);
         q.end = EndCondition::at_rest();
         q.timing = Timing::Limits {
-            limits: Limits { v_max: Some(0.3), a_max: Some(0.3), omega_max: Some(0.87), ..Limits::default() },
+            limits: Limits {
+                v_max: Some(0.3),
+                a_max: Some(0.3),
+                omega_max: Some(0.87),
+                ..Limits::default()
+            },
             spacing: Spacing::ChordLength,
         };
         let g = generate(&q, 1_000_000, 1e-4).unwrap();
-        assert!(g.summary.max_speed <= 0.3 + 1e-9 && g.summary.max_turn_rate <= 0.87 + 1e-9, "{:?}", g.summary);
+        assert!(
+            g.summary.max_speed <= 0.3 + 1e-9 && g.summary.max_turn_rate <= 0.87 + 1e-9,
+            "{:?}",
+            g.summary
+        );
         assert!(g.summary.max_acceleration <= 0.3 + 1e-9);
         let last = g.samples.last().unwrap();
         assert_eq!(last.t, g.summary.duration);
-        assert!(last.v.abs() < 1e-9 && g.samples[0].v.abs() < 1e-9, "clamped: starts and ends at rest");
-        assert!(g.samples.iter().all(|s| s.theta.is_finite() && s.omega.is_finite()));
+        assert!(
+            last.v.abs() < 1e-9 && g.samples[0].v.abs() < 1e-9,
+            "clamped: starts and ends at rest"
+        );
+        assert!(
+            g.samples
+                .iter()
+                .all(|s| s.theta.is_finite() && s.omega.is_finite())
+        );
     }
 
     #[test]
     fn a_circle_reference_has_exact_figures() {
-        let c = Circle { center: p(0.0, 0.0), radius: 1.0, angular_speed: 0.5, phase: 0.0, duration: 10.0 }
-            .validated()
-            .unwrap();
+        let c = Circle {
+            center: p(0.0, 0.0),
+            radius: 1.0,
+            angular_speed: 0.5,
+            phase: 0.0,
+            duration: 10.0,
+        }
+        .validated()
+        .unwrap();
         let (samples, summary) = reference(&c, 0.1, 1000).unwrap();
         assert_eq!(samples.len(), 101);
         assert!((summary.length - 5.0).abs() < 1e-9, "{}", summary.length);
