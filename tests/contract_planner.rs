@@ -648,14 +648,56 @@ async fn a_deadline_shorter_than_the_work_is_exceeded() {
 }
 
 #[tokio::test]
-async fn navigate_is_not_implemented_yet() {
+async fn navigate_checks_its_request_and_reports_an_unreachable_gateway() {
     let dir = tempfile::tempdir().unwrap();
-    let server = planner_in(dir.path()).await;
-    let status = client(server.channel())
-        .navigate(pb::NavigateRequest::default())
+    // Nothing listens on the gateway port given here.
+    let dead = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let server = Server::start_with(
+        BIN,
+        StartOptions {
+            config_toml: Some(format!(
+                "[planner]\ndata_dir = {:?}\ngateway_address = \"{dead}\"\n",
+                dir.path().display().to_string()
+            )),
+            ..Default::default()
+        },
+    )
+    .await;
+    let mut c = client(server.channel());
+    let thesis = bench_map("thesis");
+    let good = pb::NavigateRequest {
+        robot_id: "amigo-1".into(),
+        map_source: Some(pb::navigate_request::MapSource::Map(thesis.map.clone())),
+        goal: Some(thesis.goal.clone()),
+        ..Default::default()
+    };
+    let cases: Vec<(pb::NavigateRequest, Code, &str)> = vec![
+        (pb::NavigateRequest { robot_id: String::new(), ..good.clone() }, Code::InvalidArgument, "robot_id"),
+        (pb::NavigateRequest { map_source: None, ..good.clone() }, Code::InvalidArgument, "map_source"),
+        (pb::NavigateRequest { goal: None, ..good.clone() }, Code::InvalidArgument, "goal"),
+        (pb::NavigateRequest { rate_hz: -1.0, ..good.clone() }, Code::InvalidArgument, "rate_hz"),
+        (
+            pb::NavigateRequest { map_source: Some(pb::navigate_request::MapSource::MapId("nope".into())), ..good.clone() },
+            Code::NotFound,
+            "nope",
+        ),
+    ];
+    for (request, code, needle) in cases {
+        let status = c.navigate(request).await.unwrap_err();
+        assert_eq!(status.code(), code, "{status}");
+        assert!(status.message().contains(needle), "{status}");
+    }
+    // A well-formed mission whose gateway is unreachable fails with a reason, as an event.
+    let mut events = c.navigate(good).await.unwrap().into_inner();
+    let first = tokio::time::timeout(Duration::from_secs(20), futures::StreamExt::next(&mut events))
         .await
-        .unwrap_err();
-    assert_not_yet(status);
+        .expect("an event")
+        .expect("not the end")
+        .expect("an event, not an error");
+    match first.event.unwrap().event.unwrap() {
+        pb::mission_event::Event::Failed(f) => assert!(f.reason.contains("pose of robot"), "{}", f.reason),
+        other => panic!("expected a failure, got {other:?}"),
+    }
 }
 
 #[tokio::test]

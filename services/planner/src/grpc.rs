@@ -2,24 +2,31 @@
 
 use std::sync::Arc;
 
-use rumbo_kit::rpc::{BoxStream, not_yet};
+use rumbo_kit::rpc::BoxStream;
 use rumbo_proto::planner::v1 as pb;
 use tonic::{Request, Response, Status};
 
 use crate::convert;
 use crate::error::PlannerError;
+use crate::mission::{self, MissionClients};
 use crate::planner::Planner;
 
 /// The handler of `rumbo.planner.v1.PlannerService`.
 #[derive(Clone)]
 pub struct Handler {
     planner: Arc<Planner>,
+    clients: MissionClients,
+    max_replans: u32,
 }
 
 impl Handler {
-    pub fn new(planner: Planner) -> Self {
+    /// `clients` reach the services a mission drives; `max_replans` is the default number
+    /// of re-plans after an abort for deviation.
+    pub fn new(planner: Planner, clients: MissionClients, max_replans: u32) -> Self {
         Self {
             planner: Arc::new(planner),
+            clients,
+            max_replans,
         }
     }
 }
@@ -109,8 +116,20 @@ impl pb::planner_service_server::PlannerService for Handler {
     type NavigateStream = BoxStream<pb::NavigateResponse>;
     async fn navigate(
         &self,
-        _: Request<pb::NavigateRequest>,
+        req: Request<pb::NavigateRequest>,
     ) -> Result<Response<Self::NavigateStream>, Status> {
-        Err(not_yet("PlannerService.Navigate", 8))
+        let mission = mission::mission(req.into_inner(), &self.planner, self.max_replans)
+            .map_err(mission::refuse)?;
+        let (events, stream) = tokio::sync::mpsc::channel(64);
+        tracing::info!(robot = %mission.robot_id, goal = ?(mission.goal.x, mission.goal.y), "mission started");
+        tokio::spawn(mission::run(
+            self.planner.clone(),
+            self.clients.clone(),
+            mission,
+            events,
+        ));
+        Ok(Response::new(Box::pin(
+            tokio_stream::wrappers::ReceiverStream::new(stream),
+        )))
     }
 }

@@ -6,6 +6,7 @@ pub mod convert;
 pub mod error;
 pub mod grpc;
 pub mod maps;
+pub mod mission;
 pub mod planner;
 pub mod settings;
 pub mod store;

@@ -7,10 +7,14 @@ use rumbo_kit::app::ServiceDescriptor;
 use rumbo_kit::config::ConfigError;
 use rumbo_kit::{ServerConfig, ServiceSet};
 use rumbo_planner::grpc::Handler;
+use rumbo_planner::mission::MissionClients;
 use rumbo_planner::planner::Planner;
 use rumbo_planner::settings::PlannerSettings;
 use rumbo_planner::store::MapStore;
+use rumbo_proto::controller::v1::controller_service_client::ControllerServiceClient;
+use rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceClient;
 use rumbo_proto::planner::v1::planner_service_server::PlannerServiceServer;
+use rumbo_proto::trajectory::v1::trajectory_service_client::TrajectoryServiceClient;
 
 fn main() -> ExitCode {
     let descriptor = ServiceDescriptor {
@@ -34,7 +38,42 @@ fn main() -> ExitCode {
             tracing::info!(data_dir = %settings.data_dir, maps = store.list().len(), "map store opened");
             store
         };
-        let handler = Handler::new(Planner::new(store, settings.cache_capacity));
+        let lazy = |field: &str, address: &str| {
+            rumbo_kit::client::endpoint(address)
+                .map(|e| e.connect_lazy())
+                .map_err(|e| ConfigError::new(format!("planner.{field}"), e.to_string()))
+        };
+        let gateway_token = if settings.gateway_token.is_empty() {
+            None
+        } else {
+            Some(
+                format!("Bearer {}", settings.gateway_token)
+                    .parse()
+                    .map_err(|_| {
+                        ConfigError::new("planner.gateway_token", "must be printable ASCII")
+                    })?,
+            )
+        };
+        let clients = MissionClients {
+            trajectory: TrajectoryServiceClient::new(lazy(
+                "trajectory_address",
+                &settings.trajectory_address,
+            )?),
+            controller: ControllerServiceClient::new(lazy(
+                "controller_address",
+                &settings.controller_address,
+            )?),
+            gateway: RobotGatewayServiceClient::new(lazy(
+                "gateway_address",
+                &settings.gateway_address,
+            )?),
+            gateway_token,
+        };
+        let handler = Handler::new(
+            Planner::new(store, settings.cache_capacity),
+            clients,
+            settings.max_replans,
+        );
         let server = PlannerServiceServer::new(handler)
             .max_decoding_message_size(ctx.config.server.max_request_bytes);
         Ok(ServiceSet::new().add(server))

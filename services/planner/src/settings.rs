@@ -15,6 +15,17 @@ pub struct PlannerSettings {
     /// How many configuration spaces (grown obstacles + visibility graph per map version
     /// and footprint) are kept for repeated plans.
     pub cache_capacity: usize,
+    /// Where `Navigate` finds the navigator (`host:port` or a URI).
+    pub trajectory_address: String,
+    /// Where `Navigate` finds the pilot.
+    pub controller_address: String,
+    /// Where `Navigate` reads the robot's pose.
+    pub gateway_address: String,
+    /// Bearer token for the gateway (role observer at least); empty sends none.
+    pub gateway_token: String,
+    /// How many times `Navigate` re-plans from where the robot is when the pilot aborts for
+    /// deviation (a request may ask for another number).
+    pub max_replans: u32,
 }
 
 impl Default for PlannerSettings {
@@ -28,6 +39,11 @@ impl Default for PlannerSettings {
         Self {
             data_dir,
             cache_capacity: 32,
+            trajectory_address: "127.0.0.1:50052".into(),
+            controller_address: "127.0.0.1:50053".into(),
+            gateway_address: "127.0.0.1:50054".into(),
+            gateway_token: String::new(),
+            max_replans: 1,
         }
     }
 }
@@ -38,6 +54,20 @@ impl ServiceConfig for PlannerSettings {
             return Err(ConfigError::new(
                 "cache_capacity",
                 format!("{}: must be between 1 and 100000", self.cache_capacity),
+            ));
+        }
+        for (field, address) in [
+            ("trajectory_address", &self.trajectory_address),
+            ("controller_address", &self.controller_address),
+            ("gateway_address", &self.gateway_address),
+        ] {
+            rumbo_kit::client::endpoint(address)
+                .map_err(|e| ConfigError::new(field, e.to_string()))?;
+        }
+        if self.max_replans > 100 {
+            return Err(ConfigError::new(
+                "max_replans",
+                format!("{}: at most 100", self.max_replans),
             ));
         }
         Ok(())
