@@ -1,0 +1,473 @@
+//! Conversions between the contract (`rumbo.controller.v1`, `rumbo.common.v1`) and the
+//! domain, with the field-naming checks of the service edge. Every message is
+//! destructured, so a new proto field breaks the build until it is handled here.
+
+use rumbo_curve::Sample;
+use rumbo_math::{Pose2, Real};
+use rumbo_proto::common::v1 as common;
+use rumbo_proto::controller::v1 as pb;
+use rumbo_robot::{Actuation, RobotParams};
+
+use crate::de_luca::DeLucaParams;
+use crate::error::ControllerError;
+use crate::kanayama::KanayamaParams;
+use crate::law::{
+    ControllerSpec, ControllerState, Law, Measurement, Output, StepOutput, TrackingError,
+};
+use crate::potential::PotentialParams;
+
+/// The largest dt (s): the contract's hold limit of a `MotionCommand`.
+pub const MAX_DT: Real = 10.0;
+
+fn finite(field: &str, value: Real) -> Result<Real, ControllerError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(ControllerError::invalid(
+            field,
+            format!("{value} is not finite"),
+        ))
+    }
+}
+
+fn positive(field: &str, value: Real) -> Result<Real, ControllerError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ControllerError::invalid(
+            field,
+            format!("{value} must be finite and > 0"),
+        ))
+    }
+}
+
+/// A limit: 0 means the default, otherwise finite and positive.
+fn limit(field: &str, value: Real, default: Real) -> Result<Real, ControllerError> {
+    if value == 0.0 {
+        Ok(default)
+    } else {
+        positive(field, value)
+    }
+}
+
+/// An optional gain: unset takes `default`; set must be finite and ≥ 0.
+fn gain(field: &str, value: Option<Real>, default: Real) -> Result<Real, ControllerError> {
+    match value {
+        None => Ok(default),
+        Some(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        Some(v) => Err(ControllerError::invalid(
+            field,
+            format!("{v} must be finite and >= 0"),
+        )),
+    }
+}
+
+/// An optional limit: unset takes `default`; set must be > 0 (not NaN).
+fn opt_positive(field: &str, value: Option<Real>, default: Real) -> Result<Real, ControllerError> {
+    match value {
+        None => Ok(default),
+        Some(v) if v > 0.0 => Ok(v),
+        Some(v) => Err(ControllerError::invalid(field, format!("{v} must be > 0"))),
+    }
+}
+
+/// Robot parameters (unset: the AmigoBot), as the simulator reads them.
+pub fn robot_params(
+    p: Option<&common::RobotParams>,
+    prefix: &str,
+) -> Result<RobotParams, ControllerError> {
+    let amigo = RobotParams::amigobot();
+    let Some(&common::RobotParams {
+        mass,
+        inertia,
+        com_offset,
+        wheel_radius,
+        half_track,
+        max_wheel_speed,
+        max_wheel_torque,
+    }) = p
+    else {
+        return Ok(amigo);
+    };
+    let f = |name: &str| format!("{prefix}.{name}");
+    let wheel_radius = positive(&f("wheel_radius"), wheel_radius)?;
+    Ok(RobotParams {
+        mass: positive(&f("mass"), mass)?,
+        inertia: positive(&f("inertia"), inertia)?,
+        com_offset: finite(&f("com_offset"), com_offset)?,
+        wheel_radius,
+        half_track: positive(&f("half_track"), half_track)?,
+        max_wheel_speed: limit(&f("max_wheel_speed"), max_wheel_speed, 0.5 / wheel_radius)?,
+        max_wheel_torque: limit(
+            &f("max_wheel_torque"),
+            max_wheel_torque,
+            amigo.max_wheel_torque,
+        )?,
+        ..amigo
+    })
+}
+
+fn potential(law: &pb::PotentialLaw) -> Result<PotentialParams, ControllerError> {
+    let pb::PotentialLaw {
+        k1p,
+        k1d,
+        k2p,
+        k2d,
+        lookahead,
+        max_force,
+        max_torque,
+        damp_speed_error,
+        linear_gain,
+        feedforward,
+        control_point,
+        lag_lookahead,
+        preset,
+    } = *law;
+    let base = match pb::PotentialPreset::try_from(preset) {
+        Ok(pb::PotentialPreset::Unspecified | pb::PotentialPreset::Rumbo) => {
+            PotentialParams::rumbo()
+        }
+        Ok(pb::PotentialPreset::Thesis) => PotentialParams::thesis(),
+        Err(_) => {
+            return Err(ControllerError::invalid(
+                "controller.potential.preset",
+                format!("{preset} is not a known PotentialPreset"),
+            ));
+        }
+    };
+    let f = |name: &str| format!("controller.potential.{name}");
+    Ok(PotentialParams {
+        k1p: gain(&f("k1p"), k1p, base.k1p)?,
+        k1d: gain(&f("k1d"), k1d, base.k1d)?,
+        k2p: gain(&f("k2p"), k2p, base.k2p)?,
+        k2d: gain(&f("k2d"), k2d, base.k2d)?,
+        lookahead: gain(&f("lookahead"), lookahead, base.lookahead)?,
+        lag_lookahead: lag_lookahead.unwrap_or(base.lag_lookahead),
+        max_force: opt_positive(&f("max_force"), max_force, base.max_force)?,
+        max_torque: opt_positive(&f("max_torque"), max_torque, base.max_torque)?,
+        damp_speed_error: damp_speed_error.unwrap_or(base.damp_speed_error),
+        linear_gain: gain(&f("linear_gain"), linear_gain, base.linear_gain)?,
+        feedforward: feedforward.unwrap_or(base.feedforward),
+        control_point: gain(&f("control_point"), control_point, base.control_point)?,
+    })
+}
+
+fn de_luca(law: &pb::DeLucaLaw) -> Result<DeLucaParams, ControllerError> {
+    let pb::DeLucaLaw {
+        k1,
+        k2,
+        k3,
+        k4,
+        min_speed,
+    } = *law;
+    let base = DeLucaParams::thesis();
+    let f = |name: &str| format!("controller.de_luca.{name}");
+    let min_speed = match min_speed {
+        None => base.min_speed,
+        Some(v) => positive(&f("min_speed"), v)?,
+    };
+    Ok(DeLucaParams {
+        k1: gain(&f("k1"), k1, base.k1)?,
+        k2: gain(&f("k2"), k2, base.k2)?,
+        k3: gain(&f("k3"), k3, base.k3)?,
+        k4: gain(&f("k4"), k4, base.k4)?,
+        min_speed,
+    })
+}
+
+fn kanayama(law: &pb::KanayamaLaw) -> Result<KanayamaParams, ControllerError> {
+    let pb::KanayamaLaw { kx, ky, ktheta } = *law;
+    let base = KanayamaParams::default();
+    let f = |name: &str| format!("controller.kanayama.{name}");
+    Ok(KanayamaParams {
+        kx: gain(&f("kx"), kx, base.kx)?,
+        ky: gain(&f("ky"), ky, base.ky)?,
+        ktheta: gain(&f("ktheta"), ktheta, base.ktheta)?,
+    })
+}
+
+/// The command mode as an output (unspecified: `None`, the law's default).
+pub fn output(value: i32, field: &str) -> Result<Option<Output>, ControllerError> {
+    match common::CommandMode::try_from(value) {
+        Ok(common::CommandMode::Unspecified) => Ok(None),
+        Ok(common::CommandMode::WheelTorques) => Ok(Some(Output::WheelTorques)),
+        Ok(common::CommandMode::WheelSpeeds) => Ok(Some(Output::WheelSpeeds)),
+        Ok(common::CommandMode::Twist) => Ok(Some(Output::Twist)),
+        Err(_) => Err(ControllerError::invalid(
+            field,
+            format!("{value} is not a known CommandMode"),
+        )),
+    }
+}
+
+/// A controller spec (unset: rumbo's potential pilot on the AmigoBot), validated.
+pub fn spec(s: Option<&pb::ControllerSpec>) -> Result<ControllerSpec, ControllerError> {
+    let Some(pb::ControllerSpec {
+        output: out,
+        robot,
+        law,
+    }) = s
+    else {
+        return Ok(ControllerSpec {
+            output: None,
+            ..ControllerSpec::default()
+        });
+    };
+    use pb::controller_spec::Law as L;
+    let law = match law {
+        None => Law::Potential(PotentialParams::rumbo()),
+        Some(L::Potential(p)) => Law::Potential(potential(p)?),
+        Some(L::DeLuca(p)) => Law::DeLuca(de_luca(p)?),
+        Some(L::OpenLoop(pb::OpenLoopLaw {})) => Law::OpenLoop,
+        Some(L::Kanayama(p)) => Law::Kanayama(kanayama(p)?),
+    };
+    let spec = ControllerSpec {
+        law,
+        output: output(*out, "controller.output")?,
+        robot: robot_params(robot.as_ref(), "controller.robot")?,
+    };
+    spec.validate().map_err(|e| match e {
+        crate::law::LawError::Unsupported { law, output } => ControllerError::invalid(
+            "controller.output",
+            format!("the {law} law does not command {output}"),
+        ),
+        other => ControllerError::from_law(other),
+    })?;
+    Ok(spec)
+}
+
+/// A contract controller state (unset: uninitialised).
+pub fn state(s: Option<&pb::ControllerState>) -> Result<ControllerState, ControllerError> {
+    let Some(&pb::ControllerState {
+        initialized,
+        xi,
+        v,
+        omega,
+        t,
+    }) = s
+    else {
+        return Ok(ControllerState::default());
+    };
+    Ok(ControllerState {
+        initialized,
+        xi: finite("state.xi", xi)?,
+        v: finite("state.v", v)?,
+        omega: finite("state.omega", omega)?,
+        t: finite("state.t", t)?,
+    })
+}
+
+/// The domain state as the contract's.
+pub fn pb_state(s: &ControllerState) -> pb::ControllerState {
+    let ControllerState {
+        initialized,
+        xi,
+        v,
+        omega,
+        t,
+    } = *s;
+    pb::ControllerState {
+        initialized,
+        xi,
+        v,
+        omega,
+        t,
+    }
+}
+
+/// The required robot state as a measurement (pose, v, omega; the wheel fields are not
+/// used by the laws).
+pub fn measurement(r: Option<&common::RobotState>) -> Result<Measurement, ControllerError> {
+    let Some(common::RobotState {
+        robot_id: _,
+        t,
+        pose,
+        v,
+        omega,
+        wheel_speeds: _,
+        wheel_torques: _,
+        source: _,
+    }) = r
+    else {
+        return Err(ControllerError::invalid("robot", "is required"));
+    };
+    let Some(&common::Pose2 { x, y, theta }) = pose.as_ref() else {
+        return Err(ControllerError::invalid("robot.pose", "is required"));
+    };
+    Ok(Measurement {
+        t: finite("robot.t", *t)?,
+        pose: Pose2::new(
+            finite("robot.pose.x", x)?,
+            finite("robot.pose.y", y)?,
+            finite("robot.pose.theta", theta)?,
+        ),
+        v: finite("robot.v", *v)?,
+        omega: finite("robot.omega", *omega)?,
+    })
+}
+
+/// A trajectory sample, every number finite; `field` names it.
+pub fn sample(s: &common::TrajectorySample, field: &str) -> Result<Sample, ControllerError> {
+    let &common::TrajectorySample {
+        t,
+        x,
+        y,
+        theta,
+        v,
+        omega,
+        dx,
+        dy,
+        ddx,
+        ddy,
+        dv,
+        domega,
+    } = s;
+    let f = |name: &str, value: Real| finite(&format!("{field}.{name}"), value);
+    Ok(Sample {
+        t: f("t", t)?,
+        x: f("x", x)?,
+        y: f("y", y)?,
+        theta: f("theta", theta)?,
+        v: f("v", v)?,
+        omega: f("omega", omega)?,
+        dx: f("dx", dx)?,
+        dy: f("dy", dy)?,
+        ddx: f("ddx", ddx)?,
+        ddy: f("ddy", ddy)?,
+        dv: f("dv", dv)?,
+        domega: f("domega", domega)?,
+    })
+}
+
+/// A domain sample as the contract's.
+pub fn pb_sample(s: &Sample) -> common::TrajectorySample {
+    let Sample {
+        t,
+        x,
+        y,
+        theta,
+        v,
+        omega,
+        dx,
+        dy,
+        ddx,
+        ddy,
+        dv,
+        domega,
+    } = *s;
+    common::TrajectorySample {
+        t,
+        x,
+        y,
+        theta,
+        v,
+        omega,
+        dx,
+        dy,
+        ddx,
+        ddy,
+        dv,
+        domega,
+    }
+}
+
+/// A Step request, converted and validated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepQuery {
+    pub spec: ControllerSpec,
+    pub state: ControllerState,
+    pub robot: Measurement,
+    pub reference: Sample,
+    pub lookahead: Sample,
+    pub dt: Real,
+}
+
+impl TryFrom<&pb::StepRequest> for StepQuery {
+    type Error = ControllerError;
+
+    fn try_from(req: &pb::StepRequest) -> Result<Self, ControllerError> {
+        let pb::StepRequest {
+            controller,
+            state: st,
+            robot,
+            reference,
+            lookahead_reference,
+            dt,
+        } = req;
+        let spec = spec(controller.as_ref())?;
+        let state = state(st.as_ref())?;
+        let robot = measurement(robot.as_ref())?;
+        let reference = reference
+            .as_ref()
+            .ok_or_else(|| ControllerError::invalid("reference", "is required"))
+            .and_then(|s| sample(s, "reference"))?;
+        let lookahead = match lookahead_reference {
+            None => reference,
+            Some(s) => sample(s, "lookahead_reference")?,
+        };
+        if !(dt.is_finite() && *dt > 0.0 && *dt <= MAX_DT) {
+            return Err(ControllerError::invalid(
+                "dt",
+                format!("{dt} must be > 0 and <= {MAX_DT} s"),
+            ));
+        }
+        Ok(Self {
+            spec,
+            state,
+            robot,
+            reference,
+            lookahead,
+            dt: *dt,
+        })
+    }
+}
+
+/// A command as the contract's, held for `hold` seconds.
+pub fn pb_command(a: &Actuation, hold: Real) -> common::MotionCommand {
+    use common::motion_command::Command;
+    let command = match *a {
+        Actuation::WheelTorques { left, right } => {
+            Command::WheelTorques(common::WheelPair { left, right })
+        }
+        Actuation::WheelSpeeds { left, right } => {
+            Command::WheelSpeeds(common::WheelPair { left, right })
+        }
+        Actuation::Twist { v, omega } => Command::Twist(common::Twist { v, omega }),
+    };
+    common::MotionCommand {
+        command: Some(command),
+        hold,
+    }
+}
+
+/// The tracking error as the contract's.
+pub fn pb_error(e: &TrackingError) -> pb::TrackingError {
+    let TrackingError {
+        position,
+        along_track,
+        cross_track,
+        heading,
+    } = *e;
+    pb::TrackingError {
+        position,
+        along_track,
+        cross_track,
+        heading,
+    }
+}
+
+/// A step's result as the response.
+pub fn step_response(out: &StepOutput, dt: Real) -> pb::StepResponse {
+    let StepOutput {
+        command,
+        state,
+        error,
+        next_lookahead,
+    } = out;
+    pb::StepResponse {
+        command: Some(pb_command(command, dt)),
+        state: Some(pb_state(state)),
+        error: Some(pb_error(error)),
+        next_lookahead: *next_lookahead,
+    }
+}

@@ -1,0 +1,184 @@
+//! De Luca's dynamic feedback linearization, thesis section 2.6, equations (2.30)-(2.32)
+//! (De Luca, Oriolo & Vendittelli, "Control of wheeled mobile robots", 2001).
+//!
+//! An internal state ξ (the thesis's η) turns the kinematic model (2.17) into two double
+//! integrators, ẍ = u1, ÿ = u2:
+//!
+//! * ξ̇ = u1 cos ψ + u2 sin ψ                              (2.30)
+//! * v = ξ                                                (2.31)
+//! * Ω = (u2 cos ψ − u1 sin ψ) / ξ                        (2.32)
+//!
+//! with u1 = ẍ_r + k1 (x_r − x) + k2 (ẋ_r − ẋ), u2 = ÿ_r + k3 (y_r − y) + k4 (ẏ_r − ẏ) and
+//! ẋ = ξ cos ψ, ẏ = ξ sin ψ. The thesis writes u = K(x − x_r) + u_r, which with the
+//! positive gains of table 2.2 is unstable; the error enters with the sign above
+//! (DESIGN §4). Each axis' error then obeys ë + k2 ė + k1 e = 0 (k4, k3 for y): with table
+//! 2.2 (k1 = k3 = 3, k2 = k4 = 1.5) the poles are −0.75 ± 1.56i, a decay rate of 0.75/s.
+//!
+//! Singularity: (2.32) divides by ξ. ξ starts at the reference speed v_r and is kept at
+//! |ξ| ≥ `min_speed` with its sign preserved (a ξ that would cross zero is held at
+//! ±min_speed on its side), so Ω stays finite — at the cost of exactness while the
+//! reference is slower than `min_speed` (e.g. where a trajectory comes to rest).
+
+use rumbo_curve::Sample;
+use rumbo_math::Real;
+use rumbo_robot::{Actuation, RobotParams};
+
+use crate::law::{
+    ControllerState, LawError, Measurement, Output, non_negative, positive, speed_command,
+};
+
+/// Gains of the De Luca pilot and its guard on ξ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeLucaParams {
+    /// Position gain on x, 1/s². Table 2.2: 3.0.
+    pub k1: Real,
+    /// Velocity gain on x, 1/s. Table 2.2: 1.5.
+    pub k2: Real,
+    /// Position gain on y, 1/s². Table 2.2: 3.0.
+    pub k3: Real,
+    /// Velocity gain on y, 1/s. Table 2.2: 1.5.
+    pub k4: Real,
+    /// Smallest |ξ|, m/s (> 0).
+    pub min_speed: Real,
+}
+
+impl DeLucaParams {
+    /// Table 2.2, min_speed 0.05 m/s.
+    pub fn thesis() -> Self {
+        Self {
+            k1: 3.0,
+            k2: 1.5,
+            k3: 3.0,
+            k4: 1.5,
+            min_speed: 0.05,
+        }
+    }
+
+    /// Fields named `de_luca.<field>`.
+    pub fn validate(&self) -> Result<(), LawError> {
+        non_negative("de_luca.k1", self.k1)?;
+        non_negative("de_luca.k2", self.k2)?;
+        non_negative("de_luca.k3", self.k3)?;
+        non_negative("de_luca.k4", self.k4)?;
+        positive("de_luca.min_speed", self.min_speed)
+    }
+
+    /// The decay rate (1/s) of the slower axis' error that the closed-loop poles of
+    /// s² + k2 s + k1 (and s² + k4 s + k3) predict: the smallest −Re(s). O(1).
+    pub fn predicted_decay_rate(&self) -> Real {
+        let axis = |kp: Real, kd: Real| {
+            let disc = kd * kd - 4.0 * kp;
+            if disc < 0.0 {
+                0.5 * kd
+            } else {
+                0.5 * (kd - disc.sqrt())
+            }
+        };
+        axis(self.k1, self.k2).min(axis(self.k3, self.k4))
+    }
+}
+
+impl Default for DeLucaParams {
+    fn default() -> Self {
+        Self::thesis()
+    }
+}
+
+/// ξ kept at |ξ| ≥ `min_speed`, its sign preserved (0 counts as forward).
+pub fn guard(xi: Real, min_speed: Real) -> Real {
+    if xi.abs() >= min_speed {
+        xi
+    } else if xi < 0.0 {
+        -min_speed
+    } else {
+        min_speed
+    }
+}
+
+/// ξ at the first step: the reference speed v_r, guarded.
+pub fn initial_xi(p: &DeLucaParams, reference: &Sample) -> Real {
+    guard(reference.v, p.min_speed)
+}
+
+/// (u1, u2, ξ̇, Ω) at the measured pose, for the state's ξ. O(1).
+pub fn inputs(
+    p: &DeLucaParams,
+    xi: Real,
+    robot: &Measurement,
+    r: &Sample,
+) -> (Real, Real, Real, Real) {
+    let (s, c) = robot.pose.theta.sin_cos();
+    let (dx, dy) = (xi * c, xi * s);
+    let u1 = r.ddx + p.k1 * (r.x - robot.pose.x) + p.k2 * (r.dx - dx);
+    let u2 = r.ddy + p.k3 * (r.y - robot.pose.y) + p.k4 * (r.dy - dy);
+    let dxi = u1 * c + u2 * s;
+    let omega = (u2 * c - u1 * s) / xi;
+    (u1, u2, dxi, omega)
+}
+
+/// One step (see [`crate::law::step`]): v = ξ and Ω of (2.32) at the step's start, held
+/// for dt; ξ advanced by (2.30) over dt (forward Euler, exact for the held input) and
+/// guarded. Outputs `WheelSpeeds` (by (2.4)-(2.5)) or `Twist`.
+pub fn step(
+    p: &DeLucaParams,
+    robot_params: &RobotParams,
+    output: Output,
+    state: &ControllerState,
+    robot: &Measurement,
+    reference: &Sample,
+    dt: Real,
+) -> (Actuation, ControllerState) {
+    let xi = guard(state.xi, p.min_speed);
+    let (_, _, dxi, omega) = inputs(p, xi, robot, reference);
+    // The speed held over the period: its mean under (2.30) with the input held.
+    let v = xi + 0.5 * dt * dxi;
+    let next = ControllerState {
+        xi: guard(xi + dt * dxi, p.min_speed),
+        v,
+        omega,
+        ..*state
+    };
+    (speed_command(robot_params, output, v, omega), next)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn guard_keeps_sign_and_magnitude() {
+        assert_relative_eq!(guard(0.01, 0.05), 0.05);
+        assert_relative_eq!(guard(-0.01, 0.05), -0.05);
+        assert_relative_eq!(guard(0.0, 0.05), 0.05);
+        assert_relative_eq!(guard(-0.3, 0.05), -0.3);
+    }
+
+    #[test]
+    fn table_2_2_poles() {
+        // s² + 1.5 s + 3: −0.75 ± 1.56i.
+        assert_relative_eq!(DeLucaParams::thesis().predicted_decay_rate(), 0.75);
+        let over = DeLucaParams {
+            k1: 1.0,
+            k2: 4.0,
+            ..DeLucaParams::thesis()
+        };
+        assert_relative_eq!(
+            over.predicted_decay_rate(),
+            2.0 - 3f64.sqrt(),
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn error_enters_with_the_stabilising_sign() {
+        // Reference ahead on +x, robot at rest facing +x: u1 > 0 speeds the robot up.
+        let p = DeLucaParams::thesis();
+        let r = Sample {
+            x: 1.0,
+            ..Sample::default()
+        };
+        let (u1, _, dxi, _) = inputs(&p, 0.05, &Measurement::default(), &r);
+        assert!(u1 > 0.0 && dxi > 0.0);
+    }
+}

@@ -1,0 +1,53 @@
+//! The controller's one error type and its one mapping to gRPC status codes.
+
+use tonic::Status;
+
+use crate::law::LawError;
+
+/// Everything that can go wrong in the controller service.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    /// Malformed input: `field` is the request field's path (e.g.
+    /// `controller.potential.k1p`), `message` says what is wrong with which value.
+    #[error("{field}: {message}")]
+    InvalidArgument { field: String, message: String },
+}
+
+impl ControllerError {
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::InvalidArgument {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// A domain error, its field placed under the request's `controller` (spec fields)
+    /// or at the top level (state, robot, reference, dt).
+    pub fn from_law(err: LawError) -> Self {
+        let field = err.field();
+        let top = [
+            "dt",
+            "state.",
+            "robot.t",
+            "robot.pose",
+            "robot.v",
+            "robot.omega",
+            "reference.",
+            "lookahead_reference.",
+        ];
+        let path = if top.iter().any(|p| field.starts_with(p)) {
+            field
+        } else {
+            format!("controller.{field}")
+        };
+        Self::invalid(path, err.to_string())
+    }
+}
+
+impl From<ControllerError> for Status {
+    fn from(err: ControllerError) -> Status {
+        match &err {
+            ControllerError::InvalidArgument { .. } => Status::invalid_argument(err.to_string()),
+        }
+    }
+}

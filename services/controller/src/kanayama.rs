@@ -1,0 +1,74 @@
+//! Kanayama, Kimura, Miyazaki & Noguchi, "A stable tracking control method for an
+//! autonomous mobile robot" (ICRA 1990): a widely used kinematic tracking baseline.
+//!
+//! With the errors in the robot frame, e_x = cos ψ (x_r − x) + sin ψ (y_r − y),
+//! e_y = −sin ψ (x_r − x) + cos ψ (y_r − y), e_θ = θ_r − ψ (wrapped):
+//!
+//! * v = v_r cos e_θ + kx e_x
+//! * Ω = Ω_r + v_r (ky e_y + kθ sin e_θ)
+//!
+//! Lyapunov-stable for v_r > 0 and positive gains; linearised about the reference the
+//! lateral error obeys ë_y + v_r kθ ė_y + v_r² ky e_y = 0, so it converges more slowly as
+//! the reference slows and not at all at rest (v_r = 0: only e_x is corrected).
+
+use rumbo_curve::Sample;
+use rumbo_math::{Real, wrap_angle};
+use rumbo_robot::{Actuation, RobotParams};
+
+use crate::law::{LawError, Measurement, Output, non_negative, speed_command};
+
+/// Gains of Kanayama's law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KanayamaParams {
+    /// Along-track gain, 1/s. Default 1.0.
+    pub kx: Real,
+    /// Cross-track gain, 1/m². Default 10.0.
+    pub ky: Real,
+    /// Heading gain, 1/m. Default 3.0.
+    pub ktheta: Real,
+}
+
+impl Default for KanayamaParams {
+    fn default() -> Self {
+        Self {
+            kx: 1.0,
+            ky: 10.0,
+            ktheta: 3.0,
+        }
+    }
+}
+
+impl KanayamaParams {
+    /// Fields named `kanayama.<field>`.
+    pub fn validate(&self) -> Result<(), LawError> {
+        non_negative("kanayama.kx", self.kx)?;
+        non_negative("kanayama.ky", self.ky)?;
+        non_negative("kanayama.ktheta", self.ktheta)
+    }
+
+    /// (v, Ω) of the law at the measured pose. O(1).
+    pub fn twist(&self, robot: &Measurement, r: &Sample) -> (Real, Real) {
+        let (s, c) = robot.pose.theta.sin_cos();
+        let dx = r.x - robot.pose.x;
+        let dy = r.y - robot.pose.y;
+        let ex = c * dx + s * dy;
+        let ey = -s * dx + c * dy;
+        let eth = wrap_angle(r.theta - robot.pose.theta);
+        (
+            r.v * eth.cos() + self.kx * ex,
+            r.omega + r.v * (self.ky * ey + self.ktheta * eth.sin()),
+        )
+    }
+}
+
+/// The command for `output` (`WheelSpeeds` or `Twist`). O(1).
+pub fn command(
+    p: &KanayamaParams,
+    output: Output,
+    robot_params: &RobotParams,
+    robot: &Measurement,
+    reference: &Sample,
+) -> Actuation {
+    let (v, omega) = p.twist(robot, reference);
+    speed_command(robot_params, output, v, omega)
+}

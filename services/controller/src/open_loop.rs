@@ -1,0 +1,66 @@
+//! Open loop, thesis equation (2.21): the reference's own inputs, no feedback.
+//!
+//! With (2.19)-(2.20) substituted into rows 1-2 of (2.15), the torques that make the model
+//! follow the reference exactly are the inverse dynamics (2.21) at the reference's twist
+//! (v_r, Ω_r) and twist rate (v̇_r, Ω̇_r) — rumbo-robot's [`dynamics::inverse_dynamics`]
+//! (which has the m on a Ω² that the printed (2.21) lacks). For speed-commanded robots
+//! the open loop sends (v_r, Ω_r) themselves (the kinematic open loop of section 2.4).
+//! Exact only from the reference's initial state (section 2.4) and on the model: any
+//! initial error, noise or model mismatch stays or grows.
+
+use rumbo_curve::Sample;
+use rumbo_robot::dynamics::{self, TwistRate};
+use rumbo_robot::{Actuation, RobotParams, Twist};
+
+use crate::law::{Output, speed_command};
+
+/// The open-loop command for the reference sample (at the robot's time). O(1).
+pub fn command(robot: &RobotParams, output: Output, reference: &Sample) -> Actuation {
+    match output {
+        Output::WheelTorques => {
+            let tau = dynamics::inverse_dynamics(
+                robot,
+                Twist::new(reference.v, reference.omega),
+                (0.0, 0.0),
+                TwistRate::new(reference.dv, reference.domega),
+            );
+            Actuation::WheelTorques {
+                left: tau.left,
+                right: tau.right,
+            }
+        }
+        _ => speed_command(robot, output, reference.v, reference.omega),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn torques_reproduce_the_reference_acceleration() {
+        let p = RobotParams {
+            com_offset: 0.03,
+            ..RobotParams::amigobot()
+        };
+        let r = Sample {
+            v: 0.3,
+            omega: 0.5,
+            dv: 0.1,
+            domega: -0.2,
+            ..Sample::default()
+        };
+        let Actuation::WheelTorques { left, right } = command(&p, Output::WheelTorques, &r) else {
+            panic!("torques expected");
+        };
+        let rate = dynamics::twist_rate(
+            &p,
+            Twist::new(0.3, 0.5),
+            (0.0, 0.0),
+            dynamics::WheelTorques::new(left, right),
+        );
+        assert_relative_eq!(rate.dv, 0.1, epsilon = 1e-12);
+        assert_relative_eq!(rate.domega, -0.2, epsilon = 1e-12);
+    }
+}
