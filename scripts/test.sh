@@ -19,5 +19,11 @@ export RUMBO_PYTHON
 echo "== build"
 cargo build --workspace --bins --locked
 
+# --- Python client (clients/python, issue #8): builds the package from proto/ in a venv
+# under target/, and runs its pytest suite against the binaries just built.
+echo "== python client: install and test"
+bash clients/python/run-tests.sh -q
+# --- end of the Python client step
+
 echo "== test"
 cargo test --workspace --locked "$@"

@@ -26,15 +26,343 @@ async fn health_and_reflection() {
     assert_reflection(&server, SERVICE_NAME, &["Follow", "Step"]).await;
 }
 
+#[path = "e2e_stack.rs"]
+mod stack;
+
+use rumbo_proto::gateway::v1 as gw;
+use rumbo_proto::simulator::v1 as sim;
+use stack::{Stack, authed, finish, line, robot};
+use std::time::Duration;
+
+/// Follow without a gateway: checked at the edge first (INVALID_ARGUMENT naming the
+/// field), then UNAVAILABLE (the gateway is unreachable), never UNIMPLEMENTED.
 #[tokio::test]
-async fn follow_is_not_yet() {
-    // Follow needs the gateway (issue #7's second part).
-    let server = Server::start(BIN).await;
-    let status = client(server.channel())
-        .follow(pb::FollowRequest::default())
+async fn follow_validates_then_needs_the_gateway() {
+    let server = Server::start_with(
+        BIN,
+        StartOptions {
+            // Nothing listens on port 1.
+            config_toml: Some("[controller]\ngateway_address = \"127.0.0.1:1\"\n".into()),
+            ..Default::default()
+        },
+    )
+    .await;
+    let mut c = client(server.channel());
+    let status = c.follow(pb::FollowRequest::default()).await.unwrap_err();
+    assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
+    assert!(status.message().starts_with("robot_id"), "{status:?}");
+    let ok = pb::FollowRequest {
+        robot_id: "amigo".into(),
+        trajectory: Some(line(0.2, 2.0)),
+        ..Default::default()
+    };
+    let status = c.follow(ok).await.unwrap_err();
+    assert_eq!(status.code(), tonic::Code::Unavailable, "{status:?}");
+}
+
+fn follow_request(robot_id: &str, trajectory: common::Trajectory) -> pb::FollowRequest {
+    pb::FollowRequest {
+        robot_id: robot_id.into(),
+        trajectory: Some(trajectory),
+        controller: None,
+        rate_hz: 10.0,
+        ..Default::default()
+    }
+}
+
+/// A short lock-step line, tracked by rumbo's default pilot to arrival: the feedback
+/// streams every step, the result carries the metrics, and the robot is left at rest at
+/// the line's end (simulator ground truth) with its lease free.
+#[tokio::test]
+async fn follow_arrives_on_a_short_lockstep_trajectory() {
+    let stack = Stack::start(&[robot("amigo", sim::Clock::Lockstep, (0.0, 0.0, 0.0))]).await;
+    let started = std::time::Instant::now();
+    let mut stream = stack
+        .controller()
+        .follow(follow_request("amigo", line(0.2, 4.0)))
+        .await
+        .expect("Follow")
+        .into_inner();
+    let (feedback, result) = finish(&mut stream).await;
+    let wall = started.elapsed();
+    assert_eq!(result.status(), pb::FollowStatus::Arrived, "{result:?}");
+    let m = result.metrics.expect("metrics");
+    assert!(feedback >= 40, "{feedback} feedback messages for 4 s at 10 Hz");
+    assert!(m.steps >= 40 && m.steps as usize <= feedback, "{m:?}");
+    assert!(m.duration >= 4.0, "{m:?}");
+    assert!(m.max_position_error < 0.05, "{m:?}");
+    assert!(m.rms_position_error <= m.max_position_error);
+    assert!(wall < Duration::from_secs(5), "lock-step took {wall:?}");
+    let truth = stack.truth("amigo").await;
+    let pose = truth.pose.unwrap();
+    assert!((pose.x - 0.8).abs() < 0.06 && pose.y.abs() < 0.06, "{pose:?}");
+    assert!(truth.v.abs() < 0.02, "the robot was left moving: {truth:?}");
+    // The lease is free again.
+    let robots = stack
+        .gateway()
+        .list_robots(authed(gw::ListRobotsRequest {}))
+        .await
+        .unwrap()
+        .into_inner()
+        .robots;
+    assert_eq!(robots[0].lease_holder, "", "{:?}", robots[0]);
+}
+
+/// Dropping the Follow stream cancels it: the pilot stops the robot (ground truth at
+/// rest shortly after) and releases the lease.
+#[tokio::test]
+async fn cancelling_follow_stops_the_robot() {
+    let stack = Stack::start(&[robot("amigo", sim::Clock::Lockstep, (0.0, 0.0, 0.0))]).await;
+    let mut stream = stack
+        .controller()
+        .follow(follow_request("amigo", line(0.3, 30.0)))
+        .await
+        .expect("Follow")
+        .into_inner();
+    for _ in 0..40 {
+        let m = stream.message().await.unwrap().unwrap();
+        assert!(m.result.is_none(), "{m:?}");
+    }
+    let moving = stack.truth("amigo").await;
+    assert!(moving.v > 0.2, "not moving before the cancel: {moving:?}");
+    drop(stream);
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(3);
+    loop {
+        let truth = stack.truth("amigo").await;
+        let free = stack
+            .gateway()
+            .list_robots(authed(gw::ListRobotsRequest {}))
+            .await
+            .unwrap()
+            .into_inner()
+            .robots[0]
+            .lease_holder
+            .is_empty();
+        if truth.v.abs() < 0.01 && free {
+            break;
+        }
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "still moving or leased after the cancel: {truth:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// Killing the gateway mid-Follow ends it ABORTED with a reason starting "gateway lost".
+#[tokio::test]
+async fn losing_the_gateway_aborts_follow() {
+    let mut stack = Stack::start(&[robot("amigo", sim::Clock::Lockstep, (0.0, 0.0, 0.0))]).await;
+    let mut stream = stack
+        .controller()
+        .follow(follow_request("amigo", line(0.3, 30.0)))
+        .await
+        .expect("Follow")
+        .into_inner();
+    for _ in 0..20 {
+        stream.message().await.unwrap().unwrap();
+    }
+    // Dropping the Server kills the process (SIGKILL).
+    drop(stack.gateway.take());
+    let (_, result) = finish(&mut stream).await;
+    assert_eq!(result.status(), pb::FollowStatus::Aborted, "{result:?}");
+    assert!(result.reason.starts_with("gateway lost"), "{result:?}");
+}
+
+/// A robot whose lease another pilot holds: FAILED_PRECONDITION naming the holder; an
+/// unknown robot: NOT_FOUND.
+#[tokio::test]
+async fn follow_refuses_a_leased_or_unknown_robot() {
+    let stack = Stack::start(&[robot("amigo", sim::Clock::Lockstep, (0.0, 0.0, 0.0))]).await;
+    let lease = stack
+        .gateway()
+        .acquire_lease(authed(gw::AcquireLeaseRequest {
+            robot_id: "amigo".into(),
+            holder: "someone-else".into(),
+            ttl: 30.0,
+        }))
+        .await
+        .expect("lease");
+    assert!(lease.into_inner().lease.is_some());
+    let status = stack
+        .controller()
+        .follow(follow_request("amigo", line(0.2, 2.0)))
         .await
         .unwrap_err();
-    assert_not_yet(status);
+    assert_eq!(status.code(), tonic::Code::FailedPrecondition, "{status:?}");
+    assert!(status.message().contains("someone-else"), "{status:?}");
+    let status = stack
+        .controller()
+        .follow(follow_request("nobody", line(0.2, 2.0)))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), tonic::Code::NotFound, "{status:?}");
+    assert!(status.message().contains("nobody"), "{status:?}");
+}
+
+/// Malformed Follow requests: INVALID_ARGUMENT naming the field, the robot untouched.
+#[tokio::test]
+async fn malformed_follow_requests_name_the_field() {
+    use pb::controller_spec::Law as L;
+    let stack = Stack::start(&[robot("amigo", sim::Clock::Lockstep, (0.0, 0.0, 0.0))]).await;
+    let good = follow_request("amigo", line(0.2, 2.0));
+    let spec = |law: L, output: common::CommandMode| {
+        Some(pb::ControllerSpec {
+            law: Some(law),
+            output: output as i32,
+            robot: None,
+        })
+    };
+    let cases = [
+        (
+            pb::FollowRequest {
+                trajectory: Some(common::Trajectory::default()),
+                ..good.clone()
+            },
+            "trajectory",
+        ),
+        (
+            pb::FollowRequest {
+                trajectory: None,
+                ..good.clone()
+            },
+            "trajectory",
+        ),
+        (
+            pb::FollowRequest {
+                rate_hz: -5.0,
+                ..good.clone()
+            },
+            "rate_hz",
+        ),
+        (
+            pb::FollowRequest {
+                rate_hz: 5000.0,
+                ..good.clone()
+            },
+            "rate_hz",
+        ),
+        (
+            pb::FollowRequest {
+                goal_tolerance: -0.1,
+                ..good.clone()
+            },
+            "goal_tolerance",
+        ),
+        (
+            pb::FollowRequest {
+                max_position_error: f64::INFINITY,
+                ..good.clone()
+            },
+            "max_position_error",
+        ),
+        (
+            pb::FollowRequest {
+                controller: spec(
+                    L::Potential(pb::PotentialLaw {
+                        k1p: Some(-1.0),
+                        ..Default::default()
+                    }),
+                    common::CommandMode::Unspecified,
+                ),
+                ..good.clone()
+            },
+            "controller.potential.k1p",
+        ),
+        (
+            pb::FollowRequest {
+                controller: spec(
+                    L::DeLuca(pb::DeLucaLaw::default()),
+                    common::CommandMode::WheelTorques,
+                ),
+                ..good.clone()
+            },
+            "controller.output",
+        ),
+        (
+            // The robot takes wheel speeds: torques are refused after ListRobots.
+            pb::FollowRequest {
+                controller: spec(
+                    L::Potential(pb::PotentialLaw::default()),
+                    common::CommandMode::WheelTorques,
+                ),
+                ..good.clone()
+            },
+            "controller.output",
+        ),
+    ];
+    for (request, field) in cases {
+        let status = stack.controller().follow(request).await.unwrap_err();
+        assert_eq!(
+            status.code(),
+            tonic::Code::InvalidArgument,
+            "{field}: {status:?}"
+        );
+        assert!(status.message().starts_with(field), "{field}: {status:?}");
+    }
+    // Nothing was leased.
+    let robots = stack
+        .gateway()
+        .list_robots(authed(gw::ListRobotsRequest {}))
+        .await
+        .unwrap()
+        .into_inner()
+        .robots;
+    assert_eq!(robots[0].lease_holder, "");
+}
+
+/// More Follows than `max_follows`: RESOURCE_EXHAUSTED; each robot its own task.
+#[tokio::test]
+async fn follows_beyond_max_follows_are_shed() {
+    let robots: Vec<_> = (0..3)
+        .map(|i| robot(&format!("r{i}"), sim::Clock::Lockstep, (0.0, 0.0, 0.0)))
+        .collect();
+    let stack = Stack::start_with(
+        &robots,
+        stack::StackOptions {
+            controller_toml: "max_follows = 2".into(),
+            ..Default::default()
+        },
+    )
+    .await;
+    let mut streams = Vec::new();
+    for i in 0..2 {
+        let mut s = stack
+            .controller()
+            .follow(follow_request(&format!("r{i}"), line(0.2, 30.0)))
+            .await
+            .expect("Follow")
+            .into_inner();
+        s.message().await.unwrap().unwrap();
+        streams.push(s);
+    }
+    let status = stack
+        .controller()
+        .follow(follow_request("r2", line(0.2, 2.0)))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), tonic::Code::ResourceExhausted, "{status:?}");
+    drop(streams);
+    // The permits come back once the cancelled Follows have stopped their robots.
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+    loop {
+        match stack
+            .controller()
+            .follow(follow_request("r2", line(0.2, 1.0)))
+            .await
+        {
+            Ok(s) => {
+                let (_, result) = finish(&mut s.into_inner()).await;
+                assert_eq!(result.status(), pb::FollowStatus::Arrived, "{result:?}");
+                break;
+            }
+            Err(status) => {
+                assert_eq!(status.code(), tonic::Code::ResourceExhausted, "{status:?}");
+                assert!(tokio::time::Instant::now() < deadline);
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        }
+    }
 }
 
 /// A robot 5 cm to the right of a reference at the origin moving along +x at 0.3 m/s.

@@ -56,6 +56,9 @@ pub struct StartOptions {
     pub env: Vec<(String, String)>,
     /// A TOML configuration written to a temporary file and passed as `--config`.
     pub config_toml: Option<String>,
+    /// TLS settings of the harness's own client (the SERVING check and
+    /// [`Server::channel`]); empty (the default) is plaintext.
+    pub client_tls: rumbo_kit::client::ClientTls,
 }
 
 /// A running service binary.
@@ -144,6 +147,7 @@ impl Server {
 
         let options = ConnectOptions {
             deadline: START_DEADLINE,
+            tls: options.client_tls.clone(),
             ..Default::default()
         };
         let channel = wait_serving(&address, "", &options)

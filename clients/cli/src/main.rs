@@ -1,6 +1,13 @@
 //! `rumbo`: the command line of the rumbo navigation stack.
 
+mod connect;
+mod experiment;
+mod experiment_figures;
 mod lab;
+mod map_file;
+mod maps;
+mod plan;
+mod robots;
 mod status;
 mod up;
 
@@ -27,6 +34,17 @@ enum Command {
     Up(up::UpArgs),
     /// Show which of the five services are up (health check).
     Status(status::StatusArgs),
+    /// Plan the shortest collision-free path on a map (visibility graph + Dijkstra or A*),
+    /// print it and optionally draw it as SVG. Needs a running planner (`rumbo up`).
+    Plan(plan::PlanArgs),
+    /// Store, list, show and delete the planner's maps.
+    Maps(maps::MapsArgs),
+    /// List the robots a gateway serves: backend, link, clock, lease holder.
+    Robots(robots::RobotsArgs),
+    /// Run the thesis's experiments (E1 De Luca tracking, E2 potential tracking, E3 the
+    /// full mission) through the five services, started here in lock-step mode; print the
+    /// metrics beside the thesis's and write the figures.
+    Experiment(experiment::ExperimentArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +63,10 @@ fn main() -> ExitCode {
         match cli.command {
             Command::Up(args) => up::run(args).await,
             Command::Status(args) => status::run(args).await,
+            Command::Plan(args) => plan::run(args).await,
+            Command::Maps(args) => maps::run(args).await,
+            Command::Robots(args) => robots::run(args).await,
+            Command::Experiment(args) => experiment::run(args).await,
         }
     });
     match result {

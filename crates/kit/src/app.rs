@@ -10,7 +10,7 @@ use clap::Parser;
 use crate::config::{
     self, Config, ConfigError, FlagOverrides, LogFormat, ServerConfig, ServiceConfig,
 };
-use crate::serve::{ServiceSet, serve};
+use crate::serve::{ServeError, ServiceSet, serve};
 use crate::shutdown::{Shutdown, TerminationSignal};
 use crate::telemetry;
 
@@ -153,7 +153,12 @@ where
             .local_addr()
             .map(|a| a.to_string())
             .unwrap_or_else(|_| addr.to_string());
-        tracing::info!(address = %bound, services = ?services.names(), "serving");
+        tracing::info!(
+            address = %bound,
+            services = ?services.names(),
+            tls = server.tls_mode(),
+            "serving"
+        );
         {
             let mut stdout = std::io::stdout().lock();
             let _ = writeln!(stdout, "listening on {bound}");
@@ -169,6 +174,7 @@ where
         .await
         {
             Ok(()) => ExitCode::SUCCESS,
+            Err(ServeError::Config(err)) => config_failure(descriptor.binary, &err),
             Err(err) => {
                 tracing::error!(error = %err, "server failed");
                 ExitCode::from(EXIT_SOFTWARE)

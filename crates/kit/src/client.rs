@@ -1,13 +1,18 @@
 //! Connecting to a rumbo service: retry with exponential backoff within a deadline, and
-//! waiting for a service to report SERVING.
+//! waiting for a service to report SERVING; plaintext by default, TLS (optionally with a
+//! client certificate) for `https://` addresses or when [`ClientTls`] is set.
 
+use std::path::PathBuf;
 use std::time::Duration;
 
+use serde::{Deserialize, Serialize};
 use tokio::time::Instant;
-use tonic::transport::{Channel, Endpoint};
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint, Identity};
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::health_client::HealthClient;
+
+use crate::config::{ConfigError, error_chain, read_pem_certificates, read_pem_private_key};
 
 /// How hard to try.
 #[derive(Debug, Clone)]
@@ -20,6 +25,9 @@ pub struct ConnectOptions {
     pub max_backoff: Duration,
     /// Timeout of one TCP connect.
     pub connect_timeout: Duration,
+    /// TLS settings; empty (the default) connects in plaintext unless the address is an
+    /// `https://` URI.
+    pub tls: ClientTls,
 }
 
 impl Default for ConnectOptions {
@@ -29,7 +37,95 @@ impl Default for ConnectOptions {
             initial_backoff: Duration::from_millis(20),
             max_backoff: Duration::from_millis(500),
             connect_timeout: Duration::from_secs(1),
+            tls: ClientTls::default(),
         }
+    }
+}
+
+/// A client's TLS settings, to embed in a service's table, e.g.
+/// `gateway_tls = { ca = "ca.pem", cert = "planner.pem", key = "planner.key" }`.
+///
+/// Setting any field turns TLS on (for `host:port` addresses too). The server is trusted
+/// only if its certificate is signed by `ca` (no system roots) and names `domain` (by
+/// default the address's host, a name or an IP address). `cert` and `key` (both or
+/// neither) are the client's own certificate, for servers that require mutual TLS.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClientTls {
+    /// PEM CA certificate(s) the server's certificate must be signed by.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ca: Option<PathBuf>,
+    /// The name the server's certificate must hold, instead of the address's host.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub domain: Option<String>,
+    /// PEM certificate chain of the client (mutual TLS).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cert: Option<PathBuf>,
+    /// PEM private key of `cert`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub key: Option<PathBuf>,
+}
+
+impl ClientTls {
+    /// Whether any field is set (TLS on).
+    pub fn is_set(&self) -> bool {
+        self.ca.is_some() || self.domain.is_some() || self.cert.is_some() || self.key.is_some()
+    }
+
+    /// Reads the files into tonic's configuration. Errors name the field (`ca`, `key`, …)
+    /// relative to the table holding these settings.
+    pub fn config(&self) -> Result<ClientTlsConfig, ConfigError> {
+        let Some(ca) = &self.ca else {
+            return Err(ConfigError::new(
+                "ca",
+                "required for TLS: the CA certificate (PEM) the server's certificate is signed by",
+            ));
+        };
+        let mut config = ClientTlsConfig::new()
+            .ca_certificate(Certificate::from_pem(read_pem_certificates("ca", ca)?));
+        if let Some(domain) = &self.domain {
+            if domain.is_empty() || domain.chars().any(|c| c.is_whitespace() || c == '/') {
+                return Err(ConfigError::new(
+                    "domain",
+                    format!("{domain:?} is not a host name"),
+                ));
+            }
+            config = config.domain_name(domain.clone());
+        }
+        match (&self.cert, &self.key) {
+            (None, None) => {}
+            (Some(_), None) => {
+                return Err(ConfigError::new("key", "required when cert is set"));
+            }
+            (None, Some(_)) => {
+                return Err(ConfigError::new("cert", "required when key is set"));
+            }
+            (Some(cert), Some(key)) => {
+                config = config.identity(Identity::from_pem(
+                    read_pem_certificates("cert", cert)?,
+                    read_pem_private_key("key", key)?,
+                ));
+            }
+        }
+        // Each file parses on its own; what is left to fail is a key that does not fit its
+        // certificate (or an unsupported algorithm).
+        Endpoint::from_static("https://localhost")
+            .tls_config(config.clone())
+            .map_err(|err| {
+                ConfigError::new(
+                    if self.key.is_some() { "key" } else { "ca" },
+                    format!("unusable TLS settings: {}", error_chain(&err)),
+                )
+            })?;
+        Ok(config)
+    }
+
+    /// Checks the settings (reads the files) when TLS is on; errors name the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.is_set() {
+            self.config()?;
+        }
+        Ok(())
     }
 }
 
@@ -38,6 +134,13 @@ impl Default for ConnectOptions {
 pub enum ConnectError {
     #[error("{address:?} is not a valid address: {reason}")]
     BadAddress { address: String, reason: String },
+    /// A [`ClientTls`] setting is wrong; `field` is relative to the settings (`ca`, `key`).
+    #[error("TLS for {address}: {field}: {message}")]
+    Tls {
+        address: String,
+        field: String,
+        message: String,
+    },
     #[error("could not reach {address} within {deadline:?} ({attempts} attempts): {last}")]
     Unreachable {
         address: String,
@@ -54,7 +157,7 @@ pub enum ConnectError {
     },
 }
 
-/// Normalises `host:port` or a URI to an `http://` URI.
+/// Normalises `host:port` or a URI to an `http://` URI (no TLS; see [`endpoint_with`]).
 pub fn endpoint(address: &str) -> Result<Endpoint, ConnectError> {
     let uri = if address.contains("://") {
         address.to_owned()
@@ -67,9 +170,56 @@ pub fn endpoint(address: &str) -> Result<Endpoint, ConnectError> {
     })
 }
 
-/// Connects to `address`, retrying with exponential backoff until `options.deadline`.
+/// The endpoint of `address` with `tls`: plaintext (as [`endpoint`]) when `tls` is empty
+/// and `address` is not `https://`; otherwise TLS, with `host:port` taken as
+/// `https://host:port`. An `http://` URI with TLS settings is an error.
+pub fn endpoint_with(address: &str, tls: &ClientTls) -> Result<Endpoint, ConnectError> {
+    let https = address.starts_with("https://");
+    if !https && !tls.is_set() {
+        return endpoint(address);
+    }
+    if !https && address.contains("://") {
+        return Err(ConnectError::BadAddress {
+            address: address.to_owned(),
+            reason: "TLS settings need an https:// URI or host:port".into(),
+        });
+    }
+    let uri = if https {
+        address.to_owned()
+    } else {
+        format!("https://{address}")
+    };
+    let config = tls.config().map_err(|err| ConnectError::Tls {
+        address: address.to_owned(),
+        field: err.field,
+        message: err.message,
+    })?;
+    Endpoint::from_shared(uri)
+        .map_err(|e| ConnectError::BadAddress {
+            address: address.to_owned(),
+            reason: e.to_string(),
+        })?
+        .tls_config(config)
+        .map_err(|e| ConnectError::Tls {
+            address: address.to_owned(),
+            field: "ca".into(),
+            message: error_chain(&e),
+        })
+}
+
+/// A channel to `address` (with `tls`, see [`endpoint_with`]) that connects on first use
+/// and reconnects when the connection is lost; for clients built at start whose servers
+/// may come up later.
+pub fn connect_lazy(address: &str, tls: &ClientTls) -> Result<Channel, ConnectError> {
+    Ok(endpoint_with(address, tls)?
+        .tcp_nodelay(true)
+        .connect_lazy())
+}
+
+/// Connects to `address` (with `options.tls`), retrying with exponential backoff until
+/// `options.deadline`. TLS handshake failures are retried like refused connections.
 pub async fn connect(address: &str, options: &ConnectOptions) -> Result<Channel, ConnectError> {
-    let endpoint = endpoint(address)?
+    let endpoint = endpoint_with(address, &options.tls)?
         .connect_timeout(options.connect_timeout)
         .tcp_nodelay(true);
     let give_up = Instant::now() + options.deadline;
@@ -97,8 +247,9 @@ pub async fn connect(address: &str, options: &ConnectOptions) -> Result<Channel,
     }
 }
 
-/// Connects to `address` and waits until its health service reports `service` (`""` for
-/// the whole server) SERVING, polling with backoff until `options.deadline`.
+/// Connects to `address` (with `options.tls`) and waits until its health service reports
+/// `service` (`""` for the whole server) SERVING, polling with backoff until
+/// `options.deadline`.
 pub async fn wait_serving(
     address: &str,
     service: &str,
@@ -134,13 +285,82 @@ pub async fn wait_serving(
     }
 }
 
-fn error_chain(err: &dyn std::error::Error) -> String {
-    let mut text = err.to_string();
-    let mut source = err.source();
-    while let Some(cause) = source {
-        text.push_str(": ");
-        text.push_str(&cause.to_string());
-        source = cause.source();
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_tls_is_plaintext_and_bad_tls_names_the_field() {
+        let plain = endpoint_with("127.0.0.1:1", &ClientTls::default()).unwrap();
+        assert_eq!(plain.uri().scheme_str(), Some("http"));
+        ClientTls::default().validate().unwrap();
+
+        let ca = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(
+            ca.path(),
+            "-----BEGIN CERTIFICATE-----\nAAAA\n-----END CERTIFICATE-----\n",
+        )
+        .unwrap();
+        let cases = [
+            (ClientTls::default(), "https://127.0.0.1:1", "ca"),
+            (
+                ClientTls {
+                    domain: Some("localhost".into()),
+                    ..Default::default()
+                },
+                "127.0.0.1:1",
+                "ca",
+            ),
+            (
+                ClientTls {
+                    ca: Some("/nonexistent/ca.pem".into()),
+                    ..Default::default()
+                },
+                "127.0.0.1:1",
+                "ca",
+            ),
+            (
+                ClientTls {
+                    ca: Some(ca.path().into()),
+                    cert: Some(ca.path().into()),
+                    ..Default::default()
+                },
+                "127.0.0.1:1",
+                "key",
+            ),
+            (
+                ClientTls {
+                    ca: Some(ca.path().into()),
+                    key: Some(ca.path().into()),
+                    ..Default::default()
+                },
+                "127.0.0.1:1",
+                "cert",
+            ),
+            (
+                ClientTls {
+                    ca: Some(ca.path().into()),
+                    domain: Some(String::new()),
+                    ..Default::default()
+                },
+                "127.0.0.1:1",
+                "domain",
+            ),
+        ];
+        for (tls, address, field) in cases {
+            match endpoint_with(address, &tls) {
+                Err(ConnectError::Tls { field: got, .. }) => assert_eq!(got, field, "{tls:?}"),
+                other => panic!("{tls:?}: expected a TLS error on {field}, got {other:?}"),
+            }
+        }
+        let err = endpoint_with(
+            "http://127.0.0.1:1",
+            &ClientTls {
+                ca: Some(ca.path().into()),
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(err, ConnectError::BadAddress { .. }), "{err}");
     }
-    text
 }

@@ -7,12 +7,24 @@
 //! nested keys: `RUMBO_PLANNER_SERVER__LISTEN=0.0.0.0:50051`,
 //! `RUMBO_PLANNER_LOG__FORMAT=json`; keys that are not under `SERVER__` or `LOG__` belong to
 //! the service's table (`RUMBO_PLANNER_DATA_DIR` is `planner.data_dir`).
+//!
+//! TLS is off unless `[server]` names a certificate and key (PEM files, read and checked
+//! at start):
+//!
+//! ```toml
+//! [server]
+//! tls_cert = "/etc/rumbo/gateway.pem"     # certificate chain, leaf first
+//! tls_key = "/etc/rumbo/gateway.key"      # its private key (PKCS#8, PKCS#1 or SEC1)
+//! tls_client_ca = "/etc/rumbo/ca.pem"     # optional: mutual TLS, clients need a cert by this CA
+//! ```
 
 use std::net::SocketAddr;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use figment::Figment;
 use figment::providers::{Env, Format, Serialized, Toml};
+use rustls_pki_types::pem::{self, PemObject};
+use rustls_pki_types::{CertificateDer, PrivateKeyDer};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -69,6 +81,17 @@ pub struct ServerConfig {
     pub max_request_bytes: usize,
     /// How long (s) open connections get to finish after a shutdown signal.
     pub drain_timeout: f64,
+    /// PEM certificate chain of the server (leaf first). With `tls_key` the server speaks
+    /// TLS only (health and reflection included); unset, plaintext.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls_cert: Option<PathBuf>,
+    /// PEM private key of `tls_cert`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls_key: Option<PathBuf>,
+    /// PEM CA certificate(s) for mutual TLS: clients without a certificate signed by one of
+    /// them are refused at the handshake. Needs `tls_cert`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls_client_ca: Option<PathBuf>,
 }
 
 impl ServerConfig {
@@ -80,7 +103,74 @@ impl ServerConfig {
             max_deadline: 0.0,
             max_request_bytes: 16 * 1024 * 1024,
             drain_timeout: 1.0,
+            tls_cert: None,
+            tls_key: None,
+            tls_client_ca: None,
         }
+    }
+
+    /// How connections are secured: `"off"`, `"tls"` or `"mutual"` (for logs).
+    pub fn tls_mode(&self) -> &'static str {
+        match (&self.tls_cert, &self.tls_client_ca) {
+            (None, _) => "off",
+            (Some(_), None) => "tls",
+            (Some(_), Some(_)) => "mutual",
+        }
+    }
+
+    /// The server's TLS configuration read from `tls_cert`, `tls_key` and `tls_client_ca`;
+    /// `None` when TLS is off. Errors name the setting (`server.tls_key`).
+    pub fn tls(&self) -> Result<Option<tonic::transport::ServerTlsConfig>, ConfigError> {
+        use tonic::transport::{Certificate, Identity, ServerTlsConfig};
+        let (cert, key) = match (&self.tls_cert, &self.tls_key) {
+            (None, None) => {
+                if self.tls_client_ca.is_some() {
+                    return Err(ConfigError::new(
+                        "server.tls_cert",
+                        "required when server.tls_client_ca is set (mutual TLS needs the server's own certificate and key)",
+                    ));
+                }
+                return Ok(None);
+            }
+            (None, Some(_)) => {
+                return Err(ConfigError::new(
+                    "server.tls_cert",
+                    "required when server.tls_key is set",
+                ));
+            }
+            (Some(_), None) => {
+                return Err(ConfigError::new(
+                    "server.tls_key",
+                    "required when server.tls_cert is set",
+                ));
+            }
+            (Some(cert), Some(key)) => (
+                read_pem_certificates("server.tls_cert", cert)?,
+                read_pem_private_key("server.tls_key", key)?,
+            ),
+        };
+        let mut tls = ServerTlsConfig::new().identity(Identity::from_pem(cert, key));
+        if let Some(ca) = &self.tls_client_ca {
+            tls = tls.client_ca_root(Certificate::from_pem(read_pem_certificates(
+                "server.tls_client_ca",
+                ca,
+            )?));
+        }
+        // Each file parses on its own; what is left to fail is the key not fitting the
+        // certificate (or an unsupported algorithm).
+        tonic::transport::Server::builder()
+            .tls_config(tls.clone())
+            .map_err(|err| {
+                ConfigError::new(
+                    "server.tls_key",
+                    format!(
+                        "{}: does not fit server.tls_cert or is not supported ({})",
+                        self.tls_key.as_deref().unwrap_or(Path::new("")).display(),
+                        error_chain(&err)
+                    ),
+                )
+            })?;
+        Ok(Some(tls))
     }
 
     /// The bind address, validated.
@@ -123,6 +213,7 @@ impl ServerConfig {
                 format!("{}: must be between 0 and 60 s", self.drain_timeout),
             ));
         }
+        self.tls()?;
         Ok(())
     }
 }
@@ -131,6 +222,59 @@ impl Default for ServerConfig {
     fn default() -> Self {
         Self::with_port(0)
     }
+}
+
+/// Reads a PEM file holding one or more certificates; returns its text. `field` names the
+/// setting in errors.
+pub(crate) fn read_pem_certificates(field: &str, path: &Path) -> Result<Vec<u8>, ConfigError> {
+    let bytes = read_file(field, path)?;
+    let mut count = 0;
+    for cert in CertificateDer::pem_slice_iter(&bytes) {
+        cert.map_err(|err| {
+            ConfigError::new(field, format!("{}: {}", path.display(), pem_error(&err)))
+        })?;
+        count += 1;
+    }
+    if count == 0 {
+        return Err(ConfigError::new(
+            field,
+            format!("{}: no PEM CERTIFICATE block", path.display()),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// Reads a PEM file holding a private key (PKCS#8, PKCS#1 or SEC1); returns its text.
+pub(crate) fn read_pem_private_key(field: &str, path: &Path) -> Result<Vec<u8>, ConfigError> {
+    let bytes = read_file(field, path)?;
+    PrivateKeyDer::from_pem_slice(&bytes).map_err(|err| {
+        let reason = match err {
+            pem::Error::NoItemsFound => "no PEM PRIVATE KEY block".to_owned(),
+            other => pem_error(&other),
+        };
+        ConfigError::new(field, format!("{}: {reason}", path.display()))
+    })?;
+    Ok(bytes)
+}
+
+fn read_file(field: &str, path: &Path) -> Result<Vec<u8>, ConfigError> {
+    std::fs::read(path)
+        .map_err(|err| ConfigError::new(field, format!("cannot read {}: {err}", path.display())))
+}
+
+fn pem_error(err: &pem::Error) -> String {
+    format!("not valid PEM ({err})")
+}
+
+pub(crate) fn error_chain(err: &dyn std::error::Error) -> String {
+    let mut text = err.to_string();
+    let mut source = err.source();
+    while let Some(cause) = source {
+        text.push_str(": ");
+        text.push_str(&cause.to_string());
+        source = cause.source();
+    }
+    text
 }
 
 /// Log output format.
@@ -372,6 +516,59 @@ mod tests {
             .unwrap_err();
             assert!(err.field.starts_with(field), "{text:?}: got {err}");
         }
+    }
+
+    #[test]
+    fn tls_errors_name_the_setting() {
+        let cert = write("-----BEGIN CERTIFICATE-----\nAAAA\n-----END CERTIFICATE-----\n");
+        let key = write("-----BEGIN PRIVATE KEY-----\nAAAA\n-----END PRIVATE KEY-----\n");
+        let junk = write("not pem at all\n");
+        let (cert, key, junk) = (
+            cert.path().display().to_string(),
+            key.path().display().to_string(),
+            junk.path().display().to_string(),
+        );
+        let cases = [
+            (format!("tls_cert = {cert:?}"), "server.tls_key"),
+            (format!("tls_key = {key:?}"), "server.tls_cert"),
+            (format!("tls_client_ca = {cert:?}"), "server.tls_cert"),
+            (
+                format!("tls_cert = \"/nonexistent/c.pem\"\ntls_key = {key:?}"),
+                "server.tls_cert",
+            ),
+            (
+                format!("tls_cert = {junk:?}\ntls_key = {key:?}"),
+                "server.tls_cert",
+            ),
+            (
+                format!("tls_cert = {cert:?}\ntls_key = {cert:?}"),
+                "server.tls_key",
+            ),
+            (
+                format!("tls_cert = {cert:?}\ntls_key = {key:?}\ntls_client_ca = {junk:?}"),
+                "server.tls_client_ca",
+            ),
+            // Both parse as PEM but are no certificate and key.
+            (
+                format!("tls_cert = {cert:?}\ntls_key = {key:?}"),
+                "server.tls_key",
+            ),
+        ];
+        for (text, field) in cases {
+            let file = write(&format!("[server]\n{text}\n"));
+            let err = load::<Demo>(
+                "demo",
+                "RUMBO_TEST_NOPE_",
+                ServerConfig::with_port(5),
+                Some(file.path()),
+                &FlagOverrides::default(),
+            )
+            .unwrap_err();
+            assert_eq!(err.field, field, "{text:?}: got {err}");
+        }
+        let plain = ServerConfig::default();
+        assert!(plain.tls().unwrap().is_none());
+        assert_eq!(plain.tls_mode(), "off");
     }
 
     #[test]

@@ -7,7 +7,9 @@
 //! - [`config`]: configuration from a TOML file, environment overrides and flags,
 //!   validated at start; [`app::run`] turns a bad configuration into exit code 64.
 //! - [`telemetry`]: logs through `tracing`, human-readable or JSON.
-//! - [`client`]: connection with retry, backoff and a deadline; waiting for SERVING.
+//! - [`client`]: connection with retry, backoff and a deadline; waiting for SERVING;
+//!   TLS and mutual TLS from a serde-friendly [`client::ClientTls`]. Servers turn TLS on
+//!   with `[server] tls_cert`/`tls_key` (and `tls_client_ca` for mutual TLS).
 //!
 //! No domain code lives here.
 

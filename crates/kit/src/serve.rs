@@ -13,7 +13,7 @@ use tonic::service::Routes;
 use tonic_health::ServingStatus;
 use tower::Service;
 
-use crate::config::ServerConfig;
+use crate::config::{ConfigError, ServerConfig};
 use crate::layer::RpcLayer;
 use crate::shutdown::Shutdown;
 
@@ -59,6 +59,25 @@ pub enum ServeError {
     Reflection(#[from] tonic_reflection::server::Error),
     #[error("transport: {0}")]
     Transport(#[from] tonic::transport::Error),
+    /// The TLS files could not be read or used (they are checked when the configuration
+    /// is loaded, so this means they changed since).
+    #[error("invalid configuration: {0}")]
+    Config(#[from] ConfigError),
+}
+
+/// The accepted connections of `listener`, with Nagle's algorithm off: streamed replies
+/// (robot states, feedback) go out at once instead of waiting for the peer's delayed ACK
+/// (up to 40 ms on Linux).
+fn incoming(
+    listener: TcpListener,
+) -> impl tokio_stream::Stream<Item = std::io::Result<tokio::net::TcpStream>> {
+    use tokio_stream::StreamExt;
+    TcpListenerStream::new(listener).map(|stream| {
+        if let Ok(stream) = &stream {
+            let _ = stream.set_nodelay(true);
+        }
+        stream
+    })
 }
 
 /// Serves `services` on `listener` until `stop` completes, then drains.
@@ -68,6 +87,10 @@ pub enum ServeError {
 /// `shutdown` fires (ending open streams through [`RpcLayer`]), the listener closes, and
 /// open connections get `config.drain_timeout` to finish. Reflection v1 and v1alpha list
 /// every service of [`rumbo_proto::FILE_DESCRIPTOR_SET`] plus health.
+///
+/// With `config.tls_cert` and `tls_key` every connection is TLS (health and reflection
+/// too), and with `tls_client_ca` clients must present a certificate signed by that CA
+/// ([`ServerConfig::tls`]).
 pub async fn serve(
     listener: TcpListener,
     stop: impl Future<Output = ()> + Send,
@@ -127,10 +150,14 @@ pub async fn serve(
             shutdown.trigger();
         }
     };
-    let server = tonic::transport::Server::builder()
+    let mut builder = tonic::transport::Server::builder();
+    if let Some(tls) = config.tls()? {
+        builder = builder.tls_config(tls)?;
+    }
+    let server = builder
         .layer(layer)
         .add_routes(routes)
-        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), draining);
+        .serve_with_incoming_shutdown(incoming(listener), draining);
     tokio::pin!(server);
     tokio::select! {
         result = &mut server => result?,

@@ -471,3 +471,211 @@ pub fn step_response(out: &StepOutput, dt: Real) -> pb::StepResponse {
         next_lookahead: *next_lookahead,
     }
 }
+
+/// A Follow request, converted and validated at the edge (the robot-dependent parts —
+/// default robot model and output — are resolved against the gateway's robot later).
+pub struct FollowQuery {
+    pub robot_id: String,
+    pub curve: std::sync::Arc<dyn rumbo_curve::Curve + Send + Sync>,
+    /// The spec; its `robot` is the AmigoBot when `robot_given` is false.
+    pub spec: ControllerSpec,
+    /// Whether the request's spec gave a robot model.
+    pub robot_given: bool,
+    pub rate_hz: Real,
+    pub goal_tolerance: Real,
+    pub max_position_error: Real,
+    pub settle_time: Real,
+    pub metrics_from: Real,
+    pub latency_compensation: bool,
+}
+
+/// `value`, or `default` when 0; otherwise finite and in (0, max].
+fn positive_or(
+    field: &str,
+    value: Real,
+    default: Real,
+    max: Real,
+) -> Result<Real, ControllerError> {
+    if value == 0.0 {
+        return Ok(default);
+    }
+    if value.is_finite() && value > 0.0 && value <= max {
+        Ok(value)
+    } else {
+        Err(ControllerError::invalid(
+            field,
+            format!("{value} must be > 0 and <= {max}"),
+        ))
+    }
+}
+
+fn non_negative_or(field: &str, value: Real, default: Real) -> Result<Real, ControllerError> {
+    if value == 0.0 {
+        Ok(default)
+    } else if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ControllerError::invalid(
+            field,
+            format!("{value} must be finite and >= 0"),
+        ))
+    }
+}
+
+/// A robot id as the gateway takes it: 1-128 characters of `[A-Za-z0-9._-]`.
+pub fn robot_id(id: &str, field: &str) -> Result<String, ControllerError> {
+    if (1..=128).contains(&id.len())
+        && id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
+    {
+        Ok(id.to_owned())
+    } else {
+        Err(ControllerError::invalid(
+            field,
+            format!("{id:?} must be 1-128 characters of [A-Za-z0-9._-]"),
+        ))
+    }
+}
+
+impl TryFrom<&pb::FollowRequest> for FollowQuery {
+    type Error = ControllerError;
+
+    fn try_from(req: &pb::FollowRequest) -> Result<Self, ControllerError> {
+        let pb::FollowRequest {
+            robot_id: id,
+            trajectory,
+            controller,
+            rate_hz,
+            goal_tolerance,
+            max_position_error,
+            settle_time,
+            recording_path,
+            metrics_from,
+            latency_compensation,
+        } = req;
+        let robot_id = robot_id(id, "robot_id")?;
+        let trajectory = trajectory
+            .as_ref()
+            .ok_or_else(|| ControllerError::invalid("trajectory", "is required"))?;
+        let curve = rumbo_edge::trajectory::trajectory_curve(trajectory, "trajectory")
+            .map_err(|e| ControllerError::invalid(e.field, e.message))?;
+        let duration = curve.duration();
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(ControllerError::invalid(
+                "trajectory",
+                format!("its duration {duration} s must be finite and > 0"),
+            ));
+        }
+        let spec = spec(controller.as_ref())?;
+        let robot_given = controller.as_ref().is_some_and(|c| c.robot.is_some());
+        if !recording_path.is_empty() {
+            return Err(ControllerError::invalid(
+                "recording_path",
+                "MCAP recordings are not implemented by this server yet; leave it empty",
+            ));
+        }
+        let metrics_from = non_negative_or("metrics_from", *metrics_from, 0.0)?;
+        Ok(Self {
+            robot_id,
+            curve: std::sync::Arc::from(curve),
+            spec,
+            robot_given,
+            rate_hz: positive_or("rate_hz", *rate_hz, 10.0, 1000.0)?,
+            goal_tolerance: positive_or("goal_tolerance", *goal_tolerance, 0.05, 1e3)?,
+            max_position_error: positive_or("max_position_error", *max_position_error, 1.0, 1e6)?,
+            settle_time: non_negative_or("settle_time", *settle_time, 5.0)?,
+            metrics_from,
+            latency_compensation: latency_compensation.unwrap_or(true),
+        })
+    }
+}
+
+/// One step's feedback as the contract's.
+pub fn pb_feedback(f: &crate::follow::Feedback, hold: Real) -> pb::FollowFeedback {
+    let crate::follow::Feedback {
+        t,
+        pose,
+        reference,
+        error,
+        command,
+        progress,
+    } = f;
+    pb::FollowFeedback {
+        t: *t,
+        pose: Some(common::Pose2 {
+            x: pose.x,
+            y: pose.y,
+            theta: pose.theta,
+        }),
+        reference: Some(pb_sample(reference)),
+        error: Some(pb_error(error)),
+        command: Some(pb_command(command, hold)),
+        progress: *progress,
+    }
+}
+
+/// A run's metrics as the contract's.
+pub fn pb_metrics(m: &crate::follow::FollowMetrics) -> pb::FollowMetrics {
+    let crate::follow::FollowMetrics {
+        max_position_error,
+        rms_position_error,
+        max_heading_error,
+        mean_distance,
+        max_wheel_torque,
+        max_along_track,
+        max_cross_track,
+        duration,
+        steps,
+        p99_period_error,
+        max_period_error,
+    } = *m;
+    pb::FollowMetrics {
+        max_position_error,
+        rms_position_error,
+        max_heading_error,
+        mean_distance,
+        max_wheel_torque,
+        duration,
+        steps,
+        max_along_track,
+        max_cross_track,
+        p99_period_error,
+        max_period_error,
+    }
+}
+
+/// A robot state from the gateway as an observation; `None` without a finite pose.
+pub fn observation(s: &common::RobotState) -> Option<crate::follow::Observation> {
+    let common::RobotState {
+        robot_id: _,
+        t,
+        pose,
+        v,
+        omega,
+        wheel_speeds: _,
+        wheel_torques,
+        source: _,
+    } = s;
+    let p = pose.as_ref()?;
+    let values = [*t, p.x, p.y, p.theta, *v, *omega];
+    if values.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let wheel_torque = wheel_torques
+        .as_ref()
+        .map_or(0.0, |w| w.left.abs().max(w.right.abs()));
+    Some(crate::follow::Observation {
+        measurement: Measurement {
+            t: *t,
+            pose: Pose2::new(p.x, p.y, p.theta),
+            v: *v,
+            omega: *omega,
+        },
+        wheel_torque: if wheel_torque.is_finite() {
+            wheel_torque
+        } else {
+            0.0
+        },
+    })
+}

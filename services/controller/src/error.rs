@@ -11,6 +11,18 @@ pub enum ControllerError {
     /// `controller.potential.k1p`), `message` says what is wrong with which value.
     #[error("{field}: {message}")]
     InvalidArgument { field: String, message: String },
+    /// An unknown robot.
+    #[error("{0}")]
+    NotFound(String),
+    /// The robot is in the wrong state (leased by another pilot).
+    #[error("{0}")]
+    Precondition(String),
+    /// The gateway or the robot's link cannot be reached.
+    #[error("{0}")]
+    Unavailable(String),
+    /// Too many Follows are running.
+    #[error("{0}")]
+    ResourceExhausted(String),
 }
 
 impl ControllerError {
@@ -48,6 +60,10 @@ impl From<ControllerError> for Status {
     fn from(err: ControllerError) -> Status {
         match &err {
             ControllerError::InvalidArgument { .. } => Status::invalid_argument(err.to_string()),
+            ControllerError::NotFound(_) => Status::not_found(err.to_string()),
+            ControllerError::Precondition(_) => Status::failed_precondition(err.to_string()),
+            ControllerError::Unavailable(_) => Status::unavailable(err.to_string()),
+            ControllerError::ResourceExhausted(_) => Status::resource_exhausted(err.to_string()),
         }
     }
 }

@@ -1,27 +1,39 @@
 //! The gRPC adapter of the pilot: convert, call, map the error.
 
-use rumbo_kit::rpc::{BoxStream, not_yet};
+use std::sync::Arc;
+
+use rumbo_kit::rpc::BoxStream;
 use rumbo_proto::controller::v1 as pb;
+use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
 
-use crate::convert::{self, StepQuery};
+use crate::convert::{self, FollowQuery, StepQuery};
 use crate::error::ControllerError;
+use crate::fleet::Fleet;
 use crate::law;
 
 /// The handler of `rumbo.controller.v1.ControllerService`.
-#[derive(Debug, Default, Clone)]
-pub struct Handler;
+#[derive(Debug, Clone)]
+pub struct Handler {
+    fleet: Arc<Fleet>,
+}
 
-const ISSUE: u32 = 7;
+impl Handler {
+    pub fn new(fleet: Arc<Fleet>) -> Self {
+        Self { fleet }
+    }
+}
 
 #[tonic::async_trait]
 impl pb::controller_service_server::ControllerService for Handler {
     type FollowStream = BoxStream<pb::FollowResponse>;
     async fn follow(
         &self,
-        _: Request<pb::FollowRequest>,
+        req: Request<pb::FollowRequest>,
     ) -> Result<Response<Self::FollowStream>, Status> {
-        Err(not_yet("ControllerService.Follow", ISSUE))
+        let query = FollowQuery::try_from(&req.into_inner())?;
+        let responses = self.fleet.follow(query).await?;
+        Ok(Response::new(Box::pin(ReceiverStream::new(responses))))
     }
 
     async fn step(
@@ -71,9 +83,15 @@ mod tests {
         }
     }
 
+    fn handler() -> Handler {
+        let settings = crate::settings::ControllerSettings::default();
+        let fleet = Fleet::new(&settings, rumbo_kit::Shutdown::new()).unwrap();
+        Handler::new(Arc::new(fleet))
+    }
+
     #[tokio::test]
     async fn step_answers_and_names_bad_fields() {
-        let h = Handler;
+        let h = handler();
         let ok = h.step(Request::new(request())).await.unwrap().into_inner();
         assert!(ok.state.unwrap().initialized);
         assert!(ok.command.unwrap().command.is_some());
@@ -84,5 +102,92 @@ mod tests {
         let st = h.step(Request::new(bad)).await.unwrap_err();
         assert_eq!(st.code(), Code::InvalidArgument);
         assert!(st.message().contains("dt"), "{}", st.message());
+    }
+
+    #[tokio::test]
+    async fn follow_names_bad_fields_before_calling_the_gateway() {
+        let h = handler();
+        let line = rumbo_proto::common::v1::Trajectory {
+            summary: Some(rumbo_proto::common::v1::TrajectorySummary {
+                duration: 2.0,
+                ..Default::default()
+            }),
+            curve: Some(rumbo_proto::common::v1::ReferenceCurve {
+                curve: Some(rumbo_proto::common::v1::reference_curve::Curve::Line(
+                    rumbo_proto::common::v1::Line {
+                        start: None,
+                        heading: 0.0,
+                        speed: 0.2,
+                    },
+                )),
+            }),
+            ..Default::default()
+        };
+        let good = pb::FollowRequest {
+            robot_id: "r".into(),
+            trajectory: Some(line.clone()),
+            ..Default::default()
+        };
+        let cases = [
+            (
+                pb::FollowRequest {
+                    robot_id: String::new(),
+                    ..good.clone()
+                },
+                "robot_id",
+            ),
+            (
+                pb::FollowRequest {
+                    trajectory: None,
+                    ..good.clone()
+                },
+                "trajectory",
+            ),
+            (
+                pb::FollowRequest {
+                    trajectory: Some(rumbo_proto::common::v1::Trajectory::default()),
+                    ..good.clone()
+                },
+                "trajectory",
+            ),
+            (
+                pb::FollowRequest {
+                    rate_hz: -1.0,
+                    ..good.clone()
+                },
+                "rate_hz",
+            ),
+            (
+                pb::FollowRequest {
+                    rate_hz: 2000.0,
+                    ..good.clone()
+                },
+                "rate_hz",
+            ),
+            (
+                pb::FollowRequest {
+                    goal_tolerance: f64::NAN,
+                    ..good.clone()
+                },
+                "goal_tolerance",
+            ),
+            (
+                pb::FollowRequest {
+                    settle_time: -1.0,
+                    ..good.clone()
+                },
+                "settle_time",
+            ),
+        ];
+        for (req, field) in cases {
+            let st = h.follow(Request::new(req)).await.err().expect("refused");
+            assert_eq!(
+                st.code(),
+                Code::InvalidArgument,
+                "{field}: {}",
+                st.message()
+            );
+            assert!(st.message().starts_with(field), "{field}: {}", st.message());
+        }
     }
 }

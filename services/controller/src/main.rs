@@ -2,9 +2,12 @@
 
 use std::process::ExitCode;
 
+use std::sync::Arc;
+
+use rumbo_controller::fleet::Fleet;
 use rumbo_controller::grpc::Handler;
+use rumbo_controller::settings::ControllerSettings;
 use rumbo_kit::app::ServiceDescriptor;
-use rumbo_kit::config::NoSettings;
 use rumbo_kit::{ServerConfig, ServiceSet};
 use rumbo_proto::controller::v1::controller_service_server::ControllerServiceServer;
 
@@ -19,8 +22,15 @@ fn main() -> ExitCode {
             ..ServerConfig::with_port(rumbo_controller::DEFAULT_PORT)
         },
     };
-    rumbo_kit::run::<NoSettings, _, _>(descriptor, |ctx| async move {
-        let server = ControllerServiceServer::new(Handler)
+    rumbo_kit::run::<ControllerSettings, _, _>(descriptor, |ctx| async move {
+        let settings = &ctx.config.service;
+        let fleet = Fleet::new(settings, ctx.shutdown.clone())?;
+        tracing::info!(
+            gateway = %settings.gateway_address,
+            max_follows = settings.max_follows,
+            "controller ready"
+        );
+        let server = ControllerServiceServer::new(Handler::new(Arc::new(fleet)))
             .max_decoding_message_size(ctx.config.server.max_request_bytes);
         Ok(ServiceSet::new().add(server))
     })

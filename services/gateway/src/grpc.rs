@@ -1,53 +1,240 @@
 //! The gRPC adapter of the robot gateway.
 
-use rumbo_kit::rpc::{BoxStream, not_yet};
+use std::sync::Arc;
+
+use futures::StreamExt;
+use rumbo_kit::Shutdown;
+use rumbo_kit::rpc::BoxStream;
 use rumbo_proto::gateway::v1 as pb;
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tokio_stream::wrappers::errors::BroadcastStreamRecvError;
 use tonic::{Request, Response, Status, Streaming};
 
-/// The handler of `rumbo.gateway.v1.RobotGatewayService`.
-#[derive(Debug, Default, Clone)]
-pub struct Handler;
+use crate::auth::{Authenticator, Principal, Role};
+use crate::convert;
+use crate::error::GatewayError;
+use crate::hub::Gateway;
+use crate::robot::Robot;
 
-const ISSUE: u32 = 6;
+/// The handler of `rumbo.gateway.v1.RobotGatewayService`.
+#[derive(Debug, Clone)]
+pub struct Handler {
+    gateway: Arc<Gateway>,
+    auth: Arc<Authenticator>,
+    shutdown: Shutdown,
+}
+
+impl Handler {
+    pub fn new(gateway: Arc<Gateway>, auth: Authenticator, shutdown: Shutdown) -> Self {
+        Self {
+            gateway,
+            auth: Arc::new(auth),
+            shutdown,
+        }
+    }
+
+    fn authorize<T>(&self, request: &Request<T>, needed: Role) -> Result<Principal, GatewayError> {
+        let header = request
+            .metadata()
+            .get("authorization")
+            .map(|v| v.to_str().unwrap_or(""));
+        Ok(self.auth.check(header, needed)?)
+    }
+
+    fn robot(&self, id: &str) -> Result<Arc<Robot>, GatewayError> {
+        convert::robot_id(id, "robot_id")?;
+        self.gateway.get(id)
+    }
+}
 
 #[tonic::async_trait]
 impl pb::robot_gateway_service_server::RobotGatewayService for Handler {
     async fn list_robots(
         &self,
-        _: Request<pb::ListRobotsRequest>,
+        request: Request<pb::ListRobotsRequest>,
     ) -> Result<Response<pb::ListRobotsResponse>, Status> {
-        Err(not_yet("RobotGatewayService.ListRobots", ISSUE))
+        self.authorize(&request, Role::Observer)?;
+        let pb::ListRobotsRequest {} = request.into_inner();
+        let robots = self
+            .gateway
+            .robots()
+            .map(|r| convert::robot_info(&r.info()))
+            .collect();
+        Ok(Response::new(pb::ListRobotsResponse { robots }))
     }
+
     async fn acquire_lease(
         &self,
-        _: Request<pb::AcquireLeaseRequest>,
+        request: Request<pb::AcquireLeaseRequest>,
     ) -> Result<Response<pb::AcquireLeaseResponse>, Status> {
-        Err(not_yet("RobotGatewayService.AcquireLease", ISSUE))
+        let principal = self.authorize(&request, Role::Pilot)?;
+        let pb::AcquireLeaseRequest {
+            robot_id,
+            holder,
+            ttl,
+        } = request.into_inner();
+        let robot = self.robot(&robot_id)?;
+        let ttl = convert::lease_request(&holder, ttl)?;
+        tracing::debug!(robot = %robot_id, principal = %principal.name, %holder, "acquire lease");
+        let lease = robot.acquire(&holder, ttl)?;
+        Ok(Response::new(pb::AcquireLeaseResponse {
+            lease: Some(convert::lease(&robot_id, &lease)),
+        }))
     }
+
     async fn release_lease(
         &self,
-        _: Request<pb::ReleaseLeaseRequest>,
+        request: Request<pb::ReleaseLeaseRequest>,
     ) -> Result<Response<pb::ReleaseLeaseResponse>, Status> {
-        Err(not_yet("RobotGatewayService.ReleaseLease", ISSUE))
+        self.authorize(&request, Role::Pilot)?;
+        let pb::ReleaseLeaseRequest { robot_id, token } = request.into_inner();
+        self.robot(&robot_id)?.release(&token)?;
+        Ok(Response::new(pb::ReleaseLeaseResponse {}))
     }
+
     type StreamStateStream = BoxStream<pb::StreamStateResponse>;
     async fn stream_state(
         &self,
-        _: Request<pb::StreamStateRequest>,
+        request: Request<pb::StreamStateRequest>,
     ) -> Result<Response<Self::StreamStateStream>, Status> {
-        Err(not_yet("RobotGatewayService.StreamState", ISSUE))
+        self.authorize(&request, Role::Observer)?;
+        let pb::StreamStateRequest { robot_id } = request.into_inner();
+        let robot = self.robot(&robot_id)?;
+        let (first, updates) = robot.subscribe();
+        let first = convert::stream_update(&robot_id, &first);
+        let shutdown = self.shutdown.wait_owned();
+        let rest = tokio_stream::wrappers::BroadcastStream::new(updates).filter_map(move |u| {
+            let robot_id = robot_id.clone();
+            async move {
+                match u {
+                    Ok(u) => Some(Ok(convert::stream_update(&robot_id, &u))),
+                    // A slow subscriber skips ahead.
+                    Err(BroadcastStreamRecvError::Lagged(_)) => None,
+                }
+            }
+        });
+        let stream = tokio_stream::once(Ok(first))
+            .chain(rest)
+            .take_until(shutdown);
+        Ok(Response::new(Box::pin(stream)))
     }
+
     type ControlStream = BoxStream<pb::ControlResponse>;
     async fn control(
         &self,
-        _: Request<Streaming<pb::ControlRequest>>,
+        request: Request<Streaming<pb::ControlRequest>>,
     ) -> Result<Response<Self::ControlStream>, Status> {
-        Err(not_yet("RobotGatewayService.Control", ISSUE))
+        let principal = self.authorize(&request, Role::Pilot)?;
+        let inbound = request.into_inner();
+        let (tx, rx) = mpsc::channel(16);
+        let session = ControlSession {
+            handler: self.clone(),
+            principal,
+            robot: None,
+            token: String::new(),
+        };
+        tokio::spawn(session.run(inbound, tx));
+        Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
     }
+
     async fn stop(
         &self,
-        _: Request<pb::StopRequest>,
+        request: Request<pb::StopRequest>,
     ) -> Result<Response<pb::StopResponse>, Status> {
-        Err(not_yet("RobotGatewayService.Stop", ISSUE))
+        let principal = self.authorize(&request, Role::Pilot)?;
+        let pb::StopRequest { robot_id } = request.into_inner();
+        self.robot(&robot_id)?
+            .stop(&format!("Stop by {:?}", principal.name))
+            .await?;
+        Ok(Response::new(pb::StopResponse {}))
+    }
+}
+
+/// One Control call: commands in order, each answered before the next is read.
+struct ControlSession {
+    handler: Handler,
+    principal: Principal,
+    /// The robot this stream commands (fixed by its first message).
+    robot: Option<Arc<Robot>>,
+    /// The lease token of the last accepted command.
+    token: String,
+}
+
+impl ControlSession {
+    async fn run(
+        mut self,
+        mut inbound: Streaming<pb::ControlRequest>,
+        tx: mpsc::Sender<Result<pb::ControlResponse, Status>>,
+    ) {
+        let shutdown = self.handler.shutdown.clone();
+        let why = loop {
+            let message = tokio::select! {
+                message = inbound.message() => message,
+                () = tx.closed() => break "was cancelled",
+                () = shutdown.wait() => break "ended (gateway shutting down)",
+            };
+            match message {
+                Ok(Some(message)) => match self.handle(message).await {
+                    Ok(reply) => {
+                        if tx.send(Ok(reply)).await.is_err() {
+                            break "was cancelled";
+                        }
+                    }
+                    Err(err) => {
+                        let _ = tx.send(Err(err.into())).await;
+                        break "ended with an error";
+                    }
+                },
+                Ok(None) => break "ended",
+                Err(_) => break "broke",
+            }
+        };
+        if let Some(robot) = &self.robot
+            && !self.token.is_empty()
+        {
+            tracing::debug!(robot = robot.id(), principal = %self.principal.name, why, "control stream over");
+            robot.pilot_gone(&self.token, why);
+        }
+    }
+
+    async fn handle(
+        &mut self,
+        message: pb::ControlRequest,
+    ) -> Result<pb::ControlResponse, GatewayError> {
+        let pb::ControlRequest {
+            robot_id,
+            lease,
+            command,
+        } = message;
+        let robot = match &self.robot {
+            Some(robot) => {
+                if !robot_id.is_empty() && robot_id != robot.id() {
+                    return Err(GatewayError::invalid(
+                        "robot_id",
+                        format!(
+                            "{robot_id:?}: this stream commands {:?}; open another stream for another robot",
+                            robot.id()
+                        ),
+                    ));
+                }
+                robot.clone()
+            }
+            None => {
+                let robot = self.handler.robot(&robot_id)?;
+                self.robot = Some(robot.clone());
+                robot
+            }
+        };
+        let command = convert::command(command.as_ref(), "command")?;
+        if lease.is_empty() {
+            return Err(GatewayError::invalid(
+                "lease",
+                "is required (the token from AcquireLease)",
+            ));
+        }
+        let update = robot.command(&lease, command).await?;
+        self.token = lease;
+        Ok(convert::control_update(robot.id(), &update))
     }
 }

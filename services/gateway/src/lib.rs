@@ -1,6 +1,22 @@
-//! The robot gateway service (DESIGN.md section 2).
+//! The robot gateway service (DESIGN.md section 2): the one door to every robot.
+//!
+//! Top-down: `main.rs` (config, serve), [`grpc`] (the adapter) and [`convert`], then the
+//! domain: [`hub`] (the robots), [`robot`] (one robot's link supervisor, lease, watchdog
+//! and state broadcast), [`lease`], [`watchdog`], [`auth`], the [`backend`] trait with
+//! its simulator and ARCOS implementations, and the [`arcos`] protocol client.
 
+pub mod arcos;
+pub mod auth;
+pub mod backend;
+pub mod convert;
+pub mod error;
 pub mod grpc;
+pub mod hub;
+pub mod lease;
+pub mod robot;
+pub mod settings;
+pub mod state;
+pub mod watchdog;
 
 /// Default port (DESIGN.md section 3).
 pub const DEFAULT_PORT: u16 = 50054;

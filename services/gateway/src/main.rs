@@ -1,10 +1,13 @@
 //! `rumbo-gateway`: serves `rumbo.gateway.v1.RobotGatewayService`.
 
 use std::process::ExitCode;
+use std::sync::Arc;
 
+use rumbo_gateway::auth::Authenticator;
 use rumbo_gateway::grpc::Handler;
+use rumbo_gateway::hub::Gateway;
+use rumbo_gateway::settings::{AuthMode, GatewaySettings};
 use rumbo_kit::app::ServiceDescriptor;
-use rumbo_kit::config::NoSettings;
 use rumbo_kit::{ServerConfig, ServiceSet};
 use rumbo_proto::gateway::v1::robot_gateway_service_server::RobotGatewayServiceServer;
 
@@ -19,9 +22,31 @@ fn main() -> ExitCode {
             ..ServerConfig::with_port(rumbo_gateway::DEFAULT_PORT)
         },
     };
-    rumbo_kit::run::<NoSettings, _, _>(descriptor, |ctx| async move {
-        let server = RobotGatewayServiceServer::new(Handler)
-            .max_decoding_message_size(ctx.config.server.max_request_bytes);
+    rumbo_kit::run::<GatewaySettings, _, _>(descriptor, |ctx| async move {
+        let settings = &ctx.config.service;
+        let auth = match settings.auth_mode() {
+            AuthMode::Tokens => Authenticator::with_tokens(settings.resolve_tokens()?),
+            AuthMode::Off if settings.auth.is_none() => {
+                tracing::warn!(
+                    "no [[gateway.tokens]] configured: AUTH IS OFF, every caller may command every robot; \
+                     configure tokens, or set gateway.auth = \"off\" to silence this"
+                );
+                Authenticator::off()
+            }
+            AuthMode::Off => {
+                tracing::info!("gateway.auth = \"off\": every caller may command every robot");
+                Authenticator::off()
+            }
+        };
+        let gateway = Arc::new(Gateway::start(&settings.robots, &ctx.shutdown));
+        tracing::info!(
+            robots = settings.robots.len(),
+            auth_off = auth.is_off(),
+            "gateway ready"
+        );
+        let server =
+            RobotGatewayServiceServer::new(Handler::new(gateway, auth, ctx.shutdown.clone()))
+                .max_decoding_message_size(ctx.config.server.max_request_bytes);
         Ok(ServiceSet::new().add(server))
     })
 }

@@ -38,9 +38,8 @@ fn main() -> ExitCode {
             tracing::info!(data_dir = %settings.data_dir, maps = store.list().len(), "map store opened");
             store
         };
-        let lazy = |field: &str, address: &str| {
-            rumbo_kit::client::endpoint(address)
-                .map(|e| e.connect_lazy())
+        let lazy = |field: &str, address: &str, tls| {
+            rumbo_kit::client::connect_lazy(address, tls)
                 .map_err(|e| ConfigError::new(format!("planner.{field}"), e.to_string()))
         };
         let gateway_token = if settings.gateway_token.is_empty() {
@@ -58,14 +57,17 @@ fn main() -> ExitCode {
             trajectory: TrajectoryServiceClient::new(lazy(
                 "trajectory_address",
                 &settings.trajectory_address,
+                &settings.trajectory_tls,
             )?),
             controller: ControllerServiceClient::new(lazy(
                 "controller_address",
                 &settings.controller_address,
+                &settings.controller_tls,
             )?),
             gateway: RobotGatewayServiceClient::new(lazy(
                 "gateway_address",
                 &settings.gateway_address,
+                &settings.gateway_tls,
             )?),
             gateway_token,
         };

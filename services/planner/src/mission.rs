@@ -69,6 +69,8 @@ pub struct Mission {
     pub rate_hz: f64,
     pub goal_tolerance: f64,
     pub max_replans: u32,
+    /// The pilot's deviation bound (m); 0 = the pilot's default.
+    pub max_position_error: f64,
 }
 
 fn square_pb() -> common::Footprint {
@@ -105,6 +107,7 @@ pub fn mission(
         goal_tolerance,
         max_replans,
         recording_path,
+        max_position_error,
     } = req;
     if robot_id.is_empty() {
         return Err(PlannerError::invalid("robot_id", "is required"));
@@ -157,6 +160,11 @@ pub fn mission(
         rate_hz: positive_or(rate_hz, 10.0, "rate_hz", 1000.0)?,
         goal_tolerance: positive_or(goal_tolerance, 0.05, "goal_tolerance", 10.0)?,
         max_replans: max_replans.unwrap_or(default_replans).min(100),
+        max_position_error: if max_position_error == 0.0 {
+            0.0
+        } else {
+            positive_or(max_position_error, 1.0, "max_position_error", 100.0)?
+        },
     })
 }
 
@@ -209,32 +217,34 @@ fn with_token<T>(
     request
 }
 
-/// The robot's current pose, from the gateway's state stream.
+/// The robot's current pose, from the gateway's state stream. A lock-step robot that has
+/// not moved since it was spawned or reset has no state yet (its clock only advances with
+/// commands): then the mission asks the gateway to stop it — always safe, and the robot is
+/// about to be driven anyway — which produces the state after a short stop.
 async fn robot_pose(clients: &MissionClients, robot_id: &str) -> Result<common::Pose2, Status> {
     let mut gateway = clients.gateway.clone();
-    let request = with_token(
-        gw::StreamStateRequest {
-            robot_id: robot_id.to_owned(),
-        },
-        &clients.gateway_token,
-    );
-    let first = tokio::time::timeout(Duration::from_secs(5), async move {
+    let token = clients.gateway_token.clone();
+    let id = robot_id.to_owned();
+    tokio::time::timeout(Duration::from_secs(5), async move {
+        let request = with_token(gw::StreamStateRequest { robot_id: id.clone() }, &token);
         let mut states = gateway.stream_state(request).await?.into_inner();
-        states.next().await.unwrap_or_else(|| {
-            Err(Status::unavailable(
-                "the gateway's state stream ended at once",
-            ))
-        })
+        let mut asked = false;
+        loop {
+            let msg = states
+                .next()
+                .await
+                .unwrap_or_else(|| Err(Status::unavailable("the gateway's state stream ended")))?;
+            if let Some(pose) = msg.state.and_then(|s| s.pose) {
+                return Ok(pose);
+            }
+            if !asked {
+                asked = true;
+                gateway.stop(with_token(gw::StopRequest { robot_id: id.clone() }, &token)).await?;
+            }
+        }
     })
     .await
-    .map_err(|_| {
-        Status::unavailable(format!(
-            "no state of robot {robot_id:?} from the gateway within 5 s"
-        ))
-    })??;
-    first.state.and_then(|s| s.pose).ok_or_else(|| {
-        Status::unavailable(format!("the gateway sent no pose for robot {robot_id:?}"))
-    })
+    .map_err(|_| Status::unavailable(format!("no pose of robot {robot_id:?} from the gateway within 5 s")))?
 }
 
 /// Runs a mission to its end, sending events as they happen.
@@ -350,6 +360,7 @@ pub async fn run(planner: Arc<Planner>, clients: MissionClients, mission: Missio
             controller: mission.controller,
             rate_hz: mission.rate_hz,
             goal_tolerance: mission.goal_tolerance,
+            max_position_error: mission.max_position_error,
             ..Default::default()
         };
         let mut feedback = match clients.controller.clone().follow(follow).await {

@@ -1,7 +1,17 @@
 //! The planner's own settings (the `[planner]` table).
+//!
+//! The mission clients (trajectory, controller, gateway) are plaintext unless their address
+//! is `https://` or their `*_tls` table is set:
+//!
+//! ```toml
+//! [planner]
+//! gateway_address = "gateway.lab:50054"
+//! gateway_tls = { ca = "ca.pem", domain = "gateway.lab", cert = "planner.pem", key = "planner.key" }
+//! ```
 
 use std::path::PathBuf;
 
+use rumbo_kit::client::{ClientTls, ConnectError};
 use rumbo_kit::config::{ConfigError, ServiceConfig};
 use serde::{Deserialize, Serialize};
 
@@ -17,10 +27,16 @@ pub struct PlannerSettings {
     pub cache_capacity: usize,
     /// Where `Navigate` finds the navigator (`host:port` or a URI).
     pub trajectory_address: String,
+    /// TLS to the navigator (`ca`, `domain`, `cert`, `key`); empty: plaintext.
+    pub trajectory_tls: ClientTls,
     /// Where `Navigate` finds the pilot.
     pub controller_address: String,
+    /// TLS to the pilot; empty: plaintext.
+    pub controller_tls: ClientTls,
     /// Where `Navigate` reads the robot's pose.
     pub gateway_address: String,
+    /// TLS to the gateway; empty: plaintext.
+    pub gateway_tls: ClientTls,
     /// Bearer token for the gateway (role observer at least); empty sends none.
     pub gateway_token: String,
     /// How many times `Navigate` re-plans from where the robot is when the pilot aborts for
@@ -40,8 +56,11 @@ impl Default for PlannerSettings {
             data_dir,
             cache_capacity: 32,
             trajectory_address: "127.0.0.1:50052".into(),
+            trajectory_tls: ClientTls::default(),
             controller_address: "127.0.0.1:50053".into(),
+            controller_tls: ClientTls::default(),
             gateway_address: "127.0.0.1:50054".into(),
+            gateway_tls: ClientTls::default(),
             gateway_token: String::new(),
             max_replans: 1,
         }
@@ -56,13 +75,34 @@ impl ServiceConfig for PlannerSettings {
                 format!("{}: must be between 1 and 100000", self.cache_capacity),
             ));
         }
-        for (field, address) in [
-            ("trajectory_address", &self.trajectory_address),
-            ("controller_address", &self.controller_address),
-            ("gateway_address", &self.gateway_address),
+        for (field, address, tls_field, tls) in [
+            (
+                "trajectory_address",
+                &self.trajectory_address,
+                "trajectory_tls",
+                &self.trajectory_tls,
+            ),
+            (
+                "controller_address",
+                &self.controller_address,
+                "controller_tls",
+                &self.controller_tls,
+            ),
+            (
+                "gateway_address",
+                &self.gateway_address,
+                "gateway_tls",
+                &self.gateway_tls,
+            ),
         ] {
-            rumbo_kit::client::endpoint(address)
-                .map_err(|e| ConfigError::new(field, e.to_string()))?;
+            tls.validate()
+                .map_err(|e| ConfigError::new(format!("{tls_field}.{}", e.field), e.message))?;
+            rumbo_kit::client::endpoint_with(address, tls).map_err(|e| match e {
+                ConnectError::Tls { field, message, .. } => {
+                    ConfigError::new(format!("{tls_field}.{field}"), message)
+                }
+                other => ConfigError::new(field, other.to_string()),
+            })?;
         }
         if self.max_replans > 100 {
             return Err(ConfigError::new(

@@ -1,0 +1,266 @@
+//! `rumbo-bench`: benchmarks of rumbo. `rumbo-bench planner` is the planner benchmark of
+//! issue #3: for every map of `scenarios/maps/` it measures rumbo's first plan (build +
+//! search) and repeated plan, in-process and over gRPC, and the Python peers
+//! (extremitypathfinder 2.7.2 and pyvisgraph 0.2.1) in the same run, and prints a markdown
+//! table. See `scripts/bench-planner.sh`.
+
+mod maps;
+mod peers;
+mod report;
+mod rumbo;
+mod stats;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use serde::Serialize;
+
+use crate::peers::{LIBS, PeerResult, PeerRunner, published, published_length};
+use crate::report::MapResult;
+use crate::rumbo::{PlannerProcess, Sampling};
+
+const CRATE_DIR: &str = env!("CARGO_MANIFEST_DIR");
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "rumbo-bench",
+    about = "Benchmarks of rumbo against peer libraries."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// The planner benchmark (issue #3): rumbo in-process and over gRPC vs the Python peers.
+    Planner(PlannerArgs),
+}
+
+/// Which maps the Python peers are measured on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+enum Peers {
+    /// No peers (rumbo only; the published peer numbers are still shown).
+    None,
+    /// Maps with at most 2000 vertices (all but random_1000).
+    Small,
+    /// Every map (random_1000 needs --peer-cap of about 500 s to finish).
+    All,
+}
+
+const SMALL_VERTICES: usize = 2000;
+
+#[derive(Debug, Clone, clap::Args, Serialize)]
+#[command(args_override_self = true)]
+struct PlannerArgs {
+    /// Folder of map JSON files.
+    #[arg(long, default_value_os_t = Path::new(CRATE_DIR).join("../../scenarios/maps"))]
+    maps: PathBuf,
+    /// Only these maps (comma-separated names).
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Address of a running planner; by default one is started from --planner-bin.
+    #[arg(long, value_name = "ADDR")]
+    planner: Option<String>,
+    /// The planner binary to start (default: rumbo-planner beside this binary).
+    #[arg(long)]
+    planner_bin: Option<PathBuf>,
+    /// Which maps the peers run on.
+    #[arg(long, value_enum, default_value_t = Peers::All)]
+    peers: Peers,
+    /// Seconds one peer build + query may take; past it the peer is recorded as "> cap".
+    #[arg(long, default_value_t = 60.0)]
+    peer_cap: f64,
+    /// Most samples per peer (more than one only while a sample takes under 10 s).
+    #[arg(long, default_value_t = 3)]
+    peer_samples: usize,
+    /// Python interpreter with pyvisgraph 0.2.1 and extremitypathfinder 2.7.2
+    /// (`bash scripts/oracle-venv.sh` prints it).
+    #[arg(long, default_value_os_t = Path::new(CRATE_DIR).join("../../target/oracle-venv/bin/python"))]
+    python: PathBuf,
+    /// The peer worker script.
+    #[arg(long, default_value_os_t = Path::new(CRATE_DIR).join("peers/peer_plan.py"))]
+    peer_script: PathBuf,
+    /// Most first plans (fresh builds) per map and mode; at least 3 are always taken.
+    #[arg(long, default_value_t = 21)]
+    first_max: usize,
+    /// Stop taking first plans of a map once this many seconds are spent (after 3).
+    #[arg(long, default_value_t = 3.0)]
+    first_budget: f64,
+    /// Untimed repeated plans before the timed ones.
+    #[arg(long, default_value_t = 20)]
+    warmup: usize,
+    /// Timed repeated plans per map and mode.
+    #[arg(long, default_value_t = 200)]
+    repeats: usize,
+    /// Write every raw number to this JSON file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct Document<'a> {
+    args: &'a PlannerArgs,
+    cores: usize,
+    loadavg_start: String,
+    loadavg_end: String,
+    planner_address: String,
+    maps: &'a [MapResult],
+}
+
+fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_default()
+}
+
+async fn planner(args: PlannerArgs) -> Result<()> {
+    let maps = maps::discover(&args.maps, &args.only)?;
+    let sampling = Sampling {
+        first_max: args.first_max,
+        first_budget: Duration::from_secs_f64(args.first_budget),
+        warmup: args.warmup,
+        repeats: args.repeats.max(1),
+    };
+    let runner = PeerRunner {
+        python: args.python.clone(),
+        script: args.peer_script.clone(),
+        warmup_map: args.maps.join("thesis.json"),
+        cap: args.peer_cap,
+        samples: args.peer_samples.max(1),
+    };
+    if args.peers != Peers::None {
+        anyhow::ensure!(
+            runner.python.exists(),
+            "no Python at {} (run `bash scripts/oracle-venv.sh`, or pass --python, or --peers none)",
+            runner.python.display()
+        );
+        anyhow::ensure!(
+            runner.warmup_map.exists(),
+            "the peers' warm-up map {} is missing",
+            runner.warmup_map.display()
+        );
+    }
+    let loadavg_start = loadavg();
+    let (process, address) = match &args.planner {
+        Some(addr) => (None, addr.clone()),
+        None => {
+            let bin = match &args.planner_bin {
+                Some(b) => b.clone(),
+                None => std::env::current_exe()?.with_file_name("rumbo-planner"),
+            };
+            let p = PlannerProcess::start(&bin).await?;
+            eprintln!(
+                "started {} at {} (log: {})",
+                bin.display(),
+                p.address,
+                p.stderr_path.display()
+            );
+            let a = p.address.clone();
+            (Some(p), a)
+        }
+    };
+    let mut client = rumbo::connect(&address).await?;
+    let mut results = Vec::new();
+    for map in &maps {
+        eprintln!(
+            "{}: {} obstacles, {} vertices",
+            map.name,
+            map.obstacles.len(),
+            map.vertices()
+        );
+        let in_process = rumbo::in_process(map, &sampling)?;
+        eprintln!(
+            "  in-process: first plan {}, repeated {}",
+            report::secs(in_process.first_plan_s.median),
+            report::secs(in_process.repeated_plan_s.median)
+        );
+        let grpc = rumbo::over_grpc(&mut client, map, &sampling).await?;
+        eprintln!(
+            "  gRPC: first plan {}, repeated {} / p99 {}",
+            report::secs(grpc.first_plan_s.median),
+            report::secs(grpc.repeated_plan_s.median),
+            report::secs(grpc.repeated_plan_s.p99)
+        );
+        let run_peers = match args.peers {
+            Peers::None => false,
+            Peers::Small => map.vertices() <= SMALL_VERTICES,
+            Peers::All => true,
+        };
+        let mut peer_results = Vec::new();
+        for lib in LIBS {
+            let r = if run_peers {
+                runner
+                    .run(lib, map)
+                    .await
+                    .with_context(|| format!("{}: running {lib}", map.name))?
+            } else {
+                PeerResult::skipped(lib, "--peers")
+            };
+            eprintln!(
+                "  {lib}: {} {} (wall {})",
+                r.status,
+                r.total_s.map_or("-".into(), report::secs),
+                r.wall_s.map_or("-".into(), report::secs)
+            );
+            peer_results.push(r);
+        }
+        results.push(MapResult {
+            map: map.name.clone(),
+            obstacles: map.obstacles.len(),
+            vertices: map.vertices(),
+            in_process,
+            grpc,
+            peers: peer_results,
+            published: LIBS
+                .iter()
+                .filter_map(|&l| Some((l.to_owned(), published(l, &map.name)?)))
+                .collect(),
+            published_length: published_length(&map.name),
+        });
+    }
+    if let Some(p) = process {
+        p.stop().await;
+    }
+    let loadavg_end = loadavg();
+    println!("{}", report::table(&results));
+    println!("{}", report::details(&results));
+    println!("{}", report::targets(&results));
+    println!(
+        "{} cores; load average at start {loadavg_start}, at end {loadavg_end} (other builds share the machine).",
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
+    if let Some(path) = &args.json {
+        let doc = Document {
+            args: &args,
+            cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            loadavg_start,
+            loadavg_end,
+            planner_address: address,
+            maps: &results,
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&doc)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("raw numbers: {}", path.display());
+    }
+    Ok(())
+}
+
+#[tokio::main(flavor = "current_thread")]
+async fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Cmd::Planner(args) => planner(args).await,
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("rumbo-bench: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

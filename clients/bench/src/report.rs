@@ -1,0 +1,282 @@
+//! The markdown table, the target checks and the JSON document of a run.
+
+use serde::Serialize;
+
+use crate::peers::{PeerResult, Published};
+use crate::rumbo::{InProcess, OverGrpc};
+use crate::stats::rel_diff;
+
+/// Path lengths must agree to this relative difference.
+pub const LENGTH_TOL: f64 = 1e-9;
+
+/// Everything measured on one map.
+#[derive(Debug, Clone, Serialize)]
+pub struct MapResult {
+    pub map: String,
+    pub obstacles: usize,
+    pub vertices: usize,
+    pub in_process: InProcess,
+    pub grpc: OverGrpc,
+    pub peers: Vec<PeerResult>,
+    /// Published numbers of ../shared/bench/README.md (not measured in this run).
+    pub published: Vec<(String, Published)>,
+    pub published_length: Option<f64>,
+}
+
+impl MapResult {
+    pub fn peer(&self, lib: &str) -> Option<&PeerResult> {
+        self.peers.iter().find(|p| p.lib == lib)
+    }
+
+    fn published_of(&self, lib: &str) -> Option<Published> {
+        self.published
+            .iter()
+            .find(|(l, _)| l == lib)
+            .map(|(_, p)| *p)
+    }
+
+    /// rumbo's gRPC length against `other`.
+    fn length_diff(&self, other: Option<f64>) -> Option<f64> {
+        other.map(|o| rel_diff(self.grpc.length, o))
+    }
+
+    /// Every length comparison of this map: (what, relative difference).
+    pub fn length_checks(&self) -> Vec<(String, f64)> {
+        let mut out = vec![
+            (
+                "gRPC vs in-process".to_owned(),
+                rel_diff(self.grpc.length, self.in_process.length),
+            ),
+            (
+                "gRPC stored vs inline".to_owned(),
+                rel_diff(self.grpc.length, self.grpc.length_stored),
+            ),
+        ];
+        for p in &self.peers {
+            if let Some(d) = self.length_diff(p.path_length) {
+                out.push((format!("vs {} (measured)", p.lib), d));
+            }
+        }
+        if let Some(d) = self.length_diff(self.published_length) {
+            out.push(("vs published length".to_owned(), d));
+        }
+        out
+    }
+
+    /// extremitypathfinder's measured prepare+query over rumbo's gRPC first plan; `(ratio,
+    /// is_lower_bound)`, a lower bound when the peer ran past its cap.
+    pub fn speedup_measured(&self) -> Option<(f64, bool)> {
+        let p = self.peer("extremitypathfinder")?;
+        let rumbo = self.grpc.first_plan_s.median;
+        match (p.status.as_str(), p.total_s, p.cap_s) {
+            ("ok", Some(t), _) => Some((t / rumbo, false)),
+            ("timeout", _, Some(cap)) => Some((cap / rumbo, true)),
+            _ => None,
+        }
+    }
+
+    pub fn speedup_published(&self) -> Option<f64> {
+        self.published_of("extremitypathfinder")
+            .map(|p| p.total_s() / self.grpc.first_plan_s.median)
+    }
+}
+
+/// `v` seconds with three significant digits in µs, ms or s.
+pub fn secs(v: f64) -> String {
+    let (x, unit) = if v < 1e-3 {
+        (v * 1e6, "µs")
+    } else if v < 1.0 {
+        (v * 1e3, "ms")
+    } else {
+        (v, "s")
+    };
+    let decimals = if x >= 100.0 {
+        0
+    } else if x >= 10.0 {
+        1
+    } else {
+        2
+    };
+    format!("{x:.decimals$} {unit}")
+}
+
+fn times(v: f64) -> String {
+    if v >= 10.0 {
+        format!("{v:.0}×")
+    } else {
+        format!("{v:.1}×")
+    }
+}
+
+fn rel(v: Option<f64>) -> String {
+    match v {
+        None => "-".into(),
+        Some(0.0) => "0".into(),
+        Some(d) => format!("{d:.1e}"),
+    }
+}
+
+fn peer_cell(p: Option<&PeerResult>) -> String {
+    let Some(p) = p else { return "-".into() };
+    match (p.status.as_str(), p.total_s) {
+        ("ok", Some(t)) => format!("{} (x{})", secs(t), p.samples.len()),
+        ("timeout", _) => match p.cap_s {
+            Some(cap) => format!("> {} (cap)", secs(cap)),
+            None => "timeout".into(),
+        },
+        (status, _) => status.to_owned(),
+    }
+}
+
+/// The issue's table, one row per map.
+pub fn table(results: &[MapResult]) -> String {
+    let mut out = String::new();
+    out.push_str(
+        "| map | vertices | nodes | edges | rumbo first plan, in-process | rumbo first plan, gRPC | \
+         rumbo repeated plan, gRPC (median / p99) | extremitypathfinder prepare+query (measured) | \
+         pyvisgraph build+query (measured) | speed-up vs extremitypathfinder (measured) | \
+         extremitypathfinder prepare+query (published, not measured) | speed-up vs published | \
+         rel. Δlength vs extremitypathfinder | vs pyvisgraph | vs published length |\n",
+    );
+    out.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for r in results {
+        let speedup = match r.speedup_measured() {
+            Some((v, false)) => times(v),
+            Some((v, true)) => format!("> {}", times(v)),
+            None => "-".into(),
+        };
+        let published = r
+            .published_of("extremitypathfinder")
+            .map_or("-".into(), |p| format!("{} (published)", secs(p.total_s())));
+        let length_of = |lib: &str| r.length_diff(r.peer(lib).and_then(|p| p.path_length));
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.map,
+            r.vertices,
+            r.in_process.nodes,
+            r.in_process.edges,
+            secs(r.in_process.first_plan_s.median),
+            secs(r.grpc.first_plan_s.median),
+            secs(r.grpc.repeated_plan_s.median),
+            secs(r.grpc.repeated_plan_s.p99),
+            peer_cell(r.peer("extremitypathfinder")),
+            peer_cell(r.peer("pyvisgraph")),
+            speedup,
+            published,
+            r.speedup_published().map_or("-".into(), times),
+            rel(length_of("extremitypathfinder")),
+            rel(length_of("pyvisgraph")),
+            rel(r.length_diff(r.published_length)),
+        ));
+    }
+    out
+}
+
+/// Where the time goes: the server's own build and search times and the sample counts.
+pub fn details(results: &[MapResult]) -> String {
+    let mut out = String::new();
+    out.push_str(
+        "| map | in-process build | in-process repeated plan | gRPC first: server build / search | \
+         gRPC repeated: server search | response size / prost encode+decode | PutMap | expanded | samples (first in-proc / first gRPC / repeated gRPC) | \
+         extremitypathfinder graph nodes / edges |\n",
+    );
+    out.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for r in results {
+        let epf = r
+            .peer("extremitypathfinder")
+            .and_then(|p| Some(format!("{} / {}", p.graph_nodes?, p.graph_edges?)))
+            .unwrap_or_else(|| "-".into());
+        out.push_str(&format!(
+            "| {} | {} | {} | {} / {} | {} | {:.1} kB / {} | {} | {} | {} / {} / {} | {} |\n",
+            r.map,
+            secs(r.in_process.build_s.median),
+            secs(r.in_process.repeated_plan_s.median),
+            secs(r.grpc.first_server_build_s.median),
+            secs(r.grpc.first_server_search_s.median),
+            secs(r.grpc.repeated_server_search_s.median),
+            r.grpc.response_bytes as f64 / 1e3,
+            secs(r.grpc.response_codec_s.median),
+            secs(r.grpc.put_map_s),
+            r.in_process.expanded,
+            r.in_process.first_plan_s.n,
+            r.grpc.first_plan_s.n,
+            r.grpc.repeated_plan_s.n,
+            epf,
+        ));
+    }
+    out
+}
+
+fn verdict(ok: bool) -> &'static str {
+    if ok { "met" } else { "NOT met" }
+}
+
+/// The issue's targets, checked against this run.
+pub fn targets(results: &[MapResult]) -> String {
+    let mut out = String::from("Targets (issue #3):\n");
+    for r in results
+        .iter()
+        .filter(|r| r.obstacles == 200 || r.obstacles == 1000)
+    {
+        let measured = match r.speedup_measured() {
+            Some((v, false)) => format!("{} measured ({})", times(v), verdict(v >= 100.0)),
+            Some((v, true)) => format!(
+                "> {} measured (peer stopped at its cap: a lower bound{})",
+                times(v),
+                if v >= 100.0 { ", already met" } else { "" }
+            ),
+            None => "not measured".into(),
+        };
+        let published = r.speedup_published().map_or("-".into(), |v| {
+            format!(
+                "{} vs published ({}; ambition 1000×: {})",
+                times(v),
+                verdict(v >= 100.0),
+                verdict(v >= 1000.0)
+            )
+        });
+        out.push_str(&format!(
+            "- first plan over gRPC ≥ 100× faster than extremitypathfinder on {}: {measured}; {published}\n",
+            r.map
+        ));
+    }
+    let mut worst = ("none".to_owned(), 0.0f64);
+    let mut compared = 0;
+    for r in results {
+        for (what, d) in r.length_checks() {
+            compared += 1;
+            if d > worst.1 || d.is_nan() {
+                worst = (format!("{} {what}", r.map), d);
+            }
+        }
+    }
+    out.push_str(&format!(
+        "- same length to {LENGTH_TOL:e}: largest relative difference {} ({}) over {compared} comparisons: {}\n",
+        rel(Some(worst.1)),
+        worst.0,
+        verdict(worst.1 <= LENGTH_TOL)
+    ));
+    for r in results.iter().filter(|r| r.obstacles == 1000) {
+        let s = &r.grpc.repeated_plan_s;
+        out.push_str(&format!(
+            "- repeated plan on the stored {} over gRPC under 1 ms: median {}, p99 {} (n = {}, all cache hits: {}): {}\n",
+            r.map,
+            secs(s.median),
+            secs(s.p99),
+            s.n,
+            r.grpc.repeated_all_cache_hits,
+            verdict(s.median < 1e-3)
+        ));
+    }
+    if let Some(r) = results.iter().find(|r| r.map == "thesis") {
+        out.push_str(&format!(
+            "- thesis map over gRPC under 200 µs (median): first plan with the inline map {} ({}), \
+             repeated plan on the stored map {} ({})\n",
+            secs(r.grpc.first_plan_s.median),
+            verdict(r.grpc.first_plan_s.median < 200e-6),
+            secs(r.grpc.repeated_plan_s.median),
+            verdict(r.grpc.repeated_plan_s.median < 200e-6),
+        ));
+    }
+    out
+}

@@ -1,0 +1,37 @@
+//! Reaching a service from the command line, with errors a newcomer can act on.
+
+use std::time::Duration;
+
+use anyhow::Context;
+use rumbo_kit::client::{ConnectOptions, connect};
+use tonic::transport::Channel;
+
+/// Connects to the `service` (`"planner"`, `"gateway"`) at `address` within `timeout`
+/// seconds, or says that none answers and how to start one.
+pub async fn channel(
+    service: &str,
+    flag: &str,
+    address: &str,
+    timeout: f64,
+) -> anyhow::Result<Channel> {
+    anyhow::ensure!(
+        timeout.is_finite() && timeout > 0.0,
+        "--timeout {timeout}: must be > 0"
+    );
+    let options = ConnectOptions {
+        deadline: Duration::from_secs_f64(timeout),
+        connect_timeout: Duration::from_secs_f64(timeout.min(1.0)),
+        ..Default::default()
+    };
+    connect(address, &options).await.with_context(|| {
+        format!(
+            "no {service} answers at {address}: start the stack with `rumbo up` (or `rumbo-{service}`), \
+             or point {flag} at a running one"
+        )
+    })
+}
+
+/// A gRPC status as one line: `<service>: <CODE>: <message>`.
+pub fn status(service: &str, status: tonic::Status) -> anyhow::Error {
+    anyhow::anyhow!("{service} said {:?}: {}", status.code(), status.message())
+}

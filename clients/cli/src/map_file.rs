@@ -1,0 +1,374 @@
+//! Map files on disk, in two JSON formats, and the command-line shapes (points,
+//! footprints) that go with them.
+//!
+//! The benchmark format (`scenarios/maps/*.json`):
+//! `{"bounds": [xmin, ymin, xmax, ymax], "obstacles": [[[x, y], ...], ...], "start": [x, y], "goal": [x, y]}`.
+//!
+//! The rumbo map format (what `rumbo maps get --json` prints):
+//! `{"id": "lab", "bounds": [[x, y], ...], "obstacles": [{"id": "table", "points": [[x, y], ...]}, ...]}`,
+//! optionally with `"start"` and `"goal"` too. Coordinates in metres, `map` frame.
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use rumbo_proto::common::v1 as common;
+use serde_json::{Value, json};
+
+/// A point (m).
+pub type Xy = (f64, f64);
+
+/// A map read from a file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapFile {
+    /// The id in the file (rumbo format), if any.
+    pub id: Option<String>,
+    /// The workspace boundary polygon.
+    pub bounds: Vec<Xy>,
+    /// Obstacles: id (may be empty: the planner names it) and outline.
+    pub obstacles: Vec<(String, Vec<Xy>)>,
+    /// Start in the file, if any.
+    pub start: Option<Xy>,
+    /// Goal in the file, if any.
+    pub goal: Option<Xy>,
+}
+
+fn number(v: &Value, what: &str) -> anyhow::Result<f64> {
+    let x = v
+        .as_f64()
+        .with_context(|| format!("{what}: expected a number, found {v}"))?;
+    anyhow::ensure!(x.is_finite(), "{what}: {x} is not finite");
+    Ok(x)
+}
+
+fn point(v: &Value, what: &str) -> anyhow::Result<Xy> {
+    match v.as_array().map(Vec::as_slice) {
+        Some([x, y]) => Ok((number(x, what)?, number(y, what)?)),
+        _ => bail!("{what}: expected [x, y], found {v}"),
+    }
+}
+
+fn points(v: &Value, what: &str) -> anyhow::Result<Vec<Xy>> {
+    let items = v
+        .as_array()
+        .with_context(|| format!("{what}: expected a list of [x, y], found {v}"))?;
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, p)| point(p, &format!("{what}[{i}]")))
+        .collect()
+}
+
+impl MapFile {
+    /// Reads either format from `path`.
+    pub fn load(path: &Path) -> anyhow::Result<MapFile> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read the map file {}", path.display()))?;
+        MapFile::parse(&text).with_context(|| format!("map file {}", path.display()))
+    }
+
+    /// Parses either format.
+    pub fn parse(text: &str) -> anyhow::Result<MapFile> {
+        let json: Value = serde_json::from_str(text).context("not valid JSON")?;
+        let object = json
+            .as_object()
+            .context("expected a JSON object with \"bounds\" and \"obstacles\"")?;
+        let bounds_value = object.get("bounds").context("no \"bounds\"")?;
+        let bounds = match bounds_value.as_array() {
+            // [xmin, ymin, xmax, ymax]
+            Some(b) if b.len() == 4 && b.iter().all(Value::is_number) => {
+                let [xmin, ymin, xmax, ymax] = [0, 1, 2, 3].map(|i| number(&b[i], "bounds"));
+                let (xmin, ymin, xmax, ymax) = (xmin?, ymin?, xmax?, ymax?);
+                anyhow::ensure!(
+                    xmin < xmax && ymin < ymax,
+                    "bounds: [xmin, ymin, xmax, ymax] = {bounds_value} is empty"
+                );
+                vec![(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)]
+            }
+            _ => points(bounds_value, "bounds")?,
+        };
+        let mut obstacles = Vec::new();
+        if let Some(list) = object.get("obstacles") {
+            let list = list
+                .as_array()
+                .with_context(|| format!("obstacles: expected a list, found {list}"))?;
+            for (i, o) in list.iter().enumerate() {
+                let what = format!("obstacles[{i}]");
+                if let Some(fields) = o.as_object() {
+                    let id = match fields.get("id") {
+                        None => String::new(),
+                        Some(id) => id
+                            .as_str()
+                            .with_context(|| format!("{what}.id: expected a string, found {id}"))?
+                            .to_owned(),
+                    };
+                    let outline = fields
+                        .get("points")
+                        .with_context(|| format!("{what}: no \"points\""))?;
+                    obstacles.push((id, points(outline, &format!("{what}.points"))?));
+                } else {
+                    obstacles.push((String::new(), points(o, &what)?));
+                }
+            }
+        }
+        let id = match object.get("id") {
+            None | Some(Value::Null) => None,
+            Some(id) => Some(
+                id.as_str()
+                    .with_context(|| format!("id: expected a string, found {id}"))?
+                    .to_owned(),
+            ),
+        };
+        let start = object.get("start").map(|v| point(v, "start")).transpose()?;
+        let goal = object.get("goal").map(|v| point(v, "goal")).transpose()?;
+        Ok(MapFile {
+            id,
+            bounds,
+            obstacles,
+            start,
+            goal,
+        })
+    }
+
+    /// The contract's `Map` under `id`.
+    pub fn to_proto(&self, id: &str) -> common::Map {
+        common::Map {
+            id: id.to_owned(),
+            bounds: Some(polygon(&self.bounds)),
+            obstacles: self
+                .obstacles
+                .iter()
+                .map(|(oid, outline)| common::Obstacle {
+                    id: oid.clone(),
+                    polygon: Some(polygon(outline)),
+                })
+                .collect(),
+        }
+    }
+
+    /// Back from the contract's `Map` (no start or goal).
+    pub fn from_proto(map: &common::Map) -> MapFile {
+        MapFile {
+            id: Some(map.id.clone()),
+            bounds: map.bounds.as_ref().map(xys).unwrap_or_default(),
+            obstacles: map
+                .obstacles
+                .iter()
+                .map(|o| {
+                    (
+                        o.id.clone(),
+                        o.polygon.as_ref().map(xys).unwrap_or_default(),
+                    )
+                })
+                .collect(),
+            start: None,
+            goal: None,
+        }
+    }
+
+    /// The rumbo map format, as JSON.
+    pub fn to_json(&self) -> Value {
+        let pts = |p: &[Xy]| p.iter().map(|&(x, y)| json!([x, y])).collect::<Vec<_>>();
+        let mut out = json!({
+            "id": self.id,
+            "bounds": pts(&self.bounds),
+            "obstacles": self.obstacles.iter().map(|(id, outline)| json!({"id": id, "points": pts(outline)})).collect::<Vec<_>>(),
+        });
+        if let Some((x, y)) = self.start {
+            out["start"] = json!([x, y]);
+        }
+        if let Some((x, y)) = self.goal {
+            out["goal"] = json!([x, y]);
+        }
+        out
+    }
+}
+
+/// A contract polygon from points.
+pub fn polygon(points: &[Xy]) -> common::Polygon {
+    common::Polygon {
+        points: points.iter().map(|&(x, y)| common::Vec2 { x, y }).collect(),
+    }
+}
+
+/// Points of a contract polygon.
+pub fn xys(polygon: &common::Polygon) -> Vec<Xy> {
+    polygon.points.iter().map(|p| (p.x, p.y)).collect()
+}
+
+/// Parses `X,Y` (m).
+pub fn parse_point(text: &str) -> Result<Xy, String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [x, y] = parts.as_slice() else {
+        return Err(format!(
+            "expected X,Y (two numbers, e.g. 1.2,0), found {text:?}"
+        ));
+    };
+    let parse = |s: &str| -> Result<f64, String> {
+        let v: f64 = s
+            .parse()
+            .map_err(|_| format!("{s:?} is not a number (expected X,Y, e.g. 1.2,0)"))?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(format!("{s:?} is not finite"))
+        }
+    };
+    Ok((parse(x)?, parse(y)?))
+}
+
+/// The robot's shape for planning, from `--footprint`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    /// A disc of this radius (m); 0 is a point robot.
+    Radius(f64),
+    /// A convex polygon in the robot frame (m).
+    Polygon(Vec<Xy>),
+}
+
+impl Shape {
+    /// The contract's footprint with `margin`.
+    pub fn to_proto(&self, margin: f64) -> common::Footprint {
+        let shape = match self {
+            Shape::Radius(r) => common::footprint::Shape::Radius(*r),
+            Shape::Polygon(points) => common::footprint::Shape::Polygon(polygon(points)),
+        };
+        common::Footprint {
+            shape: Some(shape),
+            margin,
+        }
+    }
+
+    /// As JSON: `{"radius": r}` or `{"polygon": [[x, y], ...]}`.
+    pub fn to_json(&self) -> Value {
+        match self {
+            Shape::Radius(r) => json!({ "radius": r }),
+            Shape::Polygon(points) => {
+                json!({ "polygon": points.iter().map(|&(x, y)| json!([x, y])).collect::<Vec<_>>() })
+            }
+        }
+    }
+}
+
+const FOOTPRINT_FORMS: &str =
+    "expected radius:R, square:H (half-side) or polygon:x1,y1;x2,y2;x3,y3 (metres)";
+
+/// Parses `radius:R`, `square:H` or `polygon:x1,y1;x2,y2;...`.
+pub fn parse_footprint(text: &str) -> Result<Shape, String> {
+    let (kind, value) = text
+        .split_once(':')
+        .ok_or_else(|| format!("{text:?}: {FOOTPRINT_FORMS}"))?;
+    let length = |what: &str| -> Result<f64, String> {
+        let v: f64 = value.trim().parse().map_err(|_| {
+            format!("{text:?}: {what} {value:?} is not a number; {FOOTPRINT_FORMS}")
+        })?;
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("{text:?}: {what} must be a finite number >= 0"))
+        }
+    };
+    match kind.trim() {
+        "radius" => Ok(Shape::Radius(length("radius")?)),
+        "square" => {
+            let h = length("half-side")?;
+            if h <= 0.0 {
+                return Err(format!("{text:?}: the half-side must be > 0"));
+            }
+            Ok(Shape::Polygon(vec![(-h, -h), (h, -h), (h, h), (-h, h)]))
+        }
+        "polygon" => {
+            let points = value
+                .split(';')
+                .filter(|p| !p.trim().is_empty())
+                .map(parse_point)
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| format!("{text:?}: {e}"))?;
+            if points.len() < 3 {
+                return Err(format!(
+                    "{text:?}: a polygon needs at least 3 vertices, found {}",
+                    points.len()
+                ));
+            }
+            Ok(Shape::Polygon(points))
+        }
+        other => Err(format!(
+            "{text:?}: unknown shape {other:?}; {FOOTPRINT_FORMS}"
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_the_benchmark_format() {
+        let map = MapFile::parse(
+            r#"{"bounds":[-2,-2,2,2],"obstacles":[[[0,0],[1,0],[0,1]]],"start":[1.2,0],"goal":[-1,0]}"#,
+        )
+        .unwrap();
+        assert_eq!(
+            map.bounds,
+            vec![(-2.0, -2.0), (2.0, -2.0), (2.0, 2.0), (-2.0, 2.0)]
+        );
+        assert_eq!(map.obstacles.len(), 1);
+        assert_eq!(map.obstacles[0].0, "");
+        assert_eq!(map.start, Some((1.2, 0.0)));
+        assert_eq!(map.goal, Some((-1.0, 0.0)));
+        assert_eq!(map.id, None);
+    }
+
+    #[test]
+    fn reads_the_rumbo_format_and_writes_it_back() {
+        let text = r#"{"id":"lab","bounds":[[0,0],[4,0],[4,3],[0,3]],"obstacles":[{"id":"table","points":[[1,1],[2,1],[2,2]]}]}"#;
+        let map = MapFile::parse(text).unwrap();
+        assert_eq!(map.id.as_deref(), Some("lab"));
+        assert_eq!(map.obstacles[0].0, "table");
+        let again = MapFile::parse(&map.to_json().to_string()).unwrap();
+        assert_eq!(again, map);
+    }
+
+    #[test]
+    fn names_what_is_wrong() {
+        let err = MapFile::parse(r#"{"bounds":[0,0,1],"obstacles":[]}"#).unwrap_err();
+        assert!(format!("{err:#}").contains("bounds"), "{err:#}");
+        let err =
+            MapFile::parse(r#"{"bounds":[0,0,1,1],"obstacles":[[[0,0],[1,"a"]]]}"#).unwrap_err();
+        assert!(format!("{err:#}").contains("obstacles[0][1]"), "{err:#}");
+    }
+
+    #[test]
+    fn footprints() {
+        assert_eq!(parse_footprint("radius:0.2"), Ok(Shape::Radius(0.2)));
+        assert_eq!(
+            parse_footprint("square:0.18"),
+            Ok(Shape::Polygon(vec![
+                (-0.18, -0.18),
+                (0.18, -0.18),
+                (0.18, 0.18),
+                (-0.18, 0.18)
+            ]))
+        );
+        assert_eq!(
+            parse_footprint("polygon:0.2,0;-0.1,0.1;-0.1,-0.1"),
+            Ok(Shape::Polygon(vec![(0.2, 0.0), (-0.1, 0.1), (-0.1, -0.1)]))
+        );
+        for bad in [
+            "circle:1",
+            "radius:-1",
+            "radius:x",
+            "square:0",
+            "polygon:0,0;1,1",
+            "0.2",
+        ] {
+            assert!(parse_footprint(bad).is_err(), "{bad} accepted");
+        }
+    }
+
+    #[test]
+    fn command_line_points() {
+        assert_eq!(parse_point("-1, 0.5"), Ok((-1.0, 0.5)));
+        assert!(parse_point("1").is_err());
+        assert!(parse_point("1,NaN").is_err());
+    }
+}

@@ -1,0 +1,140 @@
+//! `rumbo robots`: the robots a gateway serves.
+
+use std::process::ExitCode;
+
+use clap::Args;
+use rumbo_proto::common::v1 as common;
+use rumbo_proto::gateway::v1 as pb;
+use rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceClient;
+use serde_json::json;
+
+use crate::connect;
+
+/// The default gateway address.
+pub const DEFAULT_GATEWAY: &str = "127.0.0.1:50054";
+
+const ROBOTS_EXAMPLES: &str = "\
+Examples:
+  rumbo robots                                   # the local gateway (`rumbo up` starts one)
+  rumbo robots --gateway 10.0.0.5:50054 --token \"$RUMBO_TOKEN\"
+  rumbo robots --json
+
+Columns: ID; BACKEND (simulator or arcos, a real robot); LINK (connected, connecting,
+unavailable); CLOCK (realtime, or lockstep: time advances only with commands); LEASE (the
+pilot that holds the robot, `-` when free); WATCHDOG (s without commands before the
+gateway stops a real-time robot). A gateway with tokens configured needs --token (role
+observer or pilot).";
+
+#[derive(Debug, Args)]
+#[command(after_help = ROBOTS_EXAMPLES)]
+pub struct RobotsArgs {
+    /// Address of the robot gateway.
+    #[arg(long, value_name = "ADDR", default_value = DEFAULT_GATEWAY, env = "RUMBO_GATEWAY")]
+    gateway: String,
+    /// Bearer token for the gateway (sent as `authorization: Bearer <token>`).
+    #[arg(long, env = "RUMBO_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// How long to try to reach the gateway (s).
+    #[arg(long, default_value_t = 2.0)]
+    timeout: f64,
+}
+
+fn backend(b: i32) -> &'static str {
+    match pb::Backend::try_from(b) {
+        Ok(pb::Backend::Simulator) => "simulator",
+        Ok(pb::Backend::Arcos) => "arcos",
+        _ => "unspecified",
+    }
+}
+
+fn link(l: i32) -> &'static str {
+    match pb::LinkStatus::try_from(l) {
+        Ok(pb::LinkStatus::Connecting) => "connecting",
+        Ok(pb::LinkStatus::Connected) => "connected",
+        Ok(pb::LinkStatus::Unavailable) => "unavailable",
+        _ => "unspecified",
+    }
+}
+
+fn clock(c: i32) -> &'static str {
+    match pb::ClockMode::try_from(c) {
+        Ok(pb::ClockMode::Realtime) => "realtime",
+        Ok(pb::ClockMode::Lockstep) => "lockstep",
+        _ => "unspecified",
+    }
+}
+
+fn mode(m: i32) -> &'static str {
+    match common::CommandMode::try_from(m) {
+        Ok(common::CommandMode::WheelTorques) => "wheel-torques",
+        Ok(common::CommandMode::WheelSpeeds) => "wheel-speeds",
+        Ok(common::CommandMode::Twist) => "twist",
+        _ => "unspecified",
+    }
+}
+
+pub async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
+    let channel = connect::channel("gateway", "--gateway", &args.gateway, args.timeout).await?;
+    let mut client = RobotGatewayServiceClient::new(channel);
+    let mut request = tonic::Request::new(pb::ListRobotsRequest {});
+    if let Some(token) = &args.token {
+        let value = format!("Bearer {token}")
+            .parse()
+            .map_err(|_| anyhow::anyhow!("--token: not a valid header value"))?;
+        request.metadata_mut().insert("authorization", value);
+    }
+    let robots = client
+        .list_robots(request)
+        .await
+        .map_err(|s| connect::status("gateway", s))?
+        .into_inner()
+        .robots;
+    if args.json {
+        let list: Vec<_> = robots
+            .iter()
+            .map(|r| {
+                json!({
+                    "robot_id": r.robot_id,
+                    "backend": backend(r.backend),
+                    "link": link(r.link),
+                    "clock": clock(r.clock),
+                    "lease_holder": r.lease_holder,
+                    "watchdog": r.watchdog,
+                    "capabilities": r.capabilities.iter().map(|&m| mode(m)).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        println!("{:#}", json!({ "robots": list }));
+        return Ok(ExitCode::SUCCESS);
+    }
+    if robots.is_empty() {
+        println!("the gateway at {} serves no robots", args.gateway);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{:<20} {:<10} {:<12} {:<11} {:<16} {:>8}  COMMANDS",
+        "ID", "BACKEND", "LINK", "CLOCK", "LEASE", "WATCHDOG"
+    );
+    for r in &robots {
+        let holder = if r.lease_holder.is_empty() {
+            "-"
+        } else {
+            &r.lease_holder
+        };
+        let modes: Vec<&str> = r.capabilities.iter().map(|&m| mode(m)).collect();
+        println!(
+            "{:<20} {:<10} {:<12} {:<11} {:<16} {:>7}s  {}",
+            r.robot_id,
+            backend(r.backend),
+            link(r.link),
+            clock(r.clock),
+            holder,
+            r.watchdog,
+            modes.join(",")
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

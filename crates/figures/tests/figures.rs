@@ -1,0 +1,307 @@
+//! Every figure renders to well-formed SVG with the labels a reader needs.
+
+use rumbo_figures::{
+    FigureOptions, Run, State, TimeSeries, WheelPair, WheelQuantity, Workspace, errors_svg,
+    speeds_svg, summary_svg, time_series_svg, trajectory_svg, wheels_svg, workspace_svg,
+};
+
+/// The thesis map (scenarios/maps/thesis.json) with a hand-made plan over it.
+fn thesis_workspace() -> Workspace {
+    let tri1 = vec![(0.35, -0.30), (0.70, 0.05), (0.30, 0.25)];
+    let tri2 = vec![(-0.55, -0.20), (-0.15, -0.25), (-0.35, 0.30)];
+    let grow = |t: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        let (cx, cy) = t
+            .iter()
+            .fold((0.0, 0.0), |a, p| (a.0 + p.0 / 3.0, a.1 + p.1 / 3.0));
+        t.iter()
+            .map(|p| (cx + 1.6 * (p.0 - cx), cy + 1.6 * (p.1 - cy)))
+            .collect()
+    };
+    let grown = vec![grow(&tri1), grow(&tri2)];
+    let mut nodes: Vec<(f64, f64)> = grown.iter().flatten().copied().collect();
+    nodes.push((1.2, 0.0));
+    nodes.push((-1.0, 0.0));
+    let mut graph_edges = Vec::new();
+    for (i, a) in nodes.iter().enumerate() {
+        for b in &nodes[i + 1..] {
+            graph_edges.push((*a, *b));
+        }
+    }
+    Workspace {
+        bounds: Workspace::rectangle(-2.0, -2.0, 2.0, 2.0),
+        obstacles: vec![tri1, tri2],
+        grown,
+        graph_edges,
+        path: vec![(1.2, 0.0), (0.29, 0.45), (-0.35, 0.5), (-1.0, 0.0)],
+        start: Some((1.2, 0.0)),
+        goal: Some((-1.0, 0.0)),
+        ..Default::default()
+    }
+}
+
+/// The E1 epicycle (DESIGN.md section 5) and a robot that lags behind it.
+fn epicycle_run() -> Run {
+    let (a1, a2, w1, w2) = (1.0, 0.25, 0.2, 0.6);
+    let reference_at = |t: f64| {
+        let (x, y) = (
+            a1 * (w1 * t).cos() + a2 * (w2 * t).cos(),
+            a1 * (w1 * t).sin() + a2 * (w2 * t).sin(),
+        );
+        let (dx, dy) = (
+            -a1 * w1 * (w1 * t).sin() - a2 * w2 * (w2 * t).sin(),
+            a1 * w1 * (w1 * t).cos() + a2 * w2 * (w2 * t).cos(),
+        );
+        let (ddx, ddy) = (
+            -a1 * w1 * w1 * (w1 * t).cos() - a2 * w2 * w2 * (w2 * t).cos(),
+            -a1 * w1 * w1 * (w1 * t).sin() - a2 * w2 * w2 * (w2 * t).sin(),
+        );
+        let v2 = dx * dx + dy * dy;
+        State {
+            t,
+            x,
+            y,
+            theta: dy.atan2(dx),
+            v: v2.sqrt(),
+            omega: (ddy * dx - dy * ddx) / v2,
+        }
+    };
+    let times: Vec<f64> = (0..=600).map(|i| i as f64 * 0.1).collect();
+    let reference: Vec<State> = times.iter().map(|&t| reference_at(t)).collect();
+    let actual: Vec<State> = times
+        .iter()
+        .map(|&t| {
+            let mut s = reference_at((t - 0.8).max(0.0));
+            s.t = t;
+            let decay = (-t / 2.0).exp();
+            s.x += 0.3 * decay;
+            s.v *= 1.0 - 0.5 * decay;
+            s
+        })
+        .collect();
+    let torques = times
+        .iter()
+        .map(|&t| WheelPair {
+            t,
+            left: 0.4 * (-t / 2.0).exp() + 0.05 * (0.6 * t).sin(),
+            right: 0.3 * (-t / 2.0).exp() - 0.05 * (0.6 * t).sin(),
+        })
+        .collect();
+    Run {
+        reference,
+        actual,
+        torques,
+        wheel_speeds: Vec::new(),
+    }
+}
+
+fn check(svg: &str, labels: &[&str]) {
+    let doc =
+        roxmltree::Document::parse(svg).unwrap_or_else(|e| panic!("not well-formed XML: {e}"));
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    let texts: Vec<String> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| n.text().unwrap_or("").trim().to_owned())
+        .collect();
+    for label in labels {
+        assert!(
+            texts.iter().any(|t| t == label),
+            "no text {label:?} in {texts:?}"
+        );
+    }
+}
+
+fn keep(name: &str, svg: &str) {
+    // Kept for a person to look at: target/figures/<name>.svg.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/figures");
+    std::fs::create_dir_all(&dir).unwrap();
+    rumbo_figures::save(dir.join(format!("{name}.svg")), svg).unwrap();
+}
+
+#[test]
+fn workspace_figure_has_every_layer_and_its_legend() {
+    let svg = workspace_svg(
+        &thesis_workspace(),
+        &FigureOptions::titled("Thesis map (figure 4.9)"),
+    )
+    .unwrap();
+    check(
+        &svg,
+        &[
+            "Thesis map (figure 4.9)",
+            "x (m)",
+            "y (m)",
+            "obstacle",
+            "grown obstacle",
+            "visibility graph",
+            "path",
+            "start",
+            "goal",
+            "bounds",
+        ],
+    );
+    // Obstacles are filled polygons.
+    assert!(svg.contains("<polygon"), "no filled obstacle");
+    keep("workspace", &svg);
+}
+
+#[test]
+fn workspace_with_trajectories_overlays_them() {
+    let mut ws = thesis_workspace();
+    ws.reference = ws.path.clone();
+    ws.actual = ws.path.iter().map(|p| (p.0 + 0.02, p.1 - 0.02)).collect();
+    let svg = workspace_svg(&ws, &FigureOptions::default()).unwrap();
+    check(&svg, &["Workspace", "reference", "actual", "path"]);
+}
+
+#[test]
+fn an_empty_workspace_still_renders() {
+    let svg = workspace_svg(&Workspace::default(), &FigureOptions::default()).unwrap();
+    check(&svg, &["x (m)", "y (m)"]);
+}
+
+#[test]
+fn trajectory_figure_shows_reference_and_actual() {
+    let svg = trajectory_svg(&epicycle_run(), &FigureOptions::default()).unwrap();
+    check(
+        &svg,
+        &["Trajectories", "x (m)", "y (m)", "reference", "actual"],
+    );
+    keep("trajectory", &svg);
+}
+
+#[test]
+fn speeds_figure_has_v_and_omega() {
+    let svg = speeds_svg(&epicycle_run(), &FigureOptions::default()).unwrap();
+    check(
+        &svg,
+        &[
+            "Speeds",
+            "v (m/s)",
+            "ω (rad/s)",
+            "t (s)",
+            "v reference",
+            "v actual",
+            "ω reference",
+            "ω actual",
+        ],
+    );
+    keep("speeds", &svg);
+}
+
+#[test]
+fn wheels_figure_has_both_wheels() {
+    let run = epicycle_run();
+    let svg = wheels_svg(&run, WheelQuantity::Torques, &FigureOptions::default()).unwrap();
+    check(
+        &svg,
+        &[
+            "Wheel torques",
+            "torque (N·m)",
+            "t (s)",
+            "τ left",
+            "τ right",
+        ],
+    );
+    keep("torques", &svg);
+    let svg = wheels_svg(&run, WheelQuantity::Speeds, &FigureOptions::default()).unwrap();
+    check(&svg, &["Wheel speeds", "wheel speed (rad/s)"]);
+}
+
+#[test]
+fn errors_figure_has_position_and_heading() {
+    let svg = errors_svg(&epicycle_run(), &FigureOptions::default()).unwrap();
+    check(
+        &svg,
+        &[
+            "Tracking errors",
+            "position error (m)",
+            "heading error (rad)",
+            "x error",
+            "y error",
+            "heading error",
+        ],
+    );
+    keep("errors", &svg);
+}
+
+#[test]
+fn summary_has_the_four_panels() {
+    let svg = summary_svg(
+        &epicycle_run(),
+        Some(&thesis_workspace()),
+        &FigureOptions::titled("E3"),
+    )
+    .unwrap();
+    check(
+        &svg,
+        &[
+            "E3",
+            "(a) Path",
+            "(b) Speeds",
+            "(c) Wheel torques",
+            "(d) Errors",
+            "x (m)",
+            "v (m/s)",
+            "torque (N·m)",
+            "heading error (rad)",
+        ],
+    );
+    keep("summary", &svg);
+}
+
+#[test]
+fn time_series_figure_draws_any_series() {
+    let series = [
+        TimeSeries {
+            name: "battery".into(),
+            t: vec![0.0, 1.0, 2.0],
+            y: vec![12.0, 11.9, 11.7],
+        },
+        TimeSeries {
+            name: "limit".into(),
+            t: vec![0.0, 2.0],
+            y: vec![11.5, 11.5],
+        },
+    ];
+    let svg = time_series_svg(
+        &series,
+        "voltage (V)",
+        &FigureOptions::titled("Battery & <limit>"),
+    )
+    .unwrap();
+    check(
+        &svg,
+        &[
+            "Battery & <limit>",
+            "voltage (V)",
+            "battery",
+            "limit",
+            "t (s)",
+        ],
+    );
+}
+
+#[test]
+fn non_finite_values_are_skipped_not_fatal() {
+    let mut run = epicycle_run();
+    run.actual[3].x = f64::NAN;
+    run.actual[4].v = f64::INFINITY;
+    let figures = [
+        (
+            trajectory_svg(&run, &FigureOptions::default()).unwrap(),
+            "reference",
+        ),
+        (
+            speeds_svg(&run, &FigureOptions::default()).unwrap(),
+            "v reference",
+        ),
+    ];
+    for (svg, label) in figures {
+        check(&svg, &[label]);
+        assert!(
+            !svg.contains("NaN") && !svg.contains("inf"),
+            "non-finite value leaked into the SVG"
+        );
+    }
+}

@@ -1,0 +1,246 @@
+//! The five services as child processes, wired to each other.
+
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use rumbo_kit::client::{ConnectOptions, wait_serving};
+use rumbo_proto::gateway::v1 as gw;
+use rumbo_proto::simulator::v1 as sim;
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::process::{Child, Command};
+use tonic::transport::Channel;
+
+/// The pilots' bearer token at a lab's gateway (the lab is private to this machine).
+pub const PILOT_TOKEN: &str = "rumbo-lab-pilot";
+
+/// Errors of starting a lab.
+#[derive(Debug, thiserror::Error)]
+pub enum LabError {
+    #[error("{binary} not found in {dir} (build with `cargo build --workspace --bins`)")]
+    MissingBinary { binary: String, dir: String },
+    #[error("cannot start {binary}: {reason}")]
+    Start { binary: String, reason: String },
+    #[error("{binary} did not come up: {reason}\n{stderr}")]
+    NotUp { binary: String, reason: String, stderr: String },
+    #[error("{what}: {status}")]
+    Rpc { what: String, status: tonic::Status },
+    #[error("robots not connected to the gateway within 20 s: {0}")]
+    Links(String),
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// One running service process.
+pub struct Process {
+    pub name: &'static str,
+    pub address: String,
+    pub channel: Channel,
+    child: Child,
+    stderr: Arc<Mutex<String>>,
+}
+
+impl Process {
+    /// What the process has written to stderr.
+    pub fn stderr(&self) -> String {
+        self.stderr.lock().expect("stderr lock").clone()
+    }
+}
+
+/// The directory holding the service binaries: `$RUMBO_BIN_DIR`, else the directory of
+/// the running executable, or its parent (a test binary in `target/debug/deps`).
+pub fn bin_dir() -> PathBuf {
+    if let Some(dir) = std::env::var_os("RUMBO_BIN_DIR") {
+        return PathBuf::from(dir);
+    }
+    let exe = std::env::current_exe().unwrap_or_default();
+    let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
+    if dir.join("rumbo-planner").is_file() {
+        dir
+    } else {
+        dir.parent().map(Path::to_path_buf).unwrap_or(dir)
+    }
+}
+
+async fn start(bin: &Path, name: &'static str, config: &Path, log_level: &str) -> Result<Process, LabError> {
+    let binary = format!("rumbo-{name}");
+    let path = bin.join(&binary);
+    if !path.is_file() {
+        return Err(LabError::MissingBinary { binary, dir: bin.display().to_string() });
+    }
+    let mut child = Command::new(&path)
+        .args(["--listen", "127.0.0.1:0", "--config"])
+        .arg(config)
+        .env("RUST_LOG", log_level)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .map_err(|e| LabError::Start { binary: binary.clone(), reason: e.to_string() })?;
+    let stderr = Arc::new(Mutex::new(String::new()));
+    {
+        let sink = stderr.clone();
+        let mut lines = BufReader::new(child.stderr.take().expect("piped")).lines();
+        tokio::spawn(async move {
+            while let Ok(Some(line)) = lines.next_line().await {
+                let mut s = sink.lock().expect("stderr lock");
+                if s.len() < 1 << 20 {
+                    s.push_str(&line);
+                    s.push('\n');
+                }
+            }
+        });
+    }
+    let mut stdout = BufReader::new(child.stdout.take().expect("piped")).lines();
+    let address = tokio::time::timeout(Duration::from_secs(20), async {
+        while let Ok(Some(line)) = stdout.next_line().await {
+            if let Some(a) = line.strip_prefix("listening on ") {
+                return Some(a.trim().to_owned());
+            }
+        }
+        None
+    })
+    .await
+    .ok()
+    .flatten();
+    let Some(address) = address else {
+        return Err(LabError::NotUp { binary, reason: "no `listening on` line".into(), stderr: stderr.lock().expect("lock").clone() });
+    };
+    tokio::spawn(async move { while let Ok(Some(_)) = stdout.next_line().await {} });
+    let options = ConnectOptions { deadline: Duration::from_secs(20), ..Default::default() };
+    let channel = wait_serving(&address, "", &options)
+        .await
+        .map_err(|e| LabError::NotUp { binary: binary.clone(), reason: e.to_string(), stderr: stderr.lock().expect("lock").clone() })?;
+    Ok(Process { name, address, channel, child, stderr })
+}
+
+/// A robot of the lab: spawned in its simulator and served by its gateway under the same id.
+#[derive(Debug, Clone)]
+pub struct LabRobot {
+    pub spawn: sim::SpawnRobotRequest,
+    /// Where the gateway takes the pose from (`mocap`, `odometry` or `truth`).
+    pub pose_source: &'static str,
+}
+
+/// A running lab: simulator, gateway, controller, trajectory and planner, in that order
+/// of start (each is configured with the addresses of those before it).
+pub struct Lab {
+    pub simulator: Process,
+    pub gateway: Process,
+    pub controller: Process,
+    pub trajectory: Process,
+    pub planner: Process,
+    _dir: tempfile::TempDir,
+}
+
+impl Lab {
+    /// Starts the five services from `bin` with `robots`, and waits until the gateway
+    /// reports every robot's link CONNECTED.
+    pub async fn start(bin: &Path, robots: &[LabRobot], log_level: &str) -> Result<Lab, LabError> {
+        let dir = tempfile::tempdir()?;
+        let write = |name: &str, text: String| -> Result<PathBuf, LabError> {
+            let path = dir.path().join(format!("{name}.toml"));
+            std::fs::write(&path, text)?;
+            Ok(path)
+        };
+
+        let simulator = start(bin, "simulator", &write("simulator", String::new())?, log_level).await?;
+        let mut s = sim::simulator_service_client::SimulatorServiceClient::new(simulator.channel.clone());
+        for r in robots {
+            s.spawn_robot(r.spawn.clone())
+                .await
+                .map_err(|status| LabError::Rpc { what: format!("spawn robot {:?}", r.spawn.robot_id), status })?;
+        }
+
+        let mut gateway = format!(
+            "[gateway]\nauth = \"tokens\"\n[[gateway.tokens]]\nname = \"lab\"\nrole = \"pilot\"\ntoken = \"{PILOT_TOKEN}\"\n"
+        );
+        for r in robots {
+            gateway.push_str(&format!(
+                "[[gateway.robots]]\nid = \"{id}\"\nbackend = \"simulator\"\nwatchdog = 0.3\n\
+                 [gateway.robots.simulator]\naddress = \"{addr}\"\npose_source = \"{src}\"\n",
+                id = r.spawn.robot_id,
+                addr = simulator.address,
+                src = r.pose_source,
+            ));
+        }
+        let gateway = start(bin, "gateway", &write("gateway", gateway)?, log_level).await?;
+        let controller = start(
+            bin,
+            "controller",
+            &write(
+                "controller",
+                format!("[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n", gateway.address),
+            )?,
+            log_level,
+        )
+        .await?;
+        let trajectory = start(bin, "trajectory", &write("trajectory", String::new())?, log_level).await?;
+        let maps = dir.path().join("maps");
+        let planner = start(
+            bin,
+            "planner",
+            &write(
+                "planner",
+                format!(
+                    "[planner]\ndata_dir = {:?}\ntrajectory_address = \"{}\"\ncontroller_address = \"{}\"\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n",
+                    maps.display().to_string(),
+                    trajectory.address,
+                    controller.address,
+                    gateway.address
+                ),
+            )?,
+            log_level,
+        )
+        .await?;
+        let lab = Lab { simulator, gateway, controller, trajectory, planner, _dir: dir };
+        lab.wait_connected(robots.len()).await?;
+        Ok(lab)
+    }
+
+    /// A request with the lab's pilot token.
+    pub fn authed<T>(message: T) -> tonic::Request<T> {
+        let mut request = tonic::Request::new(message);
+        request.metadata_mut().insert("authorization", format!("Bearer {PILOT_TOKEN}").parse().expect("ascii"));
+        request
+    }
+
+    async fn wait_connected(&self, n: usize) -> Result<(), LabError> {
+        let mut g = gw::robot_gateway_service_client::RobotGatewayServiceClient::new(self.gateway.channel.clone());
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
+        loop {
+            let robots = g
+                .list_robots(Self::authed(gw::ListRobotsRequest {}))
+                .await
+                .map_err(|status| LabError::Rpc { what: "gateway ListRobots".into(), status })?
+                .into_inner()
+                .robots;
+            let up = robots.iter().filter(|r| r.link() == gw::LinkStatus::Connected).count();
+            if up >= n {
+                return Ok(());
+            }
+            if tokio::time::Instant::now() > deadline {
+                return Err(LabError::Links(format!("{up} of {n} connected; gateway log:\n{}", self.gateway.stderr())));
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
+    /// Stops every process with SIGTERM (then SIGKILL after 3 s).
+    pub async fn stop(mut self) {
+        let all = [&mut self.planner, &mut self.trajectory, &mut self.controller, &mut self.gateway, &mut self.simulator];
+        for p in &all {
+            if let Some(pid) = p.child.id() {
+                // SAFETY: kill(2) on our own child with a valid signal number.
+                unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+            }
+        }
+        for p in all {
+            if tokio::time::timeout(Duration::from_secs(3), p.child.wait()).await.is_err() {
+                let _ = p.child.kill().await;
+            }
+        }
+    }
+}

@@ -1,0 +1,700 @@
+//! The closed loop against the robot gateway: many concurrent `Follow`s, one task each,
+//! bounded by a semaphore (`controller.max_follows`), all over one shared gateway
+//! channel (HTTP/2 multiplexes their streams).
+//!
+//! A Follow: ListRobots (NOT_FOUND for an unknown robot; its parameters are the law's
+//! model unless the spec gives one; its capabilities pick the output), AcquireLease
+//! (FAILED_PRECONDITION naming the holder), open `Control`, then the loop of
+//! [`crate::follow::Tracker`]:
+//! - lock-step robots (RobotInfo.clock = LOCKSTEP): no timer; a first stop held 1 ms gives
+//!   the initial state, then each cycle sends its command held 1/rate_hz and the Control
+//!   reply — the state after the hold — clocks the next cycle. Feedback is sent with
+//!   back-pressure, so a slow caller slows the (virtual-time) loop instead of losing
+//!   messages.
+//! - real-time robots: a tokio interval at rate_hz (missed ticks delayed), the latest
+//!   state from a `StreamState` subscription, commands sent without waiting for their
+//!   replies (a reader task watches the Control stream for failures); the loop-period
+//!   error |actual − nominal period| is measured into the metrics; feedback a slow caller
+//!   cannot take is dropped rather than delaying the loop.
+//!
+//! In every ending the pilot sends a stop, ends its Control stream and releases the
+//! lease; if this process dies, the gateway's watchdog (and the broken Control stream)
+//! stops the robot.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use gw::robot_gateway_service_client::RobotGatewayServiceClient;
+use rumbo_kit::Shutdown;
+use rumbo_kit::config::ConfigError;
+use rumbo_math::Real;
+use rumbo_proto::common::v1 as common;
+use rumbo_proto::controller::v1 as pb;
+use rumbo_proto::gateway::v1 as gw;
+use rumbo_robot::Actuation;
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc, oneshot, watch};
+use tokio::time::{Instant, MissedTickBehavior};
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::metadata::AsciiMetadataValue;
+use tonic::transport::Channel;
+use tonic::{Code, Request, Status, Streaming};
+
+use crate::convert::{self, FollowQuery};
+use crate::error::ControllerError;
+use crate::follow::{Cycle, Feedback, FollowPlan, Observation, Outcome, Tracker};
+use crate::law::Output;
+use crate::settings::ControllerSettings;
+
+/// Deadline of each unary gateway call, and the slack beyond the hold for a Control reply.
+pub const CALL_TIMEOUT: Duration = Duration::from_secs(5);
+/// Hold of the first, state-fetching stop in lock-step (s).
+pub const SYNC_HOLD: Real = 1e-3;
+/// Feedback messages buffered per Follow.
+pub const FEEDBACK_BUFFER: usize = 16;
+
+/// The response stream of one Follow.
+pub type Responses = mpsc::Receiver<Result<pb::FollowResponse, Status>>;
+
+/// The controller's Follows.
+#[derive(Debug)]
+pub struct Fleet {
+    gateway: RobotGatewayServiceClient<Channel>,
+    address: String,
+    token: Option<AsciiMetadataValue>,
+    permits: Arc<Semaphore>,
+    max_follows: usize,
+    holder: String,
+    lease_ttl: Real,
+    shutdown: Shutdown,
+    serial: AtomicU64,
+}
+
+impl Fleet {
+    /// A fleet over one lazily connected gateway channel. Needs a tokio runtime.
+    pub fn new(settings: &ControllerSettings, shutdown: Shutdown) -> Result<Self, ConfigError> {
+        let channel = rumbo_kit::client::endpoint(&settings.gateway_address)
+            .map_err(|e| ConfigError::new("controller.gateway_address", e.to_string()))?
+            .connect_timeout(Duration::from_secs(1))
+            .tcp_nodelay(true)
+            .http2_keep_alive_interval(Duration::from_secs(1))
+            .keep_alive_timeout(Duration::from_secs(2))
+            .keep_alive_while_idle(true)
+            .connect_lazy();
+        let token = if settings.gateway_token.is_empty() {
+            None
+        } else {
+            Some(
+                format!("Bearer {}", settings.gateway_token)
+                    .parse()
+                    .map_err(|_| {
+                        ConfigError::new("controller.gateway_token", "must be printable ASCII")
+                    })?,
+            )
+        };
+        Ok(Self {
+            gateway: RobotGatewayServiceClient::new(channel),
+            address: settings.gateway_address.clone(),
+            token,
+            permits: Arc::new(Semaphore::new(settings.max_follows)),
+            max_follows: settings.max_follows,
+            holder: settings.holder.clone(),
+            lease_ttl: settings.lease_ttl,
+            shutdown,
+            serial: AtomicU64::new(0),
+        })
+    }
+
+    /// Follows running now.
+    pub fn running(&self) -> usize {
+        self.max_follows - self.permits.available_permits()
+    }
+
+    fn request<T>(&self, message: T, timeout: Option<Duration>) -> Request<T> {
+        with_auth(self.token.as_ref(), message, timeout)
+    }
+
+    fn gateway_error(&self, call: &str, status: &Status) -> ControllerError {
+        match status.code() {
+            Code::NotFound => ControllerError::NotFound(status.message().to_owned()),
+            Code::FailedPrecondition => {
+                ControllerError::Precondition(format!("the gateway: {}", status.message()))
+            }
+            Code::InvalidArgument => ControllerError::invalid("robot_id", status.message()),
+            Code::Unauthenticated | Code::PermissionDenied => {
+                ControllerError::Precondition(format!(
+                    "the gateway at {} refused the controller's credentials on {call} \
+                     (controller.gateway_token): {}",
+                    self.address,
+                    status.message()
+                ))
+            }
+            _ => ControllerError::Unavailable(format!(
+                "the gateway at {} is unreachable ({call}): {} ({:?})",
+                self.address,
+                status.message(),
+                status.code()
+            )),
+        }
+    }
+
+    /// Starts a Follow: checks the robot, takes its lease, opens Control and spawns the
+    /// loop. Errors before the first message: NOT_FOUND, FAILED_PRECONDITION,
+    /// UNAVAILABLE, RESOURCE_EXHAUSTED, INVALID_ARGUMENT (an output the robot does not
+    /// take).
+    pub async fn follow(&self, q: FollowQuery) -> Result<Responses, ControllerError> {
+        let permit = self.permits.clone().try_acquire_owned().map_err(|_| {
+            ControllerError::ResourceExhausted(format!(
+                "{} Follows are running, the most this controller takes (controller.max_follows)",
+                self.max_follows
+            ))
+        })?;
+        let mut gateway = self.gateway.clone();
+        let robots = gateway
+            .list_robots(self.request(gw::ListRobotsRequest {}, Some(CALL_TIMEOUT)))
+            .await
+            .map_err(|s| self.gateway_error("ListRobots", &s))?
+            .into_inner()
+            .robots;
+        let Some(info) = robots.into_iter().find(|r| r.robot_id == q.robot_id) else {
+            return Err(ControllerError::NotFound(format!(
+                "robot_id: the gateway at {} has no robot {:?}",
+                self.address, q.robot_id
+            )));
+        };
+        let link = gw::LinkStatus::try_from(info.link).unwrap_or(gw::LinkStatus::Unspecified);
+        if link != gw::LinkStatus::Connected {
+            return Err(ControllerError::Unavailable(format!(
+                "robot {:?}: its link is {} at the gateway",
+                q.robot_id,
+                link.as_str_name()
+            )));
+        }
+        let plan = resolve(&q, &info)?;
+        let clock = gw::ClockMode::try_from(info.clock).unwrap_or(gw::ClockMode::Unspecified);
+        let lockstep = clock == gw::ClockMode::Lockstep;
+
+        let n = self.serial.fetch_add(1, Ordering::Relaxed);
+        let holder = format!("{}#{n}", self.holder);
+        let lease = gateway
+            .acquire_lease(self.request(
+                gw::AcquireLeaseRequest {
+                    robot_id: q.robot_id.clone(),
+                    holder: holder.clone(),
+                    ttl: self.lease_ttl,
+                },
+                Some(CALL_TIMEOUT),
+            ))
+            .await
+            .map_err(|s| self.gateway_error("AcquireLease", &s))?
+            .into_inner()
+            .lease
+            .map(|l| l.token)
+            .unwrap_or_default();
+
+        let (commands, outbound) = mpsc::channel::<gw::ControlRequest>(8);
+        let replies = match gateway
+            .control(self.request(ReceiverStream::new(outbound), None))
+            .await
+        {
+            Ok(r) => r.into_inner(),
+            Err(s) => {
+                let link = Link {
+                    gateway,
+                    token: self.token.clone(),
+                    robot_id: q.robot_id.clone(),
+                    lease,
+                    commands: None,
+                };
+                link.release().await;
+                return Err(self.gateway_error("Control", &s));
+            }
+        };
+        tracing::info!(robot = %q.robot_id, %holder, lockstep, rate_hz = plan.rate_hz, law = plan.spec.law.name(), "follow started");
+        let (tx, rx) = mpsc::channel(FEEDBACK_BUFFER);
+        let task = FollowTask {
+            link: Link {
+                gateway,
+                token: self.token.clone(),
+                robot_id: q.robot_id,
+                lease,
+                commands: Some(commands),
+            },
+            replies: Some(replies),
+            plan,
+            lockstep,
+            tx,
+            shutdown: self.shutdown.clone(),
+            _permit: permit,
+        };
+        tokio::spawn(task.run());
+        Ok(rx)
+    }
+}
+
+fn with_auth<T>(
+    token: Option<&AsciiMetadataValue>,
+    message: T,
+    timeout: Option<Duration>,
+) -> Request<T> {
+    let mut request = Request::new(message);
+    if let Some(token) = token {
+        request
+            .metadata_mut()
+            .insert("authorization", token.clone());
+    }
+    if let Some(timeout) = timeout {
+        request.set_timeout(timeout);
+    }
+    request
+}
+
+/// The plan of a query on this robot: its parameters as the model unless the spec gave
+/// one, and the output the robot takes (the first of the law's outputs it supports).
+fn resolve(q: &FollowQuery, info: &gw::RobotInfo) -> Result<FollowPlan, ControllerError> {
+    let mut spec = q.spec;
+    if !q.robot_given {
+        spec.robot = convert::robot_params(info.params.as_ref(), "params").map_err(|e| {
+            ControllerError::Unavailable(format!(
+                "robot {:?}: the gateway lists unusable parameters: {e}",
+                q.robot_id
+            ))
+        })?;
+    }
+    let takes: Vec<Output> = info
+        .capabilities
+        .iter()
+        .filter_map(|c| match common::CommandMode::try_from(*c) {
+            Ok(common::CommandMode::WheelTorques) => Some(Output::WheelTorques),
+            Ok(common::CommandMode::WheelSpeeds) => Some(Output::WheelSpeeds),
+            Ok(common::CommandMode::Twist) => Some(Output::Twist),
+            _ => None,
+        })
+        .collect();
+    let names = || {
+        takes
+            .iter()
+            .map(Output::name)
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match spec.output {
+        Some(out) if !takes.contains(&out) => {
+            return Err(ControllerError::invalid(
+                "controller.output",
+                format!(
+                    "robot {:?} does not take {} (it takes {})",
+                    q.robot_id,
+                    out.name(),
+                    names()
+                ),
+            ));
+        }
+        Some(_) => {}
+        None => {
+            let out = spec
+                .law
+                .supported_outputs()
+                .iter()
+                .find(|o| takes.contains(o))
+                .ok_or_else(|| {
+                    ControllerError::invalid(
+                        "controller.output",
+                        format!(
+                            "the {} law commands none of the modes robot {:?} takes ({})",
+                            spec.law.name(),
+                            q.robot_id,
+                            names()
+                        ),
+                    )
+                })?;
+            spec.output = Some(*out);
+        }
+    }
+    spec.validate().map_err(ControllerError::from_law)?;
+    Ok(FollowPlan {
+        spec,
+        curve: q.curve.clone(),
+        rate_hz: q.rate_hz,
+        goal_tolerance: q.goal_tolerance,
+        max_position_error: q.max_position_error,
+        settle_time: q.settle_time,
+        metrics_from: q.metrics_from,
+        latency_compensation: q.latency_compensation,
+    })
+}
+
+/// The pilot's side of one robot at the gateway.
+struct Link {
+    gateway: RobotGatewayServiceClient<Channel>,
+    token: Option<AsciiMetadataValue>,
+    robot_id: String,
+    lease: String,
+    /// The Control request stream; `None` once ended.
+    commands: Option<mpsc::Sender<gw::ControlRequest>>,
+}
+
+impl Link {
+    fn control(&self, command: &Actuation, hold: Real) -> gw::ControlRequest {
+        gw::ControlRequest {
+            robot_id: self.robot_id.clone(),
+            lease: self.lease.clone(),
+            command: Some(convert::pb_command(command, hold)),
+        }
+    }
+
+    /// Ends the Control stream and gives the lease back (the gateway stops the robot on
+    /// both). Best effort, bounded in time.
+    async fn release(mut self) {
+        self.commands = None;
+        let request = with_auth(
+            self.token.as_ref(),
+            gw::ReleaseLeaseRequest {
+                robot_id: self.robot_id.clone(),
+                token: self.lease.clone(),
+            },
+            Some(Duration::from_secs(2)),
+        );
+        if let Err(status) = self.gateway.release_lease(request).await {
+            tracing::debug!(robot = %self.robot_id, error = %status.message(), "release lease failed");
+        }
+    }
+}
+
+/// Why a gateway exchange failed, as an abort reason.
+fn control_failure(status: &Status) -> String {
+    match status.code() {
+        Code::FailedPrecondition => format!("lease lost: {}", status.message()),
+        Code::InvalidArgument => format!("command refused by the gateway: {}", status.message()),
+        code => format!("gateway lost: {} ({code:?})", status.message()),
+    }
+}
+
+/// How a loop ended.
+struct End {
+    outcome: Outcome,
+    feedback: Option<Feedback>,
+    tracker: Option<Tracker>,
+}
+
+impl End {
+    fn new(outcome: Outcome, tracker: Option<Tracker>) -> Self {
+        Self {
+            outcome,
+            feedback: None,
+            tracker,
+        }
+    }
+}
+
+struct FollowTask {
+    link: Link,
+    replies: Option<Streaming<gw::ControlResponse>>,
+    plan: FollowPlan,
+    lockstep: bool,
+    tx: mpsc::Sender<Result<pb::FollowResponse, Status>>,
+    shutdown: Shutdown,
+    _permit: OwnedSemaphorePermit,
+}
+
+impl FollowTask {
+    async fn run(mut self) {
+        let end = if self.lockstep {
+            self.lockstep().await
+        } else {
+            self.realtime().await
+        };
+        let End {
+            outcome,
+            feedback,
+            tracker,
+        } = end;
+        let gateway_lost = matches!(&outcome, Outcome::Aborted(r) if r.starts_with("gateway lost"));
+        if !gateway_lost {
+            self.stop().await;
+        }
+        let metrics = tracker.as_ref().map(Tracker::metrics).unwrap_or_default();
+        tracing::info!(robot = %self.link.robot_id, ?outcome, steps = metrics.steps, max_error = metrics.max_position_error, "follow over");
+        let Self { link, tx, plan, .. } = self;
+        link.release().await;
+        if outcome == Outcome::Cancelled {
+            return;
+        }
+        let (status, reason) = match outcome {
+            Outcome::Arrived => (pb::FollowStatus::Arrived, "arrived".to_owned()),
+            Outcome::Aborted(reason) => (pb::FollowStatus::Aborted, reason),
+            Outcome::Cancelled => (pb::FollowStatus::Cancelled, "cancelled".to_owned()),
+        };
+        let last = pb::FollowResponse {
+            feedback: feedback.map(|f| convert::pb_feedback(&f, plan.period())),
+            result: Some(pb::FollowResult {
+                status: status as i32,
+                reason,
+                metrics: Some(convert::pb_metrics(&metrics)),
+            }),
+        };
+        let _ = tokio::time::timeout(CALL_TIMEOUT, tx.send(Ok(last))).await;
+    }
+
+    /// Commands a stop for one period (lock-step: and waits for its reply).
+    async fn stop(&mut self) {
+        let hold = self.plan.period();
+        let request = self.link.control(&Actuation::STOP, hold);
+        let Some(commands) = &self.link.commands else {
+            return;
+        };
+        if self.lockstep {
+            if commands.send(request).await.is_ok()
+                && let Some(replies) = self.replies.as_mut()
+            {
+                let _ = tokio::time::timeout(CALL_TIMEOUT, replies.message()).await;
+            }
+        } else {
+            let _ = commands.try_send(request);
+        }
+    }
+
+    /// Sends a feedback message, waiting for room (lock-step). `false`: the caller left.
+    async fn feedback_blocking(&self, feedback: &Feedback) -> bool {
+        let message = pb::FollowResponse {
+            feedback: Some(convert::pb_feedback(feedback, self.plan.period())),
+            result: None,
+        };
+        tokio::select! {
+            sent = self.tx.send(Ok(message)) => sent.is_ok(),
+            () = self.shutdown.wait() => true,
+        }
+    }
+
+    /// One lock-step exchange: the command, then the state after its hold.
+    async fn exchange(&mut self, command: &Actuation, hold: Real) -> Result<Observation, String> {
+        let request = self.link.control(command, hold);
+        let (Some(commands), Some(replies)) = (&self.link.commands, self.replies.as_mut()) else {
+            return Err("gateway lost: the Control stream is closed".into());
+        };
+        if commands.send(request).await.is_err() {
+            return Err("gateway lost: the Control stream closed".into());
+        }
+        let wait = CALL_TIMEOUT + Duration::from_secs_f64(hold);
+        let reply = tokio::select! {
+            reply = tokio::time::timeout(wait, replies.message()) => reply,
+            () = self.tx.closed() => return Err(String::new()),
+        };
+        match reply {
+            Err(_) => Err(format!("gateway lost: no Control reply within {wait:?}")),
+            Ok(Err(status)) => Err(control_failure(&status)),
+            Ok(Ok(None)) => Err("gateway lost: the Control stream ended".into()),
+            Ok(Ok(Some(reply))) => reply_observation(&reply),
+        }
+    }
+
+    async fn lockstep(&mut self) -> End {
+        let dt = self.plan.period();
+        let first = match self.exchange(&Actuation::STOP, SYNC_HOLD).await {
+            Ok(o) => o,
+            Err(reason) => return self.failed(reason, None),
+        };
+        let mut tracker = Tracker::new(self.plan.clone(), first.measurement.t);
+        let mut obs = first;
+        let mut k: u64 = 0;
+        loop {
+            if self.tx.is_closed() {
+                return End::new(Outcome::Cancelled, Some(tracker));
+            }
+            if self.shutdown.is_triggered() {
+                return self.failed("controller shutting down".into(), Some(tracker));
+            }
+            let tau = k as Real * dt;
+            match tracker.cycle(tau, &obs) {
+                Err(e) => return self.failed(format!("bad robot state: {e}"), Some(tracker)),
+                Ok(Cycle::Done(outcome, feedback)) => {
+                    return End {
+                        outcome,
+                        feedback: Some(feedback),
+                        tracker: Some(tracker),
+                    };
+                }
+                Ok(Cycle::Command(command, feedback)) => {
+                    if !self.feedback_blocking(&feedback).await {
+                        return End::new(Outcome::Cancelled, Some(tracker));
+                    }
+                    match self.exchange(&command, dt).await {
+                        Ok(o) => obs = o,
+                        Err(reason) => return self.failed(reason, Some(tracker)),
+                    }
+                    k += 1;
+                }
+            }
+        }
+    }
+
+    /// An ending by `reason` (empty: the caller left while we waited).
+    fn failed(&self, reason: String, tracker: Option<Tracker>) -> End {
+        if reason.is_empty() || self.tx.is_closed() {
+            End::new(Outcome::Cancelled, tracker)
+        } else {
+            End::new(Outcome::Aborted(reason), tracker)
+        }
+    }
+
+    async fn realtime(&mut self) -> End {
+        let dt = self.plan.period();
+        let period = Duration::from_secs_f64(dt);
+        let stale = Duration::from_secs_f64((5.0 * dt).max(0.5));
+        // The latest state, from the gateway's state stream.
+        let mut gateway = self.link.gateway.clone();
+        let request = with_auth(
+            self.link.token.as_ref(),
+            gw::StreamStateRequest {
+                robot_id: self.link.robot_id.clone(),
+            },
+            None,
+        );
+        let mut states = match gateway.stream_state(request).await {
+            Ok(s) => s.into_inner(),
+            Err(s) => return self.failed(control_failure(&s), None),
+        };
+        let (latest_tx, mut latest) = watch::channel::<Option<(Observation, Instant)>>(None);
+        let state_reader = tokio::spawn(async move {
+            while let Ok(Some(message)) = states.message().await {
+                if let Some(obs) = message.state.as_ref().and_then(convert::observation) {
+                    latest_tx.send_replace(Some((obs, Instant::now())));
+                }
+            }
+        });
+        let _abort_states = AbortOnDrop(state_reader);
+        // Failures of the Control stream.
+        let (failure_tx, mut failure) = oneshot::channel::<String>();
+        let mut replies = self.replies.take().expect("the Control replies");
+        let reply_reader = tokio::spawn(async move {
+            let reason = loop {
+                match replies.message().await {
+                    Ok(Some(reply)) => {
+                        if reply.health.as_ref().is_some_and(|h| h.collided) {
+                            break "collided: the robot touched an obstacle and stopped".to_owned();
+                        }
+                    }
+                    Ok(None) => break "gateway lost: the Control stream ended".to_owned(),
+                    Err(status) => break control_failure(&status),
+                }
+            };
+            let _ = failure_tx.send(reason);
+        });
+        let _abort_replies = AbortOnDrop(reply_reader);
+
+        let first = tokio::time::timeout(CALL_TIMEOUT, async {
+            loop {
+                if let Some(v) = *latest.borrow_and_update() {
+                    return Some(v);
+                }
+                if latest.changed().await.is_err() {
+                    return None;
+                }
+            }
+        })
+        .await;
+        let Ok(Some((first, _))) = first else {
+            return self.failed("gateway lost: no robot state arrived".into(), None);
+        };
+        let mut tracker = Tracker::new(self.plan.clone(), first.measurement.t);
+        let start = Instant::now();
+        let mut interval = tokio::time::interval(period);
+        interval.set_missed_tick_behavior(MissedTickBehavior::Delay);
+        let mut last_tick: Option<Instant> = None;
+        loop {
+            tokio::select! {
+                _ = interval.tick() => {}
+                () = self.tx.closed() => return End::new(Outcome::Cancelled, Some(tracker)),
+                () = self.shutdown.wait() => return self.failed("controller shutting down".into(), Some(tracker)),
+                reason = &mut failure => {
+                    let reason = reason.unwrap_or_else(|_| "gateway lost: the Control stream ended".into());
+                    return self.failed(reason, Some(tracker));
+                }
+            }
+            let now = Instant::now();
+            if let Some(prev) = last_tick {
+                tracker.record_period_error((now - prev).as_secs_f64() - dt);
+            }
+            last_tick = Some(now);
+            let tau = (now - start).as_secs_f64();
+            let Some((obs, at)) = *latest.borrow() else {
+                return self.failed("gateway lost: no robot state".into(), Some(tracker));
+            };
+            if now.saturating_duration_since(at) > stale {
+                let why = if latest.has_changed().is_err() {
+                    "the state stream ended"
+                } else {
+                    "the robot's states stopped"
+                };
+                return self.failed(
+                    format!(
+                        "gateway lost: {why} (no state for {:.2} s)",
+                        (now - at).as_secs_f64()
+                    ),
+                    Some(tracker),
+                );
+            }
+            match tracker.cycle(tau, &obs) {
+                Err(e) => return self.failed(format!("bad robot state: {e}"), Some(tracker)),
+                Ok(Cycle::Done(outcome, feedback)) => {
+                    return End {
+                        outcome,
+                        feedback: Some(feedback),
+                        tracker: Some(tracker),
+                    };
+                }
+                Ok(Cycle::Command(command, feedback)) => {
+                    let request = self.link.control(&command, dt);
+                    let Some(commands) = &self.link.commands else {
+                        return self.failed(
+                            "gateway lost: the Control stream is closed".into(),
+                            Some(tracker),
+                        );
+                    };
+                    match commands.try_send(request) {
+                        Ok(()) => {}
+                        Err(mpsc::error::TrySendError::Full(_)) => {
+                            tracing::warn!(robot = %self.link.robot_id, "the gateway is not taking commands; one skipped");
+                        }
+                        Err(mpsc::error::TrySendError::Closed(_)) => {
+                            return self.failed(
+                                "gateway lost: the Control stream closed".into(),
+                                Some(tracker),
+                            );
+                        }
+                    }
+                    let message = pb::FollowResponse {
+                        feedback: Some(convert::pb_feedback(&feedback, dt)),
+                        result: None,
+                    };
+                    if let Err(mpsc::error::TrySendError::Closed(_)) = self.tx.try_send(Ok(message))
+                    {
+                        return End::new(Outcome::Cancelled, Some(tracker));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The observation in a Control reply; an abort reason when there is none or the robot
+/// collided.
+fn reply_observation(reply: &gw::ControlResponse) -> Result<Observation, String> {
+    if reply.health.as_ref().is_some_and(|h| h.collided) {
+        return Err("collided: the robot touched an obstacle and stopped".into());
+    }
+    reply
+        .state
+        .as_ref()
+        .and_then(convert::observation)
+        .ok_or_else(|| "gateway lost: a Control reply without a usable robot state".into())
+}
+
+/// Aborts a background task when dropped.
+struct AbortOnDrop(tokio::task::JoinHandle<()>);
+
+impl Drop for AbortOnDrop {
+    fn drop(&mut self) {
+        self.0.abort();
+    }
+}

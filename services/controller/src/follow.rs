@@ -1,0 +1,562 @@
+//! One `Follow` as pure logic: the pilot's cycle (thesis figure 2.5's pilot level, chapter
+//! 3.3's 10 Hz loop) without the transport. [`Tracker::cycle`] takes the control time and
+//! the latest robot observation and answers the command to hold for one period (or how
+//! the run ended) with the feedback of that step; it accumulates the run's metrics
+//! (DESIGN §3: max and RMS position error, max heading error, mean distance to the
+//! reference, max wheel torque). The gRPC side ([`crate::fleet`]) clocks it — by the
+//! robot's replies in lock-step, by a timer in real time — and talks to the gateway.
+//!
+//! Times. τ is trajectory time: 0 at the Follow's first observation, whose robot time is
+//! `t0`. The law is given the reference at the control time τ (and at τ + its
+//! lookahead); the tracking error reported and measured is the observed pose's against
+//! the reference at the pose's own time (`t − t0`), so that the observation's latency
+//! does not show as tracking error. After the trajectory's end the reference rests at its
+//! end point.
+
+use std::sync::Arc;
+
+use rumbo_curve::{Curve, Sample};
+use rumbo_math::{Pose2, Real};
+use rumbo_robot::Actuation;
+
+use crate::law::{
+    self, ControllerSpec, ControllerState, Law, LawError, Measurement, TrackingError,
+};
+
+/// Below this speed (m/s) the robot counts as slow for arrival.
+pub const SLOW_SPEED: Real = 0.1;
+/// Below this turn rate (rad/s) the robot counts as slow for arrival.
+pub const SLOW_TURN_RATE: Real = 0.5;
+
+/// What a Follow tracks and how.
+#[derive(Clone)]
+pub struct FollowPlan {
+    /// The law, its output and robot model (already resolved against the robot).
+    pub spec: ControllerSpec,
+    /// The reference, evaluated exactly (spline segments or an analytic curve).
+    pub curve: Arc<dyn Curve + Send + Sync>,
+    /// Loop rate (Hz, in (0, 1000]).
+    pub rate_hz: Real,
+    /// Arrival distance to the end point (m, > 0).
+    pub goal_tolerance: Real,
+    /// Abort beyond this position error (m, > 0).
+    pub max_position_error: Real,
+    /// How long after the end to wait for arrival (s, >= 0).
+    pub settle_time: Real,
+    /// Start of the metrics window (s of trajectory time, >= 0).
+    pub metrics_from: Real,
+    /// Predict the observed pose forward to the control time (see [`predict`]).
+    pub latency_compensation: bool,
+}
+
+/// The longest observation age (s) [`predict`] bridges; older poses are used as they are.
+pub const MAX_PREDICTION: Real = 0.5;
+
+/// The pose `age` seconds after `pose`, moving at the measured (v, Ω): the exact
+/// unicycle arc (2.17) for constant twist, with the chord taken at the mid heading.
+/// O(1). Bridges the motion-capture latency (the thesis's OptiTrack delivers each frame
+/// some 10 ms after taking it), which otherwise shows as a lag of v · latency.
+pub fn predict(pose: &Pose2, v: Real, omega: Real, age: Real) -> Pose2 {
+    if !(age > 0.0 && age <= MAX_PREDICTION) {
+        return *pose;
+    }
+    let dtheta = omega * age;
+    // Chord length of the arc: v·age·sinc(dθ/2).
+    let half = 0.5 * dtheta;
+    let sinc = if half.abs() < 1e-6 {
+        1.0 - half * half / 6.0
+    } else {
+        half.sin() / half
+    };
+    let chord = v * age * sinc;
+    let mid = pose.theta + half;
+    Pose2::new(
+        pose.x + chord * mid.cos(),
+        pose.y + chord * mid.sin(),
+        rumbo_math::wrap_angle(pose.theta + dtheta),
+    )
+}
+
+impl std::fmt::Debug for FollowPlan {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FollowPlan")
+            .field("spec", &self.spec)
+            .field("t_range", &self.curve.t_range())
+            .field("rate_hz", &self.rate_hz)
+            .field("goal_tolerance", &self.goal_tolerance)
+            .field("max_position_error", &self.max_position_error)
+            .field("settle_time", &self.settle_time)
+            .field("metrics_from", &self.metrics_from)
+            .finish()
+    }
+}
+
+impl FollowPlan {
+    /// The control period 1/rate_hz (s): every command's hold.
+    pub fn period(&self) -> Real {
+        1.0 / self.rate_hz
+    }
+
+    /// The trajectory's duration (s).
+    pub fn duration(&self) -> Real {
+        self.curve.duration()
+    }
+
+    /// The reference at trajectory time `tau`: the curve's sample before its end, its end
+    /// point at rest after it. O(1) for analytic curves, O(log segments) for splines.
+    pub fn reference(&self, tau: Real) -> Sample {
+        let (t_start, t_end) = self.curve.t_range();
+        let t = t_start + tau.max(0.0);
+        if t < t_end {
+            return self.curve.eval(t);
+        }
+        let end = self.curve.eval(t_end);
+        Sample {
+            t,
+            v: 0.0,
+            omega: 0.0,
+            dx: 0.0,
+            dy: 0.0,
+            ddx: 0.0,
+            ddy: 0.0,
+            dv: 0.0,
+            domega: 0.0,
+            ..end
+        }
+    }
+}
+
+/// The robot as one state of the gateway reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Observation {
+    /// Robot time of the pose (s), the pose, and the measured twist.
+    pub measurement: Measurement,
+    /// Largest |wheel torque| the robot reports (N·m; 0 when it reports none).
+    pub wheel_torque: Real,
+}
+
+/// What one step reports (the contract's `FollowFeedback`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Feedback {
+    /// Robot time of the observed pose (s).
+    pub t: Real,
+    pub pose: Pose2,
+    /// The reference at the pose's time.
+    pub reference: Sample,
+    pub error: TrackingError,
+    /// The command sent for the next period (a stop at the end).
+    pub command: Actuation,
+    /// Fraction of the trajectory's duration elapsed, 0 to 1.
+    pub progress: Real,
+}
+
+/// How a Follow ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Outcome {
+    /// The trajectory is over and the robot is within the goal tolerance and slow.
+    Arrived,
+    /// Given up; the reason starts with "tracking error", "gateway lost", "not arrived"
+    /// or says what else happened.
+    Aborted(String),
+    /// The caller went away.
+    Cancelled,
+}
+
+/// The result of one cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cycle {
+    /// Hold this command for one period.
+    Command(Actuation, Feedback),
+    /// The run is over (the caller stops the robot).
+    Done(Outcome, Feedback),
+}
+
+/// The metrics of a run (the contract's `FollowMetrics`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FollowMetrics {
+    pub max_position_error: Real,
+    pub rms_position_error: Real,
+    pub max_heading_error: Real,
+    pub mean_distance: Real,
+    pub max_wheel_torque: Real,
+    pub max_along_track: Real,
+    pub max_cross_track: Real,
+    /// Robot time from the first observation to the last (s).
+    pub duration: Real,
+    /// Commands sent.
+    pub steps: u32,
+    /// 99th percentile and largest loop-period error (s); 0 when not measured.
+    pub p99_period_error: Real,
+    pub max_period_error: Real,
+}
+
+/// Loop-period errors in 50 µs bins up to 100 ms (the last bin holds everything above).
+#[derive(Debug, Clone)]
+pub struct PeriodHistogram {
+    bins: Vec<u32>,
+    count: u64,
+    max: Real,
+}
+
+const BIN: Real = 50e-6;
+const BINS: usize = 2001;
+
+impl Default for PeriodHistogram {
+    fn default() -> Self {
+        Self {
+            bins: vec![0; BINS],
+            count: 0,
+            max: 0.0,
+        }
+    }
+}
+
+impl PeriodHistogram {
+    /// Records one |actual − nominal| period error (s).
+    pub fn record(&mut self, error: Real) {
+        let e = error.abs();
+        let i = ((e / BIN) as usize).min(BINS - 1);
+        self.bins[i] += 1;
+        self.count += 1;
+        self.max = self.max.max(e);
+    }
+
+    /// Merges another histogram into this one.
+    pub fn merge(&mut self, other: &PeriodHistogram) {
+        for (a, b) in self.bins.iter_mut().zip(&other.bins) {
+            *a += b;
+        }
+        self.count += other.count;
+        self.max = self.max.max(other.max);
+    }
+
+    /// The `q` quantile (upper edge of its bin), 0 when empty.
+    pub fn quantile(&self, q: Real) -> Real {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let rank = ((q * self.count as Real).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (i, n) in self.bins.iter().enumerate() {
+            seen += u64::from(*n);
+            if seen >= rank {
+                return ((i + 1) as Real * BIN).min(self.max);
+            }
+        }
+        self.max
+    }
+
+    pub fn max(&self) -> Real {
+        self.max
+    }
+
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+}
+
+/// The pilot's state across the cycles of one Follow.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    plan: FollowPlan,
+    t0: Real,
+    state: ControllerState,
+    lookahead: Real,
+    steps: u32,
+    last_t: Real,
+    // Metric accumulators over the window.
+    n: u64,
+    sum: Real,
+    sum_sq: Real,
+    metrics: FollowMetrics,
+    periods: PeriodHistogram,
+}
+
+impl Tracker {
+    /// A tracker whose trajectory starts at robot time `t0` (the first observation's).
+    pub fn new(plan: FollowPlan, t0: Real) -> Self {
+        let first = plan.reference(0.0);
+        let lookahead = match &plan.spec.law {
+            Law::Potential(p) => p.lookahead_time(&first),
+            _ => 0.0,
+        };
+        Self {
+            plan,
+            t0,
+            state: ControllerState::default(),
+            lookahead,
+            steps: 0,
+            last_t: t0,
+            n: 0,
+            sum: 0.0,
+            sum_sq: 0.0,
+            metrics: FollowMetrics::default(),
+            periods: PeriodHistogram::default(),
+        }
+    }
+
+    pub fn plan(&self) -> &FollowPlan {
+        &self.plan
+    }
+
+    /// Records a loop-period error (s) of the real-time clock.
+    pub fn record_period_error(&mut self, error: Real) {
+        self.periods.record(error);
+    }
+
+    /// The loop-period errors recorded so far.
+    pub fn periods(&self) -> &PeriodHistogram {
+        &self.periods
+    }
+
+    /// One cycle at control time `tau` (s since the start) with the latest observation.
+    /// O(1) plus one or two reference evaluations.
+    ///
+    /// Errors: only a law's refusal of a non-finite input (a broken observation).
+    pub fn cycle(&mut self, tau: Real, obs: &Observation) -> Result<Cycle, LawError> {
+        let plan = &self.plan;
+        let m = &obs.measurement;
+        let duration = plan.duration();
+        let tau_pose = m.t - self.t0;
+        let at_pose = plan.reference(tau_pose);
+        let error = TrackingError::of(&m.pose, &at_pose);
+        let progress = (tau / duration).clamp(0.0, 1.0);
+        self.last_t = self.last_t.max(m.t);
+        if tau_pose >= plan.metrics_from - 1e-9 && tau_pose <= duration + 1e-9 {
+            self.n += 1;
+            self.sum += error.position;
+            self.sum_sq += error.position * error.position;
+            let mm = &mut self.metrics;
+            mm.max_position_error = mm.max_position_error.max(error.position);
+            mm.max_heading_error = mm.max_heading_error.max(error.heading.abs());
+            mm.max_wheel_torque = mm.max_wheel_torque.max(obs.wheel_torque);
+            mm.max_along_track = mm.max_along_track.max(error.along_track.abs());
+            mm.max_cross_track = mm.max_cross_track.max(error.cross_track.abs());
+        }
+        let feedback = |command| Feedback {
+            t: m.t,
+            pose: m.pose,
+            reference: at_pose,
+            error,
+            command,
+            progress,
+        };
+        if error.position > plan.max_position_error {
+            return Ok(Cycle::Done(
+                Outcome::Aborted(format!(
+                    "tracking error {:.3} m exceeds max_position_error {} m at t = {:.2} s",
+                    error.position, plan.max_position_error, tau_pose
+                )),
+                feedback(Actuation::STOP),
+            ));
+        }
+        if tau >= duration - 1e-9 {
+            let end = plan.reference(duration);
+            let distance = (end.x - m.pose.x).hypot(end.y - m.pose.y);
+            if distance <= plan.goal_tolerance
+                && m.v.abs() <= SLOW_SPEED
+                && m.omega.abs() <= SLOW_TURN_RATE
+            {
+                return Ok(Cycle::Done(Outcome::Arrived, feedback(Actuation::STOP)));
+            }
+            if tau > duration + plan.settle_time + 1e-9 {
+                return Ok(Cycle::Done(
+                    Outcome::Aborted(format!(
+                        "not arrived: {distance:.3} m from the end point (goal_tolerance {} m) \
+                         at v = {:.3} m/s, omega = {:.3} rad/s, settle_time {} s after the end",
+                        plan.goal_tolerance, m.v, m.omega, plan.settle_time
+                    )),
+                    feedback(Actuation::STOP),
+                ));
+            }
+        }
+        let now = plan.reference(tau);
+        let ahead = if self.lookahead > 0.0 {
+            plan.reference(tau + self.lookahead)
+        } else {
+            now
+        };
+        let pose = if plan.latency_compensation {
+            predict(&m.pose, m.v, m.omega, tau - tau_pose)
+        } else {
+            m.pose
+        };
+        let robot = Measurement { t: tau, pose, ..*m };
+        let out = law::step(&plan.spec, &self.state, &robot, &now, &ahead, plan.period())?;
+        self.state = out.state;
+        self.lookahead = out.next_lookahead;
+        self.steps += 1;
+        if let Actuation::WheelTorques { left, right } = out.command
+            && tau_pose >= plan.metrics_from - 1e-9
+            && tau_pose <= duration + 1e-9
+        {
+            let mm = &mut self.metrics;
+            mm.max_wheel_torque = mm.max_wheel_torque.max(left.abs()).max(right.abs());
+        }
+        Ok(Cycle::Command(out.command, feedback(out.command)))
+    }
+
+    /// The run's metrics so far.
+    pub fn metrics(&self) -> FollowMetrics {
+        let mut m = self.metrics;
+        if self.n > 0 {
+            let n = self.n as Real;
+            m.rms_position_error = (self.sum_sq / n).sqrt();
+            m.mean_distance = self.sum / n;
+        }
+        m.duration = self.last_t - self.t0;
+        m.steps = self.steps;
+        m.p99_period_error = self.periods.quantile(0.99);
+        m.max_period_error = self.periods.max();
+        m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::de_luca::DeLucaParams;
+    use crate::law::Output;
+    use crate::potential::PotentialParams;
+    use rumbo_curve::Line;
+    use rumbo_math::Point2;
+    use rumbo_robot::{InputMode, Model, RobotParams, RobotSim, SimConfig};
+
+    fn plan(law: Law, duration: Real) -> FollowPlan {
+        FollowPlan {
+            spec: ControllerSpec {
+                law,
+                output: Some(Output::WheelSpeeds),
+                robot: RobotParams::amigobot(),
+            },
+            curve: Arc::new(Line {
+                start: Point2::new(0.0, 0.0),
+                heading: 0.0,
+                speed: 0.2,
+                duration,
+            }),
+            rate_hz: 10.0,
+            goal_tolerance: 0.05,
+            max_position_error: 0.5,
+            settle_time: 5.0,
+            metrics_from: 0.0,
+            latency_compensation: true,
+        }
+    }
+
+    /// Runs a tracker against the in-process simulator, exact observations, lock-step.
+    fn run(plan: FollowPlan, start: Pose2) -> (Outcome, FollowMetrics, u32) {
+        let dt = plan.period();
+        let mut sim = RobotSim::new(SimConfig {
+            params: RobotParams::amigobot(),
+            model: Model::Dynamic,
+            input_mode: InputMode::WheelSpeed,
+            initial_pose: start,
+            ..SimConfig::default()
+        })
+        .unwrap();
+        let mut tracker = Tracker::new(plan, 0.0);
+        for k in 0..10_000u32 {
+            let tau = Real::from(k) * dt;
+            let s = sim.state();
+            let obs = Observation {
+                measurement: Measurement {
+                    t: tau,
+                    pose: s.pose,
+                    v: s.v,
+                    omega: s.omega,
+                },
+                wheel_torque: 0.0,
+            };
+            match tracker.cycle(tau, &obs).unwrap() {
+                Cycle::Command(c, fb) => {
+                    assert!((0.0..=1.0).contains(&fb.progress));
+                    sim.advance(c, dt).unwrap();
+                }
+                Cycle::Done(outcome, fb) => {
+                    assert_eq!(fb.command, Actuation::STOP);
+                    return (outcome, tracker.metrics(), k);
+                }
+            }
+        }
+        panic!("never ended");
+    }
+
+    #[test]
+    fn a_short_line_is_tracked_to_arrival() {
+        for law in [
+            Law::Potential(PotentialParams::rumbo()),
+            Law::DeLuca(DeLucaParams::thesis()),
+        ] {
+            let (outcome, m, k) = run(plan(law, 5.0), Pose2::new(0.0, 0.0, 0.0));
+            assert_eq!(outcome, Outcome::Arrived, "{law:?} {m:?}");
+            assert!(k >= 50, "arrived only after the end: {k}");
+            assert!(m.max_position_error < 0.05, "{law:?} {m:?}");
+            assert_eq!(m.steps, k);
+            assert!(m.rms_position_error <= m.max_position_error);
+        }
+    }
+
+    #[test]
+    fn a_robot_far_off_aborts_with_the_tracking_error_prefix() {
+        let (outcome, _, k) = run(
+            plan(Law::Potential(PotentialParams::rumbo()), 5.0),
+            Pose2::new(0.0, 0.8, 0.0),
+        );
+        assert_eq!(k, 0);
+        match outcome {
+            Outcome::Aborted(reason) => assert!(reason.starts_with("tracking error"), "{reason}"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn open_loop_from_off_the_curve_does_not_arrive() {
+        let mut p = plan(Law::OpenLoop, 3.0);
+        p.settle_time = 1.0;
+        let (outcome, _, _) = run(p, Pose2::new(0.0, 0.3, 0.0));
+        match outcome {
+            Outcome::Aborted(reason) => assert!(reason.starts_with("not arrived"), "{reason}"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_reference_rests_at_the_end() {
+        let p = plan(Law::OpenLoop, 2.0);
+        let after = p.reference(3.0);
+        approx::assert_relative_eq!(after.x, 0.4, epsilon = 1e-12);
+        assert_eq!((after.v, after.dx, after.ddx), (0.0, 0.0, 0.0));
+        approx::assert_relative_eq!(p.reference(1.0).v, 0.2, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn prediction_follows_the_arc() {
+        let p = Pose2::new(1.0, 0.0, std::f64::consts::FRAC_PI_2);
+        // A quarter of a circle of radius 1 about the origin at 1 rad/s.
+        let q = predict(&p, 1.0, 1.0, std::f64::consts::FRAC_PI_2 * 0.3);
+        let angle = std::f64::consts::FRAC_PI_2 * 0.3;
+        approx::assert_relative_eq!(q.x, angle.cos(), epsilon = 1e-12);
+        approx::assert_relative_eq!(q.y, angle.sin(), epsilon = 1e-12);
+        approx::assert_relative_eq!(
+            q.theta,
+            std::f64::consts::FRAC_PI_2 + angle,
+            epsilon = 1e-12
+        );
+        let straight = predict(&p, 0.5, 0.0, 0.2);
+        approx::assert_relative_eq!(straight.y, 0.1, epsilon = 1e-12);
+        assert_eq!(predict(&p, 1.0, 1.0, -0.1), p);
+        assert_eq!(predict(&p, 1.0, 1.0, 1.0), p);
+    }
+
+    #[test]
+    fn period_quantiles() {
+        let mut h = PeriodHistogram::default();
+        for i in 0..100 {
+            h.record(if i == 99 { 0.010 } else { 0.0001 });
+        }
+        assert!(h.quantile(0.99) <= 0.0002, "{}", h.quantile(0.99));
+        approx::assert_relative_eq!(h.max(), 0.010);
+        assert_eq!(h.count(), 100);
+    }
+}

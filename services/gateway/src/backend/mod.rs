@@ -1,0 +1,70 @@
+//! Robot backends behind one trait.
+//!
+//! A [`Backend`] opens [`Link`]s; the gateway's robot supervisor ([`crate::robot`]) calls
+//! [`Backend::connect`] again, with backoff, whenever a link ends. A link is a pair of
+//! channels driven by a task of the backend: commands in (each answered through its own
+//! reply channel), states out. When the link drops, the task sends [`LinkEvent::Down`]
+//! and drops both channels, so every pending reply fails at once. Nothing here names
+//! tonic or prost types.
+
+pub mod arcos;
+pub mod simulator;
+
+use futures::future::BoxFuture;
+use tokio::sync::{mpsc, oneshot};
+
+use crate::state::{BackendKind, ClockMode, Command, CommandMode, RobotState};
+
+/// Why a backend operation failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BackendError {
+    /// No link, or it dropped: the message says why.
+    #[error("{0}")]
+    Unavailable(String),
+    /// The robot refused the command (e.g. an argument it cannot represent).
+    #[error("{0}")]
+    Rejected(String),
+}
+
+/// The reply to one command: the state to answer the pilot with.
+///
+/// Lock-step: the state at the end of the command's hold. Real time: the latest state
+/// after the command was handed to the robot.
+pub type CommandReply = Result<RobotState, BackendError>;
+
+/// One command for the link task.
+#[derive(Debug)]
+pub struct LinkRequest {
+    pub command: Command,
+    /// `None`: fire and forget (stops from the watchdog).
+    pub reply: Option<oneshot::Sender<CommandReply>>,
+}
+
+/// What a link reports.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LinkEvent {
+    /// A new state (merged per the configured pose source) and whether the robot has
+    /// collided.
+    State { state: RobotState, collided: bool },
+    /// The link has ended; the reason is for people.
+    Down(String),
+}
+
+/// What a connected link offers.
+#[derive(Debug)]
+pub struct Link {
+    pub clock: ClockMode,
+    /// The command modes this robot accepts.
+    pub capabilities: Vec<CommandMode>,
+    pub commands: mpsc::Sender<LinkRequest>,
+    pub events: mpsc::Receiver<LinkEvent>,
+    /// A line for the log (who is at the other end).
+    pub peer: String,
+}
+
+/// A source of links to one robot.
+pub trait Backend: Send + Sync + 'static {
+    fn kind(&self) -> BackendKind;
+    /// Opens one link. Must finish (or fail) within a bounded time.
+    fn connect(&self) -> BoxFuture<'_, Result<Link, BackendError>>;
+}

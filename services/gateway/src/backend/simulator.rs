@@ -1,0 +1,461 @@
+//! The simulator backend: one `SimulatorService.Connect` stream per robot.
+//!
+//! The simulator's observations are merged into one [`RobotState`] per the configured pose
+//! source: the pose (and `t`) from MOCAP, ODOMETRY or TRUTH frames, the twist, wheel
+//! speeds and torques from the latest ODOMETRY (MOCAP frames carry only the pose). A state
+//! is published for every frame of the pose source.
+//!
+//! Lock-step: each command's answer is the simulator's observations of its hold, ending
+//! with ODOMETRY (or TRUTH with `include_truth`); the reply is the merged state after that
+//! last observation. Real time: the reply is the latest merged state once the actuation
+//! has been handed to the stream; a stream silent for [`SILENCE`] is taken as lost.
+
+use std::collections::VecDeque;
+use std::time::Duration;
+
+use futures::FutureExt;
+use futures::future::BoxFuture;
+use rumbo_math::Pose2;
+use rumbo_proto::common::v1 as common;
+use rumbo_proto::simulator::v1 as sim;
+use rumbo_robot::{Actuation, RobotParams};
+use sim::simulator_service_client::SimulatorServiceClient;
+use tokio::sync::{mpsc, oneshot};
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::transport::Channel;
+
+use super::{Backend, BackendError, CommandReply, Link, LinkEvent, LinkRequest};
+use crate::state::{BackendKind, ClockMode, Command, CommandMode, PoseSource, RobotState, Wheels};
+
+/// Deadline of each unary call and of opening the stream.
+pub const CALL_TIMEOUT: Duration = Duration::from_secs(2);
+/// A real-time stream with no observation for this long is lost.
+pub const SILENCE: Duration = Duration::from_secs(2);
+
+/// How to spawn the robot on each (re)connect.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpawnSpec {
+    pub clock: ClockMode,
+    pub kinematic: bool,
+    pub torque_input: bool,
+    pub initial_pose: Pose2,
+    pub seed: u64,
+}
+
+/// A simulator robot.
+#[derive(Debug, Clone)]
+pub struct SimulatorBackend {
+    pub address: String,
+    pub robot_id: String,
+    pub include_truth: bool,
+    pub pose_source: PoseSource,
+    pub spawn: Option<SpawnSpec>,
+    pub params: RobotParams,
+}
+
+impl Backend for SimulatorBackend {
+    fn kind(&self) -> BackendKind {
+        BackendKind::Simulator
+    }
+
+    fn connect(&self) -> BoxFuture<'_, Result<Link, BackendError>> {
+        self.open().boxed()
+    }
+}
+
+fn unavailable(what: &str, status: &tonic::Status) -> BackendError {
+    BackendError::Unavailable(format!(
+        "simulator {what}: {} ({:?})",
+        status.message(),
+        status.code()
+    ))
+}
+
+impl SimulatorBackend {
+    async fn open(&self) -> Result<Link, BackendError> {
+        let endpoint = rumbo_kit::client::endpoint(&self.address)
+            .map_err(|e| BackendError::Unavailable(e.to_string()))?
+            .connect_timeout(CALL_TIMEOUT)
+            .tcp_nodelay(true)
+            .http2_keep_alive_interval(Duration::from_secs(1))
+            .keep_alive_timeout(Duration::from_secs(1))
+            .keep_alive_while_idle(true);
+        let channel = tokio::time::timeout(CALL_TIMEOUT, endpoint.connect())
+            .await
+            .map_err(|_| {
+                BackendError::Unavailable(format!("connecting to {} timed out", self.address))
+            })?
+            .map_err(|e| {
+                BackendError::Unavailable(format!(
+                    "cannot reach the simulator at {}: {e}",
+                    self.address
+                ))
+            })?;
+        let mut client = SimulatorServiceClient::new(channel);
+        if let Some(spawn) = &self.spawn {
+            self.spawn(&mut client, spawn).await?;
+        }
+        let mut request = tonic::Request::new(sim::ListRobotsRequest {});
+        request.set_timeout(CALL_TIMEOUT);
+        let robots = client
+            .list_robots(request)
+            .await
+            .map_err(|s| unavailable("ListRobots", &s))?
+            .into_inner()
+            .robots;
+        let info = robots
+            .into_iter()
+            .find(|r| r.robot_id == self.robot_id)
+            .ok_or_else(|| {
+                BackendError::Unavailable(format!(
+                    "the simulator at {} has no robot {:?}",
+                    self.address, self.robot_id
+                ))
+            })?;
+        let clock = match sim::Clock::try_from(info.clock) {
+            Ok(sim::Clock::Realtime) => ClockMode::Realtime,
+            _ => ClockMode::Lockstep,
+        };
+        let capabilities = match sim::InputMode::try_from(info.input_mode) {
+            Ok(sim::InputMode::Torque) => vec![
+                CommandMode::WheelTorques,
+                CommandMode::WheelSpeeds,
+                CommandMode::Twist,
+            ],
+            _ => vec![CommandMode::WheelSpeeds, CommandMode::Twist],
+        };
+
+        let (out_tx, out_rx) = mpsc::channel::<sim::ConnectRequest>(64);
+        out_tx
+            .try_send(sim::ConnectRequest {
+                robot_id: self.robot_id.clone(),
+                command: None,
+                include_truth: self.include_truth,
+            })
+            .expect("fresh channel");
+        // The stream lives as long as the link; only opening it is bounded.
+        let inbound =
+            tokio::time::timeout(CALL_TIMEOUT, client.connect(ReceiverStream::new(out_rx)))
+                .await
+                .map_err(|_| {
+                    BackendError::Unavailable(
+                        "opening the simulator's Connect stream timed out".into(),
+                    )
+                })?
+                .map_err(|s| unavailable("Connect", &s))?
+                .into_inner();
+
+        let (cmd_tx, cmd_rx) = mpsc::channel::<LinkRequest>(64);
+        let (ev_tx, ev_rx) = mpsc::channel::<LinkEvent>(1024);
+        let session = Session {
+            robot_id: self.robot_id.clone(),
+            clock,
+            end_source: if self.include_truth {
+                PoseSource::Truth
+            } else {
+                PoseSource::Odometry
+            },
+            merger: Merger::new(self.pose_source),
+            out: out_tx,
+            events: ev_tx,
+            pending: VecDeque::new(),
+            collided: info.collided,
+        };
+        tokio::spawn(session.run(inbound, cmd_rx));
+        Ok(Link {
+            clock,
+            capabilities,
+            commands: cmd_tx,
+            events: ev_rx,
+            peer: format!(
+                "simulator {} robot {:?} ({clock:?})",
+                self.address, self.robot_id
+            ),
+        })
+    }
+
+    async fn spawn(
+        &self,
+        client: &mut SimulatorServiceClient<Channel>,
+        spawn: &SpawnSpec,
+    ) -> Result<(), BackendError> {
+        let p = &self.params;
+        let mut request = tonic::Request::new(sim::SpawnRobotRequest {
+            robot_id: self.robot_id.clone(),
+            params: Some(common::RobotParams {
+                mass: p.mass,
+                inertia: p.inertia,
+                com_offset: p.com_offset,
+                wheel_radius: p.wheel_radius,
+                half_track: p.half_track,
+                max_wheel_speed: p.max_wheel_speed,
+                max_wheel_torque: p.max_wheel_torque,
+            }),
+            initial_pose: Some(common::Pose2 {
+                x: spawn.initial_pose.x,
+                y: spawn.initial_pose.y,
+                theta: spawn.initial_pose.theta,
+            }),
+            model: if spawn.kinematic {
+                sim::Model::Kinematic
+            } else {
+                sim::Model::Dynamic
+            } as i32,
+            input_mode: if spawn.torque_input {
+                sim::InputMode::Torque
+            } else {
+                sim::InputMode::WheelSpeed
+            } as i32,
+            clock: match spawn.clock {
+                ClockMode::Realtime => sim::Clock::Realtime,
+                ClockMode::Lockstep => sim::Clock::Lockstep,
+            } as i32,
+            seed: spawn.seed,
+            ..Default::default()
+        });
+        request.set_timeout(CALL_TIMEOUT);
+        match client.spawn_robot(request).await {
+            Ok(_) => {
+                tracing::info!(robot = %self.robot_id, address = %self.address, "spawned the robot in the simulator");
+                Ok(())
+            }
+            Err(s) if s.code() == tonic::Code::AlreadyExists => Ok(()),
+            Err(s) if s.code() == tonic::Code::InvalidArgument => {
+                Err(BackendError::Unavailable(format!(
+                    "the simulator refused the spawn parameters: {}",
+                    s.message()
+                )))
+            }
+            Err(s) => Err(unavailable("SpawnRobot", &s)),
+        }
+    }
+}
+
+/// Merges observations into states per the pose source.
+#[derive(Debug, Clone)]
+pub struct Merger {
+    source: PoseSource,
+    pose: Option<RobotState>,
+    odometry: Option<RobotState>,
+}
+
+impl Merger {
+    pub fn new(source: PoseSource) -> Self {
+        Self {
+            source,
+            pose: None,
+            odometry: None,
+        }
+    }
+
+    /// Takes one observation; returns the state to publish when it is of the pose source.
+    pub fn observe(&mut self, obs: RobotState) -> Option<RobotState> {
+        if obs.source == PoseSource::Odometry {
+            self.odometry = Some(obs);
+        }
+        if obs.source == self.source {
+            self.pose = Some(obs);
+            return self.current();
+        }
+        None
+    }
+
+    /// The pose (and its time) of the latest pose-source frame with the twist, wheel speeds
+    /// and torques of the latest odometry.
+    pub fn current(&self) -> Option<RobotState> {
+        let pose = self.pose.or(self.odometry)?;
+        let measured = self.odometry.unwrap_or(pose);
+        Some(RobotState {
+            t: pose.t,
+            pose: pose.pose,
+            v: measured.v,
+            omega: measured.omega,
+            wheel_speeds: measured.wheel_speeds,
+            wheel_torques: measured.wheel_torques,
+            source: pose.source,
+        })
+    }
+}
+
+fn observation(o: common::RobotState) -> RobotState {
+    let common::RobotState {
+        robot_id: _,
+        t,
+        pose,
+        v,
+        omega,
+        wheel_speeds,
+        wheel_torques,
+        source,
+    } = o;
+    let pose = pose
+        .map(|p| Pose2::new(p.x, p.y, p.theta))
+        .unwrap_or_default();
+    let wheels = |w: Option<common::WheelPair>| {
+        w.map(|w| Wheels {
+            left: w.left,
+            right: w.right,
+        })
+    };
+    RobotState {
+        t,
+        pose,
+        v,
+        omega,
+        wheel_speeds: wheels(wheel_speeds),
+        wheel_torques: wheels(wheel_torques),
+        source: match common::PoseSource::try_from(source) {
+            Ok(common::PoseSource::Mocap) => PoseSource::Mocap,
+            Ok(common::PoseSource::Odometry) => PoseSource::Odometry,
+            Ok(common::PoseSource::Truth) => PoseSource::Truth,
+            _ => PoseSource::Unknown,
+        },
+    }
+}
+
+/// The contract shape of a command.
+pub fn motion_command(command: &Command) -> common::MotionCommand {
+    use common::motion_command::Command as C;
+    let inner = match command.actuation {
+        Actuation::WheelTorques { left, right } => {
+            C::WheelTorques(common::WheelPair { left, right })
+        }
+        Actuation::WheelSpeeds { left, right } => C::WheelSpeeds(common::WheelPair { left, right }),
+        Actuation::Twist { v, omega } => C::Twist(common::Twist { v, omega }),
+    };
+    common::MotionCommand {
+        command: Some(inner),
+        hold: command.hold,
+    }
+}
+
+struct Session {
+    robot_id: String,
+    clock: ClockMode,
+    end_source: PoseSource,
+    merger: Merger,
+    out: mpsc::Sender<sim::ConnectRequest>,
+    events: mpsc::Sender<LinkEvent>,
+    /// Lock-step commands awaiting the end of their answers, in order.
+    pending: VecDeque<Option<oneshot::Sender<CommandReply>>>,
+    collided: bool,
+}
+
+impl Session {
+    async fn run(
+        mut self,
+        mut inbound: tonic::Streaming<sim::ConnectResponse>,
+        mut commands: mpsc::Receiver<LinkRequest>,
+    ) {
+        let reason = loop {
+            let silence = async {
+                match self.clock {
+                    ClockMode::Realtime => tokio::time::sleep(SILENCE).await,
+                    ClockMode::Lockstep => futures::future::pending().await,
+                }
+            };
+            tokio::select! {
+                request = commands.recv() => match request {
+                    None => break "the gateway closed the link".to_owned(),
+                    Some(request) => if let Err(reason) = self.send(request).await { break reason },
+                },
+                message = inbound.message() => match message {
+                    Ok(Some(message)) => self.receive(message).await,
+                    Ok(None) => break "the simulator ended the Connect stream".to_owned(),
+                    Err(status) => break format!("the simulator's Connect stream failed: {} ({:?})", status.message(), status.code()),
+                },
+                () = silence => break format!("no observation from the simulator for {SILENCE:?}"),
+            }
+        };
+        tracing::warn!(robot = %self.robot_id, %reason, "simulator link down");
+        for reply in self.pending.drain(..).flatten() {
+            let _ = reply.send(Err(BackendError::Unavailable(reason.clone())));
+        }
+        let _ = self.events.send(LinkEvent::Down(reason)).await;
+    }
+
+    async fn send(&mut self, request: LinkRequest) -> Result<(), String> {
+        let message = sim::ConnectRequest {
+            robot_id: String::new(),
+            command: Some(motion_command(&request.command)),
+            include_truth: false,
+        };
+        match tokio::time::timeout(CALL_TIMEOUT, self.out.send(message)).await {
+            Ok(Ok(())) => {}
+            Ok(Err(_)) => return Err("the simulator's Connect stream closed".into()),
+            Err(_) => return Err("the simulator does not take commands (send timed out)".into()),
+        }
+        match self.clock {
+            ClockMode::Lockstep => self.pending.push_back(request.reply),
+            ClockMode::Realtime => {
+                if let Some(reply) = request.reply {
+                    let state = self.merger.current().unwrap_or_default();
+                    let _ = reply.send(Ok(state));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    async fn receive(&mut self, message: sim::ConnectResponse) {
+        let sim::ConnectResponse {
+            observation: obs,
+            collided,
+        } = message;
+        self.collided = collided;
+        let Some(obs) = obs else { return };
+        let obs = observation(obs);
+        if let Some(state) = self.merger.observe(obs) {
+            let _ = self.events.send(LinkEvent::State { state, collided }).await;
+        }
+        if self.clock == ClockMode::Lockstep
+            && obs.source == self.end_source
+            && let Some(reply) = self.pending.pop_front()
+            && let Some(reply) = reply
+        {
+            let state = self.merger.current().unwrap_or(obs);
+            let _ = reply.send(Ok(state));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs(source: PoseSource, t: f64, x: f64, v: f64) -> RobotState {
+        RobotState {
+            t,
+            pose: Pose2::new(x, 0.0, 0.0),
+            v,
+            source,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn mocap_pose_with_odometry_twist() {
+        let mut m = Merger::new(PoseSource::Mocap);
+        let first = m.observe(obs(PoseSource::Mocap, 0.1, 1.0, 0.0)).unwrap();
+        assert_eq!((first.t, first.pose.x, first.v), (0.1, 1.0, 0.0));
+        assert_eq!(
+            m.observe(obs(PoseSource::Odometry, 0.2, 5.0, 0.3)),
+            None,
+            "odometry does not publish"
+        );
+        let next = m.observe(obs(PoseSource::Mocap, 0.25, 1.1, 0.0)).unwrap();
+        assert_eq!(
+            (next.t, next.pose.x, next.v, next.source),
+            (0.25, 1.1, 0.3, PoseSource::Mocap)
+        );
+        assert_eq!(m.observe(obs(PoseSource::Truth, 0.3, 9.0, 9.0)), None);
+    }
+
+    #[test]
+    fn odometry_source() {
+        let mut m = Merger::new(PoseSource::Odometry);
+        assert_eq!(m.observe(obs(PoseSource::Mocap, 0.1, 1.0, 0.0)), None);
+        let s = m.observe(obs(PoseSource::Odometry, 0.2, 5.0, 0.3)).unwrap();
+        assert_eq!((s.pose.x, s.v, s.source), (5.0, 0.3, PoseSource::Odometry));
+    }
+}

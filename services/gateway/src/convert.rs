@@ -1,0 +1,231 @@
+//! Conversions between the contract (`rumbo.gateway.v1`, `rumbo.common.v1`) and the
+//! domain, with the field-naming checks of the service edge.
+
+use std::time::Duration;
+
+use rumbo_proto::common::v1 as common;
+use rumbo_proto::gateway::v1 as pb;
+use rumbo_robot::{Actuation, RobotParams};
+
+use crate::error::GatewayError;
+use crate::lease::Lease;
+use crate::robot::RobotInfo;
+use crate::state::{
+    BackendKind, ClockMode, Command, CommandMode, Health, Link, PoseSource, RobotState, Update,
+    Wheels,
+};
+
+/// Default lease time to live (s).
+pub const DEFAULT_TTL: f64 = 5.0;
+
+/// A required robot id.
+pub fn robot_id(id: &str, field: &str) -> Result<(), GatewayError> {
+    if id.is_empty() {
+        return Err(GatewayError::invalid(field, "is required"));
+    }
+    Ok(())
+}
+
+/// AcquireLease's holder and ttl.
+pub fn lease_request(holder: &str, ttl: f64) -> Result<Duration, GatewayError> {
+    let chars = holder.chars().count();
+    if !(1..=128).contains(&chars) {
+        return Err(GatewayError::invalid(
+            "holder",
+            format!("{holder:?}: must be 1-128 characters"),
+        ));
+    }
+    if holder.chars().any(char::is_control) {
+        return Err(GatewayError::invalid(
+            "holder",
+            format!("{holder:?}: no control characters"),
+        ));
+    }
+    let ttl = if ttl == 0.0 { DEFAULT_TTL } else { ttl };
+    if !(ttl.is_finite() && ttl > 0.0 && ttl <= 3600.0) {
+        return Err(GatewayError::invalid(
+            "ttl",
+            format!("{ttl}: must be > 0 and <= 3600 s"),
+        ));
+    }
+    Ok(Duration::from_secs_f64(ttl))
+}
+
+/// A motion command; `field` names it (e.g. `command`).
+pub fn command(c: Option<&common::MotionCommand>, field: &str) -> Result<Command, GatewayError> {
+    use common::motion_command::Command as C;
+    let Some(common::MotionCommand { command, hold }) = c else {
+        return Err(GatewayError::invalid(field, "is required"));
+    };
+    let actuation = match command {
+        None => {
+            return Err(GatewayError::invalid(
+                field,
+                "one of wheel_torques, wheel_speeds, twist is required",
+            ));
+        }
+        Some(C::WheelTorques(common::WheelPair { left, right })) => Actuation::WheelTorques {
+            left: *left,
+            right: *right,
+        },
+        Some(C::WheelSpeeds(common::WheelPair { left, right })) => Actuation::WheelSpeeds {
+            left: *left,
+            right: *right,
+        },
+        Some(C::Twist(common::Twist { v, omega })) => Actuation::Twist {
+            v: *v,
+            omega: *omega,
+        },
+    };
+    if let Err((name, value)) = actuation.validate() {
+        return Err(GatewayError::invalid(
+            format!("{field}.{name}"),
+            format!("{value} is not finite"),
+        ));
+    }
+    if !(hold.is_finite() && *hold > 0.0 && *hold <= 10.0) {
+        return Err(GatewayError::invalid(
+            format!("{field}.hold"),
+            format!("{hold}: must be > 0 and <= 10 s"),
+        ));
+    }
+    Ok(Command {
+        actuation,
+        hold: *hold,
+    })
+}
+
+fn wheels(w: Option<Wheels>) -> Option<common::WheelPair> {
+    w.map(|Wheels { left, right }| common::WheelPair { left, right })
+}
+
+pub fn state(robot_id: &str, s: &RobotState) -> common::RobotState {
+    let RobotState {
+        t,
+        pose,
+        v,
+        omega,
+        wheel_speeds,
+        wheel_torques,
+        source,
+    } = *s;
+    common::RobotState {
+        robot_id: robot_id.to_owned(),
+        t,
+        pose: Some(common::Pose2 {
+            x: pose.x,
+            y: pose.y,
+            theta: pose.theta,
+        }),
+        v,
+        omega,
+        wheel_speeds: wheels(wheel_speeds),
+        wheel_torques: wheels(wheel_torques),
+        source: match source {
+            PoseSource::Unknown => common::PoseSource::Unspecified,
+            PoseSource::Mocap => common::PoseSource::Mocap,
+            PoseSource::Odometry => common::PoseSource::Odometry,
+            PoseSource::Truth => common::PoseSource::Truth,
+        } as i32,
+    }
+}
+
+fn link(l: Link) -> pb::LinkStatus {
+    match l {
+        Link::Connecting => pb::LinkStatus::Connecting,
+        Link::Connected => pb::LinkStatus::Connected,
+        Link::Unavailable => pb::LinkStatus::Unavailable,
+    }
+}
+
+pub fn health(h: &Health) -> pb::RobotHealth {
+    let Health {
+        link: l,
+        watchdog_stopped,
+        collided,
+        lease_holder,
+        message,
+    } = h;
+    pb::RobotHealth {
+        link: link(*l) as i32,
+        watchdog_stopped: *watchdog_stopped,
+        collided: *collided,
+        lease_holder: lease_holder.clone(),
+        message: message.clone(),
+    }
+}
+
+pub fn stream_update(robot_id: &str, u: &Update) -> pb::StreamStateResponse {
+    pb::StreamStateResponse {
+        state: u.state.as_ref().map(|s| state(robot_id, s)),
+        health: Some(health(&u.health)),
+    }
+}
+
+pub fn control_update(robot_id: &str, u: &Update) -> pb::ControlResponse {
+    pb::ControlResponse {
+        state: u.state.as_ref().map(|s| state(robot_id, s)),
+        health: Some(health(&u.health)),
+    }
+}
+
+fn params(p: &RobotParams) -> common::RobotParams {
+    common::RobotParams {
+        mass: p.mass,
+        inertia: p.inertia,
+        com_offset: p.com_offset,
+        wheel_radius: p.wheel_radius,
+        half_track: p.half_track,
+        max_wheel_speed: p.max_wheel_speed,
+        max_wheel_torque: p.max_wheel_torque,
+    }
+}
+
+pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
+    let RobotInfo {
+        id,
+        backend,
+        capabilities,
+        params: p,
+        link: l,
+        clock,
+        lease_holder,
+        watchdog,
+    } = i;
+    pb::RobotInfo {
+        robot_id: id.clone(),
+        backend: match backend {
+            BackendKind::Simulator => pb::Backend::Simulator,
+            BackendKind::Arcos => pb::Backend::Arcos,
+        } as i32,
+        capabilities: capabilities
+            .iter()
+            .map(|c| {
+                let mode = match c {
+                    CommandMode::WheelTorques => common::CommandMode::WheelTorques,
+                    CommandMode::WheelSpeeds => common::CommandMode::WheelSpeeds,
+                    CommandMode::Twist => common::CommandMode::Twist,
+                };
+                mode as i32
+            })
+            .collect(),
+        params: Some(params(p)),
+        link: link(*l) as i32,
+        clock: match clock {
+            None => pb::ClockMode::Unspecified,
+            Some(ClockMode::Realtime) => pb::ClockMode::Realtime,
+            Some(ClockMode::Lockstep) => pb::ClockMode::Lockstep,
+        } as i32,
+        lease_holder: lease_holder.clone(),
+        watchdog: watchdog.as_secs_f64(),
+    }
+}
+
+pub fn lease(robot_id: &str, l: &Lease) -> pb::Lease {
+    pb::Lease {
+        robot_id: robot_id.to_owned(),
+        holder: l.holder.clone(),
+        token: l.token.clone(),
+        ttl: l.ttl.as_secs_f64(),
+    }
+}

@@ -1,0 +1,61 @@
+//! The gateway's one error type and its one mapping to gRPC status codes.
+
+use tonic::Status;
+
+use crate::auth::AuthError;
+use crate::lease::LeaseError;
+
+/// Everything that can go wrong in the gateway.
+#[derive(Debug, thiserror::Error)]
+pub enum GatewayError {
+    /// Malformed input: `field` names the request field, `message` the value's fault.
+    #[error("{field}: {message}")]
+    InvalidArgument { field: String, message: String },
+    #[error("robot {0:?} not found")]
+    RobotNotFound(String),
+    /// The lease rules refused the call.
+    #[error("robot {robot:?}: {source}")]
+    Lease { robot: String, source: LeaseError },
+    /// The robot cannot take this command now (e.g. a mode it does not accept).
+    #[error("robot {robot:?}: {message}")]
+    Precondition { robot: String, message: String },
+    /// The link to the robot is down, or the robot did not answer in time.
+    #[error("robot {robot:?} is unavailable: {message}")]
+    Unavailable { robot: String, message: String },
+    #[error("{0}")]
+    Auth(#[from] AuthError),
+}
+
+impl GatewayError {
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::InvalidArgument {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+    pub fn unavailable(robot: &str, message: impl Into<String>) -> Self {
+        Self::Unavailable {
+            robot: robot.to_owned(),
+            message: message.into(),
+        }
+    }
+}
+
+impl From<GatewayError> for Status {
+    fn from(err: GatewayError) -> Status {
+        match &err {
+            GatewayError::InvalidArgument { .. } => Status::invalid_argument(err.to_string()),
+            GatewayError::RobotNotFound(_) => Status::not_found(err.to_string()),
+            GatewayError::Lease { .. } | GatewayError::Precondition { .. } => {
+                Status::failed_precondition(err.to_string())
+            }
+            GatewayError::Unavailable { .. } => Status::unavailable(err.to_string()),
+            GatewayError::Auth(AuthError::Missing | AuthError::Invalid(_)) => {
+                Status::unauthenticated(err.to_string())
+            }
+            GatewayError::Auth(AuthError::Forbidden { .. }) => {
+                Status::permission_denied(err.to_string())
+            }
+        }
+    }
+}

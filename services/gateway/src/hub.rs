@@ -1,0 +1,102 @@
+//! The robots of one gateway, built from the configuration.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Duration;
+
+use rumbo_kit::Shutdown;
+use rumbo_math::Pose2;
+
+use crate::arcos::ArcosUnits;
+use crate::backend::Backend;
+use crate::backend::arcos::ArcosBackend;
+use crate::backend::simulator::{SimulatorBackend, SpawnSpec};
+use crate::error::GatewayError;
+use crate::robot::{Robot, RobotSpec};
+use crate::settings::{
+    BackendSetting, ClockSetting, InputModeSetting, ModelSetting, PoseSourceSetting, RobotSettings,
+};
+use crate::state::{BackendKind, ClockMode, PoseSource};
+
+/// The robots, by id.
+#[derive(Debug, Default)]
+pub struct Gateway {
+    robots: BTreeMap<String, Arc<Robot>>,
+}
+
+impl Gateway {
+    /// Builds and starts every configured robot (settings already validated).
+    pub fn start(robots: &[RobotSettings], shutdown: &Shutdown) -> Self {
+        let mut map = BTreeMap::new();
+        for settings in robots {
+            let (spec, backend) = build(settings);
+            let robot = Robot::new(spec);
+            robot.start(backend, shutdown.clone());
+            map.insert(settings.id.clone(), robot);
+        }
+        Self { robots: map }
+    }
+
+    pub fn get(&self, id: &str) -> Result<Arc<Robot>, GatewayError> {
+        self.robots
+            .get(id)
+            .cloned()
+            .ok_or_else(|| GatewayError::RobotNotFound(id.to_owned()))
+    }
+
+    /// Every robot, ordered by id.
+    pub fn robots(&self) -> impl Iterator<Item = &Arc<Robot>> {
+        self.robots.values()
+    }
+}
+
+fn build(r: &RobotSettings) -> (RobotSpec, Arc<dyn Backend>) {
+    let params = r.params.params();
+    let spec = RobotSpec {
+        id: r.id.clone(),
+        backend: match r.backend {
+            BackendSetting::Simulator => BackendKind::Simulator,
+            BackendSetting::Arcos => BackendKind::Arcos,
+        },
+        params,
+        watchdog: Duration::from_secs_f64(r.watchdog),
+        stop_hold: r.stop_hold,
+    };
+    let backend: Arc<dyn Backend> = match r.backend {
+        BackendSetting::Simulator => {
+            let sim = r.simulator.as_ref().expect("validated");
+            let pose_source = match sim.pose_source {
+                PoseSourceSetting::Mocap => PoseSource::Mocap,
+                PoseSourceSetting::Odometry => PoseSource::Odometry,
+                PoseSourceSetting::Truth => PoseSource::Truth,
+            };
+            Arc::new(SimulatorBackend {
+                address: sim.address.clone(),
+                robot_id: sim.robot_id.clone().unwrap_or_else(|| r.id.clone()),
+                include_truth: sim.include_truth || pose_source == PoseSource::Truth,
+                pose_source,
+                spawn: sim.spawn.as_ref().map(|s| SpawnSpec {
+                    clock: match s.clock {
+                        ClockSetting::Lockstep => ClockMode::Lockstep,
+                        ClockSetting::Realtime => ClockMode::Realtime,
+                    },
+                    kinematic: s.model == ModelSetting::Kinematic,
+                    torque_input: s.input_mode == InputModeSetting::Torque,
+                    initial_pose: Pose2::new(s.x, s.y, s.theta),
+                    seed: s.seed,
+                }),
+                params,
+            })
+        }
+        BackendSetting::Arcos => {
+            let arcos = r.arcos.as_ref().expect("validated");
+            let units = ArcosUnits::preset(&arcos.units).expect("validated");
+            Arc::new(ArcosBackend::new(
+                arcos.address.clone(),
+                units,
+                params.wheel_radius,
+            ))
+        }
+    };
+    (spec, backend)
+}

@@ -1,0 +1,572 @@
+//! The gateway's own settings (the `[gateway]` table).
+//!
+//! ```toml
+//! [gateway]
+//! # "tokens" (the default when tokens are configured) or "off". With no tokens and no
+//! # `auth` setting the gateway runs with auth off and logs a warning (for `rumbo up` and
+//! # local tests); `auth = "tokens"` with no tokens is a configuration error.
+//! auth = "tokens"
+//!
+//! [[gateway.tokens]]
+//! name = "alice"
+//! role = "pilot"              # or "observer"
+//! token = "s3cret"            # or token_env = "VAR", or token_file = "/path"
+//!
+//! [[gateway.robots]]
+//! id = "amigo-1"
+//! backend = "simulator"       # or "arcos"
+//! watchdog = 0.3              # s, in (0, 10]
+//! stop_hold = 0.5             # s: hold of the zero-speed command that stops the robot
+//! params = { mass = 3.6 }     # RobotParams overrides of the AmigoBot defaults
+//! [gateway.robots.simulator]
+//! address = "127.0.0.1:50055"
+//! robot_id = "amigo-1"        # default: the gateway's id
+//! include_truth = false
+//! pose_source = "mocap"       # mocap | odometry | truth (truth implies include_truth)
+//! [gateway.robots.simulator.spawn]   # optional: SpawnRobot (ALREADY_EXISTS tolerated)
+//! clock = "lockstep"          # or "realtime"
+//! model = "dynamic"           # or "kinematic"
+//! input_mode = "wheel_speed"  # or "torque"
+//! x = 0.0
+//! y = 0.0
+//! theta = 0.0
+//! seed = 0
+//!
+//! [[gateway.robots]]
+//! id = "amigo-2"
+//! backend = "arcos"
+//! [gateway.robots.arcos]
+//! address = "127.0.0.1:8101"
+//! units = "amigo-sh"          # or "amigo"
+//! ```
+
+use rumbo_kit::config::{ConfigError, ServiceConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::auth::{Principal, Role};
+
+/// `[gateway]` settings.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GatewaySettings {
+    /// Auth mode; unset: tokens when tokens are configured, off (with a warning) otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub auth: Option<AuthMode>,
+    /// Bearer tokens.
+    pub tokens: Vec<TokenSettings>,
+    /// The robots served.
+    pub robots: Vec<RobotSettings>,
+}
+
+/// `gateway.auth`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AuthMode {
+    Tokens,
+    Off,
+}
+
+/// `[[gateway.tokens]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TokenSettings {
+    /// Who holds it (logged; shown as the principal).
+    pub name: String,
+    pub role: RoleSetting,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub token: Option<String>,
+    /// The name of an environment variable holding the token.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub token_env: Option<String>,
+    /// A file holding the token (surrounding whitespace ignored).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub token_file: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RoleSetting {
+    Observer,
+    Pilot,
+}
+
+/// `[[gateway.robots]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSettings {
+    pub id: String,
+    pub backend: BackendSetting,
+    /// s: a robot whose commands stop for this long is stopped (real-time clocks).
+    #[serde(default = "default_watchdog")]
+    pub watchdog: f64,
+    /// s: the hold of the zero-speed command that stops the robot (in lock-step its clock
+    /// advances by it).
+    #[serde(default = "default_stop_hold")]
+    pub stop_hold: f64,
+    #[serde(default)]
+    pub params: ParamsSettings,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulator: Option<SimulatorSettings>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arcos: Option<ArcosSettings>,
+}
+
+fn default_watchdog() -> f64 {
+    0.3
+}
+fn default_stop_hold() -> f64 {
+    0.5
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendSetting {
+    Simulator,
+    Arcos,
+}
+
+/// Overrides of the AmigoBot parameters (DESIGN.md section 5).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParamsSettings {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mass: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inertia: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub com_offset: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wheel_radius: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub half_track: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_wheel_speed: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_wheel_torque: Option<f64>,
+}
+
+impl ParamsSettings {
+    /// The AmigoBot with these overrides.
+    pub fn params(&self) -> rumbo_robot::RobotParams {
+        let mut p = rumbo_robot::RobotParams::amigobot();
+        let Self {
+            mass,
+            inertia,
+            com_offset,
+            wheel_radius,
+            half_track,
+            max_wheel_speed,
+            max_wheel_torque,
+        } = self;
+        p.mass = mass.unwrap_or(p.mass);
+        p.inertia = inertia.unwrap_or(p.inertia);
+        p.com_offset = com_offset.unwrap_or(p.com_offset);
+        p.wheel_radius = wheel_radius.unwrap_or(p.wheel_radius);
+        p.half_track = half_track.unwrap_or(p.half_track);
+        p.max_wheel_speed = max_wheel_speed.unwrap_or(p.max_wheel_speed);
+        p.max_wheel_torque = max_wheel_torque.unwrap_or(p.max_wheel_torque);
+        p
+    }
+
+    fn validate(&self, field: &str) -> Result<(), ConfigError> {
+        let Self {
+            mass,
+            inertia,
+            com_offset,
+            wheel_radius,
+            half_track,
+            max_wheel_speed,
+            max_wheel_torque,
+        } = self;
+        let positive = [
+            ("mass", mass),
+            ("inertia", inertia),
+            ("wheel_radius", wheel_radius),
+            ("half_track", half_track),
+            ("max_wheel_speed", max_wheel_speed),
+            ("max_wheel_torque", max_wheel_torque),
+        ];
+        for (name, value) in positive {
+            if let Some(v) = value
+                && !(v.is_finite() && *v > 0.0)
+            {
+                return Err(ConfigError::new(
+                    format!("{field}.{name}"),
+                    format!("{v}: must be finite and > 0"),
+                ));
+            }
+        }
+        if let Some(v) = com_offset
+            && !v.is_finite()
+        {
+            return Err(ConfigError::new(
+                format!("{field}.com_offset"),
+                format!("{v}: must be finite"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `[gateway.robots.simulator]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulatorSettings {
+    /// host:port of the SimulatorService.
+    pub address: String,
+    /// The robot's id in the simulator; default the gateway's id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_id: Option<String>,
+    #[serde(default)]
+    pub include_truth: bool,
+    #[serde(default)]
+    pub pose_source: PoseSourceSetting,
+    /// Spawn the robot (tolerating ALREADY_EXISTS) on every (re)connect.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spawn: Option<SpawnSettings>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PoseSourceSetting {
+    #[default]
+    Mocap,
+    Odometry,
+    Truth,
+}
+
+/// `[gateway.robots.simulator.spawn]`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpawnSettings {
+    pub clock: ClockSetting,
+    pub model: ModelSetting,
+    pub input_mode: InputModeSetting,
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockSetting {
+    #[default]
+    Lockstep,
+    Realtime,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelSetting {
+    #[default]
+    Dynamic,
+    Kinematic,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputModeSetting {
+    #[default]
+    WheelSpeed,
+    Torque,
+}
+
+/// `[gateway.robots.arcos]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArcosSettings {
+    /// host:port of the robot (or MobileSim/AMRISim, port 8101).
+    pub address: String,
+    /// Conversion factors: `amigo-sh` (mm, mm/s; the default) or `amigo`.
+    #[serde(default = "default_units")]
+    pub units: String,
+    /// Only `odometry` (the SIP pose) for now.
+    #[serde(default = "default_arcos_pose")]
+    pub pose_source: PoseSourceSetting,
+}
+
+fn default_units() -> String {
+    "amigo-sh".into()
+}
+fn default_arcos_pose() -> PoseSourceSetting {
+    PoseSourceSetting::Odometry
+}
+
+fn valid_id(id: &str) -> bool {
+    (1..=128).contains(&id.len())
+        && id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
+}
+
+fn valid_address(address: &str) -> bool {
+    address
+        .rsplit_once(':')
+        .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok())
+}
+
+impl GatewaySettings {
+    /// The effective auth mode.
+    pub fn auth_mode(&self) -> AuthMode {
+        self.auth.unwrap_or(if self.tokens.is_empty() {
+            AuthMode::Off
+        } else {
+            AuthMode::Tokens
+        })
+    }
+
+    /// Reads every token (from the setting, the environment or a file). Errors name the
+    /// setting with the `gateway.` prefix.
+    pub fn resolve_tokens(&self) -> Result<Vec<(String, Principal)>, ConfigError> {
+        let mut out: Vec<(String, Principal)> = Vec::new();
+        for (i, t) in self.tokens.iter().enumerate() {
+            let field = format!("gateway.tokens[{i}]");
+            let token = match (&t.token, &t.token_env, &t.token_file) {
+                (Some(token), None, None) => token.clone(),
+                (None, Some(var), None) => std::env::var(var).map_err(|_| {
+                    ConfigError::new(
+                        format!("{field}.token_env"),
+                        format!("environment variable {var:?} is not set"),
+                    )
+                })?,
+                (None, None, Some(path)) => std::fs::read_to_string(path)
+                    .map_err(|e| {
+                        ConfigError::new(format!("{field}.token_file"), format!("{path:?}: {e}"))
+                    })?
+                    .trim()
+                    .to_owned(),
+                _ => {
+                    return Err(ConfigError::new(
+                        field,
+                        "give exactly one of token, token_env, token_file",
+                    ));
+                }
+            };
+            if token.len() < 8 || token.chars().any(|c| c.is_whitespace() || c.is_control()) {
+                return Err(ConfigError::new(
+                    format!("{field}.token"),
+                    "must be at least 8 characters, without spaces or control characters",
+                ));
+            }
+            if out.iter().any(|(known, _)| *known == token) {
+                return Err(ConfigError::new(
+                    format!("{field}.token"),
+                    "the same token is configured twice",
+                ));
+            }
+            let role = match t.role {
+                RoleSetting::Observer => Role::Observer,
+                RoleSetting::Pilot => Role::Pilot,
+            };
+            out.push((
+                token,
+                Principal {
+                    name: t.name.clone(),
+                    role,
+                },
+            ));
+        }
+        Ok(out)
+    }
+}
+
+impl ServiceConfig for GatewaySettings {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.auth == Some(AuthMode::Tokens) && self.tokens.is_empty() {
+            return Err(ConfigError::new(
+                "auth",
+                "\"tokens\" needs at least one [[gateway.tokens]] entry",
+            ));
+        }
+        for (i, t) in self.tokens.iter().enumerate() {
+            if t.name.is_empty() || t.name.len() > 128 {
+                return Err(ConfigError::new(
+                    format!("tokens[{i}].name"),
+                    format!("{:?}: 1-128 characters", t.name),
+                ));
+            }
+            let given = [
+                t.token.is_some(),
+                t.token_env.is_some(),
+                t.token_file.is_some(),
+            ];
+            if given.iter().filter(|g| **g).count() != 1 {
+                return Err(ConfigError::new(
+                    format!("tokens[{i}]"),
+                    "give exactly one of token, token_env, token_file",
+                ));
+            }
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for (i, r) in self.robots.iter().enumerate() {
+            let field = format!("robots[{i}]");
+            if !valid_id(&r.id) {
+                return Err(ConfigError::new(
+                    format!("{field}.id"),
+                    format!("{:?}: 1-128 characters of [A-Za-z0-9._-]", r.id),
+                ));
+            }
+            if !seen.insert(r.id.as_str()) {
+                return Err(ConfigError::new(
+                    format!("{field}.id"),
+                    format!("{:?} is configured twice", r.id),
+                ));
+            }
+            if !(r.watchdog.is_finite() && r.watchdog > 0.0 && r.watchdog <= 10.0) {
+                return Err(ConfigError::new(
+                    format!("{field}.watchdog"),
+                    format!("{}: must be in (0, 10] s", r.watchdog),
+                ));
+            }
+            if !(r.stop_hold.is_finite() && r.stop_hold > 0.0 && r.stop_hold <= 10.0) {
+                return Err(ConfigError::new(
+                    format!("{field}.stop_hold"),
+                    format!("{}: must be in (0, 10] s", r.stop_hold),
+                ));
+            }
+            r.params.validate(&format!("{field}.params"))?;
+            match r.backend {
+                BackendSetting::Simulator => {
+                    let Some(sim) = &r.simulator else {
+                        return Err(ConfigError::new(
+                            format!("{field}.simulator"),
+                            "backend \"simulator\" needs a [gateway.robots.simulator] table",
+                        ));
+                    };
+                    if r.arcos.is_some() {
+                        return Err(ConfigError::new(
+                            format!("{field}.arcos"),
+                            "given for backend \"simulator\"",
+                        ));
+                    }
+                    if !valid_address(&sim.address) {
+                        return Err(ConfigError::new(
+                            format!("{field}.simulator.address"),
+                            format!("{:?} is not host:port", sim.address),
+                        ));
+                    }
+                    if let Some(id) = &sim.robot_id
+                        && !valid_id(id)
+                    {
+                        return Err(ConfigError::new(
+                            format!("{field}.simulator.robot_id"),
+                            format!("{id:?}: 1-128 characters of [A-Za-z0-9._-]"),
+                        ));
+                    }
+                    if let Some(spawn) = &sim.spawn {
+                        for (name, v) in [("x", spawn.x), ("y", spawn.y), ("theta", spawn.theta)] {
+                            if !v.is_finite() {
+                                return Err(ConfigError::new(
+                                    format!("{field}.simulator.spawn.{name}"),
+                                    format!("{v}: must be finite"),
+                                ));
+                            }
+                        }
+                    }
+                }
+                BackendSetting::Arcos => {
+                    let Some(arcos) = &r.arcos else {
+                        return Err(ConfigError::new(
+                            format!("{field}.arcos"),
+                            "backend \"arcos\" needs a [gateway.robots.arcos] table",
+                        ));
+                    };
+                    if r.simulator.is_some() {
+                        return Err(ConfigError::new(
+                            format!("{field}.simulator"),
+                            "given for backend \"arcos\"",
+                        ));
+                    }
+                    if !valid_address(&arcos.address) {
+                        return Err(ConfigError::new(
+                            format!("{field}.arcos.address"),
+                            format!("{:?} is not host:port", arcos.address),
+                        ));
+                    }
+                    if crate::arcos::ArcosUnits::preset(&arcos.units).is_none() {
+                        return Err(ConfigError::new(
+                            format!("{field}.arcos.units"),
+                            format!("{:?}: expected \"amigo-sh\" or \"amigo\"", arcos.units),
+                        ));
+                    }
+                    if arcos.pose_source != PoseSourceSetting::Odometry {
+                        return Err(ConfigError::new(
+                            format!("{field}.arcos.pose_source"),
+                            "only \"odometry\" is supported for ARCOS robots",
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<GatewaySettings, String> {
+        let s: GatewaySettings = toml_like(text)?;
+        s.validate().map_err(|e| e.field)?;
+        Ok(s)
+    }
+
+    // The kit parses with figment; serde over a TOML-shaped JSON value is enough here.
+    fn toml_like(text: &str) -> Result<GatewaySettings, String> {
+        serde_json::from_str(text).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn errors_name_the_setting() {
+        let sim = r#""simulator": {"address": "127.0.0.1:50055"}"#;
+        let cases = [
+            (format!(r#"{{"robots": [{{"id": "a", "backend": "simulator", "watchdog": 0, {sim}}}]}}"#), "robots[0].watchdog"),
+            (format!(r#"{{"robots": [{{"id": "a b", "backend": "simulator", {sim}}}]}}"#), "robots[0].id"),
+            (r#"{"robots": [{"id": "a", "backend": "simulator"}]}"#.to_owned(), "robots[0].simulator"),
+            (r#"{"robots": [{"id": "a", "backend": "simulator", "simulator": {"address": "nowhere"}}]}"#.to_owned(), "robots[0].simulator.address"),
+            (format!(r#"{{"robots": [{{"id": "a", "backend": "simulator", {sim}}}, {{"id": "a", "backend": "simulator", {sim}}}]}}"#), "robots[1].id"),
+            (format!(r#"{{"robots": [{{"id": "a", "backend": "simulator", "params": {{"mass": -1}}, {sim}}}]}}"#), "robots[0].params.mass"),
+            (r#"{"robots": [{"id": "a", "backend": "arcos", "arcos": {"address": "h:8101", "units": "x"}}]}"#.to_owned(), "robots[0].arcos.units"),
+            (r#"{"auth": "tokens"}"#.to_owned(), "auth"),
+            (r#"{"tokens": [{"name": "a", "role": "pilot"}]}"#.to_owned(), "tokens[0]"),
+        ];
+        for (text, field) in cases {
+            assert_eq!(parse(&text).unwrap_err(), field, "{text}");
+        }
+    }
+
+    #[test]
+    fn auth_default_follows_the_tokens() {
+        let none = parse("{}").unwrap();
+        assert_eq!(none.auth_mode(), AuthMode::Off);
+        let some = parse(r#"{"tokens": [{"name": "a", "role": "pilot", "token": "0123456789"}]}"#)
+            .unwrap();
+        assert_eq!(some.auth_mode(), AuthMode::Tokens);
+        assert_eq!(some.resolve_tokens().unwrap()[0].1.role, Role::Pilot);
+        let off = parse(
+            r#"{"auth": "off", "tokens": [{"name": "a", "role": "pilot", "token": "0123456789"}]}"#,
+        )
+        .unwrap();
+        assert_eq!(off.auth_mode(), AuthMode::Off);
+        let short =
+            parse(r#"{"tokens": [{"name": "a", "role": "pilot", "token": "short"}]}"#).unwrap();
+        assert_eq!(
+            short.resolve_tokens().unwrap_err().field,
+            "gateway.tokens[0].token"
+        );
+    }
+
+    #[test]
+    fn defaults() {
+        let s = parse(r#"{"robots": [{"id": "a", "backend": "simulator", "simulator": {"address": "localhost:50055"}}]}"#).unwrap();
+        let r = &s.robots[0];
+        assert_eq!(r.watchdog, 0.3);
+        assert_eq!(
+            r.simulator.as_ref().unwrap().pose_source,
+            PoseSourceSetting::Mocap
+        );
+        assert_eq!(r.params.params(), rumbo_robot::RobotParams::amigobot());
+    }
+}

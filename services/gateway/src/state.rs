@@ -1,0 +1,127 @@
+//! The gateway's domain types: robot states, commands and health, free of transport types.
+
+use rumbo_math::{Pose2, Real};
+use rumbo_robot::Actuation;
+
+/// Where a pose came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PoseSource {
+    /// Not known (no observation yet).
+    #[default]
+    Unknown,
+    /// Motion capture.
+    Mocap,
+    /// The robot's wheel odometry.
+    Odometry,
+    /// The simulator's ground truth.
+    Truth,
+}
+
+/// A pair of per-wheel values (rad/s or N·m).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Wheels {
+    pub left: Real,
+    pub right: Real,
+}
+
+/// The state of a robot as the gateway publishes it: the pose from the configured pose
+/// source, the twist, wheel speeds and torques from the robot's own measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotState {
+    /// Time on the robot's clock (s) of the pose.
+    pub t: Real,
+    /// Pose in the `map` frame (m, rad).
+    pub pose: Pose2,
+    /// Forward speed (m/s).
+    pub v: Real,
+    /// Turn rate (rad/s).
+    pub omega: Real,
+    /// Wheel speeds (rad/s), where known.
+    pub wheel_speeds: Option<Wheels>,
+    /// Applied wheel torques (N·m), where the robot reports them.
+    pub wheel_torques: Option<Wheels>,
+    /// Where the pose came from.
+    pub source: PoseSource,
+}
+
+/// How the robot's time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClockMode {
+    /// Wall-clock time.
+    Realtime,
+    /// Time advances only by the holds of the commands.
+    Lockstep,
+}
+
+/// What a robot can be commanded with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CommandMode {
+    WheelTorques,
+    WheelSpeeds,
+    Twist,
+}
+
+impl CommandMode {
+    /// The mode an actuation needs.
+    pub fn of(actuation: &Actuation) -> Self {
+        match actuation {
+            Actuation::WheelTorques { .. } => CommandMode::WheelTorques,
+            Actuation::WheelSpeeds { .. } => CommandMode::WheelSpeeds,
+            Actuation::Twist { .. } => CommandMode::Twist,
+        }
+    }
+}
+
+/// One command: an actuation held for `hold` seconds (in (0, 10]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    pub actuation: Actuation,
+    pub hold: Real,
+}
+
+impl Command {
+    /// Zero wheel speed for `hold` seconds.
+    pub fn stop(hold: Real) -> Self {
+        Self {
+            actuation: Actuation::STOP,
+            hold,
+        }
+    }
+}
+
+/// Kinds of backends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BackendKind {
+    Simulator,
+    Arcos,
+}
+
+/// The state of the link to a robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Link {
+    Connecting,
+    Connected,
+    Unavailable,
+}
+
+/// Conditions beside each state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Health {
+    pub link: Link,
+    /// Stopped by the watchdog (no command for the watchdog time) or because its pilot's
+    /// Control stream ended; cleared by the next command.
+    pub watchdog_stopped: bool,
+    pub collided: bool,
+    /// Empty when free.
+    pub lease_holder: String,
+    /// The last change, for people.
+    pub message: String,
+}
+
+/// One message of a state stream: the latest state (none before the first observation)
+/// and the health beside it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Update {
+    pub state: Option<RobotState>,
+    pub health: Health,
+}

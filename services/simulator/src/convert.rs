@@ -1,0 +1,474 @@
+//! Conversions between the contract (`rumbo.simulator.v1`, `rumbo.common.v1`) and the
+//! domain, with the field-naming checks of the service edge. Every request message is
+//! destructured, so a new proto field breaks the build until it is handled here.
+
+use std::sync::Arc;
+
+use rumbo_geometry::{ConfigSpace, Footprint, Polygon, WorkspaceMap};
+use rumbo_math::{Point2, Pose2, Real};
+use rumbo_proto::common::v1 as common;
+use rumbo_proto::simulator::v1 as pb;
+use rumbo_robot::{
+    Actuation, InputMode, MocapConfig, Model, OdometryConfig, RobotParams, SimConfig, Slope,
+    Source, Tolerances,
+};
+
+use crate::error::Error;
+use crate::world::{ClockMode, Report, RobotInfo, RobotSpec};
+
+/// The default footprint: a disc of the AmigoBot's swing radius, m.
+pub const DEFAULT_FOOTPRINT_RADIUS: Real = 0.18;
+/// The default motion-capture rate, Hz (the thesis's OptiTrack).
+pub const DEFAULT_RATE_HZ: Real = 120.0;
+
+fn finite(field: &str, value: Real) -> Result<Real, Error> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(Error::invalid(field, format!("{value} is not finite")))
+    }
+}
+
+fn positive(field: &str, value: Real) -> Result<Real, Error> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::invalid(
+            field,
+            format!("{value} must be finite and > 0"),
+        ))
+    }
+}
+
+/// A limit: 0 means the default, otherwise finite and positive.
+fn limit(field: &str, value: Real, default: Real) -> Result<Real, Error> {
+    if value == 0.0 {
+        Ok(default)
+    } else {
+        positive(field, value)
+    }
+}
+
+/// Robot parameters (unset: the AmigoBot) and the velocity-loop bandwidth (0: default).
+pub fn params(p: Option<&common::RobotParams>, bandwidth: Real) -> Result<RobotParams, Error> {
+    let amigo = RobotParams::amigobot();
+    let mut out = match p {
+        None => amigo,
+        Some(&common::RobotParams {
+            mass,
+            inertia,
+            com_offset,
+            wheel_radius,
+            half_track,
+            max_wheel_speed,
+            max_wheel_torque,
+        }) => {
+            let wheel_radius = positive("params.wheel_radius", wheel_radius)?;
+            RobotParams {
+                mass: positive("params.mass", mass)?,
+                inertia: positive("params.inertia", inertia)?,
+                com_offset: finite("params.com_offset", com_offset)?,
+                wheel_radius,
+                half_track: positive("params.half_track", half_track)?,
+                // The default speed limit is 0.5 m/s at the wheel's rim.
+                max_wheel_speed: limit(
+                    "params.max_wheel_speed",
+                    max_wheel_speed,
+                    0.5 / wheel_radius,
+                )?,
+                max_wheel_torque: limit(
+                    "params.max_wheel_torque",
+                    max_wheel_torque,
+                    amigo.max_wheel_torque,
+                )?,
+                ..amigo
+            }
+        }
+    };
+    out.wheel_loop_bandwidth = limit(
+        "velocity_loop_bandwidth",
+        bandwidth,
+        amigo.wheel_loop_bandwidth,
+    )?;
+    Ok(out)
+}
+
+/// A required-or-defaulted pose; `field` names it.
+pub fn pose(p: Option<&common::Pose2>, field: &str) -> Result<Option<Pose2>, Error> {
+    let Some(&common::Pose2 { x, y, theta }) = p else {
+        return Ok(None);
+    };
+    Ok(Some(Pose2::new(
+        finite(&format!("{field}.x"), x)?,
+        finite(&format!("{field}.y"), y)?,
+        finite(&format!("{field}.theta"), theta)?,
+    )))
+}
+
+/// The motion-capture model (unset: exact at 120 Hz) and the matching odometry.
+pub fn noise(n: Option<&pb::PoseNoise>, seed: u64) -> Result<(MocapConfig, OdometryConfig), Error> {
+    let Some(&pb::PoseNoise {
+        position_stddev,
+        heading_stddev,
+        latency,
+        dropout_probability,
+        rate_hz,
+        resolution,
+    }) = n
+    else {
+        return Ok((
+            MocapConfig {
+                seed,
+                ..MocapConfig::exact(DEFAULT_RATE_HZ)
+            },
+            OdometryConfig::exact(),
+        ));
+    };
+    let non_negative = |field: &str, v: Real| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(Error::invalid(
+                field,
+                format!("{v} must be finite and >= 0"),
+            ))
+        }
+    };
+    let rate_hz = if rate_hz == 0.0 {
+        DEFAULT_RATE_HZ
+    } else {
+        rate_hz
+    };
+    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1000.0) {
+        return Err(Error::invalid(
+            "noise.rate_hz",
+            format!("{rate_hz} must be > 0 and <= 1000"),
+        ));
+    }
+    if !(0.0..1.0).contains(&dropout_probability) {
+        return Err(Error::invalid(
+            "noise.dropout_probability",
+            format!("{dropout_probability} must be >= 0 and < 1"),
+        ));
+    }
+    let latency = non_negative("noise.latency", latency)?;
+    if latency > 10.0 {
+        return Err(Error::invalid(
+            "noise.latency",
+            format!("{latency} s must be <= 10"),
+        ));
+    }
+    let mocap = MocapConfig {
+        rate_hz,
+        position_sigma: non_negative("noise.position_stddev", position_stddev)?,
+        heading_sigma: non_negative("noise.heading_stddev", heading_stddev)?,
+        latency,
+        dropout: dropout_probability,
+        resolution: non_negative("noise.resolution", resolution)?,
+        seed,
+    };
+    Ok((mocap, OdometryConfig::default()))
+}
+
+fn points(polygon: Option<&common::Polygon>) -> Vec<Point2> {
+    polygon
+        .map(|p| {
+            let common::Polygon { points } = p;
+            points
+                .iter()
+                .map(|&common::Vec2 { x, y }| Point2::new(x, y))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// A map, validated as the planner does (convex bounds, simple obstacles).
+pub fn map(m: &common::Map) -> Result<WorkspaceMap, Error> {
+    let common::Map {
+        id: _,
+        bounds,
+        obstacles,
+    } = m;
+    let bounds = Polygon::new_convex(points(bounds.as_ref()))
+        .map_err(|e| Error::invalid("map.bounds", e.to_string()))?;
+    let mut out = Vec::with_capacity(obstacles.len());
+    for (i, o) in obstacles.iter().enumerate() {
+        let common::Obstacle { id, polygon } = o;
+        let id = if id.is_empty() {
+            format!("obstacle-{i}")
+        } else {
+            id.clone()
+        };
+        let polygon = Polygon::new_validated(points(polygon.as_ref())).map_err(|e| {
+            Error::invalid(
+                format!("map.obstacles[{i}].polygon"),
+                format!("obstacle {id:?}: {e}"),
+            )
+        })?;
+        out.push((id, polygon));
+    }
+    Ok(WorkspaceMap {
+        bounds,
+        obstacles: out,
+    })
+}
+
+/// The collision footprint (unset: a disc of 0.18 m).
+pub fn footprint(f: Option<&common::Footprint>) -> Result<Footprint, Error> {
+    let Some(common::Footprint { shape, margin }) = f else {
+        return Ok(Footprint::disc(DEFAULT_FOOTPRINT_RADIUS));
+    };
+    if !(margin.is_finite() && *margin >= 0.0) {
+        return Err(Error::invalid(
+            "footprint.margin",
+            format!("{margin} must be finite and >= 0"),
+        ));
+    }
+    let base = match shape {
+        None => Footprint::point(),
+        Some(common::footprint::Shape::Radius(r)) => {
+            if !(r.is_finite() && *r >= 0.0) {
+                return Err(Error::invalid(
+                    "footprint.radius",
+                    format!("{r} must be finite and >= 0"),
+                ));
+            }
+            Footprint::disc(*r)
+        }
+        Some(common::footprint::Shape::Polygon(p)) => {
+            let polygon = Polygon::new_convex(points(Some(p)))
+                .map_err(|e| Error::invalid("footprint.polygon", e.to_string()))?;
+            Footprint::polygon(polygon)
+        }
+    };
+    Ok(base.with_margin(*margin))
+}
+
+fn model(value: i32) -> Result<Model, Error> {
+    match pb::Model::try_from(value) {
+        Ok(pb::Model::Unspecified | pb::Model::Dynamic) => Ok(Model::Dynamic),
+        Ok(pb::Model::Kinematic) => Ok(Model::Kinematic),
+        Err(_) => Err(Error::invalid("model", format!("{value} is not a Model"))),
+    }
+}
+
+fn input_mode(value: i32) -> Result<InputMode, Error> {
+    match pb::InputMode::try_from(value) {
+        Ok(pb::InputMode::Unspecified | pb::InputMode::WheelSpeed) => Ok(InputMode::WheelSpeed),
+        Ok(pb::InputMode::Torque) => Ok(InputMode::Torque),
+        Err(_) => Err(Error::invalid(
+            "input_mode",
+            format!("{value} is not an InputMode"),
+        )),
+    }
+}
+
+fn clock(value: i32) -> Result<ClockMode, Error> {
+    match pb::Clock::try_from(value) {
+        Ok(pb::Clock::Unspecified | pb::Clock::Lockstep) => Ok(ClockMode::Lockstep),
+        Ok(pb::Clock::Realtime) => Ok(ClockMode::Realtime),
+        Err(_) => Err(Error::invalid("clock", format!("{value} is not a Clock"))),
+    }
+}
+
+/// A spawn request as the robot id and its validated spec.
+pub fn spawn(req: pb::SpawnRobotRequest) -> Result<(String, RobotSpec), Error> {
+    let pb::SpawnRobotRequest {
+        robot_id,
+        params: p,
+        initial_pose,
+        model: m,
+        input_mode: im,
+        noise: n,
+        clock: c,
+        slope,
+        seed,
+        map: workspace,
+        footprint: fp,
+        velocity_loop_bandwidth,
+    } = req;
+    let params = params(p.as_ref(), velocity_loop_bandwidth)?;
+    let initial_pose = pose(initial_pose.as_ref(), "initial_pose")?.unwrap_or_default();
+    let model = model(m)?;
+    let input_mode = input_mode(im)?;
+    if model == Model::Kinematic && input_mode == InputMode::Torque {
+        return Err(Error::invalid(
+            "input_mode",
+            "INPUT_MODE_TORQUE with MODEL_KINEMATIC: the kinematic model takes wheel speeds, use MODEL_DYNAMIC",
+        ));
+    }
+    let slope = match slope {
+        None => Slope::LEVEL,
+        Some(pb::Slope { angle, downhill }) => {
+            if !(angle.is_finite() && (0.0..std::f64::consts::FRAC_PI_2).contains(&angle)) {
+                return Err(Error::invalid(
+                    "slope.angle",
+                    format!("{angle} rad must be >= 0 and < pi/2"),
+                ));
+            }
+            Slope::new(angle, finite("slope.downhill", downhill)?)
+        }
+    };
+    let (mocap, odometry) = noise(n.as_ref(), seed)?;
+    let footprint = footprint(fp.as_ref())?;
+    let space = match workspace {
+        None => None,
+        Some(m) => {
+            let map = map(&m)?;
+            let space = ConfigSpace::build(&map, &footprint)
+                .map_err(|e| Error::invalid("map", e.to_string()))?;
+            Some(Arc::new(space))
+        }
+    };
+    let spec = RobotSpec {
+        sim: SimConfig {
+            params,
+            model,
+            input_mode,
+            slope,
+            tolerances: Tolerances::default(),
+            initial_pose,
+        },
+        mocap,
+        odometry,
+        clock: clock(c)?,
+        space,
+    };
+    Ok((robot_id, spec))
+}
+
+/// One Connect message: the robot it names (empty: the stream's), its command (none:
+/// subscribe only) and the include_truth choice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConnectMessage {
+    pub command: Option<(Actuation, Real)>,
+    pub include_truth: bool,
+}
+
+/// A Connect message as the robot id and the domain message.
+pub fn connect(req: pb::ConnectRequest) -> Result<(String, ConnectMessage), Error> {
+    let pb::ConnectRequest {
+        robot_id,
+        command,
+        include_truth,
+    } = req;
+    let command = match command {
+        None => None,
+        Some(common::MotionCommand { command, hold }) => {
+            use common::motion_command::Command;
+            let act = match command {
+                None => {
+                    return Err(Error::invalid(
+                        "command.command",
+                        "is unset: give wheel_torques, wheel_speeds or twist",
+                    ));
+                }
+                Some(Command::WheelTorques(common::WheelPair { left, right })) => {
+                    Actuation::WheelTorques { left, right }
+                }
+                Some(Command::WheelSpeeds(common::WheelPair { left, right })) => {
+                    Actuation::WheelSpeeds { left, right }
+                }
+                Some(Command::Twist(common::Twist { v, omega })) => Actuation::Twist { v, omega },
+            };
+            Some((act, hold))
+        }
+    };
+    Ok((
+        robot_id,
+        ConnectMessage {
+            command,
+            include_truth,
+        },
+    ))
+}
+
+fn pb_pose(p: Pose2) -> common::Pose2 {
+    common::Pose2 {
+        x: p.x,
+        y: p.y,
+        theta: p.theta,
+    }
+}
+
+fn source(s: Source) -> common::PoseSource {
+    match s {
+        Source::Mocap => common::PoseSource::Mocap,
+        Source::Odometry => common::PoseSource::Odometry,
+        Source::Truth => common::PoseSource::Truth,
+    }
+}
+
+/// An observation as the contract's RobotState.
+pub fn observation(robot_id: &str, r: &Report) -> pb::ConnectResponse {
+    let twist = r.obs.twist.unwrap_or_default();
+    pb::ConnectResponse {
+        observation: Some(common::RobotState {
+            robot_id: robot_id.to_owned(),
+            t: r.obs.t,
+            pose: Some(pb_pose(r.obs.pose)),
+            v: twist.v,
+            omega: twist.omega,
+            wheel_speeds: r.obs.wheel_speeds.map(|w| common::WheelPair {
+                left: w.left,
+                right: w.right,
+            }),
+            wheel_torques: r.torques.map(|w| common::WheelPair {
+                left: w.left,
+                right: w.right,
+            }),
+            source: source(r.obs.source) as i32,
+        }),
+        collided: r.collided,
+    }
+}
+
+fn pb_params(p: &RobotParams) -> common::RobotParams {
+    common::RobotParams {
+        mass: p.mass,
+        inertia: p.inertia,
+        com_offset: p.com_offset,
+        wheel_radius: p.wheel_radius,
+        half_track: p.half_track,
+        max_wheel_speed: p.max_wheel_speed,
+        max_wheel_torque: p.max_wheel_torque,
+    }
+}
+
+/// A listed robot.
+pub fn robot_info(info: &RobotInfo) -> pb::RobotInfo {
+    let s = &info.truth;
+    pb::RobotInfo {
+        robot_id: info.id.clone(),
+        params: Some(pb_params(&info.params)),
+        model: match info.model {
+            Model::Dynamic => pb::Model::Dynamic,
+            Model::Kinematic => pb::Model::Kinematic,
+        } as i32,
+        input_mode: match info.input_mode {
+            InputMode::Torque => pb::InputMode::Torque,
+            InputMode::WheelSpeed => pb::InputMode::WheelSpeed,
+        } as i32,
+        clock: match info.clock {
+            ClockMode::Lockstep => pb::Clock::Lockstep,
+            ClockMode::Realtime => pb::Clock::Realtime,
+        } as i32,
+        truth: Some(common::RobotState {
+            robot_id: info.id.clone(),
+            t: s.t,
+            pose: Some(pb_pose(s.pose)),
+            v: s.v,
+            omega: s.omega,
+            wheel_speeds: Some(common::WheelPair {
+                left: s.wheel_speeds.left,
+                right: s.wheel_speeds.right,
+            }),
+            wheel_torques: Some(common::WheelPair {
+                left: s.torques.left,
+                right: s.torques.right,
+            }),
+            source: common::PoseSource::Truth as i32,
+        }),
+        collided: info.collided,
+    }
+}

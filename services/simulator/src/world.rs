@@ -1,0 +1,1046 @@
+//! The simulated world: many independent robots, each a [`RobotSim`] (the dynamic model
+//! (2.13)/(2.15) or the kinematic model (2.17), integrated by Dormand–Prince 5(4) like the
+//! thesis's `ode45`), with a motion-capture sensor, wheel odometry, an optional map to
+//! collide with, and a lock-step or real-time clock.
+//!
+//! # Observations
+//! - MOCAP frames are taken at k / `rate_hz` on the robot's clock (k = 1, 2, …), each
+//!   delivered `latency` seconds of robot time later; dropped frames never appear. They
+//!   carry the pose only.
+//! - ODOMETRY (the robot's own dead reckoning, with the twist and wheel speeds it measures
+//!   and the torques it applies) is taken at the end of every lock-step actuation and, in
+//!   real time, every 1 / `odometry_hz` s (at the first tick at or after each multiple).
+//! - TRUTH (the exact state) is taken at the same instants as ODOMETRY.
+//!
+//! A batch is ordered by source: the MOCAP frames delivered during the step (in capture
+//! order), then ODOMETRY, then TRUTH. So in lock-step mode the answer to an actuation of
+//! hold h, moving the clock from t0 to t0 + h, is: the frames delivered in (t0, t0 + h],
+//! then ODOMETRY and TRUTH at t0 + h — at least one observation, the last taken at the end
+//! of the hold. Latency is robot time in both modes: in lock-step a frame taken at t
+//! arrives in the answer to the actuation whose hold contains t + latency.
+//!
+//! # Collisions
+//! A robot with a map collides when its reference point (the axle centre) leaves the free
+//! configuration space of its footprint (obstacles grown by the footprint, bounds shrunk by
+//! it: [`ConfigSpace`]). The footprint is taken as bounding the robot at every heading.
+//! The check runs at every motion-capture frame time, at least every 10 ms of robot time,
+//! and at the end of every step; at the first sample found in collision the robot freezes
+//! there (speeds zero) and stays collided until a reset: later actuations are accepted
+//! but not applied (its clock still advances by their holds in lock-step).
+//!
+//! # Real time
+//! A real-time robot's clock is the wall time since its spawn or reset. [`World::tick`]
+//! (called by one ticker task for all robots) advances every real-time robot to now. An
+//! actuation first brings its robot to now under the previous command, then applies from
+//! now for its hold; after the hold the wheels are commanded to zero speed.
+//!
+//! Determinism: a lock-step robot's observations depend only on its spawn request (seed
+//! included) and its sequence of actuations and resets: same inputs, same bits.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use rumbo_geometry::ConfigSpace;
+use rumbo_math::{Point2, Pose2, Real};
+use rumbo_robot::{
+    Actuation, InputMode, Mocap, MocapConfig, Model, Observation, Odometry, OdometryConfig,
+    RobotParams, RobotSim, RobotState, SimConfig, Source, Twist, WheelSpeeds, WheelTorques,
+};
+use tokio::sync::mpsc;
+use tokio::time::Instant;
+
+use crate::error::Error;
+
+/// Longest hold of one actuation, s.
+pub const MAX_HOLD: Real = 10.0;
+
+/// Collisions are checked at least this often (robot time), s.
+const MAX_CHECK_PERIOD: Real = 0.01;
+
+/// How a robot's time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClockMode {
+    /// Time advances only by the hold of each actuation.
+    Lockstep,
+    /// Time follows the wall clock.
+    Realtime,
+}
+
+/// Everything a robot is spawned with, validated.
+#[derive(Debug, Clone)]
+pub struct RobotSpec {
+    /// Model, input mode, parameters, slope, initial pose.
+    pub sim: SimConfig,
+    /// Motion-capture model (seed included).
+    pub mocap: MocapConfig,
+    /// Odometry error model.
+    pub odometry: OdometryConfig,
+    pub clock: ClockMode,
+    /// The free configuration space of the robot's footprint in its map, if it has one.
+    pub space: Option<Arc<ConfigSpace>>,
+}
+
+/// One observation as it leaves the world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Report {
+    pub obs: Observation,
+    /// Torques the motors apply (ODOMETRY and TRUTH), N·m.
+    pub torques: Option<WheelTorques>,
+    /// Whether the robot had collided when the observation was taken.
+    pub collided: bool,
+}
+
+/// Observations published together (one step of one robot).
+pub type Batch = Arc<Vec<Report>>;
+
+/// A Connect stream's hold on one robot. Its receiver (returned beside it by
+/// [`World::subscribe`]) gets the batches of the robot's steps that the stream did not
+/// cause itself, and closes when the robot is deleted.
+#[derive(Debug)]
+pub struct Subscription {
+    pub id: u64,
+    pub robot: Arc<Mutex<Robot>>,
+    pub clock: ClockMode,
+}
+
+#[derive(Debug)]
+struct Subscriber {
+    id: u64,
+    tx: mpsc::Sender<Batch>,
+}
+
+/// What ListRobots shows of a robot.
+#[derive(Debug, Clone)]
+pub struct RobotInfo {
+    pub id: String,
+    pub params: RobotParams,
+    pub model: Model,
+    pub input_mode: InputMode,
+    pub clock: ClockMode,
+    pub truth: RobotState,
+    pub collided: bool,
+}
+
+/// One simulated robot.
+#[derive(Debug)]
+pub struct Robot {
+    id: String,
+    spec: RobotSpec,
+    sim: RobotSim,
+    mocap: Mocap,
+    /// Frames waiting for their delivery time, with the collided flag at capture.
+    delay: VecDeque<(Observation, bool)>,
+    odometry: Odometry,
+    /// The state the robot froze in when it collided.
+    frozen: Option<RobotState>,
+    /// The robot clock, s (the simulation's, or the frozen robot's).
+    t: Real,
+    /// Sample period for collision checks and frames, s; every `frame_every`-th sample is
+    /// a motion-capture frame.
+    sample_period: Real,
+    frame_every: u64,
+    samples: Vec<RobotState>,
+    deleted: bool,
+    subscribers: Vec<Subscriber>,
+    // Real time only.
+    epoch: Instant,
+    command: Actuation,
+    expires_at: Real,
+    odometry_period: Real,
+    next_odometry: Real,
+}
+
+/// Stops a robot's wheels (a wheel-speed command of zero, accepted in every mode).
+const STOP: Actuation = Actuation::STOP;
+
+impl Robot {
+    fn new(id: String, spec: RobotSpec, now: Instant, odometry_hz: Real) -> Result<Self, Error> {
+        let sim = RobotSim::new(spec.sim).map_err(Error::from_sim)?;
+        let mocap = Mocap::new(spec.mocap).map_err(|e| Error::invalid("noise", e.to_string()))?;
+        let odometry = Odometry::new(spec.odometry, spec.sim.params, &sim.state())
+            .map_err(|e| Error::invalid("odometry", e.to_string()))?;
+        let rate = spec.mocap.rate_hz;
+        let frame_every = (1.0 / (rate * MAX_CHECK_PERIOD)).ceil().max(1.0) as u64;
+        let mut robot = Self {
+            id,
+            sample_period: 1.0 / (rate * frame_every as Real),
+            frame_every,
+            spec,
+            sim,
+            mocap,
+            delay: VecDeque::new(),
+            odometry,
+            frozen: None,
+            t: 0.0,
+            samples: Vec::new(),
+            deleted: false,
+            subscribers: Vec::new(),
+            epoch: now,
+            command: STOP,
+            expires_at: 0.0,
+            odometry_period: 1.0 / odometry_hz,
+            next_odometry: 0.0,
+        };
+        robot.check_free(robot.spec.sim.initial_pose, "initial_pose")?;
+        robot.next_odometry = robot.odometry_period;
+        Ok(robot)
+    }
+
+    fn check_free(&self, pose: Pose2, field: &str) -> Result<(), Error> {
+        match &self.spec.space {
+            Some(space) if !space.is_free(Point2::new(pose.x, pose.y)) => Err(Error::invalid(
+                field,
+                format!(
+                    "({}, {}) puts the footprint outside the map's bounds or on an obstacle",
+                    pose.x, pose.y
+                ),
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    fn collides(&self, s: &RobotState) -> bool {
+        self.spec
+            .space
+            .as_ref()
+            .is_some_and(|space| !space.is_free(Point2::new(s.pose.x, s.pose.y)))
+    }
+
+    /// The robot clock now, s.
+    pub fn time(&self) -> Real {
+        self.t
+    }
+
+    pub fn collided(&self) -> bool {
+        self.frozen.is_some()
+    }
+
+    /// The exact state now.
+    pub fn truth(&self) -> RobotState {
+        match self.frozen {
+            Some(f) => RobotState { t: self.t, ..f },
+            None => self.sim.state(),
+        }
+    }
+
+    /// Checks that this robot takes `act`.
+    fn check_actuation(&self, act: &Actuation) -> Result<(), Error> {
+        act.validate().map_err(|(field, value)| {
+            Error::invalid(format!("command.{field}"), format!("{value} is not finite"))
+        })?;
+        let torque = matches!(act, Actuation::WheelTorques { .. });
+        if torque
+            && (self.spec.sim.input_mode != InputMode::Torque
+                || self.spec.sim.model == Model::Kinematic)
+        {
+            return Err(Error::invalid(
+                "command.wheel_torques",
+                format!(
+                    "robot {:?} takes wheel speeds or twists (input mode WHEEL_SPEED), not torques",
+                    self.id
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn push_frame(&mut self, s: &RobotState, collided: bool) {
+        if let Some(obs) = self.mocap.measure(s) {
+            self.delay.push_back((obs, collided));
+        }
+    }
+
+    /// Applies `act` for `hold` s (or only lets the clock run if collided): collision
+    /// checks and frames at the sample grid, then the frames delivered by the end.
+    fn run(&mut self, act: Actuation, hold: Real, out: &mut Vec<Report>) -> Result<(), Error> {
+        let t0 = self.t;
+        let t1 = t0 + hold;
+        let p = self.sample_period;
+        let mut samples = std::mem::take(&mut self.samples);
+        samples.clear();
+        if let Some(frozen) = self.frozen {
+            // The grid of `advance_observed`: k·p in (t0, t1], within its slack.
+            let slack = 1e-9 * p;
+            let mut k = ((t0 / p).floor() - 1.0).max(0.0);
+            loop {
+                let tk = k * p;
+                if tk > t1 + slack {
+                    break;
+                }
+                if tk > t0 + slack {
+                    samples.push(RobotState { t: tk, ..frozen });
+                }
+                k += 1.0;
+            }
+        } else {
+            self.sim
+                .advance_observed(act, hold, p, &mut samples)
+                .map_err(|e| Error::Internal(format!("robot {:?}: {e}", self.id)))?;
+        }
+        for s in &samples {
+            let s = match self.frozen {
+                Some(f) => RobotState { t: s.t, ..f },
+                None if self.collides(s) => {
+                    self.freeze(s);
+                    RobotState {
+                        t: s.t,
+                        ..self.frozen.expect("frozen")
+                    }
+                }
+                None => *s,
+            };
+            let k = (s.t / p).round() as u64;
+            if k.is_multiple_of(self.frame_every) {
+                self.push_frame(&s, self.frozen.is_some());
+            }
+        }
+        self.samples = samples;
+        self.t = t1;
+        if self.frozen.is_none() {
+            let end = self.sim.state();
+            if self.collides(&end) {
+                self.freeze(&end);
+            }
+        }
+        while let Some((obs, _)) = self.delay.front() {
+            if obs.delivered_at > t1 {
+                break;
+            }
+            let (obs, collided) = self.delay.pop_front().expect("front");
+            out.push(Report {
+                obs,
+                torques: None,
+                collided,
+            });
+        }
+        Ok(())
+    }
+
+    fn freeze(&mut self, s: &RobotState) {
+        tracing::info!(robot = %self.id, t = s.t, x = s.pose.x, y = s.pose.y, "robot collided");
+        self.frozen = Some(RobotState {
+            v: 0.0,
+            omega: 0.0,
+            wheel_speeds: WheelSpeeds::default(),
+            torques: WheelTorques::default(),
+            ..*s
+        });
+    }
+
+    /// ODOMETRY and TRUTH now.
+    fn report_state(&mut self, out: &mut Vec<Report>) {
+        let truth = self.truth();
+        let collided = self.collided();
+        let odo = self.odometry.update(&truth);
+        out.push(Report {
+            obs: odo,
+            torques: Some(truth.torques),
+            collided,
+        });
+        out.push(Report {
+            obs: Observation::truth(&truth),
+            torques: Some(truth.torques),
+            collided,
+        });
+    }
+
+    /// One lock-step actuation (validated by the caller).
+    fn lockstep(&mut self, act: Actuation, hold: Real) -> Result<Vec<Report>, Error> {
+        let mut out = Vec::new();
+        self.run(act, hold, &mut out)?;
+        self.report_state(&mut out);
+        Ok(out)
+    }
+
+    /// Brings a real-time robot to robot time `now`.
+    fn catch_up(&mut self, now: Real, out: &mut Vec<Report>) -> Result<(), Error> {
+        // Rounding may leave the clock an ulp short of a target: a nanosecond is "there".
+        const EPS: Real = 1e-9;
+        while now - self.t > EPS {
+            let (act, until) = if self.expires_at - self.t > EPS {
+                (self.command, self.expires_at.min(now))
+            } else {
+                (STOP, now)
+            };
+            self.run(act, until - self.t, out)?;
+        }
+        if self.t + 1e-9 >= self.next_odometry {
+            self.report_state(out);
+            let k = (self.t / self.odometry_period + 1e-6).floor();
+            self.next_odometry = (k + 1.0) * self.odometry_period;
+        }
+        Ok(())
+    }
+
+    fn clock_at(&self, now: Instant) -> Real {
+        now.saturating_duration_since(self.epoch).as_secs_f64()
+    }
+
+    /// Sends `batch` to every subscriber but `except`; drops it for lagging ones and
+    /// forgets those whose stream has ended.
+    fn publish(&mut self, batch: Vec<Report>, except: Option<u64>) {
+        if batch.is_empty() || self.subscribers.is_empty() {
+            return;
+        }
+        let batch: Batch = Arc::new(batch);
+        self.subscribers.retain(|s| {
+            if Some(s.id) == except {
+                return true;
+            }
+            match s.tx.try_send(batch.clone()) {
+                Ok(()) => true,
+                Err(mpsc::error::TrySendError::Full(_)) => {
+                    tracing::debug!(subscriber = s.id, "subscriber lags: observations dropped");
+                    true
+                }
+                Err(mpsc::error::TrySendError::Closed(_)) => false,
+            }
+        });
+    }
+
+    fn reset(&mut self, pose: Pose2, now: Instant) -> Result<(), Error> {
+        self.check_free(pose, "pose")?;
+        self.sim.reset(pose);
+        self.mocap = Mocap::new(self.spec.mocap).map_err(|e| Error::Internal(e.to_string()))?;
+        self.odometry = Odometry::new(self.spec.odometry, self.spec.sim.params, &self.sim.state())
+            .map_err(|e| Error::Internal(e.to_string()))?;
+        self.delay.clear();
+        self.frozen = None;
+        self.t = 0.0;
+        self.epoch = now;
+        self.command = STOP;
+        self.expires_at = 0.0;
+        self.next_odometry = self.odometry_period;
+        Ok(())
+    }
+
+    fn info(&self) -> RobotInfo {
+        RobotInfo {
+            id: self.id.clone(),
+            params: self.spec.sim.params,
+            model: self.spec.sim.model,
+            input_mode: self.spec.sim.input_mode,
+            clock: self.spec.clock,
+            truth: self.truth(),
+            collided: self.collided(),
+        }
+    }
+}
+
+/// World-wide settings.
+#[derive(Debug, Clone, Copy)]
+pub struct WorldConfig {
+    /// Odometry (and truth) rate of real-time robots, Hz.
+    pub odometry_hz: Real,
+    /// Batches buffered per subscriber before its observations are dropped.
+    pub subscriber_buffer: usize,
+    /// Most robots in the world.
+    pub max_robots: usize,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            odometry_hz: 10.0,
+            subscriber_buffer: 64,
+            max_robots: 100_000,
+        }
+    }
+}
+
+#[derive(Debug, Default)]
+struct Inner {
+    robots: BTreeMap<String, Arc<Mutex<Robot>>>,
+    realtime: Vec<Arc<Mutex<Robot>>>,
+    next_id: u64,
+}
+
+/// Timing of one [`World::tick`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TickStats {
+    /// Real-time robots stepped.
+    pub robots: usize,
+    /// Observations produced.
+    pub observations: usize,
+}
+
+/// All robots of one simulator.
+#[derive(Debug, Default)]
+pub struct World {
+    config: WorldConfig,
+    inner: Mutex<Inner>,
+    next_subscriber: AtomicU64,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic while holding a robot leaves it usable (its state is updated atomically).
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Checks a robot id: 1-128 characters of `[A-Za-z0-9._-]`.
+pub fn check_robot_id(id: &str, field: &str) -> Result<(), Error> {
+    if id.is_empty()
+        || id.len() > 128
+        || !id
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-')
+    {
+        return Err(Error::invalid(
+            field,
+            format!("{id:?} must be 1-128 characters of letters, digits, '.', '_' and '-'"),
+        ));
+    }
+    Ok(())
+}
+
+impl World {
+    pub fn new(config: WorldConfig) -> Self {
+        Self {
+            config,
+            ..Self::default()
+        }
+    }
+
+    fn robot(&self, id: &str) -> Result<Arc<Mutex<Robot>>, Error> {
+        lock(&self.inner)
+            .robots
+            .get(id)
+            .cloned()
+            .ok_or_else(|| Error::RobotNotFound(id.to_owned()))
+    }
+
+    /// Creates a robot; an empty `id` picks `robot-<n>`.
+    pub fn spawn(&self, id: &str, spec: RobotSpec) -> Result<String, Error> {
+        if !id.is_empty() {
+            check_robot_id(id, "robot_id")?;
+        }
+        let clock = spec.clock;
+        let now = Instant::now();
+        let mut inner = lock(&self.inner);
+        if inner.robots.len() >= self.config.max_robots {
+            return Err(Error::TooManyRobots(self.config.max_robots));
+        }
+        let id = if id.is_empty() {
+            loop {
+                inner.next_id += 1;
+                let candidate = format!("robot-{}", inner.next_id);
+                if !inner.robots.contains_key(&candidate) {
+                    break candidate;
+                }
+            }
+        } else if inner.robots.contains_key(id) {
+            return Err(Error::AlreadyExists(id.to_owned()));
+        } else {
+            id.to_owned()
+        };
+        let robot = Arc::new(Mutex::new(Robot::new(
+            id.clone(),
+            spec,
+            now,
+            self.config.odometry_hz,
+        )?));
+        if clock == ClockMode::Realtime {
+            inner.realtime.push(robot.clone());
+        }
+        inner.robots.insert(id.clone(), robot);
+        Ok(id)
+    }
+
+    /// Removes a robot; its Connect streams end with NOT_FOUND.
+    pub fn delete(&self, id: &str) -> Result<(), Error> {
+        let robot = {
+            let mut inner = lock(&self.inner);
+            let robot = inner
+                .robots
+                .remove(id)
+                .ok_or_else(|| Error::RobotNotFound(id.to_owned()))?;
+            inner.realtime.retain(|r| !Arc::ptr_eq(r, &robot));
+            robot
+        };
+        let mut robot = lock(&robot);
+        robot.deleted = true;
+        robot.subscribers.clear();
+        Ok(())
+    }
+
+    /// The robots, ordered by id.
+    pub fn list(&self) -> Vec<RobotInfo> {
+        let robots: Vec<_> = lock(&self.inner).robots.values().cloned().collect();
+        robots.iter().map(|r| lock(r).info()).collect()
+    }
+
+    /// Puts a robot at rest at `pose` (its initial pose if `None`), clock at 0, not
+    /// collided, sensors restarted from their seed.
+    pub fn reset(&self, id: &str, pose: Option<Pose2>) -> Result<(), Error> {
+        let robot = self.robot(id)?;
+        let mut robot = lock(&robot);
+        let pose = pose.unwrap_or(robot.spec.sim.initial_pose);
+        robot.reset(pose, Instant::now())
+    }
+
+    /// Subscribes to a robot's observations.
+    pub fn subscribe(&self, id: &str) -> Result<(Subscription, mpsc::Receiver<Batch>), Error> {
+        let arc = self.robot(id)?;
+        let (tx, rx) = mpsc::channel(self.config.subscriber_buffer.max(1));
+        let sub_id = self.next_subscriber.fetch_add(1, Ordering::Relaxed);
+        let clock = {
+            let mut robot = lock(&arc);
+            if robot.deleted {
+                return Err(Error::RobotNotFound(id.to_owned()));
+            }
+            robot.subscribers.push(Subscriber { id: sub_id, tx });
+            robot.spec.clock
+        };
+        Ok((
+            Subscription {
+                id: sub_id,
+                robot: arc,
+                clock,
+            },
+            rx,
+        ))
+    }
+
+    /// Applies an actuation for `hold` s. Lock-step: advances the clock by `hold` and
+    /// returns the answer (also published to the robot's other subscribers). Real time:
+    /// brings the robot to now, applies from now, and returns nothing (the observations
+    /// reach every subscriber, `sub` included).
+    pub fn actuate(
+        &self,
+        sub: &Subscription,
+        act: Actuation,
+        hold: Real,
+    ) -> Result<Vec<Report>, Error> {
+        if !(hold.is_finite() && hold > 0.0 && hold <= MAX_HOLD) {
+            return Err(Error::invalid(
+                "command.hold",
+                format!("{hold} s must be > 0 and <= {MAX_HOLD}"),
+            ));
+        }
+        let mut robot = lock(&sub.robot);
+        if robot.deleted {
+            return Err(Error::RobotNotFound(robot.id.clone()));
+        }
+        robot.check_actuation(&act)?;
+        match robot.spec.clock {
+            ClockMode::Lockstep => {
+                let answer = robot.lockstep(act, hold)?;
+                robot.publish(answer.clone(), Some(sub.id));
+                Ok(answer)
+            }
+            ClockMode::Realtime => {
+                let now = robot.clock_at(Instant::now());
+                let mut out = Vec::new();
+                robot.catch_up(now, &mut out)?;
+                robot.publish(out, None);
+                if robot.frozen.is_none() {
+                    robot.command = act;
+                    robot.expires_at = now + hold;
+                }
+                Ok(Vec::new())
+            }
+        }
+    }
+
+    /// Ends a subscription.
+    pub fn unsubscribe(&self, sub: &Subscription) {
+        lock(&sub.robot).subscribers.retain(|s| s.id != sub.id);
+    }
+
+    /// Brings every real-time robot to `now` and publishes what it observed. One call
+    /// serves all robots (the ticker's body).
+    pub fn tick(&self, now: Instant) -> TickStats {
+        let robots = lock(&self.inner).realtime.clone();
+        let mut stats = TickStats::default();
+        for robot in &robots {
+            let mut robot = lock(robot);
+            let t = robot.clock_at(now);
+            let mut out = Vec::new();
+            if let Err(err) = robot.catch_up(t, &mut out) {
+                tracing::error!(robot = %robot.id, error = %err, "real-time step failed");
+                continue;
+            }
+            stats.robots += 1;
+            stats.observations += out.len();
+            robot.publish(out, None);
+        }
+        stats
+    }
+
+    /// Runs [`World::tick`] every `period` until `shutdown` resolves.
+    pub async fn run_ticker(
+        self: Arc<Self>,
+        period: std::time::Duration,
+        shutdown: impl Future<Output = ()>,
+    ) {
+        let mut interval = tokio::time::interval(period);
+        interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        tokio::pin!(shutdown);
+        loop {
+            tokio::select! {
+                _ = &mut shutdown => break,
+                now = interval.tick() => { self.tick(now); }
+            }
+        }
+        tracing::debug!("real-time ticker stopped");
+    }
+}
+
+/// The twist an observation reports (zero where the sensor gives none).
+pub fn twist_of(obs: &Observation) -> Twist {
+    obs.twist.unwrap_or_default()
+}
+
+/// Whether a report is ground truth.
+pub fn is_truth(r: &Report) -> bool {
+    r.obs.source == Source::Truth
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rumbo_geometry::{Footprint, Polygon, WorkspaceMap};
+    use std::time::Duration;
+
+    fn spec(clock: ClockMode) -> RobotSpec {
+        RobotSpec {
+            sim: SimConfig::default(),
+            mocap: MocapConfig::exact(120.0),
+            odometry: OdometryConfig::exact(),
+            clock,
+            space: None,
+        }
+    }
+
+    fn noisy(seed: u64) -> RobotSpec {
+        RobotSpec {
+            mocap: MocapConfig {
+                seed,
+                ..MocapConfig::default()
+            },
+            odometry: OdometryConfig::default(),
+            ..spec(ClockMode::Lockstep)
+        }
+    }
+
+    fn connect(world: &World, spec: RobotSpec) -> (Subscription, mpsc::Receiver<Batch>) {
+        let id = world.spawn("", spec).unwrap();
+        world.subscribe(&id).unwrap()
+    }
+
+    const FORWARD: Actuation = Actuation::WheelSpeeds {
+        left: 6.0,
+        right: 6.0,
+    };
+
+    #[test]
+    fn a_lockstep_answer_has_the_frames_of_the_hold_then_odometry_and_truth_at_its_end() {
+        let world = World::default();
+        let (sub, _rx) = connect(&world, spec(ClockMode::Lockstep));
+        for k in 0..3 {
+            let answer = world.actuate(&sub, FORWARD, 0.1).unwrap();
+            assert_eq!(answer.len(), 14, "12 frames at 120 Hz, odometry, truth");
+            let t0 = 0.1 * k as f64;
+            for (i, r) in answer[..12].iter().enumerate() {
+                assert_eq!(r.obs.source, Source::Mocap);
+                let want = t0 + (i + 1) as f64 / 120.0;
+                assert!((r.obs.t - want).abs() < 1e-9, "{} vs {want}", r.obs.t);
+            }
+            assert_eq!(answer[12].obs.source, Source::Odometry);
+            assert_eq!(answer[13].obs.source, Source::Truth);
+            let end = t0 + 0.1;
+            assert!((answer[13].obs.t - end).abs() < 1e-12);
+            // Exact observation: the last frame is the truth at the end.
+            let (a, b) = (answer[11].obs.pose, answer[13].obs.pose);
+            assert!(
+                (a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12,
+                "{a:?} vs {b:?}"
+            );
+            assert!(
+                (answer[12].obs.pose.x - answer[13].obs.pose.x).abs() < 1e-9,
+                "exact odometry"
+            );
+        }
+        let truth = lock(&sub.robot).truth();
+        assert!(truth.pose.x > 0.05 && truth.v > 0.2, "{truth:?}");
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_bits_and_another_seed_does_not() {
+        let run = |seed| {
+            let world = World::default();
+            let (sub, _rx) = connect(&world, noisy(seed));
+            let mut all = Vec::new();
+            for k in 0..30 {
+                let act = Actuation::Twist {
+                    v: 0.3,
+                    omega: (k as f64 * 0.3).sin(),
+                };
+                all.extend(world.actuate(&sub, act, 0.1).unwrap());
+            }
+            all.iter()
+                .flat_map(|r| [r.obs.t, r.obs.pose.x, r.obs.pose.y, r.obs.pose.theta])
+                .map(f64::to_bits)
+                .collect::<Vec<_>>()
+        };
+        let a = run(7);
+        assert_eq!(a, run(7));
+        assert_ne!(a, run(8));
+        // 1 % dropouts at 120 Hz over 3 s: a few frames are missing.
+        assert!(
+            a.len() / 4 < 30 * 14 && a.len() / 4 > 30 * 13,
+            "{}",
+            a.len() / 4
+        );
+    }
+
+    #[test]
+    fn latency_is_robot_time_in_lockstep() {
+        let world = World::default();
+        let mocap = MocapConfig {
+            latency: 0.05,
+            ..MocapConfig::exact(120.0)
+        };
+        let (sub, _rx) = connect(
+            &world,
+            RobotSpec {
+                mocap,
+                ..spec(ClockMode::Lockstep)
+            },
+        );
+        let first = world.actuate(&sub, FORWARD, 0.1).unwrap();
+        let frames: Vec<_> = first
+            .iter()
+            .filter(|r| r.obs.source == Source::Mocap)
+            .collect();
+        // Frames taken at 1/120 .. 6/120 s are delivered by 0.1 s.
+        assert_eq!(frames.len(), 6);
+        assert!(frames.iter().all(|r| r.obs.delivered_at <= 0.1 + 1e-12));
+        let second = world.actuate(&sub, FORWARD, 0.1).unwrap();
+        assert_eq!(
+            second
+                .iter()
+                .filter(|r| r.obs.source == Source::Mocap)
+                .count(),
+            12
+        );
+    }
+
+    fn walled_space() -> Arc<ConfigSpace> {
+        let map = WorkspaceMap {
+            bounds: Polygon::rectangle(-2.0, -2.0, 2.0, 2.0).unwrap(),
+            obstacles: vec![(
+                "wall".into(),
+                Polygon::rectangle(1.0, -1.0, 1.2, 1.0).unwrap(),
+            )],
+        };
+        Arc::new(ConfigSpace::build(&map, &Footprint::disc(0.18)).unwrap())
+    }
+
+    #[test]
+    fn a_robot_that_touches_an_obstacle_collides_and_stops() {
+        let world = World::default();
+        let (sub, _rx) = connect(
+            &world,
+            RobotSpec {
+                space: Some(walled_space()),
+                ..spec(ClockMode::Lockstep)
+            },
+        );
+        let mut collided_at = None;
+        for k in 0..100 {
+            let answer = world.actuate(&sub, FORWARD, 0.1).unwrap();
+            if answer.last().unwrap().collided {
+                collided_at = Some(k);
+                break;
+            }
+        }
+        let k = collided_at.expect("the robot reaches the wall");
+        assert!((20..40).contains(&k), "{k}");
+        let frozen = lock(&sub.robot).truth();
+        // The footprint's edge is within one 10 ms sample of the wall at x = 1.0.
+        assert!(
+            frozen.pose.x + 0.18 > 1.0 - 1e-9 && frozen.pose.x + 0.18 < 1.01,
+            "{:?}",
+            frozen.pose
+        );
+        assert_eq!(frozen.v, 0.0);
+        let later = world
+            .actuate(
+                &sub,
+                Actuation::WheelSpeeds {
+                    left: -6.0,
+                    right: 6.0,
+                },
+                0.5,
+            )
+            .unwrap();
+        let last = later.last().unwrap();
+        assert!(last.collided);
+        assert_eq!(last.obs.pose, frozen.pose);
+        assert!(
+            (last.obs.t - frozen.t - 0.5).abs() < 1e-9,
+            "the clock still runs"
+        );
+        let id = lock(&sub.robot).id.clone();
+        world.reset(&id, None).unwrap();
+        assert!(!lock(&sub.robot).collided());
+    }
+
+    #[test]
+    fn spawning_on_an_obstacle_is_refused() {
+        let world = World::default();
+        let sim = SimConfig {
+            initial_pose: Pose2::new(1.1, 0.0, 0.0),
+            ..SimConfig::default()
+        };
+        let err = world
+            .spawn(
+                "a",
+                RobotSpec {
+                    sim,
+                    space: Some(walled_space()),
+                    ..spec(ClockMode::Lockstep)
+                },
+            )
+            .unwrap_err();
+        assert!(
+            matches!(&err, Error::InvalidArgument { field, .. } if field == "initial_pose"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn errors_name_what_is_wrong() {
+        let world = World::default();
+        world.spawn("a", spec(ClockMode::Lockstep)).unwrap();
+        assert_eq!(
+            world.spawn("a", spec(ClockMode::Lockstep)).unwrap_err(),
+            Error::AlreadyExists("a".into())
+        );
+        assert_eq!(
+            world.delete("b").unwrap_err(),
+            Error::RobotNotFound("b".into())
+        );
+        assert!(world.subscribe("b").is_err());
+        let (sub, _rx) = world.subscribe("a").unwrap();
+        for hold in [0.0, -1.0, 10.5, f64::NAN] {
+            let err = world.actuate(&sub, FORWARD, hold).unwrap_err();
+            assert!(
+                matches!(&err, Error::InvalidArgument { field, .. } if field == "command.hold"),
+                "{err}"
+            );
+        }
+        let err = world
+            .actuate(
+                &sub,
+                Actuation::WheelTorques {
+                    left: 0.1,
+                    right: 0.1,
+                },
+                0.1,
+            )
+            .unwrap_err();
+        assert!(
+            matches!(&err, Error::InvalidArgument { field, .. } if field == "command.wheel_torques"),
+            "{err}"
+        );
+        let err = world
+            .actuate(
+                &sub,
+                Actuation::Twist {
+                    v: f64::NAN,
+                    omega: 0.0,
+                },
+                0.1,
+            )
+            .unwrap_err();
+        assert!(err.to_string().contains("command.twist.v"), "{err}");
+        assert!(world.actuate(&sub, FORWARD, 10.0).is_ok());
+    }
+
+    #[test]
+    fn other_streams_see_a_lockstep_robot_and_deletion_closes_them() {
+        let world = World::default();
+        world.spawn("a", spec(ClockMode::Lockstep)).unwrap();
+        let (actor, mut own) = world.subscribe("a").unwrap();
+        let (_watcher, mut rx) = world.subscribe("a").unwrap();
+        let answer = world.actuate(&actor, FORWARD, 0.1).unwrap();
+        assert_eq!(*rx.try_recv().unwrap(), answer);
+        assert!(
+            own.try_recv().is_err(),
+            "the actor gets its answer directly"
+        );
+        world.delete("a").unwrap();
+        assert!(matches!(
+            rx.try_recv(),
+            Err(mpsc::error::TryRecvError::Disconnected)
+        ));
+        assert_eq!(
+            world.actuate(&actor, FORWARD, 0.1).unwrap_err(),
+            Error::RobotNotFound("a".into())
+        );
+    }
+
+    /// Steps the ticker over `secs` of (paused) time at 100 Hz.
+    async fn run_for(world: &World, secs: f64) -> usize {
+        let mut obs = 0;
+        for _ in 0..(secs * 100.0).round() as usize {
+            tokio::time::advance(Duration::from_millis(10)).await;
+            obs += world.tick(Instant::now()).observations;
+        }
+        obs
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_realtime_command_lapses_after_its_hold() {
+        let world = World::new(WorldConfig {
+            subscriber_buffer: 1000,
+            ..WorldConfig::default()
+        });
+        let (sub, mut rx) = connect(&world, spec(ClockMode::Realtime));
+        run_for(&world, 0.5).await;
+        assert!((lock(&sub.robot).time() - 0.5).abs() < 1e-9);
+        assert_eq!(world.actuate(&sub, FORWARD, 1.0).unwrap(), vec![]);
+        run_for(&world, 0.9).await;
+        let moving = lock(&sub.robot).truth();
+        assert!(moving.v > 0.25, "{moving:?}");
+        run_for(&world, 1.1).await;
+        let stopped = lock(&sub.robot).truth();
+        assert!(
+            stopped.v.abs() < 1e-3,
+            "stopped after the hold: {stopped:?}"
+        );
+        assert!((stopped.t - 2.5).abs() < 1e-9);
+        // Frames at 120 Hz and odometry + truth at 10 Hz reached the subscriber.
+        let mut counts = [0usize; 3];
+        while let Ok(batch) = rx.try_recv() {
+            for r in batch.iter() {
+                counts[r.obs.source as usize] += 1;
+            }
+        }
+        assert_eq!(counts, [300, 25, 25], "mocap, odometry, truth over 2.5 s");
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn one_tick_steps_every_realtime_robot_and_skips_lockstep_ones() {
+        let world = World::default();
+        for _ in 0..50 {
+            world.spawn("", spec(ClockMode::Realtime)).unwrap();
+        }
+        world.spawn("ls", spec(ClockMode::Lockstep)).unwrap();
+        tokio::time::advance(Duration::from_millis(10)).await;
+        assert_eq!(world.tick(Instant::now()).robots, 50);
+        let infos = world.list();
+        assert_eq!(infos.len(), 51);
+        let ls = infos.iter().find(|i| i.id == "ls").unwrap();
+        assert_eq!(ls.truth.t, 0.0);
+        assert!(
+            infos
+                .iter()
+                .filter(|i| i.clock == ClockMode::Realtime)
+                .all(|i| (i.truth.t - 0.01).abs() < 1e-9)
+        );
+    }
+}

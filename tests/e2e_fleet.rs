@@ -1,0 +1,239 @@
+//! Benchmarks of the closed loop through the processes (ignored by default; they print a
+//! table and assert nothing about time — DESIGN §6). Run them with release binaries:
+//!
+//! ```text
+//! bash scripts/bench-follow.sh
+//! # = cargo build --release --bins -p rumbo-controller -p rumbo-gateway -p rumbo-simulator
+//! #   cargo test --release -p rumbo-contract-tests --test e2e_fleet -- --ignored --nocapture --test-threads 1
+//! ```
+//!
+//! - `e1_lockstep_wall_time`: E1 (scenarios/e1.toml constants, rumbo's De Luca) through
+//!   simulator + gateway + controller in lock-step, `BENCH_E1_RUNS` (default 5) times.
+//! - `fleet_realtime`: for each size of `FLEET_SIZES` (default 100,250,500,750), that many
+//!   real-time robots each tracked by its own Follow at 10 Hz for `FLEET_SECONDS` (default
+//!   20) s; reports the loop-period error (per-robot p99, worst and mean, and the largest)
+//!   and how the Follows ended. A size is sustained when every Follow arrived and the
+//!   worst per-robot p99 is under 5 ms; the sweep stops at the first size that is not.
+
+#[path = "e2e_stack.rs"]
+mod stack;
+
+use std::time::{Duration, Instant};
+
+use rumbo_proto::common::v1 as common;
+use rumbo_proto::controller::v1 as ctl;
+use rumbo_proto::simulator::v1 as sim;
+use stack::{Stack, StackOptions, epicycle, finish, line, robot};
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg").unwrap_or_default()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "benchmark: run with --ignored --nocapture (scripts/bench-follow.sh)"]
+async fn e1_lockstep_wall_time() {
+    let e = common::Epicycle {
+        a1: 1.0,
+        a2: 0.25,
+        w1: 0.2,
+        w2: 0.6,
+        phi1: 0.0,
+        phi2: 0.0,
+        center: None,
+    };
+    let runs: usize = env_or("BENCH_E1_RUNS", 5);
+    let robots: Vec<_> = (0..runs)
+        .map(|i| sim::SpawnRobotRequest {
+            noise: Some(sim::PoseNoise {
+                position_stddev: 0.001,
+                heading_stddev: 0.005,
+                latency: 0.01,
+                dropout_probability: 0.01,
+                rate_hz: 120.0,
+                resolution: 0.001,
+            }),
+            seed: 1,
+            // On the curve's start (1.25, 0) heading +y.
+            ..robot(
+                &format!("e1-{i}"),
+                sim::Clock::Lockstep,
+                (1.25, 0.0, std::f64::consts::FRAC_PI_2),
+            )
+        })
+        .collect();
+    let stack = Stack::start(&robots).await;
+    let mut walls = Vec::new();
+    let mut steps = 0;
+    for i in 0..runs {
+        let request = ctl::FollowRequest {
+            robot_id: format!("e1-{i}"),
+            trajectory: Some(epicycle(e, 60.0)),
+            controller: Some(ctl::ControllerSpec {
+                law: Some(ctl::controller_spec::Law::DeLuca(ctl::DeLucaLaw::default())),
+                output: common::CommandMode::WheelSpeeds as i32,
+                robot: None,
+            }),
+            rate_hz: 10.0,
+            metrics_from: 10.0,
+            ..Default::default()
+        };
+        let started = Instant::now();
+        let mut s = stack.controller().follow(request).await.unwrap().into_inner();
+        let (_, result) = finish(&mut s).await;
+        walls.push(started.elapsed().as_secs_f64());
+        steps = result.metrics.unwrap().steps;
+        assert_eq!(result.status(), ctl::FollowStatus::Arrived, "{result:?}");
+    }
+    walls.sort_by(f64::total_cmp);
+    println!("\nE1 in lock-step through simulator + gateway + controller (60 s of robot time, {steps} steps)");
+    println!("| runs | min wall (s) | median wall (s) | max wall (s) | robot-time speed-up (median) |");
+    println!("|---|---|---|---|---|");
+    let median = walls[walls.len() / 2];
+    println!(
+        "| {runs} | {:.3} | {median:.3} | {:.3} | {:.0}x |",
+        walls[0],
+        walls[walls.len() - 1],
+        60.0 / median
+    );
+    println!("load average: {}", load_average());
+}
+
+struct SizeResult {
+    n: usize,
+    arrived: usize,
+    other: Vec<String>,
+    worst_p99: f64,
+    mean_p99: f64,
+    max_error: f64,
+    wall: f64,
+}
+
+async fn run_fleet(n: usize, seconds: f64) -> SizeResult {
+    let robots: Vec<_> = (0..n)
+        .map(|i| sim::SpawnRobotRequest {
+            // Light motion capture (30 Hz) keeps the simulator's stream rate at
+            // 40 observations per robot per second.
+            noise: Some(sim::PoseNoise {
+                position_stddev: 0.001,
+                heading_stddev: 0.005,
+                latency: 0.01,
+                dropout_probability: 0.0,
+                rate_hz: 30.0,
+                resolution: 0.001,
+            }),
+            seed: i as u64,
+            ..robot(&format!("f{i}"), sim::Clock::Realtime, (0.0, 0.0, 0.0))
+        })
+        .collect();
+    let options = StackOptions {
+        server_toml: "max_concurrent_requests = 100000".into(),
+        controller_toml: "max_follows = 100000".into(),
+        ..Default::default()
+    };
+    let stack = Stack::start_with(&robots, options).await;
+    let started = Instant::now();
+    let mut tasks = Vec::new();
+    for i in 0..n {
+        let mut c = stack.controller();
+        tasks.push(tokio::spawn(async move {
+            let request = ctl::FollowRequest {
+                robot_id: format!("f{i}"),
+                trajectory: Some(line(0.2, seconds)),
+                rate_hz: 10.0,
+                goal_tolerance: 0.1,
+                settle_time: 3.0,
+                ..Default::default()
+            };
+            match c.follow(request).await {
+                Ok(s) => {
+                    let mut s = s.into_inner();
+                    let deadline = Duration::from_secs_f64(seconds + 30.0);
+                    match tokio::time::timeout(deadline, finish(&mut s)).await {
+                        Ok((_, r)) => Ok(r),
+                        Err(_) => Err("no result in time".to_owned()),
+                    }
+                }
+                Err(status) => Err(format!("{:?}: {}", status.code(), status.message())),
+            }
+        }));
+    }
+    let mut result = SizeResult {
+        n,
+        arrived: 0,
+        other: Vec::new(),
+        worst_p99: 0.0,
+        mean_p99: 0.0,
+        max_error: 0.0,
+        wall: 0.0,
+    };
+    let mut sum_p99 = 0.0;
+    for t in tasks {
+        match t.await.unwrap() {
+            Ok(r) => {
+                let m = r.metrics.unwrap_or_default();
+                result.worst_p99 = result.worst_p99.max(m.p99_period_error);
+                result.max_error = result.max_error.max(m.max_period_error);
+                sum_p99 += m.p99_period_error;
+                if r.status() == ctl::FollowStatus::Arrived {
+                    result.arrived += 1;
+                } else {
+                    result.other.push(r.reason);
+                }
+            }
+            Err(e) => result.other.push(e),
+        }
+    }
+    result.mean_p99 = sum_p99 / n as f64;
+    result.wall = started.elapsed().as_secs_f64();
+    drop(stack);
+    result
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "benchmark: run with --ignored --nocapture (scripts/bench-follow.sh)"]
+async fn fleet_realtime() {
+    let sizes: Vec<usize> = std::env::var("FLEET_SIZES")
+        .unwrap_or_else(|_| "100,250,500,750".into())
+        .split(',')
+        .filter_map(|s| s.trim().parse().ok())
+        .collect();
+    let seconds: f64 = env_or("FLEET_SECONDS", 20.0);
+    println!("\nFleet in real time: N robots, one Follow each at 10 Hz, {seconds} s line each; simulator + gateway + controller on this machine");
+    println!("| robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | sustained (p99 < 5 ms, all arrived) | wall (s) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for n in sizes {
+        let r = run_fleet(n, seconds).await;
+        let sustained = r.arrived == r.n && r.worst_p99 < 0.005;
+        let mut reasons = r.other.clone();
+        reasons.sort();
+        reasons.dedup();
+        println!(
+            "| {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {} | {:.1} |",
+            r.n,
+            r.arrived,
+            r.other.len(),
+            reasons
+                .iter()
+                .take(2)
+                .map(|s| format!("({})", s.chars().take(80).collect::<String>()))
+                .collect::<Vec<_>>()
+                .join(" "),
+            r.worst_p99 * 1e3,
+            r.mean_p99 * 1e3,
+            r.max_error * 1e3,
+            if sustained { "yes" } else { "no" },
+            r.wall
+        );
+        println!("load average: {}", load_average().trim());
+        if !sustained {
+            break;
+        }
+    }
+}
