@@ -6,6 +6,7 @@ mod experiment_figures;
 mod lab;
 mod map_file;
 mod maps;
+mod navigate;
 mod plan;
 mod robots;
 mod status;
@@ -41,6 +42,9 @@ enum Command {
     Maps(maps::MapsArgs),
     /// List the robots a gateway serves: backend, link, clock, lease holder.
     Robots(robots::RobotsArgs),
+    /// Send a robot to a goal: plan, smooth and follow (the mission planner's Navigate),
+    /// with a live progress bar. Needs a running stack (`rumbo up`).
+    Navigate(navigate::NavigateArgs),
     /// Run the thesis's experiments (E1 De Luca tracking, E2 potential tracking, E3 the
     /// full mission) through the five services, started here in lock-step mode; print the
     /// metrics beside the thesis's and write the figures.
@@ -67,6 +71,7 @@ fn main() -> ExitCode {
             Command::Maps(args) => maps::run(args).await,
             Command::Robots(args) => robots::run(args).await,
             Command::Experiment(args) => experiment::run(args).await,
+            Command::Navigate(args) => navigate::run(args).await,
         }
     });
     match result {

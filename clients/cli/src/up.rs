@@ -13,6 +13,9 @@ use tokio::sync::mpsc;
 
 use crate::lab::{DEFAULT_BASE_PORT, SERVICES, ServiceInfo, address};
 
+/// The simulated robot every `rumbo up` lab has.
+pub const ROBOT: &str = "amigo-1";
+
 #[derive(Debug, Args)]
 pub struct UpArgs {
     /// Port of the planner; trajectory, controller, gateway and simulator take the next
@@ -110,6 +113,34 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
         }
     });
 
+    // Each service's configuration, wired to the others' addresses: the gateway serves a
+    // simulated AmigoBot `amigo-1` (spawned in the simulator, in real time), so that
+    // `rumbo up` alone is a working lab.
+    let configs = tempfile::tempdir().context("cannot create a temporary directory")?;
+    let at = |name: &str| -> anyhow::Result<String> {
+        let info = SERVICES.iter().find(|s| s.name == name).expect("a known service");
+        address(&args.host, args.base_port, info)
+    };
+    let config_text = |name: &str| -> anyhow::Result<String> {
+        Ok(match name {
+            "gateway" => format!(
+                "[gateway]\n# A lab on this machine: no tokens (set [[gateway.tokens]] to require them).\nauth = \"off\"\n\n\
+                 [[gateway.robots]]\nid = \"{ROBOT}\"\nbackend = \"simulator\"\nwatchdog = 0.3\n\
+                 [gateway.robots.simulator]\naddress = \"{}\"\nrobot_id = \"{ROBOT}\"\npose_source = \"mocap\"\n\
+                 [gateway.robots.simulator.spawn]\nclock = \"realtime\"\nmodel = \"dynamic\"\ninput_mode = \"wheel_speed\"\n\
+                 # The thesis's start (section 4.4), facing its goal.\nx = 1.2\ny = 0.0\ntheta = 3.141592653589793\n",
+                at("simulator")?
+            ),
+            "controller" => format!("[controller]\ngateway_address = \"{}\"\n", at("gateway")?),
+            "planner" => format!(
+                "[planner]\ntrajectory_address = \"{}\"\ncontroller_address = \"{}\"\ngateway_address = \"{}\"\n",
+                at("trajectory")?,
+                at("controller")?,
+                at("gateway")?
+            ),
+            _ => String::new(),
+        })
+    };
     let mut running: Vec<Running> = Vec::new();
     let options = ConnectOptions {
         deadline: Duration::from_secs_f64(args.start_timeout),
@@ -125,9 +156,14 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
                 info.binary,
                 dir.display()
             );
+            let config = configs.path().join(format!("{}.toml", info.name));
+            std::fs::write(&config, config_text(info.name)?)
+                .with_context(|| format!("cannot write {}", config.display()))?;
             let mut child = Command::new(&path)
                 .arg("--listen")
                 .arg(&addr)
+                .arg("--config")
+                .arg(&config)
                 .arg("--log-format")
                 .arg(&args.log_format)
                 .stdin(Stdio::null())
@@ -174,6 +210,25 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
         return Err(err);
     }
 
+    // The gateway spawns and connects amigo-1; wait until its link is up.
+    let robot_ready = async {
+        let gateway = rumbo_kit::client::connect(&at("gateway")?, &options).await?;
+        let mut client = rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceClient::new(gateway);
+        let give_up = tokio::time::Instant::now() + Duration::from_secs_f64(args.start_timeout);
+        loop {
+            let robots = client.list_robots(rumbo_proto::gateway::v1::ListRobotsRequest {}).await?.into_inner().robots;
+            if robots.iter().any(|r| r.robot_id == ROBOT && r.link() == rumbo_proto::gateway::v1::LinkStatus::Connected) {
+                return anyhow::Ok(());
+            }
+            anyhow::ensure!(tokio::time::Instant::now() < give_up, "robot {ROBOT} did not connect to the gateway");
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    };
+    if let Err(err) = robot_ready.await {
+        stop_all(&mut running).await;
+        return Err(err);
+    }
+
     let _ = log_tx.send(String::new());
     let _ = log_tx.send("rumbo is up:".into());
     for r in &running {
@@ -182,6 +237,10 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
             r.info.name, r.address, r.info.grpc
         ));
     }
+    let _ = log_tx.send(format!(
+        "  robot {ROBOT}: a simulated AmigoBot (dynamic model, real time) at (1.2, 0) facing -x, served by the gateway"
+    ));
+    let _ = log_tx.send(format!("Try: rumbo robots --gateway {}   or   rumbo navigate --robot {ROBOT} --map scenarios/maps/thesis.json --to -1,0", at("gateway")?));
     let _ = log_tx.send("Ctrl-C stops all of them.".into());
     let _ = log_tx.send(String::new());
 

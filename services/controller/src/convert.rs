@@ -487,6 +487,8 @@ pub struct FollowQuery {
     pub settle_time: Real,
     pub metrics_from: Real,
     pub latency_compensation: bool,
+    /// Where to write an MCAP recording of the run (absolute; checked, not yet created).
+    pub recording: Option<std::path::PathBuf>,
 }
 
 /// `value`, or `default` when 0; otherwise finite and in (0, max].
@@ -569,12 +571,14 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
         }
         let spec = spec(controller.as_ref())?;
         let robot_given = controller.as_ref().is_some_and(|c| c.robot.is_some());
-        if !recording_path.is_empty() {
-            return Err(ControllerError::invalid(
-                "recording_path",
-                "MCAP recordings are not implemented by this server yet; leave it empty",
-            ));
-        }
+        let recording = if recording_path.is_empty() {
+            None
+        } else {
+            Some(
+                rumbo_record::check_path(recording_path)
+                    .map_err(|e| ControllerError::invalid("recording_path", e.to_string()))?,
+            )
+        };
         let metrics_from = non_negative_or("metrics_from", *metrics_from, 0.0)?;
         Ok(Self {
             robot_id,
@@ -587,6 +591,7 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
             settle_time: non_negative_or("settle_time", *settle_time, 5.0)?,
             metrics_from,
             latency_compensation: latency_compensation.unwrap_or(true),
+            recording,
         })
     }
 }
@@ -653,7 +658,7 @@ pub fn observation(s: &common::RobotState) -> Option<crate::follow::Observation>
         pose,
         v,
         omega,
-        wheel_speeds: _,
+        wheel_speeds,
         wheel_torques,
         source: _,
     } = s;
@@ -676,6 +681,10 @@ pub fn observation(s: &common::RobotState) -> Option<crate::follow::Observation>
             wheel_torque
         } else {
             0.0
+        },
+        wheels: crate::follow::WheelReport {
+            speeds: wheel_speeds.as_ref().map(|w| [w.left, w.right]),
+            torques: wheel_torques.as_ref().map(|w| [w.left, w.right]),
         },
     })
 }

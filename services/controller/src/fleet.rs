@@ -20,6 +20,12 @@
 //! In every ending the pilot sends a stop, ends its Control stream and releases the
 //! lease; if this process dies, the gateway's watchdog (and the broken Control stream)
 //! stops the robot.
+//!
+//! Recording (`recording_path`): the file is created before the lease is taken (an
+//! unwritable path is INVALID_ARGUMENT), every step's observed pose, reference, command
+//! and state go to it (robot time), and it is finished — summary and footer written —
+//! as soon as the loop ends, whatever the ending (arrived, aborted, cancelled, shutdown);
+//! a task dropped at runtime shutdown finishes it on drop.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -32,6 +38,7 @@ use rumbo_math::Real;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as pb;
 use rumbo_proto::gateway::v1 as gw;
+use rumbo_record::Recorder;
 use rumbo_robot::Actuation;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc, oneshot, watch};
 use tokio::time::{Instant, MissedTickBehavior};
@@ -171,6 +178,13 @@ impl Fleet {
             )));
         }
         let plan = resolve(&q, &info)?;
+        let recorder = match &q.recording {
+            None => None,
+            Some(path) => Some(
+                Recorder::create(path)
+                    .map_err(|e| ControllerError::invalid("recording_path", e.to_string()))?,
+            ),
+        };
         let clock = gw::ClockMode::try_from(info.clock).unwrap_or(gw::ClockMode::Unspecified);
         let lockstep = clock == gw::ClockMode::Lockstep;
 
@@ -225,6 +239,7 @@ impl Fleet {
             lockstep,
             tx,
             shutdown: self.shutdown.clone(),
+            recorder,
             _permit: permit,
         };
         tokio::spawn(task.run());
@@ -394,7 +409,38 @@ struct FollowTask {
     lockstep: bool,
     tx: mpsc::Sender<Result<pb::FollowResponse, Status>>,
     shutdown: Shutdown,
+    /// The run's recording, if asked for; finished when the loop ends.
+    recorder: Option<Recorder>,
     _permit: OwnedSemaphorePermit,
+}
+
+/// A step as recorded: pose, reference, command and state at the pose's robot time.
+fn record_step(recorder: &mut Recorder, obs: &Observation, feedback: &Feedback, hold: Real) {
+    let t = feedback.t;
+    recorder.record_pose(t, &feedback.pose);
+    let r = &feedback.reference;
+    recorder.record_reference(t, &rumbo_math::Pose2::new(r.x, r.y, r.theta));
+    let wheels = |[left, right]: [Real; 2]| rumbo_record::Wheels { left, right };
+    let mode = match feedback.command {
+        Actuation::WheelTorques { left, right } => {
+            rumbo_record::CommandMode::WheelTorques(rumbo_record::Wheels { left, right })
+        }
+        Actuation::WheelSpeeds { left, right } => {
+            rumbo_record::CommandMode::WheelSpeeds(rumbo_record::Wheels { left, right })
+        }
+        Actuation::Twist { v, omega } => rumbo_record::CommandMode::Twist { v, omega },
+    };
+    recorder.record_command(t, &rumbo_record::Command { mode, hold });
+    let m = &obs.measurement;
+    recorder.record_state(
+        m.t,
+        &rumbo_record::RobotState {
+            v: m.v,
+            omega: m.omega,
+            wheel_speeds: obs.wheels.speeds.map(wheels),
+            wheel_torques: obs.wheels.torques.map(wheels),
+        },
+    );
 }
 
 impl FollowTask {
@@ -409,6 +455,14 @@ impl FollowTask {
             feedback,
             tracker,
         } = end;
+        // Finish the recording first, before any wait on the gateway: a shutting-down
+        // server may not wait for the rest.
+        if let Some(recorder) = self.recorder.take() {
+            match recorder.finish() {
+                Ok(summary) => tracing::info!(robot = %self.link.robot_id, path = %summary.path.display(), messages = summary.messages(), "recording finished"),
+                Err(e) => tracing::warn!(robot = %self.link.robot_id, error = %e, "recording failed"),
+            }
+        }
         let gateway_lost = matches!(&outcome, Outcome::Aborted(r) if r.starts_with("gateway lost"));
         if !gateway_lost {
             self.stop().await;
@@ -505,7 +559,13 @@ impl FollowTask {
                 return self.failed("controller shutting down".into(), Some(tracker));
             }
             let tau = k as Real * dt;
-            match tracker.cycle(tau, &obs) {
+            let cycle = tracker.cycle(tau, &obs);
+            if let (Some(recorder), Ok(Cycle::Command(_, feedback) | Cycle::Done(_, feedback))) =
+                (self.recorder.as_mut(), &cycle)
+            {
+                record_step(recorder, &obs, feedback, dt);
+            }
+            match cycle {
                 Err(e) => return self.failed(format!("bad robot state: {e}"), Some(tracker)),
                 Ok(Cycle::Done(outcome, feedback)) => {
                     return End {
@@ -634,7 +694,13 @@ impl FollowTask {
                     Some(tracker),
                 );
             }
-            match tracker.cycle(tau, &obs) {
+            let cycle = tracker.cycle(tau, &obs);
+            if let (Some(recorder), Ok(Cycle::Command(_, feedback) | Cycle::Done(_, feedback))) =
+                (self.recorder.as_mut(), &cycle)
+            {
+                record_step(recorder, &obs, feedback, dt);
+            }
+            match cycle {
                 Err(e) => return self.failed(format!("bad robot state: {e}"), Some(tracker)),
                 Ok(Cycle::Done(outcome, feedback)) => {
                     return End {

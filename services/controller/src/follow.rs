@@ -133,6 +133,16 @@ pub struct Observation {
     pub measurement: Measurement,
     /// Largest |wheel torque| the robot reports (N·m; 0 when it reports none).
     pub wheel_torque: Real,
+    /// The wheels as reported, for recordings.
+    pub wheels: WheelReport,
+}
+
+/// Wheel speeds (rad/s) and applied torques (N·m) as `[left, right]`, where the robot
+/// reports them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WheelReport {
+    pub speeds: Option<[Real; 2]>,
+    pub torques: Option<[Real; 2]>,
 }
 
 /// What one step reports (the contract's `FollowFeedback`).
@@ -467,6 +477,7 @@ mod tests {
                     omega: s.omega,
                 },
                 wheel_torque: 0.0,
+                wheels: WheelReport::default(),
             };
             match tracker.cycle(tau, &obs).unwrap() {
                 Cycle::Command(c, fb) => {

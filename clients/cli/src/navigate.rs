@@ -1,0 +1,132 @@
+//! `rumbo navigate`: "robot, go to (x, y)" — the mission planner's Navigate, with a live
+//! progress bar (progress, tracking error, speed) and a final summary.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use futures::StreamExt;
+use indicatif::{ProgressBar, ProgressStyle};
+use rumbo_proto::planner::v1 as pb;
+
+use crate::connect;
+use crate::map_file::{MapFile, Shape, Xy, parse_footprint, parse_point};
+
+const EXAMPLES: &str = "Examples:
+  rumbo up &                     # a local lab with the simulated robot amigo-1
+  rumbo navigate --robot amigo-1 --map scenarios/maps/thesis.json --to -1,0
+  rumbo navigate --robot amigo-1 --map-id lab --to 1.5,0.5 --footprint square:0.18
+
+Exit status: 0 when the robot arrived, 1 when the mission failed or on an error.";
+
+#[derive(Debug, Args)]
+#[command(after_help = EXAMPLES)]
+pub struct NavigateArgs {
+    /// The robot, as the gateway names it (`rumbo robots` lists them).
+    #[arg(long)]
+    robot: String,
+    /// Map file (benchmark or rumbo JSON format, as for `rumbo plan`).
+    #[arg(long, value_name = "FILE", required_unless_present = "map_id", conflicts_with = "map_id")]
+    map: Option<PathBuf>,
+    /// A map stored in the planner instead of a file.
+    #[arg(long, value_name = "ID")]
+    map_id: Option<String>,
+    /// Where to go, X,Y (m, map frame). Default: the file's "goal".
+    #[arg(long, value_name = "X,Y", value_parser = parse_point, allow_hyphen_values = true)]
+    to: Option<Xy>,
+    /// The robot's shape for planning: radius:R, square:H or polygon:x1,y1;... Default:
+    /// the AmigoBot's square of half-side 0.18 m.
+    #[arg(long, value_name = "SHAPE", value_parser = parse_footprint)]
+    footprint: Option<Shape>,
+    /// Extra safety distance around the footprint (m).
+    #[arg(long, value_name = "M", default_value_t = 0.0)]
+    margin: f64,
+    /// Address of the planner.
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:50051", env = "RUMBO_PLANNER")]
+    planner: String,
+    /// How long to try to reach the planner (s).
+    #[arg(long, default_value_t = 2.0)]
+    timeout: f64,
+}
+
+pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
+    let (map_source, file_goal) = match (&args.map, &args.map_id) {
+        (Some(path), _) => {
+            let file = MapFile::load(path)?;
+            (pb::navigate_request::MapSource::Map(file.to_proto("navigate")), file.goal)
+        }
+        (None, Some(id)) => (pb::navigate_request::MapSource::MapId(id.clone()), None),
+        (None, None) => anyhow::bail!("give --map FILE or --map-id ID"),
+    };
+    let goal = args.to.or(file_goal).ok_or_else(|| anyhow::anyhow!("give --to X,Y (the map file has no goal)"))?;
+    let channel = connect::channel("planner", "--planner", &args.planner, args.timeout).await?;
+    let request = pb::NavigateRequest {
+        robot_id: args.robot.clone(),
+        map_source: Some(map_source),
+        goal: Some(rumbo_proto::common::v1::Vec2 { x: goal.0, y: goal.1 }),
+        footprint: args.footprint.as_ref().map(|f| f.to_proto(args.margin)),
+        ..Default::default()
+    };
+    let mut events = pb::planner_service_client::PlannerServiceClient::new(channel)
+        .navigate(request)
+        .await
+        .map_err(|s| connect::status("planner", s))?
+        .into_inner();
+
+    let bar = ProgressBar::new(1000);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{bar:30}] {percent:>3}%  {msg}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let mut outcome = ExitCode::FAILURE;
+    while let Some(event) = events.next().await {
+        let event = event.map_err(|s| connect::status("planner", s))?;
+        use pb::mission_event::Event;
+        match event.event.and_then(|e| e.event) {
+            Some(Event::Planned(p)) => {
+                let path = p.path.unwrap_or_default();
+                bar.println(format!(
+                    "planned{}: {} waypoints, {:.3} m",
+                    if p.attempt > 0 { format!(" (re-plan {})", p.attempt) } else { String::new() },
+                    path.waypoints.len(),
+                    path.length
+                ));
+            }
+            Some(Event::TrajectoryReady(t)) => {
+                let s = t.summary.unwrap_or_default();
+                bar.println(format!(
+                    "trajectory: {:.1} s, {:.3} m, top speed {:.2} m/s, min clearance {}",
+                    s.duration,
+                    s.length,
+                    s.max_speed,
+                    s.min_clearance.map(|c| format!("{c:.3} m")).unwrap_or_else(|| "-".into())
+                ));
+            }
+            Some(Event::Following(f)) => {
+                if let Some(f) = f.feedback {
+                    let e = f.error.unwrap_or_default();
+                    let v = f.reference.map(|r| r.v).unwrap_or_default();
+                    bar.set_position((f.progress.clamp(0.0, 1.0) * 1000.0) as u64);
+                    bar.set_message(format!("t {:6.2} s  error {:.3} m  speed {:.2} m/s", f.t, e.position, v));
+                }
+            }
+            Some(Event::Replanning(r)) => bar.println(format!("re-planning: {}", r.reason)),
+            Some(Event::Arrived(a)) => {
+                bar.finish_and_clear();
+                let m = a.result.and_then(|r| r.metrics).unwrap_or_default();
+                println!(
+                    "arrived in {:.1} s: max error {:.3} m, mean distance to the reference {:.3} m, max heading error {:.3} rad",
+                    m.duration, m.max_position_error, m.mean_distance, m.max_heading_error
+                );
+                outcome = ExitCode::SUCCESS;
+            }
+            Some(Event::Failed(f)) => {
+                bar.finish_and_clear();
+                println!("mission failed: {}", f.reason);
+            }
+            None => {}
+        }
+    }
+    Ok(outcome)
+}
