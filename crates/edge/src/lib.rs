@@ -6,6 +6,7 @@
 //! Every error is a [`FieldError`] naming the request field (as the proto spells it, with
 //! indices, e.g. `map.obstacles[2].polygon`) and what is wrong with which value.
 
+pub mod robot;
 pub mod trajectory;
 
 use std::collections::HashSet;

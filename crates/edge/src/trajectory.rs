@@ -143,36 +143,30 @@ pub fn sample_pb(s: &Sample) -> common::TrajectorySample {
     }
 }
 
-/// A contract sample as the curve library's.
-pub fn sample(s: &common::TrajectorySample) -> Sample {
-    let common::TrajectorySample {
-        t,
-        x,
-        y,
-        theta,
-        v,
-        omega,
-        dx,
-        dy,
-        ddx,
-        ddy,
-        dv,
-        domega,
-    } = *s;
-    Sample {
-        t,
-        x,
-        y,
-        theta,
-        v,
-        omega,
-        dx,
-        dy,
-        ddx,
-        ddy,
-        dv,
-        domega,
-    }
+/// A contract sample as the curve library's, every number finite; `field` names it.
+pub fn sample(s: &common::TrajectorySample, field: &str) -> Result<Sample, FieldError> {
+    let common::TrajectorySample { t, x, y, theta, v, omega, dx, dy, ddx, ddy, dv, domega } = *s;
+    let f = |name: &str, value: Real| {
+        if value.is_finite() {
+            Ok(value)
+        } else {
+            Err(FieldError::new(format!("{field}.{name}"), format!("{value} is not finite")))
+        }
+    };
+    Ok(Sample {
+        t: f("t", t)?,
+        x: f("x", x)?,
+        y: f("y", y)?,
+        theta: f("theta", theta)?,
+        v: f("v", v)?,
+        omega: f("omega", omega)?,
+        dx: f("dx", dx)?,
+        dy: f("dy", dy)?,
+        ddx: f("ddx", ddx)?,
+        ddy: f("ddy", ddy)?,
+        dv: f("dv", dv)?,
+        domega: f("domega", domega)?,
+    })
 }
 
 /// The exact segments as the contract's messages.

@@ -41,14 +41,6 @@ fn positive(field: &str, value: Real) -> Result<Real, ControllerError> {
     }
 }
 
-/// A limit: 0 means the default, otherwise finite and positive.
-fn limit(field: &str, value: Real, default: Real) -> Result<Real, ControllerError> {
-    if value == 0.0 {
-        Ok(default)
-    } else {
-        positive(field, value)
-    }
-}
 
 /// An optional gain: unset takes `default`; set must be finite and ≥ 0.
 fn gain(field: &str, value: Option<Real>, default: Real) -> Result<Real, ControllerError> {
@@ -71,40 +63,9 @@ fn opt_positive(field: &str, value: Option<Real>, default: Real) -> Result<Real,
     }
 }
 
-/// Robot parameters (unset: the AmigoBot), as the simulator reads them.
-pub fn robot_params(
-    p: Option<&common::RobotParams>,
-    prefix: &str,
-) -> Result<RobotParams, ControllerError> {
-    let amigo = RobotParams::amigobot();
-    let Some(&common::RobotParams {
-        mass,
-        inertia,
-        com_offset,
-        wheel_radius,
-        half_track,
-        max_wheel_speed,
-        max_wheel_torque,
-    }) = p
-    else {
-        return Ok(amigo);
-    };
-    let f = |name: &str| format!("{prefix}.{name}");
-    let wheel_radius = positive(&f("wheel_radius"), wheel_radius)?;
-    Ok(RobotParams {
-        mass: positive(&f("mass"), mass)?,
-        inertia: positive(&f("inertia"), inertia)?,
-        com_offset: finite(&f("com_offset"), com_offset)?,
-        wheel_radius,
-        half_track: positive(&f("half_track"), half_track)?,
-        max_wheel_speed: limit(&f("max_wheel_speed"), max_wheel_speed, 0.5 / wheel_radius)?,
-        max_wheel_torque: limit(
-            &f("max_wheel_torque"),
-            max_wheel_torque,
-            amigo.max_wheel_torque,
-        )?,
-        ..amigo
-    })
+/// Robot parameters (unset: the AmigoBot), read as the simulator and gateway read them.
+pub fn robot_params(p: Option<&common::RobotParams>, prefix: &str) -> Result<RobotParams, ControllerError> {
+    rumbo_edge::robot::robot_params(p, prefix).map_err(|e| ControllerError::invalid(e.field, e.message))
 }
 
 fn potential(law: &pb::PotentialLaw) -> Result<PotentialParams, ControllerError> {
@@ -308,67 +269,7 @@ pub fn measurement(r: Option<&common::RobotState>) -> Result<Measurement, Contro
 
 /// A trajectory sample, every number finite; `field` names it.
 pub fn sample(s: &common::TrajectorySample, field: &str) -> Result<Sample, ControllerError> {
-    let &common::TrajectorySample {
-        t,
-        x,
-        y,
-        theta,
-        v,
-        omega,
-        dx,
-        dy,
-        ddx,
-        ddy,
-        dv,
-        domega,
-    } = s;
-    let f = |name: &str, value: Real| finite(&format!("{field}.{name}"), value);
-    Ok(Sample {
-        t: f("t", t)?,
-        x: f("x", x)?,
-        y: f("y", y)?,
-        theta: f("theta", theta)?,
-        v: f("v", v)?,
-        omega: f("omega", omega)?,
-        dx: f("dx", dx)?,
-        dy: f("dy", dy)?,
-        ddx: f("ddx", ddx)?,
-        ddy: f("ddy", ddy)?,
-        dv: f("dv", dv)?,
-        domega: f("domega", domega)?,
-    })
-}
-
-/// A domain sample as the contract's.
-pub fn pb_sample(s: &Sample) -> common::TrajectorySample {
-    let Sample {
-        t,
-        x,
-        y,
-        theta,
-        v,
-        omega,
-        dx,
-        dy,
-        ddx,
-        ddy,
-        dv,
-        domega,
-    } = *s;
-    common::TrajectorySample {
-        t,
-        x,
-        y,
-        theta,
-        v,
-        omega,
-        dx,
-        dy,
-        ddx,
-        ddy,
-        dv,
-        domega,
-    }
+    rumbo_edge::trajectory::sample(s, field).map_err(|e| ControllerError::invalid(e.field, e.message))
 }
 
 /// A Step request, converted and validated.
@@ -613,7 +514,7 @@ pub fn pb_feedback(f: &crate::follow::Feedback, hold: Real) -> pb::FollowFeedbac
             y: pose.y,
             theta: pose.theta,
         }),
-        reference: Some(pb_sample(reference)),
+        reference: Some(rumbo_edge::trajectory::sample_pb(reference)),
         error: Some(pb_error(error)),
         command: Some(pb_command(command, hold)),
         progress: *progress,

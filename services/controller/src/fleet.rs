@@ -80,7 +80,7 @@ pub struct Fleet {
 impl Fleet {
     /// A fleet over one lazily connected gateway channel. Needs a tokio runtime.
     pub fn new(settings: &ControllerSettings, shutdown: Shutdown) -> Result<Self, ConfigError> {
-        let channel = rumbo_kit::client::endpoint(&settings.gateway_address)
+        let channel = rumbo_kit::client::endpoint_with(&settings.gateway_address, &settings.gateway_tls)
             .map_err(|e| ConfigError::new("controller.gateway_address", e.to_string()))?
             .connect_timeout(Duration::from_secs(1))
             .tcp_nodelay(true)

@@ -4,6 +4,7 @@
 //! [controller]
 //! gateway_address = "127.0.0.1:50054"   # where Follow finds the robots
 //! gateway_token = ""                    # bearer token (role pilot); empty sends none
+//! gateway_tls = { ca = "ca.pem", cert = "controller.pem", key = "controller.key" }  # optional
 //! max_follows = 1000                    # concurrent Follows; more are RESOURCE_EXHAUSTED
 //! holder = "rumbo-controller"           # lease holder name (the robot id is appended)
 //! lease_ttl = 2.0                       # s, renewed by every command
@@ -11,6 +12,7 @@
 //!
 //! Environment: `RUMBO_CONTROLLER_GATEWAY_ADDRESS`, `RUMBO_CONTROLLER_GATEWAY_TOKEN`, …
 
+use rumbo_kit::client::{ClientTls, ConnectError};
 use rumbo_kit::config::{ConfigError, ServiceConfig};
 use serde::{Deserialize, Serialize};
 
@@ -22,6 +24,8 @@ pub struct ControllerSettings {
     pub gateway_address: String,
     /// Bearer token for the gateway (role pilot); empty sends none.
     pub gateway_token: String,
+    /// TLS towards the gateway (empty: plaintext); see rumbo-kit's `ClientTls`.
+    pub gateway_tls: ClientTls,
     /// How many `Follow`s may run at once; more are answered RESOURCE_EXHAUSTED.
     pub max_follows: usize,
     /// The lease holder name shown to other pilots (`<holder>/<robot id>`).
@@ -35,6 +39,7 @@ impl Default for ControllerSettings {
         Self {
             gateway_address: "127.0.0.1:50054".into(),
             gateway_token: String::new(),
+            gateway_tls: ClientTls::default(),
             max_follows: 1000,
             holder: "rumbo-controller".into(),
             lease_ttl: 2.0,
@@ -44,8 +49,13 @@ impl Default for ControllerSettings {
 
 impl ServiceConfig for ControllerSettings {
     fn validate(&self) -> Result<(), ConfigError> {
-        rumbo_kit::client::endpoint(&self.gateway_address)
-            .map_err(|e| ConfigError::new("gateway_address", e.to_string()))?;
+        self.gateway_tls
+            .validate()
+            .map_err(|e| ConfigError::new(format!("gateway_tls.{}", e.field), e.message))?;
+        rumbo_kit::client::endpoint_with(&self.gateway_address, &self.gateway_tls).map_err(|e| match e {
+            ConnectError::Tls { field, message, .. } => ConfigError::new(format!("gateway_tls.{field}"), message),
+            other => ConfigError::new("gateway_address", other.to_string()),
+        })?;
         if self.gateway_token.chars().any(|c| !c.is_ascii_graphic()) {
             return Err(ConfigError::new(
                 "gateway_token",

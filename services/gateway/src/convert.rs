@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::gateway::v1 as pb;
-use rumbo_robot::{Actuation, RobotParams};
+use rumbo_robot::Actuation;
 
 use crate::error::GatewayError;
 use crate::lease::Lease;
@@ -169,18 +169,6 @@ pub fn control_update(robot_id: &str, u: &Update) -> pb::ControlResponse {
     }
 }
 
-fn params(p: &RobotParams) -> common::RobotParams {
-    common::RobotParams {
-        mass: p.mass,
-        inertia: p.inertia,
-        com_offset: p.com_offset,
-        wheel_radius: p.wheel_radius,
-        half_track: p.half_track,
-        max_wheel_speed: p.max_wheel_speed,
-        max_wheel_torque: p.max_wheel_torque,
-    }
-}
-
 pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
     let RobotInfo {
         id,
@@ -209,7 +197,7 @@ pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
                 mode as i32
             })
             .collect(),
-        params: Some(params(p)),
+        params: Some(rumbo_edge::robot::robot_params_pb(p)),
         link: link(*l) as i32,
         clock: match clock {
             None => pb::ClockMode::Unspecified,

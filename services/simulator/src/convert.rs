@@ -49,47 +49,11 @@ fn limit(field: &str, value: Real, default: Real) -> Result<Real, Error> {
     }
 }
 
-/// Robot parameters (unset: the AmigoBot) and the velocity-loop bandwidth (0: default).
+/// Robot parameters (unset: the AmigoBot; read by the shared edge) and the velocity-loop
+/// bandwidth (0: default).
 pub fn params(p: Option<&common::RobotParams>, bandwidth: Real) -> Result<RobotParams, Error> {
-    let amigo = RobotParams::amigobot();
-    let mut out = match p {
-        None => amigo,
-        Some(&common::RobotParams {
-            mass,
-            inertia,
-            com_offset,
-            wheel_radius,
-            half_track,
-            max_wheel_speed,
-            max_wheel_torque,
-        }) => {
-            let wheel_radius = positive("params.wheel_radius", wheel_radius)?;
-            RobotParams {
-                mass: positive("params.mass", mass)?,
-                inertia: positive("params.inertia", inertia)?,
-                com_offset: finite("params.com_offset", com_offset)?,
-                wheel_radius,
-                half_track: positive("params.half_track", half_track)?,
-                // The default speed limit is 0.5 m/s at the wheel's rim.
-                max_wheel_speed: limit(
-                    "params.max_wheel_speed",
-                    max_wheel_speed,
-                    0.5 / wheel_radius,
-                )?,
-                max_wheel_torque: limit(
-                    "params.max_wheel_torque",
-                    max_wheel_torque,
-                    amigo.max_wheel_torque,
-                )?,
-                ..amigo
-            }
-        }
-    };
-    out.wheel_loop_bandwidth = limit(
-        "velocity_loop_bandwidth",
-        bandwidth,
-        amigo.wheel_loop_bandwidth,
-    )?;
+    let mut out = rumbo_edge::robot::robot_params(p, "params").map_err(|e| Error::invalid(e.field, e.message))?;
+    out.wheel_loop_bandwidth = limit("velocity_loop_bandwidth", bandwidth, RobotParams::amigobot().wheel_loop_bandwidth)?;
     Ok(out)
 }
 
@@ -423,24 +387,12 @@ pub fn observation(robot_id: &str, r: &Report) -> pb::ConnectResponse {
     }
 }
 
-fn pb_params(p: &RobotParams) -> common::RobotParams {
-    common::RobotParams {
-        mass: p.mass,
-        inertia: p.inertia,
-        com_offset: p.com_offset,
-        wheel_radius: p.wheel_radius,
-        half_track: p.half_track,
-        max_wheel_speed: p.max_wheel_speed,
-        max_wheel_torque: p.max_wheel_torque,
-    }
-}
-
 /// A listed robot.
 pub fn robot_info(info: &RobotInfo) -> pb::RobotInfo {
     let s = &info.truth;
     pb::RobotInfo {
         robot_id: info.id.clone(),
-        params: Some(pb_params(&info.params)),
+        params: Some(rumbo_edge::robot::robot_params_pb(&info.params)),
         model: match info.model {
             Model::Dynamic => pb::Model::Dynamic,
             Model::Kinematic => pb::Model::Kinematic,

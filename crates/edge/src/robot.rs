@@ -1,0 +1,93 @@
+//! `rumbo.common.v1.RobotParams` ⇄ the robot model's parameters, shared by the simulator,
+//! the gateway and the pilot so that all three read a robot the same way.
+
+use rumbo_math::Real;
+use rumbo_proto::common::v1 as common;
+use rumbo_robot::RobotParams;
+
+use crate::FieldError;
+
+fn positive(field: String, value: Real) -> Result<Real, FieldError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(FieldError::new(field, format!("{value} must be finite and > 0")))
+    }
+}
+
+/// A limit: 0 means `default`, otherwise finite and positive.
+fn limit(field: String, value: Real, default: Real) -> Result<Real, FieldError> {
+    if value == 0.0 { Ok(default) } else { positive(field, value) }
+}
+
+/// Robot parameters; unset is the AmigoBot ([`RobotParams::amigobot`]). Mass, inertia,
+/// wheel radius and half track must be finite and positive, the CoM offset finite, and the
+/// limits positive (0 = default: 0.5 m/s at the wheel's rim, and the AmigoBot's torque
+/// limit). `prefix` names the field (`params`), e.g. `params.mass`.
+pub fn robot_params(p: Option<&common::RobotParams>, prefix: &str) -> Result<RobotParams, FieldError> {
+    let amigo = RobotParams::amigobot();
+    let Some(&common::RobotParams { mass, inertia, com_offset, wheel_radius, half_track, max_wheel_speed, max_wheel_torque }) = p else {
+        return Ok(amigo);
+    };
+    let f = |name: &str| format!("{prefix}.{name}");
+    if !com_offset.is_finite() {
+        return Err(FieldError::new(f("com_offset"), format!("{com_offset} is not finite")));
+    }
+    let wheel_radius = positive(f("wheel_radius"), wheel_radius)?;
+    Ok(RobotParams {
+        mass: positive(f("mass"), mass)?,
+        inertia: positive(f("inertia"), inertia)?,
+        com_offset,
+        wheel_radius,
+        half_track: positive(f("half_track"), half_track)?,
+        max_wheel_speed: limit(f("max_wheel_speed"), max_wheel_speed, 0.5 / wheel_radius)?,
+        max_wheel_torque: limit(f("max_wheel_torque"), max_wheel_torque, amigo.max_wheel_torque)?,
+        ..amigo
+    })
+}
+
+/// Robot parameters as the contract's message.
+pub fn robot_params_pb(p: &RobotParams) -> common::RobotParams {
+    common::RobotParams {
+        mass: p.mass,
+        inertia: p.inertia,
+        com_offset: p.com_offset,
+        wheel_radius: p.wheel_radius,
+        half_track: p.half_track,
+        max_wheel_speed: p.max_wheel_speed,
+        max_wheel_torque: p.max_wheel_torque,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unset_is_the_amigobot_and_round_trips() {
+        let amigo = robot_params(None, "params").unwrap();
+        assert_eq!(amigo, RobotParams::amigobot());
+        let back = robot_params(Some(&robot_params_pb(&amigo)), "params").unwrap();
+        assert_eq!(back, amigo);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let good = robot_params_pb(&RobotParams::amigobot());
+        let cases: [(fn(&mut common::RobotParams), &str); 5] = [
+            (|p| p.mass = 0.0, "params.mass"),
+            (|p| p.inertia = -1.0, "params.inertia"),
+            (|p| p.com_offset = f64::NAN, "params.com_offset"),
+            (|p| p.wheel_radius = f64::INFINITY, "params.wheel_radius"),
+            (|p| p.max_wheel_torque = -0.1, "params.max_wheel_torque"),
+        ];
+        for (spoil, field) in cases {
+            let mut p = good;
+            spoil(&mut p);
+            assert_eq!(robot_params(Some(&p), "params").unwrap_err().field, field);
+        }
+        let mut zero_limits = good;
+        zero_limits.max_wheel_speed = 0.0;
+        assert!((robot_params(Some(&zero_limits), "params").unwrap().max_wheel_speed - 10.0).abs() < 1e-12);
+    }
+}
