@@ -539,6 +539,15 @@ async fn a_repeated_plan_hits_the_cache() {
     assert_eq!(s2.build_time, 0.0);
     let l = second.path.unwrap().length;
     assert!((l - 89.78225471378695).abs() < 1e-9 * l, "{l}");
+    // The path only, without the grown obstacles.
+    let path_only = c
+        .plan(pb::PlanRequest { omit_inflated_obstacles: true, ..plan_on("random_50", map.start, map.goal) })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(path_only.inflated_obstacles.is_empty());
+    assert_eq!(path_only.path.unwrap().length, l);
+    assert_eq!(second.inflated_obstacles.len(), 50);
     // A different footprint is a different configuration space.
     let mut other = plan_on("random_50", map.start, map.goal);
     other.footprint = Some(common::Footprint {

@@ -267,6 +267,14 @@ pub fn targets(results: &[MapResult]) -> String {
             r.grpc.repeated_all_cache_hits,
             verdict(s.median < 1e-3)
         ));
+        let p = &r.grpc.repeated_path_only_s;
+        out.push_str(&format!(
+            "- the same asking for the path only (omit_inflated_obstacles): median {}, p99 {} (n = {}): {}\n",
+            secs(p.median),
+            secs(p.p99),
+            p.n,
+            verdict(p.median < 1e-3)
+        ));
     }
     if let Some(r) = results.iter().find(|r| r.map == "thesis") {
         out.push_str(&format!(

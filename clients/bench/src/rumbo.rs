@@ -140,6 +140,8 @@ pub struct OverGrpc {
     pub first_server_search_s: Summary,
     /// Plan on the stored map id, after PutMap and warm-up (s).
     pub repeated_plan_s: Summary,
+    /// The same with `omit_inflated_obstacles` (the path only) (s).
+    pub repeated_path_only_s: Summary,
     /// The server's `stats.search_time` of those plans (s).
     pub repeated_server_search_s: Summary,
     /// Whether every timed repeated plan was a cache hit.
@@ -254,6 +256,7 @@ fn request(map: &BenchMap, source: pb::plan_request::MapSource) -> pb::PlanReque
         footprint: None,
         algorithm: pb::Algorithm::AStar as i32,
         include_graph: false,
+        omit_inflated_obstacles: false,
     }
 }
 
@@ -334,6 +337,12 @@ pub async fn over_grpc(
     for _ in 0..sampling.repeats {
         repeated.push(timed_plan(client, stored(), &map.name).await?);
     }
+    // The same, asking for the path only (no grown obstacles in the reply).
+    let path_only = || pb::PlanRequest { omit_inflated_obstacles: true, ..stored() };
+    let mut repeated_path_only = Vec::with_capacity(sampling.repeats);
+    for _ in 0..sampling.repeats {
+        repeated_path_only.push(timed_plan(client, path_only(), &map.name).await?);
+    }
     let response = client
         .plan(stored())
         .await
@@ -356,6 +365,7 @@ pub async fn over_grpc(
         first_server_build_s: summary(&first, |r| r.stats.build_time),
         first_server_search_s: summary(&first, |r| r.stats.search_time),
         repeated_plan_s: summary(&repeated, |r| r.seconds),
+        repeated_path_only_s: summary(&repeated_path_only, |r| r.seconds),
         repeated_server_search_s: summary(&repeated, |r| r.stats.search_time),
         repeated_all_cache_hits: repeated.iter().all(|r| r.stats.cache_hit),
         put_map_s,

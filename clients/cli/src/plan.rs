@@ -157,6 +157,7 @@ pub async fn run(args: PlanArgs) -> anyhow::Result<ExitCode> {
         footprint,
         algorithm: args.algorithm.to_proto() as i32,
         include_graph: args.svg.is_some(),
+        omit_inflated_obstacles: false,
     };
     let response = client
         .plan(request)

@@ -410,6 +410,7 @@ pub async fn run_mission(lab: &Lab, robot_id: &str, s: &MissionScenario, scenari
             footprint: Some(footprint.clone()),
             algorithm: algorithm as i32,
             include_graph: true,
+            omit_inflated_obstacles: false,
         })
         .await
         .map_err(rpc("planner Plan"))?

@@ -22,8 +22,17 @@ pub fn algorithm(value: i32) -> Result<Algorithm, PlannerError> {
     }
 }
 
-/// A plan request as a query, the map still to be validated for an inline map.
-pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, bool), PlannerError> {
+/// What a plan's response carries besides the path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Output {
+    /// The visibility graph (figure 2.6).
+    pub graph: bool,
+    /// The grown obstacles.
+    pub inflated_obstacles: bool,
+}
+
+/// A plan request as a query and what its response carries.
+pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, Output), PlannerError> {
     let pb::PlanRequest {
         map_source,
         start,
@@ -31,6 +40,7 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, bool), PlannerErr
         footprint: fp,
         algorithm: alg,
         include_graph,
+        omit_inflated_obstacles,
     } = req;
     let map = match map_source {
         None => {
@@ -49,7 +59,7 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, bool), PlannerErr
         footprint: rumbo_edge::footprint(fp.as_ref(), "footprint")?,
         algorithm: algorithm(*alg)?,
     };
-    Ok((query, *include_graph))
+    Ok((query, Output { graph: *include_graph, inflated_obstacles: !*omit_inflated_obstacles }))
 }
 
 fn vec2(p: Point2) -> common::Vec2 {
@@ -95,11 +105,7 @@ pub fn map(record: &MapRecord) -> common::Map {
 }
 
 /// The response of a plan.
-pub fn plan_response(
-    report: &PlanReport,
-    query: &PlanQuery,
-    include_graph: bool,
-) -> pb::PlanResponse {
+pub fn plan_response(report: &PlanReport, query: &PlanQuery, output: Output) -> pb::PlanResponse {
     let space = &report.space;
     let stats = space.stats();
     let (outcome, reason, path, expanded) = match &report.outcome {
@@ -120,7 +126,7 @@ pub fn plan_response(
             (pb::PlanOutcome::NoPath, reason.clone(), None, 0)
         }
     };
-    let graph = include_graph.then(|| {
+    let graph = output.graph.then(|| {
         let mut nodes: Vec<common::Vec2> = space.nodes().iter().map(|&p| vec2(p)).collect();
         let mut edges: Vec<pb::GraphEdge> = space
             .edges()
@@ -162,6 +168,7 @@ pub fn plan_response(
         inflated_obstacles: space
             .grown_obstacles()
             .iter()
+            .filter(|_| output.inflated_obstacles)
             .map(|g| pb::InflatedObstacle {
                 obstacle_id: g.id.clone(),
                 parts: g.parts.iter().map(polygon).collect(),

@@ -105,9 +105,9 @@ impl pb::planner_service_server::PlannerService for Handler {
         let req = req.into_inner();
         let planner = self.planner.clone();
         let response = blocking(move || {
-            let (query, include_graph) = convert::plan_query(&req)?;
+            let (query, output) = convert::plan_query(&req)?;
             let report = planner.plan(&query)?;
-            Ok(convert::plan_response(&report, &query, include_graph))
+            Ok(convert::plan_response(&report, &query, output))
         })
         .await?;
         Ok(Response::new(response))

@@ -42,17 +42,8 @@ fn main() -> ExitCode {
             rumbo_kit::client::connect_lazy(address, tls)
                 .map_err(|e| ConfigError::new(format!("planner.{field}"), e.to_string()))
         };
-        let gateway_token = if settings.gateway_token.is_empty() {
-            None
-        } else {
-            Some(
-                format!("Bearer {}", settings.gateway_token)
-                    .parse()
-                    .map_err(|_| {
-                        ConfigError::new("planner.gateway_token", "must be printable ASCII")
-                    })?,
-            )
-        };
+        let gateway_token = rumbo_kit::client::bearer(&settings.gateway_token)
+            .map_err(|m| ConfigError::new("planner.gateway_token", m))?;
         let clients = MissionClients {
             trajectory: TrajectoryServiceClient::new(lazy(
                 "trajectory_address",

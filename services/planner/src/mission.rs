@@ -4,6 +4,12 @@
 //! aborts because the robot deviated, plan again from where it is (a bounded number of
 //! times). Dropping the caller's stream drops the pilot's stream, which makes the pilot
 //! stop the robot.
+//!
+//! Recording (`recording_path`): the planner writes the mission's MCAP itself — the map's
+//! obstacles and bounds, the grown obstacles and the path of each (re-)plan at the robot
+//! time of the pose it planned from, then the pose, reference and command of every
+//! Follow feedback it streams — and finishes the file whenever the mission ends (arrived,
+//! failed, cancelled by the caller; a dropped mission task finishes it on drop).
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -15,6 +21,7 @@ use rumbo_proto::controller::v1 as ctl;
 use rumbo_proto::gateway::v1 as gw;
 use rumbo_proto::planner::v1 as pb;
 use rumbo_proto::trajectory::v1 as traj;
+use rumbo_record::Recorder;
 use tokio::sync::mpsc;
 use tokio_stream::StreamExt;
 use tonic::transport::Channel;
@@ -71,6 +78,8 @@ pub struct Mission {
     pub max_replans: u32,
     /// The pilot's deviation bound (m); 0 = the pilot's default.
     pub max_position_error: f64,
+    /// The mission's recording, created at validation (so an unwritable path is refused).
+    pub recorder: Option<Recorder>,
 }
 
 fn square_pb() -> common::Footprint {
@@ -112,12 +121,14 @@ pub fn mission(
     if robot_id.is_empty() {
         return Err(PlannerError::invalid("robot_id", "is required"));
     }
-    if !recording_path.is_empty() {
-        return Err(PlannerError::invalid(
-            "recording_path",
-            "recording is not available in this build yet (issue #8)",
-        ));
-    }
+    let recording = if recording_path.is_empty() {
+        None
+    } else {
+        Some(
+            rumbo_record::check_path(&recording_path)
+                .map_err(|e| PlannerError::invalid("recording_path", e.to_string()))?,
+        )
+    };
     let (map, map_pb) = match map_source {
         None => {
             return Err(PlannerError::invalid(
@@ -146,7 +157,7 @@ pub fn mission(
             ))
         }
     };
-    Ok(Mission {
+    let mut mission = Mission {
         robot_id,
         map,
         map_pb,
@@ -165,7 +176,16 @@ pub fn mission(
         } else {
             positive_or(max_position_error, 1.0, "max_position_error", 100.0)?
         },
-    })
+        recorder: None,
+    };
+    // Created last, so that a request refused for another field leaves no file.
+    if let Some(path) = recording {
+        mission.recorder = Some(
+            Recorder::create(&path)
+                .map_err(|e| PlannerError::invalid("recording_path", e.to_string()))?,
+        );
+    }
+    Ok(mission)
 }
 
 /// Why a pilot's abort allows a re-plan: the robot deviated (not a lost link).
@@ -221,12 +241,20 @@ fn with_token<T>(
 /// not moved since it was spawned or reset has no state yet (its clock only advances with
 /// commands): then the mission asks the gateway to stop it — always safe, and the robot is
 /// about to be driven anyway — which produces the state after a short stop.
-async fn robot_pose(clients: &MissionClients, robot_id: &str) -> Result<common::Pose2, Status> {
+async fn robot_pose(
+    clients: &MissionClients,
+    robot_id: &str,
+) -> Result<(common::Pose2, f64), Status> {
     let mut gateway = clients.gateway.clone();
     let token = clients.gateway_token.clone();
     let id = robot_id.to_owned();
     tokio::time::timeout(Duration::from_secs(5), async move {
-        let request = with_token(gw::StreamStateRequest { robot_id: id.clone() }, &token);
+        let request = with_token(
+            gw::StreamStateRequest {
+                robot_id: id.clone(),
+            },
+            &token,
+        );
         let mut states = gateway.stream_state(request).await?.into_inner();
         let mut asked = false;
         loop {
@@ -234,21 +262,58 @@ async fn robot_pose(clients: &MissionClients, robot_id: &str) -> Result<common::
                 .next()
                 .await
                 .unwrap_or_else(|| Err(Status::unavailable("the gateway's state stream ended")))?;
-            if let Some(pose) = msg.state.and_then(|s| s.pose) {
-                return Ok(pose);
+            if let Some(state) = msg.state
+                && let Some(pose) = state.pose
+            {
+                return Ok((pose, state.t));
             }
             if !asked {
                 asked = true;
-                gateway.stop(with_token(gw::StopRequest { robot_id: id.clone() }, &token)).await?;
+                gateway
+                    .stop(with_token(
+                        gw::StopRequest {
+                            robot_id: id.clone(),
+                        },
+                        &token,
+                    ))
+                    .await?;
             }
         }
     })
     .await
-    .map_err(|_| Status::unavailable(format!("no pose of robot {robot_id:?} from the gateway within 5 s")))?
+    .map_err(|_| {
+        Status::unavailable(format!(
+            "no pose of robot {robot_id:?} from the gateway within 5 s"
+        ))
+    })?
 }
 
-/// Runs a mission to its end, sending events as they happen.
-pub async fn run(planner: Arc<Planner>, clients: MissionClients, mission: Mission, events: Events) {
+/// Runs a mission to its end, sending events as they happen, and finishes its recording.
+pub async fn run(
+    planner: Arc<Planner>,
+    clients: MissionClients,
+    mut mission: Mission,
+    events: Events,
+) {
+    let mut recorder = mission.recorder.take();
+    drive(planner, clients, mission, events, &mut recorder).await;
+    if let Some(recorder) = recorder {
+        match recorder.finish() {
+            Ok(summary) => {
+                tracing::info!(path = %summary.path.display(), messages = summary.messages(), "recording finished")
+            }
+            Err(e) => tracing::warn!(error = %e, "recording failed"),
+        }
+    }
+}
+
+async fn drive(
+    planner: Arc<Planner>,
+    clients: MissionClients,
+    mission: Mission,
+    events: Events,
+    recorder: &mut Option<Recorder>,
+) {
     let run = Run {
         started: Instant::now(),
         events,
@@ -256,7 +321,7 @@ pub async fn run(planner: Arc<Planner>, clients: MissionClients, mission: Missio
     let mut attempt = 0;
     loop {
         // 1. Plan from where the robot is.
-        let pose = match robot_pose(&clients, &mission.robot_id).await {
+        let (pose, t_pose) = match robot_pose(&clients, &mission.robot_id).await {
             Ok(p) => p,
             Err(status) => {
                 return run
@@ -281,9 +346,12 @@ pub async fn run(planner: Arc<Planner>, clients: MissionClients, mission: Missio
         let plan = {
             let planner = planner.clone();
             tokio::task::spawn_blocking(move || {
-                planner
-                    .plan(&query)
-                    .map(|r| (convert::plan_response(&r, &query, false), r.outcome))
+                planner.plan(&query).map(|r| {
+                    (
+                        convert::plan_response(&r, &query, convert::Output::default()),
+                        r.outcome,
+                    )
+                })
             })
             .await
         };
@@ -292,6 +360,12 @@ pub async fn run(planner: Arc<Planner>, clients: MissionClients, mission: Missio
             Ok(Err(err)) => return run.fail(format!("planning failed: {err}"), None).await,
             Err(err) => return run.fail(format!("planning task failed: {err}"), None).await,
         };
+        if let Some(recorder) = recorder.as_mut() {
+            if attempt == 0 {
+                recording::map(recorder, t_pose, &mission.map_pb);
+            }
+            recording::grown(recorder, t_pose, &response.inflated_obstacles);
+        }
         let path = match outcome {
             PlanOutcome::Found { .. } => response.path.clone().expect("a found plan has a path"),
             PlanOutcome::NoPath { reason } => {
@@ -300,6 +374,9 @@ pub async fn run(planner: Arc<Planner>, clients: MissionClients, mission: Missio
                     .await;
             }
         };
+        if let Some(recorder) = recorder.as_mut() {
+            recording::path(recorder, t_pose, &path.waypoints);
+        }
         if !run
             .send(pb::mission_event::Event::Planned(pb::MissionPlanned {
                 path: Some(path.clone()),
@@ -387,6 +464,9 @@ pub async fn run(planner: Arc<Planner>, clients: MissionClients, mission: Missio
                 item = feedback.next() => match item {
                     None => break,
                     Some(Ok(msg)) => {
+                        if let (Some(recorder), Some(fb)) = (recorder.as_mut(), msg.feedback.as_ref()) {
+                            recording::feedback(recorder, fb);
+                        }
                         if let Some(fb) = msg.feedback
                             && !run.send(pb::mission_event::Event::Following(pb::MissionFollowing { feedback: Some(fb) })).await
                         {
@@ -445,4 +525,85 @@ pub fn refuse(err: PlannerError) -> Status {
     let status = Status::from(err);
     debug_assert!(status.code() != Code::Ok);
     status
+}
+
+/// The mission's channels from the contract's messages.
+mod recording {
+    use rumbo_math::{Point2, Pose2};
+    use rumbo_proto::common::v1 as common;
+    use rumbo_proto::controller::v1 as ctl;
+    use rumbo_proto::planner::v1 as pb;
+    use rumbo_record::{Command, CommandMode, Outline, Recorder, Wheels};
+
+    fn points(p: Option<&common::Polygon>) -> Vec<Point2> {
+        p.map(|p| p.points.iter().map(|v| Point2::new(v.x, v.y)).collect())
+            .unwrap_or_default()
+    }
+
+    /// The map's bounds and obstacles on `/obstacles`.
+    pub fn map(recorder: &mut Recorder, t: f64, map: &common::Map) {
+        let bounds = points(map.bounds.as_ref());
+        let obstacles: Vec<Outline> = map
+            .obstacles
+            .iter()
+            .map(|o| Outline {
+                id: o.id.clone(),
+                points: points(o.polygon.as_ref()),
+            })
+            .collect();
+        recorder.record_obstacles(t, (!bounds.is_empty()).then_some(&bounds[..]), &obstacles);
+    }
+
+    /// The grown obstacles (each convex part its own entity) on `/grown_obstacles`.
+    pub fn grown(recorder: &mut Recorder, t: f64, inflated: &[pb::InflatedObstacle]) {
+        let parts: Vec<Outline> = inflated
+            .iter()
+            .flat_map(|o| {
+                o.parts.iter().enumerate().map(|(i, p)| Outline {
+                    id: format!("{}#{i}", o.obstacle_id),
+                    points: points(Some(p)),
+                })
+            })
+            .collect();
+        recorder.record_grown_obstacles(t, &parts);
+    }
+
+    /// The planned path on `/path`.
+    pub fn path(recorder: &mut Recorder, t: f64, waypoints: &[common::Vec2]) {
+        let points: Vec<Point2> = waypoints.iter().map(|v| Point2::new(v.x, v.y)).collect();
+        recorder.record_path(t, &points);
+    }
+
+    /// A Follow feedback's pose, reference and command at its robot time.
+    pub fn feedback(recorder: &mut Recorder, fb: &ctl::FollowFeedback) {
+        let t = fb.t;
+        if let Some(p) = &fb.pose {
+            recorder.record_pose(t, &Pose2::new(p.x, p.y, p.theta));
+        }
+        if let Some(r) = &fb.reference {
+            recorder.record_reference(t, &Pose2::new(r.x, r.y, r.theta));
+        }
+        let wheels = |w: &common::WheelPair| Wheels {
+            left: w.left,
+            right: w.right,
+        };
+        if let Some(c) = &fb.command {
+            let mode = match &c.command {
+                Some(common::motion_command::Command::WheelTorques(w)) => {
+                    Some(CommandMode::WheelTorques(wheels(w)))
+                }
+                Some(common::motion_command::Command::WheelSpeeds(w)) => {
+                    Some(CommandMode::WheelSpeeds(wheels(w)))
+                }
+                Some(common::motion_command::Command::Twist(tw)) => Some(CommandMode::Twist {
+                    v: tw.v,
+                    omega: tw.omega,
+                }),
+                None => None,
+            };
+            if let Some(mode) = mode {
+                recorder.record_command(t, &Command { mode, hold: c.hold });
+            }
+        }
+    }
 }
