@@ -113,7 +113,9 @@ pub fn check_path(path: &str) -> Result<PathBuf> {
     if absolute.is_dir() {
         return Err(bad("is a directory"));
     }
-    let parent = absolute.parent().ok_or_else(|| bad("has no parent directory"))?;
+    let parent = absolute
+        .parent()
+        .ok_or_else(|| bad("has no parent directory"))?;
     match std::fs::metadata(parent) {
         Ok(m) if m.is_dir() => Ok(absolute),
         Ok(_) => Err(bad(&format!("{} is not a directory", parent.display()))),
@@ -272,7 +274,12 @@ fn is_convex(points: &[Point2]) -> bool {
     sign != 0.0
 }
 
-fn line(kind: line_primitive::Type, points: &[Point2], thickness: Real, c: Option<Color>) -> LinePrimitive {
+fn line(
+    kind: line_primitive::Type,
+    points: &[Point2],
+    thickness: Real,
+    c: Option<Color>,
+) -> LinePrimitive {
     LinePrimitive {
         r#type: kind as i32,
         pose: Some(pose3(&Pose2::default())),
@@ -404,8 +411,13 @@ impl Recorder {
             path_channel: typed(topics::PATH).build(),
             obstacles: typed(topics::OBSTACLES).build(),
             grown: typed(topics::GROWN_OBSTACLES).build(),
-            command: json_channel(&ctx, topics::COMMAND, "rumbo.MotionCommand", command_schema())
-                .map_err(mcap)?,
+            command: json_channel(
+                &ctx,
+                topics::COMMAND,
+                "rumbo.MotionCommand",
+                command_schema(),
+            )
+            .map_err(mcap)?,
             state: json_channel(&ctx, topics::STATE, "rumbo.RobotState", state_schema())
                 .map_err(mcap)?,
             path,
@@ -438,7 +450,7 @@ impl Recorder {
             &PoseInFrame {
                 timestamp: Some(stamp(t)),
                 frame_id: MAP_FRAME.to_owned(),
-                pose: Some(p.clone()),
+                pose: Some(p),
             },
             nanos(t),
         );
@@ -518,11 +530,20 @@ impl Recorder {
     /// The map at robot time `t` on `/obstacles`: its bounds (entity `bounds`, a line loop)
     /// and each obstacle (a line loop, filled when convex).
     pub fn record_obstacles(&mut self, t: Real, bounds: Option<&[Point2]>, obstacles: &[Outline]) {
-        let mut update = outlines(t, obstacles, color(0.8, 0.2, 0.2, 1.0), color(0.8, 0.2, 0.2, 0.5));
+        let mut update = outlines(
+            t,
+            obstacles,
+            color(0.8, 0.2, 0.2, 1.0),
+            color(0.8, 0.2, 0.2, 0.5),
+        );
         if let Some(b) = bounds {
             let mut e = entity(t, "bounds");
-            e.lines
-                .push(line(line_primitive::Type::LineLoop, b, 0.01, color(0.5, 0.5, 0.5, 1.0)));
+            e.lines.push(line(
+                line_primitive::Type::LineLoop,
+                b,
+                0.01,
+                color(0.5, 0.5, 0.5, 1.0),
+            ));
             update.entities.insert(0, e);
         }
         self.obstacles.log_with_time(&update, nanos(t));
@@ -532,7 +553,12 @@ impl Recorder {
     /// The obstacles grown by the robot's footprint (configuration-space obstacles) at
     /// robot time `t` on `/grown_obstacles`.
     pub fn record_grown_obstacles(&mut self, t: Real, grown: &[Outline]) {
-        let update = outlines(t, grown, color(1.0, 0.6, 0.0, 1.0), color(1.0, 0.6, 0.0, 0.2));
+        let update = outlines(
+            t,
+            grown,
+            color(1.0, 0.6, 0.0, 1.0),
+            color(1.0, 0.6, 0.0, 0.2),
+        );
         self.grown.log_with_time(&update, nanos(t));
         self.count(topics::GROWN_OBSTACLES);
     }
@@ -559,7 +585,8 @@ impl Recorder {
             path: path.clone(),
             source: e.into_error(),
         })?;
-        file.sync_all().map_err(|source| RecordError::Io { path, source })
+        file.sync_all()
+            .map_err(|source| RecordError::Io { path, source })
     }
 }
 
@@ -582,7 +609,12 @@ mod tests {
             .unwrap()
             .map(|m| {
                 let m = m.unwrap();
-                let schema = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+                let schema = m
+                    .channel
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default();
                 (m.channel.topic.clone(), schema, m.log_time)
             })
             .collect();
@@ -623,7 +655,10 @@ mod tests {
             r.record_command(
                 t,
                 &Command {
-                    mode: CommandMode::WheelSpeeds(Wheels { left: 1.0, right: 1.1 }),
+                    mode: CommandMode::WheelSpeeds(Wheels {
+                        left: 1.0,
+                        right: 1.1,
+                    }),
                     hold: 0.1,
                 },
             );
@@ -632,7 +667,10 @@ mod tests {
                 &RobotState {
                     v: 0.2,
                     omega: 0.0,
-                    wheel_speeds: Some(Wheels { left: 4.0, right: 4.0 }),
+                    wheel_speeds: Some(Wheels {
+                        left: 4.0,
+                        right: 4.0,
+                    }),
                     wheel_torques: None,
                 },
             );

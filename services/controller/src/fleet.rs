@@ -80,25 +80,17 @@ pub struct Fleet {
 impl Fleet {
     /// A fleet over one lazily connected gateway channel. Needs a tokio runtime.
     pub fn new(settings: &ControllerSettings, shutdown: Shutdown) -> Result<Self, ConfigError> {
-        let channel = rumbo_kit::client::endpoint_with(&settings.gateway_address, &settings.gateway_tls)
-            .map_err(|e| ConfigError::new("controller.gateway_address", e.to_string()))?
-            .connect_timeout(Duration::from_secs(1))
-            .tcp_nodelay(true)
-            .http2_keep_alive_interval(Duration::from_secs(1))
-            .keep_alive_timeout(Duration::from_secs(2))
-            .keep_alive_while_idle(true)
-            .connect_lazy();
-        let token = if settings.gateway_token.is_empty() {
-            None
-        } else {
-            Some(
-                format!("Bearer {}", settings.gateway_token)
-                    .parse()
-                    .map_err(|_| {
-                        ConfigError::new("controller.gateway_token", "must be printable ASCII")
-                    })?,
-            )
-        };
+        let channel =
+            rumbo_kit::client::endpoint_with(&settings.gateway_address, &settings.gateway_tls)
+                .map_err(|e| ConfigError::new("controller.gateway_address", e.to_string()))?
+                .connect_timeout(Duration::from_secs(1))
+                .tcp_nodelay(true)
+                .http2_keep_alive_interval(Duration::from_secs(1))
+                .keep_alive_timeout(Duration::from_secs(2))
+                .keep_alive_while_idle(true)
+                .connect_lazy();
+        let token = rumbo_kit::client::bearer(&settings.gateway_token)
+            .map_err(|m| ConfigError::new("controller.gateway_token", m))?;
         Ok(Self {
             gateway: RobotGatewayServiceClient::new(channel),
             address: settings.gateway_address.clone(),
@@ -459,8 +451,12 @@ impl FollowTask {
         // server may not wait for the rest.
         if let Some(recorder) = self.recorder.take() {
             match recorder.finish() {
-                Ok(summary) => tracing::info!(robot = %self.link.robot_id, path = %summary.path.display(), messages = summary.messages(), "recording finished"),
-                Err(e) => tracing::warn!(robot = %self.link.robot_id, error = %e, "recording failed"),
+                Ok(summary) => {
+                    tracing::info!(robot = %self.link.robot_id, path = %summary.path.display(), messages = summary.messages(), "recording finished")
+                }
+                Err(e) => {
+                    tracing::warn!(robot = %self.link.robot_id, error = %e, "recording failed")
+                }
             }
         }
         let gateway_lost = matches!(&outcome, Outcome::Aborted(r) if r.starts_with("gateway lost"));

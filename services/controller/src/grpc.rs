@@ -178,6 +178,20 @@ mod tests {
                 },
                 "settle_time",
             ),
+            (
+                pb::FollowRequest {
+                    recording_path: "/no/such/directory/run.mcap".into(),
+                    ..good.clone()
+                },
+                "recording_path",
+            ),
+            (
+                pb::FollowRequest {
+                    recording_path: "/".into(),
+                    ..good.clone()
+                },
+                "recording_path",
+            ),
         ];
         for (req, field) in cases {
             let st = h.follow(Request::new(req)).await.err().expect("refused");
