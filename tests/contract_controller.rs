@@ -451,7 +451,7 @@ async fn one_step_of_each_law_gives_a_finite_command() {
     ];
     for (spec, kind) in cases {
         let res = c
-            .step(step_request(spec.clone()))
+            .step(step_request(spec))
             .await
             .unwrap_or_else(|s| panic!("{spec:?}: {s}"))
             .into_inner();
@@ -494,7 +494,7 @@ async fn state_round_trips() {
         common::CommandMode::Twist,
     );
     let first = c
-        .step(step_request(spec.clone()))
+        .step(step_request(spec))
         .await
         .unwrap()
         .into_inner();

@@ -677,7 +677,7 @@ async fn navigate_checks_its_request_and_reports_an_unreachable_gateway() {
     let good = pb::NavigateRequest {
         robot_id: "amigo-1".into(),
         map_source: Some(pb::navigate_request::MapSource::Map(thesis.map.clone())),
-        goal: Some(thesis.goal.clone()),
+        goal: Some(thesis.goal),
         ..Default::default()
     };
     let cases: Vec<(pb::NavigateRequest, Code, &str)> = vec![

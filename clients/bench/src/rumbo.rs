@@ -338,7 +338,10 @@ pub async fn over_grpc(
         repeated.push(timed_plan(client, stored(), &map.name).await?);
     }
     // The same, asking for the path only (no grown obstacles in the reply).
-    let path_only = || pb::PlanRequest { omit_inflated_obstacles: true, ..stored() };
+    let path_only = || pb::PlanRequest {
+        omit_inflated_obstacles: true,
+        ..stored()
+    };
     let mut repeated_path_only = Vec::with_capacity(sampling.repeats);
     for _ in 0..sampling.repeats {
         repeated_path_only.push(timed_plan(client, path_only(), &map.name).await?);

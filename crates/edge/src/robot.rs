@@ -11,27 +11,49 @@ fn positive(field: String, value: Real) -> Result<Real, FieldError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(FieldError::new(field, format!("{value} must be finite and > 0")))
+        Err(FieldError::new(
+            field,
+            format!("{value} must be finite and > 0"),
+        ))
     }
 }
 
 /// A limit: 0 means `default`, otherwise finite and positive.
 fn limit(field: String, value: Real, default: Real) -> Result<Real, FieldError> {
-    if value == 0.0 { Ok(default) } else { positive(field, value) }
+    if value == 0.0 {
+        Ok(default)
+    } else {
+        positive(field, value)
+    }
 }
 
 /// Robot parameters; unset is the AmigoBot ([`RobotParams::amigobot`]). Mass, inertia,
 /// wheel radius and half track must be finite and positive, the CoM offset finite, and the
 /// limits positive (0 = default: 0.5 m/s at the wheel's rim, and the AmigoBot's torque
 /// limit). `prefix` names the field (`params`), e.g. `params.mass`.
-pub fn robot_params(p: Option<&common::RobotParams>, prefix: &str) -> Result<RobotParams, FieldError> {
+pub fn robot_params(
+    p: Option<&common::RobotParams>,
+    prefix: &str,
+) -> Result<RobotParams, FieldError> {
     let amigo = RobotParams::amigobot();
-    let Some(&common::RobotParams { mass, inertia, com_offset, wheel_radius, half_track, max_wheel_speed, max_wheel_torque }) = p else {
+    let Some(&common::RobotParams {
+        mass,
+        inertia,
+        com_offset,
+        wheel_radius,
+        half_track,
+        max_wheel_speed,
+        max_wheel_torque,
+    }) = p
+    else {
         return Ok(amigo);
     };
     let f = |name: &str| format!("{prefix}.{name}");
     if !com_offset.is_finite() {
-        return Err(FieldError::new(f("com_offset"), format!("{com_offset} is not finite")));
+        return Err(FieldError::new(
+            f("com_offset"),
+            format!("{com_offset} is not finite"),
+        ));
     }
     let wheel_radius = positive(f("wheel_radius"), wheel_radius)?;
     Ok(RobotParams {
@@ -41,7 +63,11 @@ pub fn robot_params(p: Option<&common::RobotParams>, prefix: &str) -> Result<Rob
         wheel_radius,
         half_track: positive(f("half_track"), half_track)?,
         max_wheel_speed: limit(f("max_wheel_speed"), max_wheel_speed, 0.5 / wheel_radius)?,
-        max_wheel_torque: limit(f("max_wheel_torque"), max_wheel_torque, amigo.max_wheel_torque)?,
+        max_wheel_torque: limit(
+            f("max_wheel_torque"),
+            max_wheel_torque,
+            amigo.max_wheel_torque,
+        )?,
         ..amigo
     })
 }
@@ -74,7 +100,8 @@ mod tests {
     #[test]
     fn errors_name_the_field() {
         let good = robot_params_pb(&RobotParams::amigobot());
-        let cases: [(fn(&mut common::RobotParams), &str); 5] = [
+        type Spoil = fn(&mut common::RobotParams);
+        let cases: [(Spoil, &str); 5] = [
             (|p| p.mass = 0.0, "params.mass"),
             (|p| p.inertia = -1.0, "params.inertia"),
             (|p| p.com_offset = f64::NAN, "params.com_offset"),
@@ -88,6 +115,13 @@ mod tests {
         }
         let mut zero_limits = good;
         zero_limits.max_wheel_speed = 0.0;
-        assert!((robot_params(Some(&zero_limits), "params").unwrap().max_wheel_speed - 10.0).abs() < 1e-12);
+        assert!(
+            (robot_params(Some(&zero_limits), "params")
+                .unwrap()
+                .max_wheel_speed
+                - 10.0)
+                .abs()
+                < 1e-12
+        );
     }
 }

@@ -145,12 +145,28 @@ pub fn sample_pb(s: &Sample) -> common::TrajectorySample {
 
 /// A contract sample as the curve library's, every number finite; `field` names it.
 pub fn sample(s: &common::TrajectorySample, field: &str) -> Result<Sample, FieldError> {
-    let common::TrajectorySample { t, x, y, theta, v, omega, dx, dy, ddx, ddy, dv, domega } = *s;
+    let common::TrajectorySample {
+        t,
+        x,
+        y,
+        theta,
+        v,
+        omega,
+        dx,
+        dy,
+        ddx,
+        ddy,
+        dv,
+        domega,
+    } = *s;
     let f = |name: &str, value: Real| {
         if value.is_finite() {
             Ok(value)
         } else {
-            Err(FieldError::new(format!("{field}.{name}"), format!("{value} is not finite")))
+            Err(FieldError::new(
+                format!("{field}.{name}"),
+                format!("{value} is not finite"),
+            ))
         }
     };
     Ok(Sample {

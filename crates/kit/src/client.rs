@@ -285,6 +285,20 @@ pub async fn wait_serving(
     }
 }
 
+/// The `authorization` metadata value for a bearer `token` (`None` when it is empty), or
+/// an error when the token is not printable ASCII.
+pub fn bearer(
+    token: &str,
+) -> Result<Option<tonic::metadata::MetadataValue<tonic::metadata::Ascii>>, String> {
+    if token.is_empty() {
+        return Ok(None);
+    }
+    format!("Bearer {token}")
+        .parse()
+        .map(Some)
+        .map_err(|_| "must be printable ASCII".to_owned())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -363,13 +377,4 @@ mod tests {
         .unwrap_err();
         assert!(matches!(err, ConnectError::BadAddress { .. }), "{err}");
     }
-}
-
-/// The `authorization` metadata value for a bearer `token` (`None` when it is empty), or
-/// an error when the token is not printable ASCII.
-pub fn bearer(token: &str) -> Result<Option<tonic::metadata::MetadataValue<tonic::metadata::Ascii>>, String> {
-    if token.is_empty() {
-        return Ok(None);
-    }
-    format!("Bearer {token}").parse().map(Some).map_err(|_| "must be printable ASCII".to_owned())
 }

@@ -121,7 +121,10 @@ pub enum ExperimentError {
 }
 
 fn rpc(what: &str) -> impl FnOnce(tonic::Status) -> ExperimentError + '_ {
-    move |status| ExperimentError::Rpc { what: what.to_owned(), status }
+    move |status| ExperimentError::Rpc {
+        what: what.to_owned(),
+        status,
+    }
 }
 
 fn params(r: &RobotSpec) -> common::RobotParams {
@@ -139,12 +142,20 @@ fn model(r: &RobotSpec) -> Result<(sim::Model, sim::InputMode), ExperimentError>
     let m = match r.model.as_str() {
         "dynamic" => sim::Model::Dynamic,
         "kinematic" => sim::Model::Kinematic,
-        other => return Err(ExperimentError::Scenario(format!("robot.model {other:?}: dynamic or kinematic"))),
+        other => {
+            return Err(ExperimentError::Scenario(format!(
+                "robot.model {other:?}: dynamic or kinematic"
+            )));
+        }
     };
     let i = match r.input_mode.as_str() {
         "wheel_speed" => sim::InputMode::WheelSpeed,
         "torque" => sim::InputMode::Torque,
-        other => return Err(ExperimentError::Scenario(format!("robot.input_mode {other:?}: wheel_speed or torque"))),
+        other => {
+            return Err(ExperimentError::Scenario(format!(
+                "robot.input_mode {other:?}: wheel_speed or torque"
+            )));
+        }
     };
     Ok((m, i))
 }
@@ -161,7 +172,12 @@ fn noise(n: &NoiseSpec) -> sim::PoseNoise {
 }
 
 /// A lock-step robot for a scenario.
-pub fn robot(id: &str, r: &RobotSpec, n: &NoiseSpec, pose: common::Pose2) -> Result<LabRobot, ExperimentError> {
+pub fn robot(
+    id: &str,
+    r: &RobotSpec,
+    n: &NoiseSpec,
+    pose: common::Pose2,
+) -> Result<LabRobot, ExperimentError> {
     let (m, i) = model(r)?;
     Ok(LabRobot {
         spawn: sim::SpawnRobotRequest {
@@ -182,14 +198,27 @@ pub fn robot(id: &str, r: &RobotSpec, n: &NoiseSpec, pose: common::Pose2) -> Res
 /// The controller spec of a scenario's choice.
 pub fn controller_spec(c: &ControllerChoice) -> Result<ctl::ControllerSpec, ExperimentError> {
     let law = match c.law.as_str() {
-        "de_luca" => ctl::controller_spec::Law::DeLuca(ctl::DeLucaLaw { k1: c.k1, k2: c.k2, k3: c.k3, k4: c.k4, min_speed: None }),
+        "de_luca" => ctl::controller_spec::Law::DeLuca(ctl::DeLucaLaw {
+            k1: c.k1,
+            k2: c.k2,
+            k3: c.k3,
+            k4: c.k4,
+            min_speed: None,
+        }),
         "potential" => {
             let preset = match c.preset.as_deref() {
                 None | Some("rumbo") => ctl::PotentialPreset::Rumbo,
                 Some("thesis") => ctl::PotentialPreset::Thesis,
-                Some(other) => return Err(ExperimentError::Scenario(format!("preset {other:?}: rumbo or thesis"))),
+                Some(other) => {
+                    return Err(ExperimentError::Scenario(format!(
+                        "preset {other:?}: rumbo or thesis"
+                    )));
+                }
             };
-            ctl::controller_spec::Law::Potential(ctl::PotentialLaw { preset: preset as i32, ..Default::default() })
+            ctl::controller_spec::Law::Potential(ctl::PotentialLaw {
+                preset: preset as i32,
+                ..Default::default()
+            })
         }
         "open_loop" => ctl::controller_spec::Law::OpenLoop(ctl::OpenLoopLaw {}),
         "kanayama" => ctl::controller_spec::Law::Kanayama(ctl::KanayamaLaw::default()),
@@ -202,11 +231,20 @@ pub fn controller_spec(c: &ControllerChoice) -> Result<ctl::ControllerSpec, Expe
         Some("twist") => common::CommandMode::Twist,
         Some(other) => return Err(ExperimentError::Scenario(format!("output {other:?}"))),
     };
-    Ok(ctl::ControllerSpec { law: Some(law), output: output as i32, robot: None })
+    Ok(ctl::ControllerSpec {
+        law: Some(law),
+        output: output as i32,
+        robot: None,
+    })
 }
 
-fn choice<'a>(controllers: &'a std::collections::BTreeMap<String, ControllerChoice>, settings: Settings) -> Result<&'a ControllerChoice, ExperimentError> {
-    controllers.get(settings.key()).ok_or_else(|| ExperimentError::Scenario(format!("no [controllers.{}]", settings.key())))
+fn choice(
+    controllers: &std::collections::BTreeMap<String, ControllerChoice>,
+    settings: Settings,
+) -> Result<&ControllerChoice, ExperimentError> {
+    controllers
+        .get(settings.key())
+        .ok_or_else(|| ExperimentError::Scenario(format!("no [controllers.{}]", settings.key())))
 }
 
 /// The pose E1/E2 start at: `offset` m to the right of the epicycle's start, facing along it.
@@ -217,7 +255,11 @@ pub fn tracking_start(s: &TrackingScenario) -> common::Pose2 {
     let dx = -e.a1 * e.w1 * e.phi1.sin() - e.a2 * e.w2 * e.phi2.sin();
     let dy = e.a1 * e.w1 * e.phi1.cos() + e.a2 * e.w2 * e.phi2.cos();
     let theta = dy.atan2(dx);
-    common::Pose2 { x: x + s.start.offset * theta.sin(), y: y - s.start.offset * theta.cos(), theta }
+    common::Pose2 {
+        x: x + s.start.offset * theta.sin(),
+        y: y - s.start.offset * theta.cos(),
+        theta,
+    }
 }
 
 fn step_of(f: &ctl::FollowFeedback, r: f64, b: f64) -> Step {
@@ -233,7 +275,9 @@ fn step_of(f: &ctl::FollowFeedback, r: f64, b: f64) -> Step {
                 cmd_omega = r * (w.right - w.left) / (2.0 * b);
             }
             common::motion_command::Command::Twist(t) => (cmd_v, cmd_omega) = (t.v, t.omega),
-            common::motion_command::Command::WheelTorques(w) => (cmd_left, cmd_right) = (w.left, w.right),
+            common::motion_command::Command::WheelTorques(w) => {
+                (cmd_left, cmd_right) = (w.left, w.right)
+            }
         }
     }
     Step {
@@ -267,21 +311,37 @@ fn metrics(m: Option<&ctl::FollowMetrics>) -> Metrics {
 }
 
 fn below(name: &str, value: f64, bound: f64) -> Expectation {
-    Expectation { name: name.into(), value, bound, ok: value < bound }
+    Expectation {
+        name: name.into(),
+        value,
+        bound,
+        ok: value < bound,
+    }
 }
 
 /// Runs E1 or E2 on `robot_id` (spawned by [`robot`] at [`tracking_start`]; it is reset
 /// there first).
-pub async fn run_tracking(lab: &Lab, robot_id: &str, s: &TrackingScenario, settings: Settings) -> Result<ExperimentResult, ExperimentError> {
+pub async fn run_tracking(
+    lab: &Lab,
+    robot_id: &str,
+    s: &TrackingScenario,
+    settings: Settings,
+) -> Result<ExperimentResult, ExperimentError> {
     let started = Instant::now();
     let start = tracking_start(s);
     sim::simulator_service_client::SimulatorServiceClient::new(lab.simulator.channel.clone())
-        .reset(sim::ResetRequest { robot_id: robot_id.into(), pose: Some(start) })
+        .reset(sim::ResetRequest {
+            robot_id: robot_id.into(),
+            pose: Some(start),
+        })
         .await
         .map_err(rpc("simulator Reset"))?;
     let e = &s.curve.epicycle;
     let trajectory = common::Trajectory {
-        summary: Some(common::TrajectorySummary { duration: e.duration, ..Default::default() }),
+        summary: Some(common::TrajectorySummary {
+            duration: e.duration,
+            ..Default::default()
+        }),
         curve: Some(common::ReferenceCurve {
             curve: Some(common::reference_curve::Curve::Epicycle(common::Epicycle {
                 a1: e.a1,
@@ -290,7 +350,10 @@ pub async fn run_tracking(lab: &Lab, robot_id: &str, s: &TrackingScenario, setti
                 w2: e.w2,
                 phi1: e.phi1,
                 phi2: e.phi2,
-                center: Some(common::Vec2 { x: e.center[0], y: e.center[1] }),
+                center: Some(common::Vec2 {
+                    x: e.center[0],
+                    y: e.center[1],
+                }),
             })),
         }),
         ..Default::default()
@@ -306,11 +369,13 @@ pub async fn run_tracking(lab: &Lab, robot_id: &str, s: &TrackingScenario, setti
         latency_compensation: c.latency_compensation,
         ..Default::default()
     };
-    let mut stream = ctl::controller_service_client::ControllerServiceClient::new(lab.controller.channel.clone())
-        .follow(request)
-        .await
-        .map_err(rpc("controller Follow"))?
-        .into_inner();
+    let mut stream = ctl::controller_service_client::ControllerServiceClient::new(
+        lab.controller.channel.clone(),
+    )
+    .follow(request)
+    .await
+    .map_err(rpc("controller Follow"))?
+    .into_inner();
     let mut steps = Vec::new();
     let mut result = None;
     while let Some(msg) = stream.next().await {
@@ -322,7 +387,8 @@ pub async fn run_tracking(lab: &Lab, robot_id: &str, s: &TrackingScenario, setti
             result = msg.result;
         }
     }
-    let result = result.ok_or_else(|| ExperimentError::Scenario("Follow ended without a result".into()))?;
+    let result =
+        result.ok_or_else(|| ExperimentError::Scenario("Follow ended without a result".into()))?;
     let m = metrics(result.metrics.as_ref());
     let mut expectations = Vec::new();
     if let Some(&bound) = s.expect.get("max_position_error_below") {
@@ -335,11 +401,19 @@ pub async fn run_tracking(lab: &Lab, robot_id: &str, s: &TrackingScenario, setti
         arrived: result.status() == ctl::FollowStatus::Arrived,
         status: format!("{:?}", result.status()),
         reason: result.reason.clone(),
-        duration: result.metrics.as_ref().map(|m| m.duration).unwrap_or_default(),
+        duration: result
+            .metrics
+            .as_ref()
+            .map(|m| m.duration)
+            .unwrap_or_default(),
         metrics: m,
         thesis: s.thesis.clone(),
         constants: serde_json::to_value(s).unwrap_or_default(),
-        expectations: if settings == Settings::Rumbo { expectations } else { Vec::new() },
+        expectations: if settings == Settings::Rumbo {
+            expectations
+        } else {
+            Vec::new()
+        },
         wall_time: started.elapsed().as_secs_f64(),
         plan: None,
         steps,
@@ -360,40 +434,69 @@ pub fn bench_map(path: &Path, id: &str) -> Result<common::Map, ExperimentError> 
     let [x0, y0, x1, y1] = f.bounds;
     Ok(common::Map {
         id: id.into(),
-        bounds: Some(common::Polygon { points: vec![v([x0, y0]), v([x1, y0]), v([x1, y1]), v([x0, y1])] }),
+        bounds: Some(common::Polygon {
+            points: vec![v([x0, y0]), v([x1, y0]), v([x1, y1]), v([x0, y1])],
+        }),
         obstacles: f
             .obstacles
             .into_iter()
             .enumerate()
-            .map(|(i, o)| common::Obstacle { id: format!("t{i}"), polygon: Some(common::Polygon { points: o.into_iter().map(v).collect() }) })
+            .map(|(i, o)| common::Obstacle {
+                id: format!("t{i}"),
+                polygon: Some(common::Polygon {
+                    points: o.into_iter().map(v).collect(),
+                }),
+            })
             .collect(),
     })
 }
 
 fn pts(p: Option<&common::Polygon>) -> Vec<[f64; 2]> {
-    p.map(|p| p.points.iter().map(|v| [v.x, v.y]).collect()).unwrap_or_default()
+    p.map(|p| p.points.iter().map(|v| [v.x, v.y]).collect())
+        .unwrap_or_default()
 }
 
 /// The E3 robot's spawn pose.
 pub fn mission_start(s: &MissionScenario) -> common::Pose2 {
-    common::Pose2 { x: s.start.x, y: s.start.y, theta: s.start.theta }
+    common::Pose2 {
+        x: s.start.x,
+        y: s.start.y,
+        theta: s.start.theta,
+    }
 }
 
 /// Runs E3 on `robot_id` (spawned by [`robot`] at [`mission_start`]; reset there first):
 /// stores the map, plans for the figure, and runs `Navigate`.
-pub async fn run_mission(lab: &Lab, robot_id: &str, s: &MissionScenario, scenario_dir: &Path, settings: Settings) -> Result<ExperimentResult, ExperimentError> {
+pub async fn run_mission(
+    lab: &Lab,
+    robot_id: &str,
+    s: &MissionScenario,
+    scenario_dir: &Path,
+    settings: Settings,
+) -> Result<ExperimentResult, ExperimentError> {
     let started = Instant::now();
     sim::simulator_service_client::SimulatorServiceClient::new(lab.simulator.channel.clone())
-        .reset(sim::ResetRequest { robot_id: robot_id.into(), pose: Some(mission_start(s)) })
+        .reset(sim::ResetRequest {
+            robot_id: robot_id.into(),
+            pose: Some(mission_start(s)),
+        })
         .await
         .map_err(rpc("simulator Reset"))?;
     let map = bench_map(&scenario_dir.join(&s.map), "e3")?;
-    let mut planner = plan::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
-    planner.put_map(plan::PutMapRequest { map: Some(map.clone()) }).await.map_err(rpc("planner PutMap"))?;
+    let mut planner =
+        plan::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
+    planner
+        .put_map(plan::PutMapRequest {
+            map: Some(map.clone()),
+        })
+        .await
+        .map_err(rpc("planner PutMap"))?;
     let h = s.footprint.square_half_side;
     let v = |x, y| common::Vec2 { x, y };
     let footprint = common::Footprint {
-        shape: Some(common::footprint::Shape::Polygon(common::Polygon { points: vec![v(-h, -h), v(h, -h), v(h, h), v(-h, h)] })),
+        shape: Some(common::footprint::Shape::Polygon(common::Polygon {
+            points: vec![v(-h, -h), v(h, -h), v(h, h), v(-h, h)],
+        })),
         margin: s.footprint.margin,
     };
     let algorithm = match s.algorithm.as_str() {
@@ -418,17 +521,32 @@ pub async fn run_mission(lab: &Lab, robot_id: &str, s: &MissionScenario, scenari
     let graph = figure.graph.clone().unwrap_or_default();
     let plan_figure = PlanFigure {
         bounds: pts(map.bounds.as_ref()),
-        obstacles: map.obstacles.iter().map(|o| pts(o.polygon.as_ref())).collect(),
-        grown: figure.inflated_obstacles.iter().flat_map(|g| g.parts.iter().map(|p| pts(Some(p)))).collect(),
+        obstacles: map
+            .obstacles
+            .iter()
+            .map(|o| pts(o.polygon.as_ref()))
+            .collect(),
+        grown: figure
+            .inflated_obstacles
+            .iter()
+            .flat_map(|g| g.parts.iter().map(|p| pts(Some(p))))
+            .collect(),
         graph_edges: graph
             .edges
             .iter()
             .map(|e| {
-                let (a, b) = (&graph.nodes[e.from_node as usize], &graph.nodes[e.to_node as usize]);
+                let (a, b) = (
+                    &graph.nodes[e.from_node as usize],
+                    &graph.nodes[e.to_node as usize],
+                );
                 [[a.x, a.y], [b.x, b.y]]
             })
             .collect(),
-        path: figure.path.as_ref().map(|p| p.waypoints.iter().map(|w| [w.x, w.y]).collect()).unwrap_or_default(),
+        path: figure
+            .path
+            .as_ref()
+            .map(|p| p.waypoints.iter().map(|w| [w.x, w.y]).collect())
+            .unwrap_or_default(),
         length: figure.path.as_ref().map(|p| p.length).unwrap_or_default(),
     };
 
@@ -454,9 +572,19 @@ pub async fn run_mission(lab: &Lab, robot_id: &str, s: &MissionScenario, scenari
         max_replans: Some(0),
         ..Default::default()
     };
-    let mut events = planner.navigate(request).await.map_err(rpc("planner Navigate"))?.into_inner();
+    let mut events = planner
+        .navigate(request)
+        .await
+        .map_err(rpc("planner Navigate"))?
+        .into_inner();
     let mut steps = Vec::new();
-    let (mut arrived, mut status, mut reason, mut result, mut path) = (false, String::from("running"), String::new(), None, Vec::new());
+    let (mut arrived, mut status, mut reason, mut result, mut path) = (
+        false,
+        String::from("running"),
+        String::new(),
+        None,
+        Vec::new(),
+    );
     while let Some(msg) = events.next().await {
         let msg = msg.map_err(rpc("planner Navigate stream"))?;
         use plan::mission_event::Event;
@@ -490,9 +618,19 @@ pub async fn run_mission(lab: &Lab, robot_id: &str, s: &MissionScenario, scenari
         expectations.push(below("max_wheel_torque", m.max_wheel_torque, bound));
     }
     if let Some(&n) = s.expect.get("vertices_touched") {
-        expectations.push(Expectation { name: "vertices_touched".into(), value: touched, bound: n, ok: touched == n });
+        expectations.push(Expectation {
+            name: "vertices_touched".into(),
+            value: touched,
+            bound: n,
+            ok: touched == n,
+        });
     }
-    expectations.push(Expectation { name: "arrived".into(), value: f64::from(u8::from(arrived)), bound: 1.0, ok: arrived });
+    expectations.push(Expectation {
+        name: "arrived".into(),
+        value: f64::from(u8::from(arrived)),
+        bound: 1.0,
+        ok: arrived,
+    });
     let mut constants = serde_json::to_value(s).unwrap_or_default();
     constants["path_length"] = serde_json::json!(plan_figure.length);
     Ok(ExperimentResult {
@@ -502,11 +640,19 @@ pub async fn run_mission(lab: &Lab, robot_id: &str, s: &MissionScenario, scenari
         arrived,
         status,
         reason,
-        duration: result.as_ref().and_then(|r| r.metrics.as_ref()).map(|m| m.duration).unwrap_or_default(),
+        duration: result
+            .as_ref()
+            .and_then(|r| r.metrics.as_ref())
+            .map(|m| m.duration)
+            .unwrap_or_default(),
         metrics: m,
         thesis: s.thesis.clone(),
         constants,
-        expectations: if settings == Settings::Rumbo { expectations } else { Vec::new() },
+        expectations: if settings == Settings::Rumbo {
+            expectations
+        } else {
+            Vec::new()
+        },
         wall_time: started.elapsed().as_secs_f64(),
         plan: Some(plan_figure),
         steps,
@@ -514,16 +660,23 @@ pub async fn run_mission(lab: &Lab, robot_id: &str, s: &MissionScenario, scenari
 }
 
 /// The lab for a set of experiments: one robot per experiment id (`e1`, `e2`, `e3`).
-pub async fn lab_for(bin: &Path, scenario_dir: &Path, ids: &[&str], log_level: &str) -> Result<Lab, ExperimentError> {
+pub async fn lab_for(
+    bin: &Path,
+    scenario_dir: &Path,
+    ids: &[&str],
+    log_level: &str,
+) -> Result<Lab, ExperimentError> {
     let mut robots = Vec::new();
     for id in ids {
         let r = match *id {
             "e3" => {
-                let s = crate::scenario::mission(scenario_dir).map_err(|e| ExperimentError::Scenario(e.to_string()))?;
+                let s = crate::scenario::mission(scenario_dir)
+                    .map_err(|e| ExperimentError::Scenario(e.to_string()))?;
                 robot(id, &s.robot, &s.noise, mission_start(&s))?
             }
             _ => {
-                let s = crate::scenario::tracking(scenario_dir, id).map_err(|e| ExperimentError::Scenario(e.to_string()))?;
+                let s = crate::scenario::tracking(scenario_dir, id)
+                    .map_err(|e| ExperimentError::Scenario(e.to_string()))?;
                 robot(id, &s.robot, &s.noise, tracking_start(&s))?
             }
         };

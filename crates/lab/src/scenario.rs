@@ -189,7 +189,10 @@ pub fn scenarios_dir() -> PathBuf {
 }
 
 fn load<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ScenarioError> {
-    let err = |reason: String| ScenarioError::Load { path: path.display().to_string(), reason };
+    let err = |reason: String| ScenarioError::Load {
+        path: path.display().to_string(),
+        reason,
+    };
     let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
     toml::from_str(&text).map_err(|e| err(e.to_string()))
 }

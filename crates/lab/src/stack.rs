@@ -23,7 +23,11 @@ pub enum LabError {
     #[error("cannot start {binary}: {reason}")]
     Start { binary: String, reason: String },
     #[error("{binary} did not come up: {reason}\n{stderr}")]
-    NotUp { binary: String, reason: String, stderr: String },
+    NotUp {
+        binary: String,
+        reason: String,
+        stderr: String,
+    },
     #[error("{what}: {status}")]
     Rpc { what: String, status: tonic::Status },
     #[error("robots not connected to the gateway within 20 s: {0}")]
@@ -63,11 +67,19 @@ pub fn bin_dir() -> PathBuf {
     }
 }
 
-async fn start(bin: &Path, name: &'static str, config: &Path, log_level: &str) -> Result<Process, LabError> {
+async fn start(
+    bin: &Path,
+    name: &'static str,
+    config: &Path,
+    log_level: &str,
+) -> Result<Process, LabError> {
     let binary = format!("rumbo-{name}");
     let path = bin.join(&binary);
     if !path.is_file() {
-        return Err(LabError::MissingBinary { binary, dir: bin.display().to_string() });
+        return Err(LabError::MissingBinary {
+            binary,
+            dir: bin.display().to_string(),
+        });
     }
     let mut child = Command::new(&path)
         .args(["--listen", "127.0.0.1:0", "--config"])
@@ -78,7 +90,10 @@ async fn start(bin: &Path, name: &'static str, config: &Path, log_level: &str) -
         .stderr(Stdio::piped())
         .kill_on_drop(true)
         .spawn()
-        .map_err(|e| LabError::Start { binary: binary.clone(), reason: e.to_string() })?;
+        .map_err(|e| LabError::Start {
+            binary: binary.clone(),
+            reason: e.to_string(),
+        })?;
     let stderr = Arc::new(Mutex::new(String::new()));
     {
         let sink = stderr.clone();
@@ -106,14 +121,31 @@ async fn start(bin: &Path, name: &'static str, config: &Path, log_level: &str) -
     .ok()
     .flatten();
     let Some(address) = address else {
-        return Err(LabError::NotUp { binary, reason: "no `listening on` line".into(), stderr: stderr.lock().expect("lock").clone() });
+        return Err(LabError::NotUp {
+            binary,
+            reason: "no `listening on` line".into(),
+            stderr: stderr.lock().expect("lock").clone(),
+        });
     };
     tokio::spawn(async move { while let Ok(Some(_)) = stdout.next_line().await {} });
-    let options = ConnectOptions { deadline: Duration::from_secs(20), ..Default::default() };
+    let options = ConnectOptions {
+        deadline: Duration::from_secs(20),
+        ..Default::default()
+    };
     let channel = wait_serving(&address, "", &options)
         .await
-        .map_err(|e| LabError::NotUp { binary: binary.clone(), reason: e.to_string(), stderr: stderr.lock().expect("lock").clone() })?;
-    Ok(Process { name, address, channel, child, stderr })
+        .map_err(|e| LabError::NotUp {
+            binary: binary.clone(),
+            reason: e.to_string(),
+            stderr: stderr.lock().expect("lock").clone(),
+        })?;
+    Ok(Process {
+        name,
+        address,
+        channel,
+        child,
+        stderr,
+    })
 }
 
 /// A robot of the lab: spawned in its simulator and served by its gateway under the same id.
@@ -146,12 +178,22 @@ impl Lab {
             Ok(path)
         };
 
-        let simulator = start(bin, "simulator", &write("simulator", String::new())?, log_level).await?;
-        let mut s = sim::simulator_service_client::SimulatorServiceClient::new(simulator.channel.clone());
+        let simulator = start(
+            bin,
+            "simulator",
+            &write("simulator", String::new())?,
+            log_level,
+        )
+        .await?;
+        let mut s =
+            sim::simulator_service_client::SimulatorServiceClient::new(simulator.channel.clone());
         for r in robots {
             s.spawn_robot(r.spawn.clone())
                 .await
-                .map_err(|status| LabError::Rpc { what: format!("spawn robot {:?}", r.spawn.robot_id), status })?;
+                .map_err(|status| LabError::Rpc {
+                    what: format!("spawn robot {:?}", r.spawn.robot_id),
+                    status,
+                })?;
         }
 
         let mut gateway = format!(
@@ -172,12 +214,21 @@ impl Lab {
             "controller",
             &write(
                 "controller",
-                format!("[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n", gateway.address),
+                format!(
+                    "[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n",
+                    gateway.address
+                ),
             )?,
             log_level,
         )
         .await?;
-        let trajectory = start(bin, "trajectory", &write("trajectory", String::new())?, log_level).await?;
+        let trajectory = start(
+            bin,
+            "trajectory",
+            &write("trajectory", String::new())?,
+            log_level,
+        )
+        .await?;
         let maps = dir.path().join("maps");
         let planner = start(
             bin,
@@ -195,7 +246,14 @@ impl Lab {
             log_level,
         )
         .await?;
-        let lab = Lab { simulator, gateway, controller, trajectory, planner, _dir: dir };
+        let lab = Lab {
+            simulator,
+            gateway,
+            controller,
+            trajectory,
+            planner,
+            _dir: dir,
+        };
         lab.wait_connected(robots.len()).await?;
         Ok(lab)
     }
@@ -203,26 +261,40 @@ impl Lab {
     /// A request with the lab's pilot token.
     pub fn authed<T>(message: T) -> tonic::Request<T> {
         let mut request = tonic::Request::new(message);
-        request.metadata_mut().insert("authorization", format!("Bearer {PILOT_TOKEN}").parse().expect("ascii"));
+        request.metadata_mut().insert(
+            "authorization",
+            format!("Bearer {PILOT_TOKEN}").parse().expect("ascii"),
+        );
         request
     }
 
     async fn wait_connected(&self, n: usize) -> Result<(), LabError> {
-        let mut g = gw::robot_gateway_service_client::RobotGatewayServiceClient::new(self.gateway.channel.clone());
+        let mut g = gw::robot_gateway_service_client::RobotGatewayServiceClient::new(
+            self.gateway.channel.clone(),
+        );
         let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
         loop {
             let robots = g
                 .list_robots(Self::authed(gw::ListRobotsRequest {}))
                 .await
-                .map_err(|status| LabError::Rpc { what: "gateway ListRobots".into(), status })?
+                .map_err(|status| LabError::Rpc {
+                    what: "gateway ListRobots".into(),
+                    status,
+                })?
                 .into_inner()
                 .robots;
-            let up = robots.iter().filter(|r| r.link() == gw::LinkStatus::Connected).count();
+            let up = robots
+                .iter()
+                .filter(|r| r.link() == gw::LinkStatus::Connected)
+                .count();
             if up >= n {
                 return Ok(());
             }
             if tokio::time::Instant::now() > deadline {
-                return Err(LabError::Links(format!("{up} of {n} connected; gateway log:\n{}", self.gateway.stderr())));
+                return Err(LabError::Links(format!(
+                    "{up} of {n} connected; gateway log:\n{}",
+                    self.gateway.stderr()
+                )));
             }
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
@@ -230,7 +302,13 @@ impl Lab {
 
     /// Stops every process with SIGTERM (then SIGKILL after 3 s).
     pub async fn stop(mut self) {
-        let all = [&mut self.planner, &mut self.trajectory, &mut self.controller, &mut self.gateway, &mut self.simulator];
+        let all = [
+            &mut self.planner,
+            &mut self.trajectory,
+            &mut self.controller,
+            &mut self.gateway,
+            &mut self.simulator,
+        ];
         for p in &all {
             if let Some(pid) = p.child.id() {
                 // SAFETY: kill(2) on our own child with a valid signal number.
@@ -238,7 +316,10 @@ impl Lab {
             }
         }
         for p in all {
-            if tokio::time::timeout(Duration::from_secs(3), p.child.wait()).await.is_err() {
+            if tokio::time::timeout(Duration::from_secs(3), p.child.wait())
+                .await
+                .is_err()
+            {
                 let _ = p.child.kill().await;
             }
         }

@@ -41,7 +41,6 @@ fn positive(field: &str, value: Real) -> Result<Real, ControllerError> {
     }
 }
 
-
 /// An optional gain: unset takes `default`; set must be finite and ≥ 0.
 fn gain(field: &str, value: Option<Real>, default: Real) -> Result<Real, ControllerError> {
     match value {
@@ -64,8 +63,12 @@ fn opt_positive(field: &str, value: Option<Real>, default: Real) -> Result<Real,
 }
 
 /// Robot parameters (unset: the AmigoBot), read as the simulator and gateway read them.
-pub fn robot_params(p: Option<&common::RobotParams>, prefix: &str) -> Result<RobotParams, ControllerError> {
-    rumbo_edge::robot::robot_params(p, prefix).map_err(|e| ControllerError::invalid(e.field, e.message))
+pub fn robot_params(
+    p: Option<&common::RobotParams>,
+    prefix: &str,
+) -> Result<RobotParams, ControllerError> {
+    rumbo_edge::robot::robot_params(p, prefix)
+        .map_err(|e| ControllerError::invalid(e.field, e.message))
 }
 
 fn potential(law: &pb::PotentialLaw) -> Result<PotentialParams, ControllerError> {
@@ -269,7 +272,8 @@ pub fn measurement(r: Option<&common::RobotState>) -> Result<Measurement, Contro
 
 /// A trajectory sample, every number finite; `field` names it.
 pub fn sample(s: &common::TrajectorySample, field: &str) -> Result<Sample, ControllerError> {
-    rumbo_edge::trajectory::sample(s, field).map_err(|e| ControllerError::invalid(e.field, e.message))
+    rumbo_edge::trajectory::sample(s, field)
+        .map_err(|e| ControllerError::invalid(e.field, e.message))
 }
 
 /// A Step request, converted and validated.

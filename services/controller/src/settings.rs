@@ -52,10 +52,14 @@ impl ServiceConfig for ControllerSettings {
         self.gateway_tls
             .validate()
             .map_err(|e| ConfigError::new(format!("gateway_tls.{}", e.field), e.message))?;
-        rumbo_kit::client::endpoint_with(&self.gateway_address, &self.gateway_tls).map_err(|e| match e {
-            ConnectError::Tls { field, message, .. } => ConfigError::new(format!("gateway_tls.{field}"), message),
-            other => ConfigError::new("gateway_address", other.to_string()),
-        })?;
+        rumbo_kit::client::endpoint_with(&self.gateway_address, &self.gateway_tls).map_err(
+            |e| match e {
+                ConnectError::Tls { field, message, .. } => {
+                    ConfigError::new(format!("gateway_tls.{field}"), message)
+                }
+                other => ConfigError::new("gateway_address", other.to_string()),
+            },
+        )?;
         if self.gateway_token.chars().any(|c| !c.is_ascii_graphic()) {
             return Err(ConfigError::new(
                 "gateway_token",

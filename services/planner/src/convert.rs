@@ -59,7 +59,13 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, Output), PlannerE
         footprint: rumbo_edge::footprint(fp.as_ref(), "footprint")?,
         algorithm: algorithm(*alg)?,
     };
-    Ok((query, Output { graph: *include_graph, inflated_obstacles: !*omit_inflated_obstacles }))
+    Ok((
+        query,
+        Output {
+            graph: *include_graph,
+            inflated_obstacles: !*omit_inflated_obstacles,
+        },
+    ))
 }
 
 fn vec2(p: Point2) -> common::Vec2 {

@@ -52,8 +52,13 @@ fn limit(field: &str, value: Real, default: Real) -> Result<Real, Error> {
 /// Robot parameters (unset: the AmigoBot; read by the shared edge) and the velocity-loop
 /// bandwidth (0: default).
 pub fn params(p: Option<&common::RobotParams>, bandwidth: Real) -> Result<RobotParams, Error> {
-    let mut out = rumbo_edge::robot::robot_params(p, "params").map_err(|e| Error::invalid(e.field, e.message))?;
-    out.wheel_loop_bandwidth = limit("velocity_loop_bandwidth", bandwidth, RobotParams::amigobot().wheel_loop_bandwidth)?;
+    let mut out = rumbo_edge::robot::robot_params(p, "params")
+        .map_err(|e| Error::invalid(e.field, e.message))?;
+    out.wheel_loop_bandwidth = limit(
+        "velocity_loop_bandwidth",
+        bandwidth,
+        RobotParams::amigobot().wheel_loop_bandwidth,
+    )?;
     Ok(out)
 }
 

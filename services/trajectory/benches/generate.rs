@@ -8,13 +8,18 @@
 use std::time::Instant;
 
 use rumbo_curve::{Duplicates, EndCondition, Limits, Spacing, Timing};
-use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, FreeSpace, PlanOutcome, Polygon, WorkspaceMap};
+use rumbo_geometry::{
+    Algorithm, ConfigSpace, Footprint, FreeSpace, PlanOutcome, Polygon, WorkspaceMap,
+};
 use rumbo_math::Point2;
 use rumbo_trajectory::navigator::{ClearanceCheck, ClearancePolicy, GenerateQuery, generate};
 
 fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/maps").join(format!("{name}.json"));
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios/maps")
+        .join(format!("{name}.json"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let f = |v: &serde_json::Value| v.as_f64().unwrap();
     let b: Vec<f64> = json["bounds"].as_array().unwrap().iter().map(f).collect();
     let pt = |v: &serde_json::Value| Point2::new(f(&v[0]), f(&v[1]));
@@ -23,9 +28,21 @@ fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
         .unwrap()
         .iter()
         .enumerate()
-        .map(|(i, o)| (format!("o{i}"), Polygon::new_validated(o.as_array().unwrap().iter().map(pt).collect()).unwrap()))
+        .map(|(i, o)| {
+            (
+                format!("o{i}"),
+                Polygon::new_validated(o.as_array().unwrap().iter().map(pt).collect()).unwrap(),
+            )
+        })
         .collect();
-    (WorkspaceMap { bounds: Polygon::rectangle(b[0], b[1], b[2], b[3]).unwrap(), obstacles }, pt(&json["start"]), pt(&json["goal"]))
+    (
+        WorkspaceMap {
+            bounds: Polygon::rectangle(b[0], b[1], b[2], b[3]).unwrap(),
+            obstacles,
+        },
+        pt(&json["start"]),
+        pt(&json["goal"]),
+    )
 }
 
 /// `n` points along the polyline by arc length, keeping every vertex.
@@ -53,7 +70,10 @@ fn main() {
     let (map, start, goal) = load("random_200");
     let footprint = Footprint::disc(0.18);
     let cs = ConfigSpace::build(&map, &footprint).unwrap();
-    let PlanOutcome::Found { waypoints, .. } = cs.plan(start, goal, Algorithm::AStar).unwrap() else { panic!("no path") };
+    let PlanOutcome::Found { waypoints, .. } = cs.plan(start, goal, Algorithm::AStar).unwrap()
+    else {
+        panic!("no path")
+    };
     let limits = Limits {
         v_max: Some(0.5),
         a_max: Some(0.3),
@@ -62,14 +82,26 @@ fn main() {
         wheel_radius: Some(0.05),
         half_track: Some(0.09),
     };
-    println!("Generate on random_200's shortest path ({} vertices, disc footprint 0.18 m), limits timing, clamped, 100 Hz", waypoints.len());
-    println!("| waypoints | duration (s) | samples | without clearance | with clearance (grow + check + repair) | min clearance (m) | repair knots |");
+    println!(
+        "Generate on random_200's shortest path ({} vertices, disc footprint 0.18 m), limits timing, clamped, 100 Hz",
+        waypoints.len()
+    );
+    println!(
+        "| waypoints | duration (s) | samples | without clearance | with clearance (grow + check + repair) | min clearance (m) | repair knots |"
+    );
     println!("|---:|---:|---:|---:|---:|---:|---:|");
     for n in [10, 100, 1000] {
-        let points = if n <= waypoints.len() { waypoints.clone() } else { densify(&waypoints, n) };
+        let points = if n <= waypoints.len() {
+            waypoints.clone()
+        } else {
+            densify(&waypoints, n)
+        };
         let query = |clearance: Option<ClearanceCheck>| GenerateQuery {
             waypoints: points.clone(),
-            timing: Timing::Limits { limits, spacing: Spacing::ChordLength },
+            timing: Timing::Limits {
+                limits,
+                spacing: Spacing::ChordLength,
+            },
             end: EndCondition::at_rest(),
             duplicates: Duplicates::Reject,
             sample_period: 0.01,
@@ -86,7 +118,15 @@ fn main() {
             std::hint::black_box(&g);
             let t = Instant::now();
             let space = FreeSpace::build(&map, &footprint).unwrap();
-            let g = generate(&query(Some(ClearanceCheck { space, policy: ClearancePolicy::Repair })), 10_000_000, 1e-4).unwrap();
+            let g = generate(
+                &query(Some(ClearanceCheck {
+                    space,
+                    policy: ClearancePolicy::Repair,
+                })),
+                10_000_000,
+                1e-4,
+            )
+            .unwrap();
             checked.push(t.elapsed().as_secs_f64());
             last = Some(g);
         }
