@@ -1,5 +1,6 @@
 //! `rumbo navigate`: "robot, go to (x, y)" — the mission planner's Navigate, with a live
-//! progress bar (progress, tracking error, speed) and a final summary.
+//! progress bar (progress, tracking error, speed) and a final summary; with `--foxglove`,
+//! a live Foxglove view of the mission too (src/live.rs).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -10,12 +11,17 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rumbo_proto::planner::v1 as pb;
 
 use crate::connect;
+// src/live.rs, a module of this command's.
+#[path = "live.rs"]
+mod live;
 use crate::map_file::{MapFile, Shape, Xy, parse_footprint, parse_point};
 
 const EXAMPLES: &str = "Examples:
   rumbo up &                     # a local lab with the simulated robot amigo-1
   rumbo navigate --robot amigo-1 --map scenarios/maps/thesis.json --to -1,0
   rumbo navigate --robot amigo-1 --map-id lab --to 1.5,0.5 --footprint square:0.18
+  rumbo navigate --robot amigo-1 --map scenarios/maps/thesis.json --to -1,0 --foxglove
+                                 # and open ws://127.0.0.1:8765 in Foxglove
 
 Exit status: 0 when the robot arrived, 1 when the mission failed or on an error.";
 
@@ -47,6 +53,12 @@ pub struct NavigateArgs {
     /// How long to try to reach the planner (s).
     #[arg(long, default_value_t = 2.0)]
     timeout: f64,
+    /// Serve a live Foxglove view of the mission (Foxglove WebSocket protocol) on ADDR
+    /// (without one, 127.0.0.1:8765):
+    /// the robot's pose, the reference, the commands, the path and the map's obstacles, on
+    /// the topics of the MCAP recordings. Port 0 picks a free one.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = live::DEFAULT_ADDR)]
+    foxglove: Option<String>,
 }
 
 pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
@@ -59,6 +71,18 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
         (None, None) => anyhow::bail!("give --map FILE or --map-id ID"),
     };
     let goal = args.to.or(file_goal).ok_or_else(|| anyhow::anyhow!("give --to X,Y (the map file has no goal)"))?;
+    let mut view = match &args.foxglove {
+        Some(addr) => {
+            let map = match &map_source {
+                pb::navigate_request::MapSource::Map(m) => Some(m),
+                pb::navigate_request::MapSource::MapId(_) => None,
+            };
+            let view = live::LiveView::start(addr, map).await?;
+            println!("{}", view.banner());
+            Some(view)
+        }
+        None => None,
+    };
     let channel = connect::channel("planner", "--planner", &args.planner, args.timeout).await?;
     let request = pb::NavigateRequest {
         robot_id: args.robot.clone(),
@@ -86,6 +110,9 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
         match event.event.and_then(|e| e.event) {
             Some(Event::Planned(p)) => {
                 let path = p.path.unwrap_or_default();
+                if let Some(view) = &mut view {
+                    view.planned(&path.waypoints);
+                }
                 bar.println(format!(
                     "planned{}: {} waypoints, {:.3} m",
                     if p.attempt > 0 { format!(" (re-plan {})", p.attempt) } else { String::new() },
@@ -105,6 +132,9 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
             }
             Some(Event::Following(f)) => {
                 if let Some(f) = f.feedback {
+                    if let Some(view) = &mut view {
+                        view.feedback(&f);
+                    }
                     let e = f.error.unwrap_or_default();
                     let v = f.reference.map(|r| r.v).unwrap_or_default();
                     bar.set_position((f.progress.clamp(0.0, 1.0) * 1000.0) as u64);

@@ -1,6 +1,8 @@
-//! MCAP recordings of a rumbo run, for Foxglove (issue #8).
+//! MCAP recordings and live views of a rumbo run, for Foxglove (issue #8).
 //!
-//! A [`Recorder`] writes one MCAP file through the Foxglove SDK (`foxglove` crate, its own
+//! A [`Recorder`] targets one sink: an MCAP file ([`Recorder::create`]) or a live Foxglove
+//! WebSocket server ([`Recorder::serve`], for `rumbo navigate --foxglove`); the channels,
+//! schemas and messages are the same either way. A file recorder writes one MCAP file through the Foxglove SDK (`foxglove` crate, its own
 //! [`foxglove::Context`] per recording so that concurrent runs never share channels),
 //! uncompressed (no bundled C). Every message is stamped with the robot's time: the
 //! robot clock's `t` (s) as nanoseconds, both as the MCAP log/publish time and as the
@@ -27,10 +29,17 @@
 //! ending path — a cancelled run, an error, a task dropped at runtime shutdown — leaves
 //! a complete, indexed file. Only a process killed without unwinding (SIGKILL, abort)
 //! leaves a truncated one.
+//!
+//! Live. [`Recorder::serve`] starts the Foxglove SDK's WebSocket server (subprotocol
+//! `foxglove.sdk.v1` or `foxglove.sdk.v1.1`) on its own context: every channel is advertised to a client as
+//! it connects, and each message goes to the clients subscribed to its topic at the time
+//! (none is kept for later subscribers, so a caller re-sends what must stay visible, like
+//! `/obstacles`). Finishing or dropping the recorder stops the server.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -39,8 +48,9 @@ use foxglove::messages::{
     SceneUpdate, Timestamp, TriangleListPrimitive, Vector3, line_primitive,
 };
 use foxglove::{Channel, ChannelBuilder, Context, McapWriteOptions, McapWriterHandle};
-use foxglove::{PartialMetadata, RawChannel, Schema};
-use rumbo_math::{Point2, Pose2, Real};
+use foxglove::{PartialMetadata, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
+use rumbo_math::Real;
+pub use rumbo_math::{Point2, Pose2};
 use serde::Serialize;
 
 /// The fixed frame every message is in.
@@ -76,6 +86,9 @@ pub enum RecordError {
     /// The MCAP writer failed.
     #[error("{path}: {message}")]
     Mcap { path: String, message: String },
+    /// The live WebSocket server could not start (a bad address, the port taken, …).
+    #[error("Foxglove WebSocket server on {addr}: {message}")]
+    Live { addr: String, message: String },
 }
 
 pub type Result<T, E = RecordError> = std::result::Result<T, E>;
@@ -335,10 +348,23 @@ fn outlines(t: Real, shapes: &[Outline], edge: Option<Color>, fill: Option<Color
     }
 }
 
-/// One MCAP recording of a run. Not `Clone`; `Send`, so a run's task can own it.
+/// Where a recorder's messages go.
+enum Sink {
+    /// An MCAP file; `None` once closed.
+    Mcap(Option<McapWriterHandle<BufWriter<File>>>),
+    /// A live WebSocket server on `addr`; `None` once stopped.
+    Live {
+        addr: SocketAddr,
+        server: Option<WebSocketServerHandle>,
+    },
+}
+
+/// One MCAP recording, or one live view, of a run. Not `Clone`; `Send`, so a run's task
+/// can own it.
 pub struct Recorder {
+    /// The MCAP file; empty for a live view.
     path: PathBuf,
-    writer: Option<McapWriterHandle<BufWriter<File>>>,
+    sink: Sink,
     // The context owns the channels; kept so they live as long as the writer.
     _context: Arc<Context>,
     pose: Channel<PoseInFrame>,
@@ -356,7 +382,14 @@ impl std::fmt::Debug for Recorder {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Recorder")
             .field("path", &self.path)
-            .field("open", &self.writer.is_some())
+            .field("live", &self.live_addr())
+            .field(
+                "open",
+                &match &self.sink {
+                    Sink::Mcap(w) => w.is_some(),
+                    Sink::Live { server, .. } => server.is_some(),
+                },
+            )
             .field("counts", &self.counts)
             .finish_non_exhaustive()
     }
@@ -365,6 +398,7 @@ impl std::fmt::Debug for Recorder {
 /// What a finished recording holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Summary {
+    /// The MCAP file; empty for a live view.
     pub path: PathBuf,
     /// Messages written per topic.
     pub counts: BTreeMap<&'static str, u64>,
@@ -403,6 +437,43 @@ impl Recorder {
             .mcap_writer_with_options(options)
             .create(BufWriter::new(file))
             .map_err(mcap)?;
+        Recorder::with_channels(ctx, path, Sink::Mcap(Some(writer))).map_err(mcap)
+    }
+
+    /// Starts a live view: the Foxglove WebSocket server (`foxglove.sdk.v1`) on
+    /// `addr` (`HOST:PORT`; port 0 picks a free one), named `rumbo`, serving this
+    /// recorder's channels. [`Recorder::live_addr`] tells where it listens.
+    ///
+    /// Errors: the address does not parse, or the server cannot listen there.
+    pub async fn serve(addr: &str) -> Result<Recorder> {
+        let live = |message: String| RecordError::Live {
+            addr: addr.to_owned(),
+            message,
+        };
+        let wanted: SocketAddr = addr
+            .parse()
+            .map_err(|e| live(format!("not a HOST:PORT address ({e})")))?;
+        let ctx = Context::new();
+        let server = WebSocketServer::new()
+            .name("rumbo")
+            .bind(wanted.ip().to_string(), wanted.port())
+            .context(&ctx)
+            .start()
+            .await
+            .map_err(|e| live(e.to_string()))?;
+        let bound = SocketAddr::new(wanted.ip(), server.port());
+        let sink = Sink::Live {
+            addr: bound,
+            server: Some(server),
+        };
+        Recorder::with_channels(ctx, PathBuf::new(), sink).map_err(|e| live(e.to_string()))
+    }
+
+    fn with_channels(
+        ctx: Arc<Context>,
+        path: PathBuf,
+        sink: Sink,
+    ) -> std::result::Result<Recorder, foxglove::FoxgloveError> {
         let typed = |topic: &str| ChannelBuilder::new(topic).context(&ctx);
         let recorder = Recorder {
             pose: typed(topics::POSE).build(),
@@ -416,21 +487,27 @@ impl Recorder {
                 topics::COMMAND,
                 "rumbo.MotionCommand",
                 command_schema(),
-            )
-            .map_err(mcap)?,
-            state: json_channel(&ctx, topics::STATE, "rumbo.RobotState", state_schema())
-                .map_err(mcap)?,
+            )?,
+            state: json_channel(&ctx, topics::STATE, "rumbo.RobotState", state_schema())?,
             path,
-            writer: Some(writer),
+            sink,
             _context: ctx,
             counts: BTreeMap::new(),
         };
         Ok(recorder)
     }
 
-    /// The file being written (absolute).
+    /// The file being written (absolute); empty for a live view.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Where a live view's server listens; `None` for a file.
+    pub fn live_addr(&self) -> Option<SocketAddr> {
+        match &self.sink {
+            Sink::Live { addr, .. } => Some(*addr),
+            Sink::Mcap(_) => None,
+        }
     }
 
     /// Messages written so far per topic.
@@ -563,7 +640,7 @@ impl Recorder {
         self.count(topics::GROWN_OBSTACLES);
     }
 
-    /// Writes the summary and footer and closes the file.
+    /// Writes the summary and footer and closes the file; stops a live view's server.
     pub fn finish(mut self) -> Result<Summary> {
         self.close()?;
         Ok(Summary {
@@ -573,7 +650,17 @@ impl Recorder {
     }
 
     fn close(&mut self) -> Result<()> {
-        let Some(writer) = self.writer.take() else {
+        let writer = match &mut self.sink {
+            Sink::Mcap(writer) => writer.take(),
+            Sink::Live { server, .. } => {
+                if let Some(server) = server.take() {
+                    // Dropping the shutdown handle ends the client tasks at once.
+                    drop(server.stop());
+                }
+                None
+            }
+        };
+        let Some(writer) = writer else {
             return Ok(());
         };
         let path = self.path.display().to_string();
@@ -722,6 +809,22 @@ mod tests {
         let e = Recorder::create(&missing).unwrap_err();
         assert!(e.to_string().contains("not usable"), "{e}");
         assert!(check_path("relative.mcap").is_ok());
+    }
+
+    #[tokio::test]
+    async fn a_live_view_serves_on_its_address_and_names_bad_ones() {
+        let mut r = Recorder::serve("127.0.0.1:0").await.unwrap();
+        let addr = r.live_addr().unwrap();
+        assert_ne!(addr.port(), 0, "the bound port");
+        assert_eq!(r.path(), Path::new(""));
+        // No client: messages go nowhere, and are counted.
+        r.record_pose(0.1, &Pose2::default());
+        let taken = Recorder::serve(&addr.to_string()).await.unwrap_err();
+        assert!(matches!(taken, RecordError::Live { .. }), "{taken}");
+        let summary = r.finish().unwrap();
+        assert_eq!(summary.counts[topics::POSE], 1);
+        let e = Recorder::serve("localhost").await.unwrap_err();
+        assert!(e.to_string().contains("HOST:PORT"), "{e}");
     }
 
     #[test]

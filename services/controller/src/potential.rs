@@ -185,9 +185,16 @@ impl PotentialParams {
     /// The parts of F and τ that do not depend on v and Ω respectively: F = c.dv − k1d v,
     /// τ = c.domega − k2d Ω before the limits.
     fn offsets(&self, pose: &Pose2, reference: &Sample, target: &Sample) -> TwistRate {
-        let d = self.control_point;
         let (s, c) = pose.theta.sin_cos();
         let (sr, cr) = target.theta.sin_cos();
+        // The control point stabilises the lateral loop of a *moving* reference (it needs
+        // k2d d > v_r, see `control_point`): it fades out as the reference slows below
+        // CONTROL_POINT_SPEED (keeping k2d d > v_r while CONTROL_POINT_SPEED < k2d d/2),
+        // so that a reference at rest is reached exactly whatever the heading, and while
+        // the robot faces away from the reference's heading (cos < 0), where a point ahead
+        // of the robot would pull it the wrong way.
+        let fade = (reference.v.abs() / CONTROL_POINT_SPEED).min(1.0) * (c * cr + s * sr).max(0.0);
+        let d = self.control_point * fade;
         let ex = (target.x + d * cr) - (pose.x + d * c);
         let ey = (target.y + d * sr) - (pose.y + d * s);
         let r = ex.hypot(ey);
@@ -249,6 +256,9 @@ fn relax(x0: Real, drift: Real, c: Real, k: Real, limit: Real, dt: Real) -> Real
     }
     x
 }
+
+/// Reference speed (m/s) below which the control point fades out (see `offsets`).
+pub const CONTROL_POINT_SPEED: Real = 0.1;
 
 /// One step of the potential pilot (see [`crate::law::step`]).
 ///

@@ -1,0 +1,145 @@
+//! `rumbo navigate --foxglove`: the live Foxglove view of a mission. A [`LiveView`] is a
+//! `rumbo_record::Recorder` serving the Foxglove WebSocket protocol instead of writing an
+//! MCAP file, so the topics, schemas and messages are those of a recording: `/robot/pose`,
+//! `/tf`, `/reference/pose`, `/command` from each Following event, `/path` from each
+//! Planned event, `/obstacles` from the map file.
+//!
+//! The server keeps no message for clients that subscribe later, so the map and the latest
+//! path are sent again every [`RESEND`] of wall time while the mission runs.
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use rumbo_proto::common::v1 as common;
+use rumbo_proto::controller::v1 as ctl;
+use rumbo_record::{Command, CommandMode, Outline, Point2, Pose2, Recorder, Wheels};
+
+/// How often the map and the path are sent again (wall time).
+pub const RESEND: Duration = Duration::from_secs(1);
+
+/// The default address of `--foxglove`, Foxglove's usual port.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// The live view of one mission.
+pub struct LiveView {
+    recorder: Recorder,
+    /// The map's bounds and obstacles, if the map came from a file.
+    map: Option<(Vec<Point2>, Vec<Outline>)>,
+    /// The latest planned path.
+    path: Option<Vec<Point2>>,
+    /// The latest robot time seen (s): the stamp of re-sent messages.
+    t: f64,
+    sent: Instant,
+}
+
+fn points(p: Option<&common::Polygon>) -> Vec<Point2> {
+    p.map(|p| p.points.iter().map(|v| Point2::new(v.x, v.y)).collect())
+        .unwrap_or_default()
+}
+
+impl LiveView {
+    /// Starts the WebSocket server on `addr` (HOST:PORT) and sends the map, if any.
+    pub async fn start(addr: &str, map: Option<&common::Map>) -> anyhow::Result<LiveView> {
+        let recorder = Recorder::serve(addr).await?;
+        let map = map.map(|m| {
+            let obstacles = m
+                .obstacles
+                .iter()
+                .map(|o| Outline {
+                    id: o.id.clone(),
+                    points: points(o.polygon.as_ref()),
+                })
+                .collect();
+            (points(m.bounds.as_ref()), obstacles)
+        });
+        let mut view = LiveView {
+            recorder,
+            map,
+            path: None,
+            t: 0.0,
+            sent: Instant::now(),
+        };
+        view.send_static();
+        Ok(view)
+    }
+
+    /// Where the server listens.
+    pub fn addr(&self) -> SocketAddr {
+        self.recorder
+            .live_addr()
+            .expect("a live view's recorder serves")
+    }
+
+    /// The line that tells the user where to connect.
+    pub fn banner(&self) -> String {
+        format!(
+            "Foxglove: open ws://{} in Foxglove (Open connection → Foxglove WebSocket)",
+            self.addr()
+        )
+    }
+
+    fn send_static(&mut self) {
+        if let Some((bounds, obstacles)) = &self.map {
+            let bounds = (!bounds.is_empty()).then_some(&bounds[..]);
+            self.recorder.record_obstacles(self.t, bounds, obstacles);
+        }
+        if let Some(path) = &self.path {
+            self.recorder.record_path(self.t, path);
+        }
+        self.sent = Instant::now();
+    }
+
+    fn resend_when_due(&mut self) {
+        if self.sent.elapsed() >= RESEND {
+            self.send_static();
+        }
+    }
+
+    /// A Planned event's path on `/path`.
+    pub fn planned(&mut self, waypoints: &[common::Vec2]) {
+        let path: Vec<Point2> = waypoints.iter().map(|v| Point2::new(v.x, v.y)).collect();
+        self.recorder.record_path(self.t, &path);
+        self.path = Some(path);
+        self.resend_when_due();
+    }
+
+    /// A Following event's pose (`/robot/pose`, `/tf`), reference (`/reference/pose`) and
+    /// command (`/command`) at its robot time.
+    pub fn feedback(&mut self, fb: &ctl::FollowFeedback) {
+        let t = fb.t;
+        if t.is_finite() && t > self.t {
+            self.t = t;
+        }
+        if let Some(p) = &fb.pose {
+            self.recorder.record_pose(t, &Pose2::new(p.x, p.y, p.theta));
+        }
+        if let Some(r) = &fb.reference {
+            self.recorder
+                .record_reference(t, &Pose2::new(r.x, r.y, r.theta));
+        }
+        if let Some(c) = &fb.command {
+            let wheels = |w: &common::WheelPair| Wheels {
+                left: w.left,
+                right: w.right,
+            };
+            let mode = match &c.command {
+                Some(common::motion_command::Command::WheelTorques(w)) => {
+                    Some(CommandMode::WheelTorques(wheels(w)))
+                }
+                Some(common::motion_command::Command::WheelSpeeds(w)) => {
+                    Some(CommandMode::WheelSpeeds(wheels(w)))
+                }
+                Some(common::motion_command::Command::Twist(tw)) => Some(CommandMode::Twist {
+                    v: tw.v,
+                    omega: tw.omega,
+                }),
+                None => None,
+            };
+            if let Some(mode) = mode {
+                self.recorder
+                    .record_command(t, &Command { mode, hold: c.hold });
+            }
+        }
+        self.resend_when_due();
+    }
+}
