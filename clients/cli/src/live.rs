@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as ctl;
-use rumbo_record::{Command, CommandMode, Outline, Point2, Pose2, Recorder, Wheels};
+use rumbo_record::{Outline, Point2, Recorder};
 
 /// How often the map and the path are sent again (wall time).
 pub const RESEND: Duration = Duration::from_secs(1);
@@ -32,26 +32,11 @@ pub struct LiveView {
     sent: Instant,
 }
 
-fn points(p: Option<&common::Polygon>) -> Vec<Point2> {
-    p.map(|p| p.points.iter().map(|v| Point2::new(v.x, v.y)).collect())
-        .unwrap_or_default()
-}
-
 impl LiveView {
     /// Starts the WebSocket server on `addr` (HOST:PORT) and sends the map, if any.
     pub async fn start(addr: &str, map: Option<&common::Map>) -> anyhow::Result<LiveView> {
         let recorder = Recorder::serve(addr).await?;
-        let map = map.map(|m| {
-            let obstacles = m
-                .obstacles
-                .iter()
-                .map(|o| Outline {
-                    id: o.id.clone(),
-                    points: points(o.polygon.as_ref()),
-                })
-                .collect();
-            (points(m.bounds.as_ref()), obstacles)
-        });
+        let map = map.map(rumbo_record::proto::outlines);
         let mut view = LiveView {
             recorder,
             map,
@@ -110,36 +95,7 @@ impl LiveView {
         if t.is_finite() && t > self.t {
             self.t = t;
         }
-        if let Some(p) = &fb.pose {
-            self.recorder.record_pose(t, &Pose2::new(p.x, p.y, p.theta));
-        }
-        if let Some(r) = &fb.reference {
-            self.recorder
-                .record_reference(t, &Pose2::new(r.x, r.y, r.theta));
-        }
-        if let Some(c) = &fb.command {
-            let wheels = |w: &common::WheelPair| Wheels {
-                left: w.left,
-                right: w.right,
-            };
-            let mode = match &c.command {
-                Some(common::motion_command::Command::WheelTorques(w)) => {
-                    Some(CommandMode::WheelTorques(wheels(w)))
-                }
-                Some(common::motion_command::Command::WheelSpeeds(w)) => {
-                    Some(CommandMode::WheelSpeeds(wheels(w)))
-                }
-                Some(common::motion_command::Command::Twist(tw)) => Some(CommandMode::Twist {
-                    v: tw.v,
-                    omega: tw.omega,
-                }),
-                None => None,
-            };
-            if let Some(mode) = mode {
-                self.recorder
-                    .record_command(t, &Command { mode, hold: c.hold });
-            }
-        }
+        rumbo_record::proto::feedback(&mut self.recorder, fb);
         self.resend_when_due();
     }
 }

@@ -36,6 +36,8 @@
 //! (none is kept for later subscribers, so a caller re-sends what must stay visible, like
 //! `/obstacles`). Finishing or dropping the recorder stops the server.
 
+pub mod proto;
+
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;

@@ -362,9 +362,9 @@ async fn drive(
         };
         if let Some(recorder) = recorder.as_mut() {
             if attempt == 0 {
-                recording::map(recorder, t_pose, &mission.map_pb);
+                rumbo_record::proto::map(recorder, t_pose, &mission.map_pb);
             }
-            recording::grown(recorder, t_pose, &response.inflated_obstacles);
+            rumbo_record::proto::grown(recorder, t_pose, &response.inflated_obstacles);
         }
         let path = match outcome {
             PlanOutcome::Found { .. } => response.path.clone().expect("a found plan has a path"),
@@ -375,7 +375,7 @@ async fn drive(
             }
         };
         if let Some(recorder) = recorder.as_mut() {
-            recording::path(recorder, t_pose, &path.waypoints);
+            rumbo_record::proto::path(recorder, t_pose, &path.waypoints);
         }
         if !run
             .send(pb::mission_event::Event::Planned(pb::MissionPlanned {
@@ -465,7 +465,7 @@ async fn drive(
                     None => break,
                     Some(Ok(msg)) => {
                         if let (Some(recorder), Some(fb)) = (recorder.as_mut(), msg.feedback.as_ref()) {
-                            recording::feedback(recorder, fb);
+                            rumbo_record::proto::feedback(recorder, fb);
                         }
                         if let Some(fb) = msg.feedback
                             && !run.send(pb::mission_event::Event::Following(pb::MissionFollowing { feedback: Some(fb) })).await
@@ -525,85 +525,4 @@ pub fn refuse(err: PlannerError) -> Status {
     let status = Status::from(err);
     debug_assert!(status.code() != Code::Ok);
     status
-}
-
-/// The mission's channels from the contract's messages.
-mod recording {
-    use rumbo_math::{Point2, Pose2};
-    use rumbo_proto::common::v1 as common;
-    use rumbo_proto::controller::v1 as ctl;
-    use rumbo_proto::planner::v1 as pb;
-    use rumbo_record::{Command, CommandMode, Outline, Recorder, Wheels};
-
-    fn points(p: Option<&common::Polygon>) -> Vec<Point2> {
-        p.map(|p| p.points.iter().map(|v| Point2::new(v.x, v.y)).collect())
-            .unwrap_or_default()
-    }
-
-    /// The map's bounds and obstacles on `/obstacles`.
-    pub fn map(recorder: &mut Recorder, t: f64, map: &common::Map) {
-        let bounds = points(map.bounds.as_ref());
-        let obstacles: Vec<Outline> = map
-            .obstacles
-            .iter()
-            .map(|o| Outline {
-                id: o.id.clone(),
-                points: points(o.polygon.as_ref()),
-            })
-            .collect();
-        recorder.record_obstacles(t, (!bounds.is_empty()).then_some(&bounds[..]), &obstacles);
-    }
-
-    /// The grown obstacles (each convex part its own entity) on `/grown_obstacles`.
-    pub fn grown(recorder: &mut Recorder, t: f64, inflated: &[pb::InflatedObstacle]) {
-        let parts: Vec<Outline> = inflated
-            .iter()
-            .flat_map(|o| {
-                o.parts.iter().enumerate().map(|(i, p)| Outline {
-                    id: format!("{}#{i}", o.obstacle_id),
-                    points: points(Some(p)),
-                })
-            })
-            .collect();
-        recorder.record_grown_obstacles(t, &parts);
-    }
-
-    /// The planned path on `/path`.
-    pub fn path(recorder: &mut Recorder, t: f64, waypoints: &[common::Vec2]) {
-        let points: Vec<Point2> = waypoints.iter().map(|v| Point2::new(v.x, v.y)).collect();
-        recorder.record_path(t, &points);
-    }
-
-    /// A Follow feedback's pose, reference and command at its robot time.
-    pub fn feedback(recorder: &mut Recorder, fb: &ctl::FollowFeedback) {
-        let t = fb.t;
-        if let Some(p) = &fb.pose {
-            recorder.record_pose(t, &Pose2::new(p.x, p.y, p.theta));
-        }
-        if let Some(r) = &fb.reference {
-            recorder.record_reference(t, &Pose2::new(r.x, r.y, r.theta));
-        }
-        let wheels = |w: &common::WheelPair| Wheels {
-            left: w.left,
-            right: w.right,
-        };
-        if let Some(c) = &fb.command {
-            let mode = match &c.command {
-                Some(common::motion_command::Command::WheelTorques(w)) => {
-                    Some(CommandMode::WheelTorques(wheels(w)))
-                }
-                Some(common::motion_command::Command::WheelSpeeds(w)) => {
-                    Some(CommandMode::WheelSpeeds(wheels(w)))
-                }
-                Some(common::motion_command::Command::Twist(tw)) => Some(CommandMode::Twist {
-                    v: tw.v,
-                    omega: tw.omega,
-                }),
-                None => None,
-            };
-            if let Some(mode) = mode {
-                recorder.record_command(t, &Command { mode, hold: c.hold });
-            }
-        }
-    }
 }
