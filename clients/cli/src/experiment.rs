@@ -23,7 +23,9 @@ pub enum Which {
 }
 
 #[derive(Debug, Args)]
-#[command(after_help = "Examples:\n  rumbo experiment all\n  rumbo experiment e2 --thesis-gains\n  rumbo experiment e3 --out figures --json")]
+#[command(
+    after_help = "Examples:\n  rumbo experiment all\n  rumbo experiment e2 --thesis-gains\n  rumbo experiment e3 --out figures --json"
+)]
 pub struct ExperimentArgs {
     /// Which experiment.
     which: Which,
@@ -82,7 +84,11 @@ fn table(results: &[ExperimentResult]) -> String {
                 r.settings.key(),
                 e.name,
                 e.value,
-                if e.name == "vertices_touched" || e.name == "arrived" { "=" } else { "<" },
+                if e.name == "vertices_touched" || e.name == "arrived" {
+                    "="
+                } else {
+                    "<"
+                },
                 e.bound,
                 if e.ok { "ok" } else { "NOT MET" }
             ));
@@ -92,14 +98,29 @@ fn table(results: &[ExperimentResult]) -> String {
 }
 
 pub async fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
-    let dir = args.scenarios.clone().unwrap_or_else(scenario::scenarios_dir);
-    let bin = args.bin_dir.clone().unwrap_or_else(rumbo_lab::stack::bin_dir);
-    let settings = if args.thesis_gains { Settings::Thesis } else { Settings::Rumbo };
+    let dir = args
+        .scenarios
+        .clone()
+        .unwrap_or_else(scenario::scenarios_dir);
+    let bin = args
+        .bin_dir
+        .clone()
+        .unwrap_or_else(rumbo_lab::stack::bin_dir);
+    let settings = if args.thesis_gains {
+        Settings::Thesis
+    } else {
+        Settings::Rumbo
+    };
     let ids = ids(args.which);
     if !args.json {
-        eprintln!("starting the five services in lock-step mode ({})", bin.display());
+        eprintln!(
+            "starting the five services in lock-step mode ({})",
+            bin.display()
+        );
     }
-    let lab = experiment::lab_for(&bin, &dir, &ids, "warn").await.context("cannot start the services")?;
+    let lab = experiment::lab_for(&bin, &dir, &ids, "warn")
+        .await
+        .context("cannot start the services")?;
     let mut results = Vec::new();
     let mut failure = None;
     for id in &ids {
@@ -125,9 +146,13 @@ pub async fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     if let Some(f) = failure {
         anyhow::bail!(f);
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let doc = serde_json::json!({ "experiments": results });
-    std::fs::write(args.out.join("results.json"), serde_json::to_string_pretty(&doc)?)?;
+    std::fs::write(
+        args.out.join("results.json"),
+        serde_json::to_string_pretty(&doc)?,
+    )?;
     crate::experiment_figures::write(&results, &args.out)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -135,6 +160,12 @@ pub async fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
         print!("{}", table(&results));
         println!("figures and results.json in {}", args.out.display());
     }
-    let all_ok = results.iter().all(|r| r.arrived && r.expectations.iter().all(|e| e.ok));
-    Ok(if all_ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    let all_ok = results
+        .iter()
+        .all(|r| r.arrived && r.expectations.iter().all(|e| e.ok));
+    Ok(if all_ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

@@ -32,7 +32,12 @@ pub struct NavigateArgs {
     #[arg(long)]
     robot: String,
     /// Map file (benchmark or rumbo JSON format, as for `rumbo plan`).
-    #[arg(long, value_name = "FILE", required_unless_present = "map_id", conflicts_with = "map_id")]
+    #[arg(
+        long,
+        value_name = "FILE",
+        required_unless_present = "map_id",
+        conflicts_with = "map_id"
+    )]
     map: Option<PathBuf>,
     /// A map stored in the planner instead of a file.
     #[arg(long, value_name = "ID")]
@@ -48,7 +53,12 @@ pub struct NavigateArgs {
     #[arg(long, value_name = "M", default_value_t = 0.0)]
     margin: f64,
     /// Address of the planner.
-    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:50051", env = "RUMBO_PLANNER")]
+    #[arg(
+        long,
+        value_name = "ADDR",
+        default_value = "127.0.0.1:50051",
+        env = "RUMBO_PLANNER"
+    )]
     planner: String,
     /// How long to try to reach the planner (s).
     #[arg(long, default_value_t = 2.0)]
@@ -65,12 +75,18 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
     let (map_source, file_goal) = match (&args.map, &args.map_id) {
         (Some(path), _) => {
             let file = MapFile::load(path)?;
-            (pb::navigate_request::MapSource::Map(file.to_proto("navigate")), file.goal)
+            (
+                pb::navigate_request::MapSource::Map(file.to_proto("navigate")),
+                file.goal,
+            )
         }
         (None, Some(id)) => (pb::navigate_request::MapSource::MapId(id.clone()), None),
         (None, None) => anyhow::bail!("give --map FILE or --map-id ID"),
     };
-    let goal = args.to.or(file_goal).ok_or_else(|| anyhow::anyhow!("give --to X,Y (the map file has no goal)"))?;
+    let goal = args
+        .to
+        .or(file_goal)
+        .ok_or_else(|| anyhow::anyhow!("give --to X,Y (the map file has no goal)"))?;
     let mut view = match &args.foxglove {
         Some(addr) => {
             let map = match &map_source {
@@ -87,7 +103,10 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
     let request = pb::NavigateRequest {
         robot_id: args.robot.clone(),
         map_source: Some(map_source),
-        goal: Some(rumbo_proto::common::v1::Vec2 { x: goal.0, y: goal.1 }),
+        goal: Some(rumbo_proto::common::v1::Vec2 {
+            x: goal.0,
+            y: goal.1,
+        }),
         footprint: args.footprint.as_ref().map(|f| f.to_proto(args.margin)),
         ..Default::default()
     };
@@ -115,7 +134,11 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
                 }
                 bar.println(format!(
                     "planned{}: {} waypoints, {:.3} m",
-                    if p.attempt > 0 { format!(" (re-plan {})", p.attempt) } else { String::new() },
+                    if p.attempt > 0 {
+                        format!(" (re-plan {})", p.attempt)
+                    } else {
+                        String::new()
+                    },
                     path.waypoints.len(),
                     path.length
                 ));
@@ -127,7 +150,9 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
                     s.duration,
                     s.length,
                     s.max_speed,
-                    s.min_clearance.map(|c| format!("{c:.3} m")).unwrap_or_else(|| "-".into())
+                    s.min_clearance
+                        .map(|c| format!("{c:.3} m"))
+                        .unwrap_or_else(|| "-".into())
                 ));
             }
             Some(Event::Following(f)) => {
@@ -138,7 +163,10 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
                     let e = f.error.unwrap_or_default();
                     let v = f.reference.map(|r| r.v).unwrap_or_default();
                     bar.set_position((f.progress.clamp(0.0, 1.0) * 1000.0) as u64);
-                    bar.set_message(format!("t {:6.2} s  error {:.3} m  speed {:.2} m/s", f.t, e.position, v));
+                    bar.set_message(format!(
+                        "t {:6.2} s  error {:.3} m  speed {:.2} m/s",
+                        f.t, e.position, v
+                    ));
                 }
             }
             Some(Event::Replanning(r)) => bar.println(format!("re-planning: {}", r.reason)),

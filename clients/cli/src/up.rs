@@ -43,17 +43,12 @@ struct Running {
     address: String,
 }
 
-fn bin_dir(args: &UpArgs) -> anyhow::Result<PathBuf> {
-    match &args.bin_dir {
-        Some(dir) => Ok(dir.clone()),
-        None => {
-            let exe = std::env::current_exe().context("cannot locate the rumbo binary")?;
-            Ok(exe
-                .parent()
-                .context("the rumbo binary has no directory")?
-                .to_path_buf())
-        }
-    }
+/// The service binaries: `--bin-dir`, else where every rumbo tool looks
+/// ([`rumbo_lab::stack::bin_dir`]: `$RUMBO_BIN_DIR` or next to this `rumbo`).
+fn bin_dir(args: &UpArgs) -> PathBuf {
+    args.bin_dir
+        .clone()
+        .unwrap_or_else(rumbo_lab::stack::bin_dir)
 }
 
 /// Forwards a child's output lines to `lines`, prefixed with the service's name.
@@ -102,7 +97,7 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
         "--start-timeout {}: must be > 0",
         args.start_timeout
     );
-    let dir = bin_dir(&args)?;
+    let dir = bin_dir(&args);
     // Watch for Ctrl-C/SIGTERM from the start, so that none is lost during start-up.
     let mut signal =
         rumbo_kit::shutdown::TerminationSignal::install().context("cannot watch SIGTERM/SIGINT")?;
@@ -118,7 +113,10 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
     // `rumbo up` alone is a working lab.
     let configs = tempfile::tempdir().context("cannot create a temporary directory")?;
     let at = |name: &str| -> anyhow::Result<String> {
-        let info = SERVICES.iter().find(|s| s.name == name).expect("a known service");
+        let info = SERVICES
+            .iter()
+            .find(|s| s.name == name)
+            .expect("a known service");
         address(&args.host, args.base_port, info)
     };
     let config_text = |name: &str| -> anyhow::Result<String> {
@@ -213,14 +211,26 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
     // The gateway spawns and connects amigo-1; wait until its link is up.
     let robot_ready = async {
         let gateway = rumbo_kit::client::connect(&at("gateway")?, &options).await?;
-        let mut client = rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceClient::new(gateway);
+        let mut client =
+            rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceClient::new(
+                gateway,
+            );
         let give_up = tokio::time::Instant::now() + Duration::from_secs_f64(args.start_timeout);
         loop {
-            let robots = client.list_robots(rumbo_proto::gateway::v1::ListRobotsRequest {}).await?.into_inner().robots;
-            if robots.iter().any(|r| r.robot_id == ROBOT && r.link() == rumbo_proto::gateway::v1::LinkStatus::Connected) {
+            let robots = client
+                .list_robots(rumbo_proto::gateway::v1::ListRobotsRequest {})
+                .await?
+                .into_inner()
+                .robots;
+            if robots.iter().any(|r| {
+                r.robot_id == ROBOT && r.link() == rumbo_proto::gateway::v1::LinkStatus::Connected
+            }) {
                 return anyhow::Ok(());
             }
-            anyhow::ensure!(tokio::time::Instant::now() < give_up, "robot {ROBOT} did not connect to the gateway");
+            anyhow::ensure!(
+                tokio::time::Instant::now() < give_up,
+                "robot {ROBOT} did not connect to the gateway"
+            );
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     };
