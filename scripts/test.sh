@@ -19,6 +19,11 @@ export RUMBO_PYTHON
 echo "== build"
 cargo build --workspace --bins --locked
 
+# After the build, so that every rendered configuration is also started with the real
+# binaries.
+echo "== deploy: kustomize render, Kubernetes schemas, compose, systemd units"
+bash scripts/validate-deploy.sh
+
 # --- Python client (clients/python, issue #8): builds the package from proto/ in a venv
 # under target/, and runs its pytest suite against the binaries just built.
 echo "== python client: install and test"
