@@ -30,5 +30,10 @@ echo "== python client: install and test"
 bash clients/python/run-tests.sh -q
 # --- end of the Python client step
 
+# --- Fuzzing smoke (issue #9): every fuzz target replays its corpus and fuzzes 20 s.
+echo "== fuzz: smoke"
+bash scripts/fuzz.sh smoke
+# --- end of the fuzzing smoke
+
 echo "== test"
 cargo test --workspace --locked "$@"

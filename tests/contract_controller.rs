@@ -26,6 +26,47 @@ async fn health_and_reflection() {
     assert_reflection(&server, SERVICE_NAME, &["Follow", "Step"]).await;
 }
 
+/// `server.realtime_priority`: where the process may use real-time priorities (root, as in
+/// CI) every thread of the service runs under SCHED_FIFO at that priority (read from
+/// /proc, policy field 41 and rt_priority field 40 of each thread's stat); elsewhere the
+/// service refuses to start, exit 64 naming the setting.
+#[tokio::test]
+async fn realtime_priority_puts_every_thread_under_fifo() {
+    let toml = "[server]\nrealtime_priority = 11\n";
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        let (status, stderr) = run_to_exit(BIN, &[], Some(toml)).await;
+        assert_eq!(status.code(), Some(64), "{stderr}");
+        assert!(stderr.contains("server.realtime_priority"), "{stderr}");
+        return;
+    }
+    let server = Server::start_with(
+        BIN,
+        StartOptions {
+            config_toml: Some(toml.into()),
+            ..Default::default()
+        },
+    )
+    .await;
+    let pid = server.pid().expect("running");
+    let mut threads = 0;
+    for task in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap() {
+        let stat = std::fs::read_to_string(task.unwrap().path().join("stat")).unwrap();
+        let fields: Vec<&str> = stat[stat.rfind(')').unwrap() + 2..]
+            .split_whitespace()
+            .collect();
+        // Fields 40 and 41 of the line are the 38th and 39th after the command name.
+        let (rt_priority, policy) = (fields[37], fields[38]);
+        assert_eq!(
+            (policy, rt_priority),
+            ("1", "11"),
+            "SCHED_FIFO 11 on {stat}"
+        );
+        threads += 1;
+    }
+    assert!(threads >= 2, "the runtime's workers are there too ({threads})");
+}
+
 #[path = "e2e_stack.rs"]
 mod stack;
 
@@ -100,7 +141,7 @@ async fn follow_arrives_on_a_short_lockstep_trajectory() {
     // The lease is free again.
     let robots = stack
         .gateway()
-        .list_robots(authed(gw::ListRobotsRequest {}))
+        .list_robots(authed(gw::ListRobotsRequest::default()))
         .await
         .unwrap()
         .into_inner()
@@ -131,7 +172,7 @@ async fn cancelling_follow_stops_the_robot() {
         let truth = stack.truth("amigo").await;
         let free = stack
             .gateway()
-            .list_robots(authed(gw::ListRobotsRequest {}))
+            .list_robots(authed(gw::ListRobotsRequest::default()))
             .await
             .unwrap()
             .into_inner()
@@ -303,7 +344,7 @@ async fn malformed_follow_requests_name_the_field() {
     // Nothing was leased.
     let robots = stack
         .gateway()
-        .list_robots(authed(gw::ListRobotsRequest {}))
+        .list_robots(authed(gw::ListRobotsRequest::default()))
         .await
         .unwrap()
         .into_inner()

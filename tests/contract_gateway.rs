@@ -15,7 +15,7 @@ fn client(
 
 async fn probe(channel: Channel) -> Result<(), tonic::Status> {
     client(channel)
-        .list_robots(pb::ListRobotsRequest {})
+        .list_robots(pb::ListRobotsRequest::default())
         .await
         .map(drop)
 }
@@ -46,7 +46,7 @@ async fn without_robots_every_rpc_answers() {
     let server = Server::start(BIN).await;
     let mut c = client(server.channel());
     let robots = c
-        .list_robots(pb::ListRobotsRequest {})
+        .list_robots(pb::ListRobotsRequest::default())
         .await
         .unwrap()
         .into_inner()

@@ -23,7 +23,7 @@ fn client(channel: Channel) -> Client {
 
 async fn probe(channel: Channel) -> Result<(), tonic::Status> {
     client(channel)
-        .list_robots(pb::ListRobotsRequest {})
+        .list_robots(pb::ListRobotsRequest::default())
         .await
         .map(drop)
 }
@@ -173,7 +173,7 @@ async fn spawn_list_reset_delete() {
     };
     spawn(&mut c, a).await;
     let list = c
-        .list_robots(pb::ListRobotsRequest {})
+        .list_robots(pb::ListRobotsRequest::default())
         .await
         .unwrap()
         .into_inner()
@@ -183,6 +183,17 @@ async fn spawn_list_reset_delete() {
     sorted.sort();
     assert_eq!(ids, sorted, "ordered by id");
     assert_eq!(ids.len(), 3);
+    // A filtered list: only the named robots that exist, each once, ordered by id.
+    let some = c
+        .list_robots(pb::ListRobotsRequest {
+            robot_ids: vec![ids[2].to_owned(), "nobody".into(), "a".into(), "a".into()],
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .robots;
+    let some: Vec<_> = some.iter().map(|r| r.robot_id.as_str()).collect();
+    assert_eq!(some, vec!["a", ids[2]]);
     let info = &list[0];
     assert_eq!(info.robot_id, "a");
     assert_eq!(info.model(), pb::Model::Kinematic);
@@ -225,7 +236,7 @@ async fn spawn_list_reset_delete() {
             .unwrap()
     };
     let t = truth(
-        c.list_robots(pb::ListRobotsRequest {})
+        c.list_robots(pb::ListRobotsRequest::default())
             .await
             .unwrap()
             .into_inner()
@@ -239,7 +250,7 @@ async fn spawn_list_reset_delete() {
     .await
     .unwrap();
     let t = truth(
-        c.list_robots(pb::ListRobotsRequest {})
+        c.list_robots(pb::ListRobotsRequest::default())
             .await
             .unwrap()
             .into_inner()
@@ -281,7 +292,7 @@ async fn spawn_list_reset_delete() {
     .await
     .unwrap();
     let ids: Vec<_> = c
-        .list_robots(pb::ListRobotsRequest {})
+        .list_robots(pb::ListRobotsRequest::default())
         .await
         .unwrap()
         .into_inner()
@@ -481,7 +492,7 @@ async fn bad_spawn_parameters_name_the_field_and_value() {
         assert_invalid(&status, field, value);
     }
     assert!(
-        c.list_robots(pb::ListRobotsRequest {})
+        c.list_robots(pb::ListRobotsRequest::default())
             .await
             .unwrap()
             .into_inner()
@@ -823,7 +834,7 @@ async fn a_robot_that_touches_an_obstacle_is_reported_collided_and_stops() {
         }
     }
     let info = c
-        .list_robots(pb::ListRobotsRequest {})
+        .list_robots(pb::ListRobotsRequest::default())
         .await
         .unwrap()
         .into_inner()
@@ -836,7 +847,7 @@ async fn a_robot_that_touches_an_obstacle_is_reported_collided_and_stops() {
     .await
     .unwrap();
     assert!(
-        !c.list_robots(pb::ListRobotsRequest {})
+        !c.list_robots(pb::ListRobotsRequest::default())
             .await
             .unwrap()
             .into_inner()

@@ -12,8 +12,10 @@
 //! - `fleet_realtime`: for each size of `FLEET_SIZES` (default 100,250,500,750), that many
 //!   real-time robots each tracked by its own Follow at 10 Hz for `FLEET_SECONDS` (default
 //!   20) s; reports the loop-period error (per-robot p99, worst and mean, and the largest)
-//!   and how the Follows ended. A size is sustained when every Follow arrived and the
-//!   worst per-robot p99 is under 5 ms; the sweep stops at the first size that is not.
+//!   and how the Follows ended, for each controller scheduling of `FLEET_PRIORITIES`
+//!   (default 0,50: time-sharing, then SCHED_FIFO 50). A size is sustained when every
+//!   Follow arrived and the worst per-robot p99 is under 5 ms; each sweep stops at the
+//!   first size that is not.
 
 #[path = "e2e_stack.rs"]
 mod stack;
@@ -85,15 +87,24 @@ async fn e1_lockstep_wall_time() {
             ..Default::default()
         };
         let started = Instant::now();
-        let mut s = stack.controller().follow(request).await.unwrap().into_inner();
+        let mut s = stack
+            .controller()
+            .follow(request)
+            .await
+            .unwrap()
+            .into_inner();
         let (_, result) = finish(&mut s).await;
         walls.push(started.elapsed().as_secs_f64());
         steps = result.metrics.unwrap().steps;
         assert_eq!(result.status(), ctl::FollowStatus::Arrived, "{result:?}");
     }
     walls.sort_by(f64::total_cmp);
-    println!("\nE1 in lock-step through simulator + gateway + controller (60 s of robot time, {steps} steps)");
-    println!("| runs | min wall (s) | median wall (s) | max wall (s) | robot-time speed-up (median) |");
+    println!(
+        "\nE1 in lock-step through simulator + gateway + controller (60 s of robot time, {steps} steps)"
+    );
+    println!(
+        "| runs | min wall (s) | median wall (s) | max wall (s) | robot-time speed-up (median) |"
+    );
     println!("|---|---|---|---|---|");
     let median = walls[walls.len() / 2];
     println!(
@@ -112,10 +123,14 @@ struct SizeResult {
     worst_p99: f64,
     mean_p99: f64,
     max_error: f64,
+    /// Largest position error of any robot (m), a check that the loop tracked.
+    max_position_error: f64,
+    /// CPU cores used by simulator, gateway and controller over the run.
+    cores: [f64; 3],
     wall: f64,
 }
 
-async fn run_fleet(n: usize, seconds: f64) -> SizeResult {
+async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
     let robots: Vec<_> = (0..n)
         .map(|i| sim::SpawnRobotRequest {
             // Light motion capture (30 Hz) keeps the simulator's stream rate at
@@ -134,10 +149,19 @@ async fn run_fleet(n: usize, seconds: f64) -> SizeResult {
         .collect();
     let options = StackOptions {
         server_toml: "max_concurrent_requests = 100000".into(),
+        controller_server_toml: format!("realtime_priority = {priority}"),
         controller_toml: "max_follows = 100000".into(),
         ..Default::default()
     };
     let stack = Stack::start_with(&robots, options).await;
+    let servers = || {
+        [
+            &stack.simulator,
+            stack.gateway.as_ref().expect("the gateway runs"),
+            &stack.controller,
+        ]
+    };
+    let cpu_before = servers().map(|s| s.cpu_seconds().unwrap_or(0.0));
     let started = Instant::now();
     let mut tasks = Vec::new();
     for i in 0..n {
@@ -171,6 +195,8 @@ async fn run_fleet(n: usize, seconds: f64) -> SizeResult {
         worst_p99: 0.0,
         mean_p99: 0.0,
         max_error: 0.0,
+        max_position_error: 0.0,
+        cores: [0.0; 3],
         wall: 0.0,
     };
     let mut sum_p99 = 0.0;
@@ -180,6 +206,7 @@ async fn run_fleet(n: usize, seconds: f64) -> SizeResult {
                 let m = r.metrics.unwrap_or_default();
                 result.worst_p99 = result.worst_p99.max(m.p99_period_error);
                 result.max_error = result.max_error.max(m.max_period_error);
+                result.max_position_error = result.max_position_error.max(m.max_position_error);
                 sum_p99 += m.p99_period_error;
                 if r.status() == ctl::FollowStatus::Arrived {
                     result.arrived += 1;
@@ -192,6 +219,10 @@ async fn run_fleet(n: usize, seconds: f64) -> SizeResult {
     }
     result.mean_p99 = sum_p99 / n as f64;
     result.wall = started.elapsed().as_secs_f64();
+    let cpu_after = servers().map(|s| s.cpu_seconds().unwrap_or(0.0));
+    for k in 0..3 {
+        result.cores[k] = (cpu_after[k] - cpu_before[k]) / result.wall;
+    }
     drop(stack);
     result
 }
@@ -199,41 +230,61 @@ async fn run_fleet(n: usize, seconds: f64) -> SizeResult {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "benchmark: run with --ignored --nocapture (scripts/bench-follow.sh)"]
 async fn fleet_realtime() {
-    let sizes: Vec<usize> = std::env::var("FLEET_SIZES")
-        .unwrap_or_else(|_| "100,250,500,750".into())
-        .split(',')
-        .filter_map(|s| s.trim().parse().ok())
-        .collect();
+    let list = |name: &str, default: &str| -> Vec<u64> {
+        std::env::var(name)
+            .unwrap_or_else(|_| default.into())
+            .split(',')
+            .filter_map(|s| s.trim().parse().ok())
+            .collect()
+    };
+    let sizes = list("FLEET_SIZES", "100,250,500,750");
+    // 0: the controller under the normal time-sharing policy; N: SCHED_FIFO priority N
+    // (server.realtime_priority, needs root or CAP_SYS_NICE).
+    let priorities = list("FLEET_PRIORITIES", "0,50");
     let seconds: f64 = env_or("FLEET_SECONDS", 20.0);
-    println!("\nFleet in real time: N robots, one Follow each at 10 Hz, {seconds} s line each; simulator + gateway + controller on this machine");
-    println!("| robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | sustained (p99 < 5 ms, all arrived) | wall (s) |");
-    println!("|---|---|---|---|---|---|---|---|");
-    for n in sizes {
-        let r = run_fleet(n, seconds).await;
-        let sustained = r.arrived == r.n && r.worst_p99 < 0.005;
-        let mut reasons = r.other.clone();
-        reasons.sort();
-        reasons.dedup();
-        println!(
-            "| {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {} | {:.1} |",
-            r.n,
-            r.arrived,
-            r.other.len(),
-            reasons
-                .iter()
-                .take(2)
-                .map(|s| format!("({})", s.chars().take(80).collect::<String>()))
-                .collect::<Vec<_>>()
-                .join(" "),
-            r.worst_p99 * 1e3,
-            r.mean_p99 * 1e3,
-            r.max_error * 1e3,
-            if sustained { "yes" } else { "no" },
-            r.wall
-        );
-        println!("load average: {}", load_average().trim());
-        if !sustained {
-            break;
+    println!(
+        "\nFleet in real time: N robots, one Follow each at 10 Hz, {seconds} s line each; simulator + gateway + controller on this machine"
+    );
+    println!(
+        "| controller scheduling | robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | max position error (m) | CPU cores sim / gw / ctl | sustained (p99 < 5 ms, all arrived) | wall (s) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for &priority in &priorities {
+        let scheduling = match priority {
+            0 => "time-sharing".to_owned(),
+            p => format!("SCHED_FIFO {p}"),
+        };
+        for &n in &sizes {
+            let r = run_fleet(n as usize, seconds, priority as u8).await;
+            let sustained = r.arrived == r.n && r.worst_p99 < 0.005;
+            let mut reasons = r.other.clone();
+            reasons.sort();
+            reasons.dedup();
+            println!(
+                "| {scheduling} | {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} / {:.2} / {:.2} | {} | {:.1} |",
+                r.n,
+                r.arrived,
+                r.other.len(),
+                reasons
+                    .iter()
+                    .take(2)
+                    .map(|s| format!("({})", s.chars().take(80).collect::<String>()))
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                r.worst_p99 * 1e3,
+                r.mean_p99 * 1e3,
+                r.max_error * 1e3,
+                r.max_position_error,
+                r.cores[0],
+                r.cores[1],
+                r.cores[2],
+                if sustained { "yes" } else { "no" },
+                r.wall
+            );
+            println!("load average: {}", load_average().trim());
+            if !sustained {
+                break;
+            }
         }
     }
 }

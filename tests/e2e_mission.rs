@@ -93,7 +93,7 @@ fn navigate(goal: (f64, f64)) -> pb::NavigateRequest {
 
 async fn truth_speed(lab: &Lab) -> f64 {
     let robots = sim::simulator_service_client::SimulatorServiceClient::new(lab.simulator.channel.clone())
-        .list_robots(sim::ListRobotsRequest {})
+        .list_robots(sim::ListRobotsRequest::default())
         .await
         .unwrap()
         .into_inner()

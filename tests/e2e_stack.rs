@@ -44,6 +44,8 @@ pub struct Stack {
 pub struct StackOptions {
     /// Extra `[server]` lines of the gateway and the controller (e.g. concurrency).
     pub server_toml: String,
+    /// Extra `[server]` lines of the controller alone (e.g. `realtime_priority`).
+    pub controller_server_toml: String,
     /// Extra `[controller]` lines.
     pub controller_toml: String,
     /// Extra environment of the simulator.
@@ -95,8 +97,9 @@ impl Stack {
             "rumbo-controller",
             StartOptions {
                 config_toml: Some(format!(
-                    "[server]\n{}\n[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n{}\n",
+                    "[server]\n{}\n{}\n[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n{}\n",
                     options.server_toml,
+                    options.controller_server_toml,
                     gateway.address(),
                     options.controller_toml
                 )),
@@ -131,7 +134,7 @@ impl Stack {
         let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
         loop {
             let robots = g
-                .list_robots(authed(gw::ListRobotsRequest {}))
+                .list_robots(authed(gw::ListRobotsRequest::default()))
                 .await
                 .expect("ListRobots")
                 .into_inner()
@@ -155,7 +158,7 @@ impl Stack {
     /// The simulator's ground truth of a robot.
     pub async fn truth(&self, robot_id: &str) -> common::RobotState {
         self.simulator()
-            .list_robots(sim::ListRobotsRequest {})
+            .list_robots(sim::ListRobotsRequest::default())
             .await
             .expect("simulator ListRobots")
             .into_inner()

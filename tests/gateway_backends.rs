@@ -278,7 +278,7 @@ fn health(m: &pb::StreamStateResponse) -> &pb::RobotHealth {
 async fn lists_the_robot(f: &Fixture) {
     let robots = f
         .client()
-        .list_robots(authed(pb::ListRobotsRequest {}, OBSERVER))
+        .list_robots(authed(pb::ListRobotsRequest::default(), OBSERVER))
         .await
         .unwrap()
         .into_inner()
@@ -286,6 +286,17 @@ async fn lists_the_robot(f: &Fixture) {
     assert_eq!(robots.len(), 1);
     let r = &robots[0];
     assert_eq!(r.robot_id, ROBOT);
+    // Filtered by id: the robot when named, nothing for an id the gateway does not serve.
+    for (ids, expected) in [(vec![ROBOT.to_owned()], 1), (vec!["nobody".to_owned()], 0)] {
+        let some = f
+            .client()
+            .list_robots(authed(pb::ListRobotsRequest { robot_ids: ids }, OBSERVER))
+            .await
+            .unwrap()
+            .into_inner()
+            .robots;
+        assert_eq!(some.len(), expected, "{some:?}");
+    }
     assert_eq!(r.link(), pb::LinkStatus::Connected);
     assert!((r.watchdog - 0.3).abs() < 1e-9);
     assert!(r.params.as_ref().is_some_and(|p| p.wheel_radius > 0.0));
@@ -313,12 +324,15 @@ async fn lists_the_robot(f: &Fixture) {
 async fn auth_codes(f: &Fixture) {
     let mut c = f.client();
     assert_eq!(
-        code(c.list_robots(authed(pb::ListRobotsRequest {}, "")).await),
+        code(
+            c.list_robots(authed(pb::ListRobotsRequest::default(), ""))
+                .await
+        ),
         Code::Unauthenticated
     );
     assert_eq!(
         code(
-            c.list_robots(authed(pb::ListRobotsRequest {}, "wrong-token"))
+            c.list_robots(authed(pb::ListRobotsRequest::default(), "wrong-token"))
                 .await
         ),
         Code::Unauthenticated
@@ -385,7 +399,7 @@ async fn lease_rules(f: &Fixture) {
     assert!((lease.ttl - 5.0).abs() < 1e-9, "default ttl");
     assert!(!lease.token.is_empty());
     let robots = c
-        .list_robots(authed(pb::ListRobotsRequest {}, PILOT))
+        .list_robots(authed(pb::ListRobotsRequest::default(), PILOT))
         .await
         .unwrap()
         .into_inner()

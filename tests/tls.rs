@@ -155,7 +155,7 @@ async fn tls_serves_health_and_reflection_and_refuses_plaintext_and_strangers() 
         "{SERVICE_NAME} missing from {services:?}"
     );
     gateway(server.channel())
-        .list_robots(pb::ListRobotsRequest {})
+        .list_robots(pb::ListRobotsRequest::default())
         .await
         .expect("ListRobots over TLS");
 
@@ -229,7 +229,7 @@ async fn mutual_tls_refuses_clients_without_a_certificate_and_composes_with_toke
 
     // The certificate opens the connection; the token still decides what may be done.
     let mut client = gateway(server.channel());
-    let mut request = tonic::Request::new(pb::ListRobotsRequest {});
+    let mut request = tonic::Request::new(pb::ListRobotsRequest::default());
     request.metadata_mut().insert(
         "authorization",
         format!("Bearer {OBSERVER_TOKEN}").parse().unwrap(),
@@ -239,7 +239,7 @@ async fn mutual_tls_refuses_clients_without_a_certificate_and_composes_with_toke
         .await
         .expect("ListRobots with an observer token over mutual TLS");
     let status = client
-        .list_robots(pb::ListRobotsRequest {})
+        .list_robots(pb::ListRobotsRequest::default())
         .await
         .expect_err("ListRobots without a token");
     assert_eq!(status.code(), tonic::Code::Unauthenticated, "{status}");

@@ -2,8 +2,10 @@
 //! issue #3: for every map of `scenarios/maps/` it measures rumbo's first plan (build +
 //! search) and repeated plan, in-process and over gRPC, and the Python peers
 //! (extremitypathfinder 2.7.2 and pyvisgraph 0.2.1) in the same run, and prints a markdown
-//! table. See `scripts/bench-planner.sh`.
+//! table. See `scripts/bench-planner.sh`. `rumbo-bench load` is the load benchmark of
+//! issue #9: N concurrent Plan clients on a stored map for a bounded time.
 
+mod load;
 mod maps;
 mod peers;
 mod report;
@@ -38,6 +40,44 @@ struct Cli {
 enum Cmd {
     /// The planner benchmark (issue #3): rumbo in-process and over gRPC vs the Python peers.
     Planner(PlannerArgs),
+    /// Concurrent Plan clients on a stored map (issue #9): throughput, latency
+    /// percentiles and errors by code, per number of clients.
+    Load(LoadArgs),
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct LoadArgs {
+    /// Folder of map JSON files.
+    #[arg(long, default_value_os_t = Path::new(CRATE_DIR).join("../../scenarios/maps"))]
+    maps: PathBuf,
+    /// The map to plan on (stored first with PutMap).
+    #[arg(long, default_value = "random_200")]
+    map: String,
+    /// Numbers of concurrent clients, one level each (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "1,8,64,128")]
+    clients: Vec<usize>,
+    /// Seconds per level.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// At most this many requests per client and level.
+    #[arg(long, default_value_t = 1_000_000)]
+    max_requests: usize,
+    /// Ask for the path only (`omit_inflated_obstacles`); by default the full reply.
+    #[arg(long)]
+    path_only: bool,
+    /// Address of a running planner; by default one is started from --planner-bin.
+    #[arg(long, value_name = "ADDR")]
+    planner: Option<String>,
+    /// The planner binary to start (default: rumbo-planner beside this binary).
+    #[arg(long)]
+    planner_bin: Option<PathBuf>,
+    /// `server.max_concurrent_requests` of the planner started here: more concurrent
+    /// requests are answered RESOURCE_EXHAUSTED.
+    #[arg(long, default_value_t = 64)]
+    max_concurrent: usize,
+    /// Write every raw number to this JSON file.
+    #[arg(long)]
+    json: Option<PathBuf>,
 }
 
 /// Which maps the Python peers are measured on.
@@ -153,7 +193,7 @@ async fn planner(args: PlannerArgs) -> Result<()> {
                 Some(b) => b.clone(),
                 None => std::env::current_exe()?.with_file_name("rumbo-planner"),
             };
-            let p = PlannerProcess::start(&bin).await?;
+            let p = PlannerProcess::start(&bin, "").await?;
             eprintln!(
                 "started {} at {} (log: {})",
                 bin.display(),
@@ -250,11 +290,100 @@ async fn planner(args: PlannerArgs) -> Result<()> {
     Ok(())
 }
 
+async fn load(args: LoadArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 3600.0,
+        "--seconds {}: must be in (0, 3600]",
+        args.seconds
+    );
+    anyhow::ensure!(
+        !args.clients.is_empty() && args.clients.iter().all(|&n| (1..=4096).contains(&n)),
+        "--clients {:?}: each must be from 1 to 4096",
+        args.clients
+    );
+    let map = maps::discover(&args.maps, std::slice::from_ref(&args.map))?
+        .into_iter()
+        .next()
+        .with_context(|| format!("no map {:?} in {}", args.map, args.maps.display()))?;
+    let (process, address, limit) = match &args.planner {
+        Some(addr) => (None, addr.clone(), None),
+        None => {
+            let bin = match &args.planner_bin {
+                Some(b) => b.clone(),
+                None => std::env::current_exe()?.with_file_name("rumbo-planner"),
+            };
+            let p = PlannerProcess::start(
+                &bin,
+                &format!("max_concurrent_requests = {}", args.max_concurrent),
+            )
+            .await?;
+            eprintln!(
+                "started {} at {} (log: {})",
+                bin.display(),
+                p.address,
+                p.stderr_path.display()
+            );
+            let a = p.address.clone();
+            (Some(p), a, Some(args.max_concurrent))
+        }
+    };
+    let mut client = rumbo::connect(&address).await?;
+    let length = load::prepare(&mut client, &map).await?;
+    let loadavg_start = loadavg();
+    let mut results = Vec::new();
+    for &clients in &args.clients {
+        let level = load::Level {
+            clients,
+            duration: Duration::from_secs_f64(args.seconds),
+            max_requests_per_client: args.max_requests,
+            path_only: args.path_only,
+        };
+        let r = load::run(&address, &map, length, level).await?;
+        eprintln!(
+            "  {clients} clients: {} plans in {:.1} s, {} shed, {} other errors",
+            r.ok,
+            r.seconds,
+            r.shed(),
+            r.unexpected_errors()
+        );
+        results.push(r);
+    }
+    if let Some(p) = process {
+        p.stop().await;
+    }
+    println!("{}", load::table(&map, limit, &results));
+    println!(
+        "{} cores; load average at start {loadavg_start}, at end {}; reply: {}.",
+        std::thread::available_parallelism().map_or(1, |n| n.get()),
+        loadavg(),
+        if args.path_only {
+            "path only"
+        } else {
+            "full (path and grown obstacles)"
+        }
+    );
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_string_pretty(&results)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("raw numbers: {}", path.display());
+    }
+    let unexpected: usize = results
+        .iter()
+        .map(|r| r.unexpected_errors() + r.wrong)
+        .sum();
+    anyhow::ensure!(
+        unexpected == 0,
+        "{unexpected} requests failed with an error other than RESOURCE_EXHAUSTED or gave a wrong path"
+    );
+    Ok(())
+}
+
 #[tokio::main(flavor = "current_thread")]
 async fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Cmd::Planner(args) => planner(args).await,
+        Cmd::Load(args) => load(args).await,
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -168,15 +168,19 @@ pub struct PlannerProcess {
 
 impl PlannerProcess {
     /// Starts `binary --listen 127.0.0.1:0 --config <tmp>` with `[planner] data_dir` in a
-    /// fresh temporary folder, and reads the address from its `listening on ADDR` line.
-    pub async fn start(binary: &Path) -> Result<PlannerProcess> {
+    /// fresh temporary folder and `server_toml` as the `[server]` table, and reads the
+    /// address from its `listening on ADDR` line.
+    pub async fn start(binary: &Path, server_toml: &str) -> Result<PlannerProcess> {
         let dir = tempfile::tempdir().context("temporary folder for the planner")?;
         let data = dir.path().join("maps");
         let config = dir.path().join("planner.toml");
         let data_str = data.to_str().context("temporary folder is not UTF-8")?;
         std::fs::write(
             &config,
-            format!("[planner]\ndata_dir = {}\n", toml_string(data_str)),
+            format!(
+                "[server]\n{server_toml}\n[planner]\ndata_dir = {}\n",
+                toml_string(data_str)
+            ),
         )?;
         let stderr_path = dir.path().join("planner.stderr");
         let stderr = std::fs::File::create(&stderr_path)?;

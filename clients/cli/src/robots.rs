@@ -79,7 +79,7 @@ fn mode(m: i32) -> &'static str {
 pub async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
     let channel = connect::channel("gateway", "--gateway", &args.gateway, args.timeout).await?;
     let mut client = RobotGatewayServiceClient::new(channel);
-    let mut request = tonic::Request::new(pb::ListRobotsRequest {});
+    let mut request = tonic::Request::new(pb::ListRobotsRequest::default());
     if let Some(token) = &args.token {
         let value = format!("Bearer {token}")
             .parse()

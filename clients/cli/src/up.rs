@@ -218,7 +218,7 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
         let give_up = tokio::time::Instant::now() + Duration::from_secs_f64(args.start_timeout);
         loop {
             let robots = client
-                .list_robots(rumbo_proto::gateway::v1::ListRobotsRequest {})
+                .list_robots(rumbo_proto::gateway::v1::ListRobotsRequest::default())
                 .await?
                 .into_inner()
                 .robots;

@@ -12,7 +12,7 @@ use crate::config::{
 };
 use crate::serve::{ServeError, ServiceSet, serve};
 use crate::shutdown::{Shutdown, TerminationSignal};
-use crate::telemetry;
+use crate::{metrics, realtime, telemetry, trace};
 
 /// Exit code of a bad flag or configuration (EX_USAGE).
 pub const EXIT_CONFIG: u8 = 64;
@@ -61,9 +61,11 @@ struct Flags {
 }
 
 /// Runs a server: parses flags, loads and validates the configuration (a bad one prints
-/// what is wrong and exits 64), sets up logging, lets `build` make the services, binds,
-/// prints `listening on ADDR` on stdout, and serves until SIGTERM or SIGINT, after which it
-/// drains and exits 0.
+/// what is wrong and exits 64), sets up logging (and trace export when `[telemetry]` or
+/// `OTEL_EXPORTER_OTLP_ENDPOINT` names a collector), lets `build` make the services, binds,
+/// serves Prometheus metrics when `server.metrics_address` is set (printing
+/// `metrics on ADDR` on stderr), prints `listening on ADDR` on stdout, and serves until
+/// SIGTERM or SIGINT, after which it drains, flushes the spans and exits 0.
 pub fn run<S, F, Fut>(descriptor: ServiceDescriptor, build: F) -> ExitCode
 where
     S: ServiceConfig,
@@ -103,8 +105,21 @@ where
         Ok(config) => config,
         Err(err) => return config_failure(descriptor.binary, &err),
     };
-    telemetry::init(descriptor.binary, &config.log);
 
+    // Before the runtime exists, so that its threads inherit the policy.
+    if config.server.realtime_priority > 0
+        && let Err(err) = realtime::set_current_thread_fifo(config.server.realtime_priority)
+    {
+        let err = ConfigError::new(
+            "server.realtime_priority",
+            format!(
+                "{}: cannot run under SCHED_FIFO ({err}); it needs root, CAP_SYS_NICE or an \
+                 RLIMIT_RTPRIO of at least the priority",
+                config.server.realtime_priority
+            ),
+        );
+        return config_failure(descriptor.binary, &err);
+    }
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -119,6 +134,29 @@ where
         }
     };
     runtime.block_on(async move {
+        // The OTLP exporter's channel lives on this runtime, so traces start here.
+        let tracing_guard = match trace::start(descriptor.binary, &config.telemetry) {
+            Ok(Some((guard, tracer))) => {
+                telemetry::init_with(descriptor.binary, &config.log, Some(tracer));
+                guard
+            }
+            Ok(None) => {
+                telemetry::init(descriptor.binary, &config.log);
+                trace::Tracing::off()
+            }
+            Err(message) => {
+                return config_failure(
+                    descriptor.binary,
+                    &ConfigError::new("telemetry.otlp_endpoint", message),
+                );
+            }
+        };
+        if config.server.realtime_priority > 0 {
+            tracing::info!(
+                priority = config.server.realtime_priority,
+                "real-time scheduling: every thread under SCHED_FIFO"
+            );
+        }
         // Watch for SIGTERM/SIGINT before anything can report SERVING.
         let mut signal = match TerminationSignal::install() {
             Ok(signal) => signal,
@@ -128,6 +166,10 @@ where
             }
         };
         let addr = match config.server.listen_addr() {
+            Ok(addr) => addr,
+            Err(err) => return config_failure(descriptor.binary, &err),
+        };
+        let metrics_addr = match config.server.metrics_addr() {
             Ok(addr) => addr,
             Err(err) => return config_failure(descriptor.binary, &err),
         };
@@ -149,6 +191,26 @@ where
                 return ExitCode::from(EXIT_UNAVAILABLE);
             }
         };
+        if let Some(metrics_addr) = metrics_addr {
+            let metrics_listener = match tokio::net::TcpListener::bind(metrics_addr).await {
+                Ok(listener) => listener,
+                Err(err) => {
+                    eprintln!(
+                        "{}: cannot serve metrics on {metrics_addr}: {err}",
+                        descriptor.binary
+                    );
+                    return ExitCode::from(EXIT_UNAVAILABLE);
+                }
+            };
+            let metrics_bound = metrics_listener
+                .local_addr()
+                .map(|a| a.to_string())
+                .unwrap_or_else(|_| metrics_addr.to_string());
+            tracing::info!(address = %metrics_bound, "serving metrics");
+            // stderr, not stdout: stdout holds only the `listening on` line.
+            eprintln!("metrics on {metrics_bound}");
+            tokio::spawn(metrics::serve(metrics_listener));
+        }
         let bound = listener
             .local_addr()
             .map(|a| a.to_string())
@@ -164,15 +226,16 @@ where
             let _ = writeln!(stdout, "listening on {bound}");
             let _ = stdout.flush();
         }
-        match serve(
+        let served = serve(
             listener,
             async move { signal.wait().await },
             shutdown,
             &server,
             services,
         )
-        .await
-        {
+        .await;
+        tracing_guard.shutdown().await;
+        match served {
             Ok(()) => ExitCode::SUCCESS,
             Err(ServeError::Config(err)) => config_failure(descriptor.binary, &err),
             Err(err) => {

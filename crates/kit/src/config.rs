@@ -1,11 +1,12 @@
 //! Configuration: defaults, then a TOML file, then environment variables, then flags;
 //! parsed once at start and validated before anything is served.
 //!
-//! A file has up to three tables: `[server]` ([`ServerConfig`]), `[log]` ([`LogConfig`])
-//! and one named after the service (for example `[planner]`) holding the service's own
-//! settings. Environment variables `RUMBO_<SERVICE>_<KEY>` override it, with `__` between
+//! A file has up to four tables: `[server]` ([`ServerConfig`]), `[log]` ([`LogConfig`]),
+//! `[telemetry]` ([`TelemetryConfig`]) and one named after the service (for example
+//! `[planner]`) holding the service's own settings. Environment variables `RUMBO_<SERVICE>_<KEY>` override it, with `__` between
 //! nested keys: `RUMBO_PLANNER_SERVER__LISTEN=0.0.0.0:50051`,
-//! `RUMBO_PLANNER_LOG__FORMAT=json`; keys that are not under `SERVER__` or `LOG__` belong to
+//! `RUMBO_PLANNER_LOG__FORMAT=json`; keys that are not under `SERVER__`, `LOG__` or
+//! `TELEMETRY__` belong to
 //! the service's table (`RUMBO_PLANNER_DATA_DIR` is `planner.data_dir`).
 //!
 //! TLS is off unless `[server]` names a certificate and key (PEM files, read and checked
@@ -92,6 +93,14 @@ pub struct ServerConfig {
     /// them are refused at the handshake. Needs `tls_cert`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tls_client_ca: Option<PathBuf>,
+    /// Where to serve Prometheus metrics (`GET /metrics`, plain HTTP), `host:port`; port 0
+    /// picks a free one. Unset (the default): no metrics endpoint.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub metrics_address: Option<String>,
+    /// Runs every thread of the service under `SCHED_FIFO` at this priority (1–99), so its
+    /// loops wake on time on a busy machine (see [`crate::realtime`]); 0 (the default):
+    /// the normal time-sharing policy. Needs root, `CAP_SYS_NICE` or `RLIMIT_RTPRIO`.
+    pub realtime_priority: u8,
 }
 
 impl ServerConfig {
@@ -106,6 +115,8 @@ impl ServerConfig {
             tls_cert: None,
             tls_key: None,
             tls_client_ca: None,
+            metrics_address: None,
+            realtime_priority: 0,
         }
     }
 
@@ -183,8 +194,22 @@ impl ServerConfig {
         })
     }
 
+    /// The metrics endpoint's bind address, validated; `None` when off.
+    pub fn metrics_addr(&self) -> Result<Option<SocketAddr>, ConfigError> {
+        let Some(address) = &self.metrics_address else {
+            return Ok(None);
+        };
+        address.parse().map(Some).map_err(|err| {
+            ConfigError::new(
+                "server.metrics_address",
+                format!("{address:?} is not a host:port address ({err})"),
+            )
+        })
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.listen_addr()?;
+        self.metrics_addr()?;
         if self.max_concurrent_requests == 0 {
             return Err(ConfigError::new(
                 "server.max_concurrent_requests",
@@ -211,6 +236,15 @@ impl ServerConfig {
             return Err(ConfigError::new(
                 "server.drain_timeout",
                 format!("{}: must be between 0 and 60 s", self.drain_timeout),
+            ));
+        }
+        if self.realtime_priority > *crate::realtime::PRIORITIES.end() {
+            return Err(ConfigError::new(
+                "server.realtime_priority",
+                format!(
+                    "{}: must be 0 (off) or a SCHED_FIFO priority from 1 to 99",
+                    self.realtime_priority
+                ),
             ));
         }
         self.tls()?;
@@ -307,11 +341,37 @@ impl Default for LogConfig {
     }
 }
 
+/// Trace export (OpenTelemetry over OTLP/gRPC). Off unless `otlp_endpoint` is set here
+/// or the standard `OTEL_EXPORTER_OTLP_TRACES_ENDPOINT` / `OTEL_EXPORTER_OTLP_ENDPOINT`
+/// variable is set (this setting wins over them).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TelemetryConfig {
+    /// The OTLP/gRPC collector, e.g. `http://127.0.0.1:4317`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub otlp_endpoint: Option<String>,
+}
+
+impl TelemetryConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(endpoint) = &self.otlp_endpoint
+            && !(endpoint.starts_with("http://") || endpoint.starts_with("https://"))
+        {
+            return Err(ConfigError::new(
+                "telemetry.otlp_endpoint",
+                format!("{endpoint:?}: must be an http:// or https:// URI"),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A service's whole configuration.
 #[derive(Debug, Clone)]
 pub struct Config<S> {
     pub server: ServerConfig,
     pub log: LogConfig,
+    pub telemetry: TelemetryConfig,
     pub service: S,
 }
 
@@ -337,6 +397,7 @@ pub fn load<S: ServiceConfig>(
     let mut figment = Figment::new()
         .merge(Serialized::default("server", &server_defaults))
         .merge(Serialized::default("log", LogConfig::default()))
+        .merge(Serialized::default("telemetry", TelemetryConfig::default()))
         .merge(Serialized::default(section, S::default()));
     if let Some(path) = file {
         if !path.is_file() {
@@ -350,7 +411,7 @@ pub fn load<S: ServiceConfig>(
     let owned_section = section.to_owned();
     figment = figment.merge(Env::prefixed(env_prefix).map(move |key| {
         let key = key.as_str().to_ascii_lowercase().replace("__", ".");
-        if key.starts_with("server.") || key.starts_with("log.") {
+        if key.starts_with("server.") || key.starts_with("log.") || key.starts_with("telemetry.") {
             key.into()
         } else {
             format!("{owned_section}.{key}").into()
@@ -369,10 +430,10 @@ pub fn load<S: ServiceConfig>(
     let top: std::collections::BTreeMap<String, figment::value::Value> =
         figment.extract().map_err(|e| figment_error(e, ""))?;
     for key in top.keys() {
-        if key != "server" && key != "log" && key != section {
+        if key != "server" && key != "log" && key != "telemetry" && key != section {
             return Err(ConfigError::new(
                 key.clone(),
-                format!("unknown table; expected [server], [log] or [{section}]"),
+                format!("unknown table; expected [server], [log], [telemetry] or [{section}]"),
             ));
         }
     }
@@ -382,16 +443,21 @@ pub fn load<S: ServiceConfig>(
     let log: LogConfig = figment
         .extract_inner("log")
         .map_err(|e| figment_error(e, "log"))?;
+    let telemetry: TelemetryConfig = figment
+        .extract_inner("telemetry")
+        .map_err(|e| figment_error(e, "telemetry"))?;
     let service: S = figment
         .extract_inner(section)
         .map_err(|e| figment_error(e, section))?;
     server.validate()?;
+    telemetry.validate()?;
     service
         .validate()
         .map_err(|e| ConfigError::new(format!("{section}.{}", e.field), e.message))?;
     Ok(Config {
         server,
         log,
+        telemetry,
         service,
     })
 }
@@ -489,6 +555,44 @@ mod tests {
         .unwrap();
         assert_eq!(cfg.server.max_deadline, 2.5);
         assert_eq!(cfg.service.cache, 4);
+        assert_eq!(
+            cfg.server.metrics_address, None,
+            "metrics are off by default"
+        );
+        assert_eq!(
+            cfg.telemetry.otlp_endpoint, None,
+            "traces are off by default"
+        );
+    }
+
+    #[test]
+    fn metrics_and_telemetry_from_file_and_environment() {
+        unsafe {
+            std::env::set_var(
+                "RUMBO_OTELTEST_TELEMETRY__OTLP_ENDPOINT",
+                "http://10.0.0.9:4317",
+            )
+        };
+        let file = write(
+            "[server]\nmetrics_address = \"127.0.0.1:0\"\n[telemetry]\notlp_endpoint = \"http://127.0.0.1:4317\"\n",
+        );
+        let cfg: Config<Demo> = load(
+            "demo",
+            "RUMBO_OTELTEST_",
+            ServerConfig::with_port(5),
+            Some(file.path()),
+            &FlagOverrides::default(),
+        )
+        .unwrap();
+        assert_eq!(
+            cfg.server.metrics_addr().unwrap(),
+            Some("127.0.0.1:0".parse().unwrap())
+        );
+        assert_eq!(
+            cfg.telemetry.otlp_endpoint.as_deref(),
+            Some("http://10.0.0.9:4317"),
+            "the environment wins over the file"
+        );
     }
 
     #[test]
@@ -501,6 +605,19 @@ mod tests {
                 "server.max_concurrent_requests",
             ),
             ("[server]\nlisten_on = \"x\"\n", "server"),
+            (
+                "[server]\nrealtime_priority = 100\n",
+                "server.realtime_priority",
+            ),
+            (
+                "[server]\nmetrics_address = \"nowhere\"\n",
+                "server.metrics_address",
+            ),
+            (
+                "[telemetry]\notlp_endpoint = \"127.0.0.1:4317\"\n",
+                "telemetry.otlp_endpoint",
+            ),
+            ("[telemetry]\nendpoint = \"x\"\n", "telemetry"),
             ("[demo]\ncache = 11\n", "demo.cache"),
             ("[plannr]\n", "plannr"),
         ];

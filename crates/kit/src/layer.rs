@@ -12,7 +12,14 @@
 //! - **shutdown**: once the [`Shutdown`] signal fires, new RPCs are answered UNAVAILABLE
 //!   and every open response stream is ended with UNAVAILABLE trailers, so a draining
 //!   server never waits on a stream that would run forever.
-//! - **tracing**: one `rpc` span per call, with the method.
+//! - **tracing**: one `rpc` span per call, with the method, open until the call's status
+//!   is sent (for streams: until the stream ends). When traces are on ([`crate::trace`])
+//!   it is an OpenTelemetry server span named `package.Service/Method`, a child of the
+//!   caller's span named in the request's `traceparent`, with the final status code.
+//! - **metrics**: the call's duration, from the request until its status is sent (for a
+//!   stream: until it ends, or until the client cancels it), into
+//!   `rumbo_rpc_duration_seconds{method,code}` ([`crate::metrics::rpc_duration`]); calls
+//!   answered here (shed, shutting down, deadline) are counted too.
 //!
 //! tower's own `timeout` and `load_shed` layers would surface as INTERNAL/UNKNOWN and
 //! count streams only until their headers, which is why this layer exists (DESIGN.md §8).
@@ -27,12 +34,13 @@ use bytes::Bytes;
 use http_body::Frame;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tokio::time::{Instant, Sleep};
-use tonic::Status;
 use tonic::body::Body;
+use tonic::{Code, Status};
 use tower::{Layer, Service};
 use tracing::Instrument;
 
 use crate::shutdown::Shutdown;
+use crate::{metrics, trace};
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
@@ -109,9 +117,11 @@ where
     }
 
     fn call(&mut self, mut req: http::Request<Body>) -> Self::Future {
+        let started = Instant::now();
         let shared = self.shared.clone();
         let method = req.uri().path().to_owned();
         let immediate = |status: Status| -> Self::Future {
+            metrics::rpc_duration(&method, status.code(), started.elapsed());
             Box::pin(async move { Ok(status_response(status)) })
         };
 
@@ -149,28 +159,58 @@ where
             req.extensions_mut().insert(Deadline(d));
         }
 
-        let span = tracing::info_span!("rpc", %method);
+        let span = tracing::info_span!(
+            "rpc",
+            %method,
+            otel.name = method.strip_prefix('/').unwrap_or(&method),
+            otel.kind = "server",
+            rpc.system = "grpc",
+            rpc.grpc.status_code = tracing::field::Empty,
+            otel.status_code = tracing::field::Empty,
+        );
+        trace::set_parent_from(&span, req.headers());
         // The clone is ready (tower's readiness contract moves to the clone we keep).
         let clone = self.inner.clone();
         let mut inner = std::mem::replace(&mut self.inner, clone);
         let fut = inner.call(req);
         let shutdown = shared.shutdown.clone();
+        let mut finish = Finish {
+            method,
+            started,
+            span: span.clone(),
+            header_code: None,
+            done: false,
+        };
         Box::pin(
             async move {
-                let started = Instant::now();
                 let result = match deadline {
                     Some(d) => match tokio::time::timeout_at(d, fut).await {
                         Ok(r) => r,
                         Err(_) => {
                             tracing::info!(elapsed = ?started.elapsed(), "deadline exceeded");
+                            finish.record(Code::DeadlineExceeded);
                             return Ok(status_response(deadline_status(timeout)));
                         }
                     },
                     None => fut.await,
                 };
-                let response = result.map_err(Into::into)?;
+                let response = match result {
+                    Ok(response) => response,
+                    Err(err) => {
+                        finish.record(Code::Internal);
+                        return Err(err.into());
+                    }
+                };
                 tracing::debug!(elapsed = ?started.elapsed(), "rpc answered");
                 let (parts, body) = response.into_parts();
+                // A trailers-only response (an error from the handler) has its status here.
+                finish.header_code = grpc_status(&parts.headers);
+                // Such a body is empty and already ended: no one will poll it.
+                if let Some(code) = finish.header_code
+                    && http_body::Body::is_end_stream(&body)
+                {
+                    finish.record(code);
+                }
                 let body = GuardedBody {
                     inner: Box::pin(body),
                     deadline: deadline.map(|d| Box::pin(tokio::time::sleep_until(d))),
@@ -178,6 +218,7 @@ where
                     shutdown: Box::pin(shutdown.wait_owned()),
                     permit,
                     done: false,
+                    finish,
                 };
                 Ok(http::Response::from_parts(parts, Body::new(body)))
             }
@@ -191,8 +232,55 @@ fn deadline_status(timeout: Option<Duration>) -> Status {
     Status::deadline_exceeded(format!("deadline of {secs:.3} s exceeded"))
 }
 
-/// A response body that ends itself at the deadline or on shutdown, and holds the
-/// concurrency permit until it ends.
+/// The `grpc-status` in `headers`, if any.
+fn grpc_status(headers: &http::HeaderMap) -> Option<Code> {
+    headers
+        .get("grpc-status")
+        .map(|v| Code::from_bytes(v.as_bytes()))
+}
+
+/// The end of one RPC: records its duration and status code once (in the metrics and on
+/// its span), and holds the span open until then. Dropped unrecorded — the client went
+/// away mid-stream — it records CANCELLED.
+struct Finish {
+    method: String,
+    started: Instant,
+    span: tracing::Span,
+    /// The status of a trailers-only response.
+    header_code: Option<Code>,
+    done: bool,
+}
+
+impl Finish {
+    fn record(&mut self, code: Code) {
+        if std::mem::replace(&mut self.done, true) {
+            return;
+        }
+        metrics::rpc_duration(&self.method, code, self.started.elapsed());
+        self.span.record("rpc.grpc.status_code", code as i64);
+        // Server errors by OpenTelemetry's gRPC conventions.
+        if matches!(
+            code,
+            Code::Unknown
+                | Code::DeadlineExceeded
+                | Code::Unimplemented
+                | Code::Internal
+                | Code::Unavailable
+                | Code::DataLoss
+        ) {
+            self.span.record("otel.status_code", "ERROR");
+        }
+    }
+}
+
+impl Drop for Finish {
+    fn drop(&mut self) {
+        self.record(Code::Cancelled);
+    }
+}
+
+/// A response body that ends itself at the deadline or on shutdown, holds the
+/// concurrency permit until it ends, and records the call when it ends.
 struct GuardedBody<B> {
     inner: Pin<Box<B>>,
     deadline: Option<Pin<Box<Sleep>>>,
@@ -200,12 +288,14 @@ struct GuardedBody<B> {
     shutdown: Pin<Box<tokio_util::sync::WaitForCancellationFutureOwned>>,
     permit: Option<OwnedSemaphorePermit>,
     done: bool,
+    finish: Finish,
 }
 
 impl<B> GuardedBody<B> {
     fn end_with(&mut self, status: Status) -> Poll<Option<Result<Frame<Bytes>, BoxError>>> {
         self.done = true;
         self.permit = None;
+        self.finish.record(status.code());
         Poll::Ready(Some(Ok(Frame::trailers(status_trailers(status)))))
     }
 }
@@ -231,18 +321,25 @@ where
                 None => {
                     this.done = true;
                     this.permit = None;
+                    let code = this.finish.header_code.unwrap_or(Code::Unknown);
+                    this.finish.record(code);
                     Poll::Ready(None)
                 }
                 Some(Ok(frame)) => {
-                    if frame.is_trailers() {
+                    if let Some(trailers) = frame.trailers_ref() {
                         this.done = true;
                         this.permit = None;
+                        let code = grpc_status(trailers)
+                            .or(this.finish.header_code)
+                            .unwrap_or(Code::Unknown);
+                        this.finish.record(code);
                     }
                     Poll::Ready(Some(Ok(frame)))
                 }
                 Some(Err(err)) => {
                     this.done = true;
                     this.permit = None;
+                    this.finish.record(Code::Internal);
                     Poll::Ready(Some(Err(err.into())))
                 }
             };
@@ -355,5 +452,108 @@ mod tests {
             h.insert("grpc-timeout", http::HeaderValue::from_str(bad).unwrap());
             assert!(parse_grpc_timeout(&h).is_err(), "{bad:?} accepted");
         }
+    }
+
+    /// A body of fixed frames.
+    struct Frames(std::collections::VecDeque<Frame<Bytes>>);
+
+    impl http_body::Body for Frames {
+        type Data = Bytes;
+        type Error = BoxError;
+        fn poll_frame(
+            mut self: Pin<&mut Self>,
+            _: &mut Context<'_>,
+        ) -> Poll<Option<Result<Frame<Bytes>, BoxError>>> {
+            Poll::Ready(self.0.pop_front().map(Ok))
+        }
+    }
+
+    async fn drain(body: Body) {
+        let mut body = std::pin::pin!(body);
+        while let Some(frame) =
+            futures::future::poll_fn(|cx| http_body::Body::poll_frame(body.as_mut(), cx)).await
+        {
+            frame.unwrap();
+        }
+    }
+
+    fn count(text: &str, method: &str, code: &str) -> f64 {
+        let series =
+            format!("rumbo_rpc_duration_seconds_count{{method=\"{method}\",code=\"{code}\"}} ");
+        text.lines()
+            .find_map(|l| l.strip_prefix(&series))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.0)
+    }
+
+    #[tokio::test]
+    async fn every_call_is_timed_with_its_final_status() {
+        use tower::ServiceExt;
+        let handler = tower::service_fn(|req: http::Request<Body>| async move {
+            let response = match req.uri().path() {
+                // An error from the handler: a trailers-only response.
+                "/rumbo.test.v1.Layer/Missing" => Status::not_found("no such thing").into_http(),
+                // A reply then OK trailers; or a stream that never ends.
+                path => {
+                    let mut trailers = http::HeaderMap::new();
+                    trailers.insert("grpc-status", "0".parse().unwrap());
+                    let mut frames = std::collections::VecDeque::from([Frame::data(
+                        Bytes::from_static(b"\0\0\0\0\0"),
+                    )]);
+                    if path == "/rumbo.test.v1.Layer/Found" {
+                        frames.push_back(Frame::trailers(trailers));
+                    }
+                    http::Response::new(Body::new(Frames(frames)))
+                }
+            };
+            Ok::<_, std::convert::Infallible>(response)
+        });
+        let service = RpcLayer::new(8, None, Shutdown::new()).layer(handler);
+        let call = |path: &'static str| {
+            let service = service.clone();
+            async move {
+                let request = http::Request::builder()
+                    .uri(format!("http://x{path}"))
+                    .body(Body::empty())
+                    .unwrap();
+                service.oneshot(request).await.unwrap().into_body()
+            }
+        };
+        drain(call("/rumbo.test.v1.Layer/Found").await).await;
+        drain(call("/rumbo.test.v1.Layer/Missing").await).await;
+        // The client goes away after the first message of a stream.
+        let mut body = Box::pin(call("/rumbo.test.v1.Layer/Stream").await);
+        futures::future::poll_fn(|cx| http_body::Body::poll_frame(body.as_mut(), cx))
+            .await
+            .unwrap()
+            .unwrap();
+        let text = crate::metrics::render();
+        assert_eq!(
+            count(&text, "/rumbo.test.v1.Layer/Stream", "CANCELLED"),
+            0.0,
+            "still open"
+        );
+        drop(body);
+        let text = crate::metrics::render();
+        assert_eq!(
+            count(&text, "/rumbo.test.v1.Layer/Found", "OK"),
+            1.0,
+            "{text}"
+        );
+        assert_eq!(
+            count(&text, "/rumbo.test.v1.Layer/Missing", "NOT_FOUND"),
+            1.0,
+            "{text}"
+        );
+        assert_eq!(
+            count(&text, "/rumbo.test.v1.Layer/Stream", "CANCELLED"),
+            1.0,
+            "{text}"
+        );
+        assert_eq!(
+            count(&text, "/rumbo.test.v1.Layer/Found", "UNKNOWN"),
+            0.0,
+            "{text}"
+        );
     }
 }

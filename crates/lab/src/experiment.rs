@@ -465,6 +465,60 @@ pub fn mission_start(s: &MissionScenario) -> common::Pose2 {
     }
 }
 
+/// E3's planning footprint: the scenario's square.
+fn mission_footprint(s: &MissionScenario) -> common::Footprint {
+    let h = s.footprint.square_half_side;
+    let v = |x, y| common::Vec2 { x, y };
+    common::Footprint {
+        shape: Some(common::footprint::Shape::Polygon(common::Polygon {
+            points: vec![v(-h, -h), v(h, -h), v(h, h), v(-h, h)],
+        })),
+        margin: s.footprint.margin,
+    }
+}
+
+fn mission_algorithm(s: &MissionScenario) -> Result<plan::Algorithm, ExperimentError> {
+    match s.algorithm.as_str() {
+        "dijkstra" => Ok(plan::Algorithm::Dijkstra),
+        "a_star" => Ok(plan::Algorithm::AStar),
+        other => Err(ExperimentError::Scenario(format!("algorithm {other:?}"))),
+    }
+}
+
+/// E3's `Navigate` request for `robot_id`, on the map stored as `e3` (which
+/// [`run_mission`] stores), without re-planning.
+pub fn mission_request(
+    s: &MissionScenario,
+    robot_id: &str,
+    settings: Settings,
+) -> Result<plan::NavigateRequest, ExperimentError> {
+    let c = choice(&s.controllers, settings)?;
+    let l = &s.limits;
+    Ok(plan::NavigateRequest {
+        robot_id: robot_id.into(),
+        map_source: Some(plan::navigate_request::MapSource::MapId("e3".into())),
+        goal: Some(common::Vec2 {
+            x: s.goal[0],
+            y: s.goal[1],
+        }),
+        footprint: Some(mission_footprint(s)),
+        algorithm: mission_algorithm(s)? as i32,
+        limits: Some(rumbo_proto::trajectory::v1::Limits {
+            max_speed: l.max_speed,
+            max_acceleration: l.max_acceleration,
+            max_turn_rate: l.max_turn_rate,
+            max_wheel_speed: l.max_wheel_speed,
+            wheel_radius: l.wheel_radius,
+            half_track: l.half_track,
+        }),
+        controller: Some(controller_spec(c)?),
+        rate_hz: s.loop_.rate_hz,
+        goal_tolerance: s.loop_.goal_tolerance.unwrap_or(0.0),
+        max_replans: Some(0),
+        ..Default::default()
+    })
+}
+
 /// Runs E3 on `robot_id` (spawned by [`robot`] at [`mission_start`]; reset there first):
 /// stores the map, plans for the figure, and runs `Navigate`.
 pub async fn run_mission(
@@ -491,19 +545,9 @@ pub async fn run_mission(
         })
         .await
         .map_err(rpc("planner PutMap"))?;
-    let h = s.footprint.square_half_side;
     let v = |x, y| common::Vec2 { x, y };
-    let footprint = common::Footprint {
-        shape: Some(common::footprint::Shape::Polygon(common::Polygon {
-            points: vec![v(-h, -h), v(h, -h), v(h, h), v(-h, h)],
-        })),
-        margin: s.footprint.margin,
-    };
-    let algorithm = match s.algorithm.as_str() {
-        "dijkstra" => plan::Algorithm::Dijkstra,
-        "a_star" => plan::Algorithm::AStar,
-        other => return Err(ExperimentError::Scenario(format!("algorithm {other:?}"))),
-    };
+    let footprint = mission_footprint(s);
+    let algorithm = mission_algorithm(s)?;
     // The plan with its graph, for the workspace figure (Navigate plans the same).
     let figure = planner
         .plan(plan::PlanRequest {
@@ -550,28 +594,7 @@ pub async fn run_mission(
         length: figure.path.as_ref().map(|p| p.length).unwrap_or_default(),
     };
 
-    let c = choice(&s.controllers, settings)?;
-    let l = &s.limits;
-    let request = plan::NavigateRequest {
-        robot_id: robot_id.into(),
-        map_source: Some(plan::navigate_request::MapSource::MapId("e3".into())),
-        goal: Some(v(s.goal[0], s.goal[1])),
-        footprint: Some(footprint),
-        algorithm: algorithm as i32,
-        limits: Some(rumbo_proto::trajectory::v1::Limits {
-            max_speed: l.max_speed,
-            max_acceleration: l.max_acceleration,
-            max_turn_rate: l.max_turn_rate,
-            max_wheel_speed: l.max_wheel_speed,
-            wheel_radius: l.wheel_radius,
-            half_track: l.half_track,
-        }),
-        controller: Some(controller_spec(c)?),
-        rate_hz: s.loop_.rate_hz,
-        goal_tolerance: s.loop_.goal_tolerance.unwrap_or(0.0),
-        max_replans: Some(0),
-        ..Default::default()
-    };
+    let request = mission_request(s, robot_id, settings)?;
     let mut events = planner
         .navigate(request)
         .await

@@ -50,6 +50,20 @@ impl Process {
     pub fn stderr(&self) -> String {
         self.stderr.lock().expect("stderr lock").clone()
     }
+
+    /// The process id, while it runs.
+    pub fn id(&self) -> Option<u32> {
+        self.child.id()
+    }
+
+    /// Kills the process with SIGKILL (no shutdown, connections reset) and reaps it, at
+    /// most `timeout`; false if it had not exited by then.
+    pub async fn kill(&mut self, timeout: Duration) -> bool {
+        let _ = self.child.start_kill();
+        tokio::time::timeout(timeout, self.child.wait())
+            .await
+            .is_ok()
+    }
 }
 
 /// The directory holding the service binaries: `$RUMBO_BIN_DIR`, else the directory of
@@ -81,10 +95,29 @@ async fn start(
             dir: bin.display().to_string(),
         });
     }
-    let mut child = Command::new(&path)
+    let mut command = Command::new(&path);
+    command
         .args(["--listen", "127.0.0.1:0", "--config"])
         .arg(config)
-        .env("RUST_LOG", log_level)
+        .env("RUST_LOG", log_level);
+    let options = ConnectOptions {
+        deadline: Duration::from_secs(20),
+        ..Default::default()
+    };
+    start_command(command, name, &options).await
+}
+
+/// Spawns a prepared service `command` (program, arguments and environment set by the
+/// caller, e.g. run in another network namespace), reads the `listening on ADDR` line it
+/// prints (within 20 s) and waits, with `connect` (deadline, TLS), until it reports
+/// SERVING. Its stdin is null, stdout and stderr are read here, and it is killed on drop.
+pub async fn start_command(
+    mut command: Command,
+    name: &'static str,
+    connect: &ConnectOptions,
+) -> Result<Process, LabError> {
+    let binary = format!("rumbo-{name}");
+    let mut child = command
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -128,11 +161,7 @@ async fn start(
         });
     };
     tokio::spawn(async move { while let Ok(Some(_)) = stdout.next_line().await {} });
-    let options = ConnectOptions {
-        deadline: Duration::from_secs(20),
-        ..Default::default()
-    };
-    let channel = wait_serving(&address, "", &options)
+    let channel = wait_serving(&address, "", connect)
         .await
         .map_err(|e| LabError::NotUp {
             binary: binary.clone(),
@@ -164,10 +193,30 @@ pub struct Lab {
     pub controller: Process,
     pub trajectory: Process,
     pub planner: Process,
-    _dir: tempfile::TempDir,
+    _dir: Option<tempfile::TempDir>,
 }
 
 impl Lab {
+    /// A lab of processes started elsewhere (e.g. by [`start_command`] on other hosts or
+    /// network namespaces), so that the experiments run through them. Stopped and killed
+    /// like a started lab.
+    pub fn from_processes(
+        simulator: Process,
+        gateway: Process,
+        controller: Process,
+        trajectory: Process,
+        planner: Process,
+    ) -> Lab {
+        Lab {
+            simulator,
+            gateway,
+            controller,
+            trajectory,
+            planner,
+            _dir: None,
+        }
+    }
+
     /// Starts the five services from `bin` with `robots`, and waits until the gateway
     /// reports every robot's link CONNECTED.
     pub async fn start(bin: &Path, robots: &[LabRobot], log_level: &str) -> Result<Lab, LabError> {
@@ -252,7 +301,7 @@ impl Lab {
             controller,
             trajectory,
             planner,
-            _dir: dir,
+            _dir: Some(dir),
         };
         lab.wait_connected(robots.len()).await?;
         Ok(lab)
@@ -268,14 +317,16 @@ impl Lab {
         request
     }
 
-    async fn wait_connected(&self, n: usize) -> Result<(), LabError> {
+    /// Waits (at most 20 s) until the gateway reports at least `n` robots' links
+    /// CONNECTED (asking with the lab's pilot token).
+    pub async fn wait_connected(&self, n: usize) -> Result<(), LabError> {
         let mut g = gw::robot_gateway_service_client::RobotGatewayServiceClient::new(
             self.gateway.channel.clone(),
         );
         let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
         loop {
             let robots = g
-                .list_robots(Self::authed(gw::ListRobotsRequest {}))
+                .list_robots(Self::authed(gw::ListRobotsRequest::default()))
                 .await
                 .map_err(|status| LabError::Rpc {
                     what: "gateway ListRobots".into(),

@@ -150,7 +150,12 @@ impl Fleet {
         })?;
         let mut gateway = self.gateway.clone();
         let robots = gateway
-            .list_robots(self.request(gw::ListRobotsRequest {}, Some(CALL_TIMEOUT)))
+            .list_robots(self.request(
+                gw::ListRobotsRequest {
+                    robot_ids: vec![q.robot_id.clone()],
+                },
+                Some(CALL_TIMEOUT),
+            ))
             .await
             .map_err(|s| self.gateway_error("ListRobots", &s))?
             .into_inner()
@@ -234,7 +239,11 @@ impl Fleet {
             recorder,
             _permit: permit,
         };
-        tokio::spawn(task.run());
+        // The loop's later calls (StreamState, ReleaseLease) stay in the Follow's trace.
+        tokio::spawn(tracing::Instrument::instrument(
+            task.run(),
+            tracing::Span::current(),
+        ));
         Ok(rx)
     }
 }
@@ -245,6 +254,7 @@ fn with_auth<T>(
     timeout: Option<Duration>,
 ) -> Request<T> {
     let mut request = Request::new(message);
+    rumbo_kit::trace::inject(request.metadata_mut());
     if let Some(token) = token {
         request
             .metadata_mut()
@@ -670,6 +680,7 @@ impl FollowTask {
             let now = Instant::now();
             if let Some(prev) = last_tick {
                 tracker.record_period_error((now - prev).as_secs_f64() - dt);
+                rumbo_kit::metrics::control_loop_tick(now - prev, period);
             }
             last_tick = Some(now);
             let tau = (now - start).as_secs_f64();

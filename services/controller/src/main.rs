@@ -25,6 +25,8 @@ fn main() -> ExitCode {
     rumbo_kit::run::<ControllerSettings, _, _>(descriptor, |ctx| async move {
         let settings = &ctx.config.service;
         let fleet = Fleet::new(settings, ctx.shutdown.clone())?;
+        // The real-time loop's period and jitter (rumbo_kit::metrics::control_loop_tick).
+        rumbo_kit::metrics::init_control_loop();
         tracing::info!(
             gateway = %settings.gateway_address,
             max_follows = settings.max_follows,

@@ -55,12 +55,21 @@ impl pb::robot_gateway_service_server::RobotGatewayService for Handler {
         request: Request<pb::ListRobotsRequest>,
     ) -> Result<Response<pb::ListRobotsResponse>, Status> {
         self.authorize(&request, Role::Observer)?;
-        let pb::ListRobotsRequest {} = request.into_inner();
-        let robots = self
-            .gateway
-            .robots()
-            .map(|r| convert::robot_info(&r.info()))
-            .collect();
+        let pb::ListRobotsRequest { robot_ids } = request.into_inner();
+        let robots = if robot_ids.is_empty() {
+            self.gateway
+                .robots()
+                .map(|r| convert::robot_info(&r.info()))
+                .collect()
+        } else {
+            let mut ids: Vec<&str> = robot_ids.iter().map(String::as_str).collect();
+            ids.sort_unstable();
+            ids.dedup();
+            ids.into_iter()
+                .filter_map(|id| self.gateway.get(id).ok())
+                .map(|r| convert::robot_info(&r.info()))
+                .collect()
+        };
         Ok(Response::new(pb::ListRobotsResponse { robots }))
     }
 

@@ -10,7 +10,7 @@ use rumbo_math::Pose2;
 use crate::arcos::ArcosUnits;
 use crate::backend::Backend;
 use crate::backend::arcos::ArcosBackend;
-use crate::backend::simulator::{SimulatorBackend, SpawnSpec};
+use crate::backend::simulator::{Channels, SimulatorBackend, SpawnSpec};
 use crate::error::GatewayError;
 use crate::robot::{Robot, RobotSpec};
 use crate::settings::{
@@ -28,8 +28,9 @@ impl Gateway {
     /// Builds and starts every configured robot (settings already validated).
     pub fn start(robots: &[RobotSettings], shutdown: &Shutdown) -> Self {
         let mut map = BTreeMap::new();
+        let channels = Channels::default();
         for settings in robots {
-            let (spec, backend) = build(settings);
+            let (spec, backend) = build(settings, &channels);
             let robot = Robot::new(spec);
             robot.start(backend, shutdown.clone());
             map.insert(settings.id.clone(), robot);
@@ -50,7 +51,7 @@ impl Gateway {
     }
 }
 
-fn build(r: &RobotSettings) -> (RobotSpec, Arc<dyn Backend>) {
+fn build(r: &RobotSettings, channels: &Channels) -> (RobotSpec, Arc<dyn Backend>) {
     let params = r.params.params();
     let spec = RobotSpec {
         id: r.id.clone(),
@@ -71,7 +72,9 @@ fn build(r: &RobotSettings) -> (RobotSpec, Arc<dyn Backend>) {
                 PoseSourceSetting::Truth => PoseSource::Truth,
             };
             Arc::new(SimulatorBackend {
+                channels: channels.clone(),
                 address: sim.address.clone(),
+                tls: sim.tls.clone(),
                 robot_id: sim.robot_id.clone().unwrap_or_else(|| r.id.clone()),
                 include_truth: sim.include_truth || pose_source == PoseSource::Truth,
                 pose_source,

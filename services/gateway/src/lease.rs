@@ -4,9 +4,26 @@
 //! time to live; every accepted command renews it. Time is injected (`now`), so the rules
 //! are tested without sleeping.
 
+use std::sync::LazyLock;
 use std::time::Duration;
 
+use rumbo_kit::metrics::LabeledCounter;
 use tokio::time::Instant;
+
+/// `rumbo_gateway_lease_changes_total{change="acquire"|"release"|"expire"}`.
+static CHANGES: LazyLock<LabeledCounter> = LazyLock::new(|| {
+    LabeledCounter::new(
+        "rumbo_gateway_lease_changes",
+        "Control leases taken, given back and lapsed, over all robots",
+        "change",
+        &["acquire", "release", "expire"],
+    )
+});
+
+/// Registers the lease metrics (so that they are listed before the first change).
+pub fn init_metrics() {
+    LazyLock::force(&CHANGES);
+}
 
 /// A granted lease.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -72,6 +89,7 @@ impl LeaseSlot {
             expires: now + ttl,
         };
         self.current = Some(lease.clone());
+        CHANGES.inc("acquire");
         Ok(lease)
     }
 
@@ -85,12 +103,14 @@ impl LeaseSlot {
     /// Gives the lease back.
     pub fn release(&mut self, now: Instant, token: &str) -> Result<Lease, LeaseError> {
         self.check(now, token)?;
+        CHANGES.inc("release");
         Ok(self.current.take().expect("checked"))
     }
 
     /// Removes a lease that has lapsed by `now`, returning it.
     pub fn expire(&mut self, now: Instant) -> Option<Lease> {
         if self.current.as_ref().is_some_and(|l| l.expires <= now) {
+            CHANGES.inc("expire");
             self.current.take()
         } else {
             None

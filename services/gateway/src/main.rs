@@ -38,6 +38,8 @@ fn main() -> ExitCode {
                 Authenticator::off()
             }
         };
+        rumbo_gateway::lease::init_metrics();
+        rumbo_gateway::watchdog::init_metrics();
         let gateway = Arc::new(Gateway::start(&settings.robots, &ctx.shutdown));
         tracing::info!(
             robots = settings.robots.len(),

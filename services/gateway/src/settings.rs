@@ -23,6 +23,7 @@
 //! robot_id = "amigo-1"        # default: the gateway's id
 //! include_truth = false
 //! pose_source = "mocap"       # mocap | odometry | truth (truth implies include_truth)
+//! tls = { ca = "ca.pem", cert = "gateway.pem", key = "gateway.key" }  # optional; plaintext without
 //! [gateway.robots.simulator.spawn]   # optional: SpawnRobot (ALREADY_EXISTS tolerated)
 //! clock = "lockstep"          # or "realtime"
 //! model = "dynamic"           # or "kinematic"
@@ -40,6 +41,7 @@
 //! units = "amigo-sh"          # or "amigo"
 //! ```
 
+use rumbo_kit::client::{ClientTls, ConnectError};
 use rumbo_kit::config::{ConfigError, ServiceConfig};
 use serde::{Deserialize, Serialize};
 
@@ -224,6 +226,15 @@ pub struct SimulatorSettings {
     /// Spawn the robot (tolerating ALREADY_EXISTS) on every (re)connect.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spawn: Option<SpawnSettings>,
+    /// TLS towards the simulator (empty: plaintext); see rumbo-kit's `ClientTls`. The
+    /// robots of one simulator address share one connection, made with the settings of
+    /// the first robot that connects.
+    #[serde(default, skip_serializing_if = "tls_unset")]
+    pub tls: ClientTls,
+}
+
+fn tls_unset(tls: &ClientTls) -> bool {
+    !tls.is_set()
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -446,6 +457,20 @@ impl ServiceConfig for GatewaySettings {
                             format!("{:?} is not host:port", sim.address),
                         ));
                     }
+                    sim.tls.validate().map_err(|e| {
+                        ConfigError::new(format!("{field}.simulator.tls.{}", e.field), e.message)
+                    })?;
+                    rumbo_kit::client::endpoint_with(&sim.address, &sim.tls).map_err(
+                        |e| match e {
+                            ConnectError::Tls {
+                                field: f, message, ..
+                            } => ConfigError::new(format!("{field}.simulator.tls.{f}"), message),
+                            other => ConfigError::new(
+                                format!("{field}.simulator.address"),
+                                other.to_string(),
+                            ),
+                        },
+                    )?;
                     if let Some(id) = &sim.robot_id
                         && !valid_id(id)
                     {
@@ -506,6 +531,32 @@ impl ServiceConfig for GatewaySettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn simulator_tls_errors_name_the_field() {
+        let ok = parse(
+            r#"{"robots": [{"id": "a", "backend": "simulator", "simulator": {"address": "10.0.0.1:50055"}}]}"#,
+        )
+        .unwrap();
+        assert!(!ok.robots[0].simulator.as_ref().unwrap().tls.is_set());
+        let cases = [
+            (
+                r#"{"ca": "/nonexistent/ca.pem"}"#,
+                "robots[0].simulator.tls.ca",
+            ),
+            (r#"{"domain": "sim.lab"}"#, "robots[0].simulator.tls.ca"),
+            (
+                r#"{"cert": "/nonexistent/c.pem"}"#,
+                "robots[0].simulator.tls.ca",
+            ),
+        ];
+        for (tls, field) in cases {
+            let text = format!(
+                r#"{{"robots": [{{"id": "a", "backend": "simulator", "simulator": {{"address": "10.0.0.1:50055", "tls": {tls}}}}}]}}"#
+            );
+            assert_eq!(parse(&text).unwrap_err(), field, "{tls}");
+        }
+    }
 
     fn parse(text: &str) -> Result<GatewaySettings, String> {
         let s: GatewaySettings = toml_like(text)?;

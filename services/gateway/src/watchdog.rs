@@ -13,9 +13,27 @@
 //!
 //! Time is injected (`now`), so the rules are tested without sleeping.
 
+use std::sync::LazyLock;
 use std::time::Duration;
 
+use rumbo_kit::metrics::LabeledCounter;
 use tokio::time::Instant;
+
+/// `rumbo_gateway_watchdog_stops_total{reason="timeout"|"stream_end"}`.
+static STOPS: LazyLock<LabeledCounter> = LazyLock::new(|| {
+    LabeledCounter::new(
+        "rumbo_gateway_watchdog_stops",
+        "Robots stopped by the command watchdog: no command within the timeout, or the \
+         pilot's Control stream ended while it held the lease",
+        "reason",
+        &["timeout", "stream_end"],
+    )
+});
+
+/// Registers the watchdog metrics (so that they are listed before the first stop).
+pub fn init_metrics() {
+    LazyLock::force(&STOPS);
+}
 
 /// The watchdog of one robot.
 #[derive(Debug, Clone)]
@@ -66,6 +84,7 @@ impl Watchdog {
             Some(due) if due <= now => {
                 self.due = None;
                 self.stopped = true;
+                STOPS.inc("timeout");
                 true
             }
             _ => false,
@@ -76,6 +95,7 @@ impl Watchdog {
     pub fn trip(&mut self) {
         self.due = None;
         self.stopped = true;
+        STOPS.inc("stream_end");
     }
 
     /// The robot was stopped for another reason (Stop, lease released or lapsed): nothing

@@ -2,10 +2,26 @@
 //! that a repeated plan on a stored map only connects start and goal.
 
 use std::num::NonZeroUsize;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, LazyLock, Mutex};
 
 use lru::LruCache;
 use rumbo_geometry::{ConfigSpace, Footprint, FootprintShape};
+use rumbo_kit::metrics::LabeledCounter;
+
+/// `rumbo_planner_cache_lookups_total{result="hit"|"miss"}`.
+static LOOKUPS: LazyLock<LabeledCounter> = LazyLock::new(|| {
+    LabeledCounter::new(
+        "rumbo_planner_cache_lookups",
+        "Configuration-space cache lookups of stored maps, by result",
+        "result",
+        &["hit", "miss"],
+    )
+});
+
+/// Registers the cache's metrics (so that they are listed before the first lookup).
+pub fn init_metrics() {
+    LazyLock::force(&LOOKUPS);
+}
 
 /// The exact identity of a footprint: every number by its bit pattern.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
@@ -53,7 +69,9 @@ impl SpaceCache {
     }
 
     pub fn get(&self, key: &SpaceKey) -> Option<Arc<ConfigSpace>> {
-        self.inner.lock().expect("cache lock").get(key).cloned()
+        let found = self.inner.lock().expect("cache lock").get(key).cloned();
+        LOOKUPS.inc(if found.is_some() { "hit" } else { "miss" });
+        found
     }
 
     pub fn insert(&self, key: SpaceKey, space: Arc<ConfigSpace>) {

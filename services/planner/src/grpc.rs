@@ -5,6 +5,7 @@ use std::sync::Arc;
 use rumbo_kit::rpc::BoxStream;
 use rumbo_proto::planner::v1 as pb;
 use tonic::{Request, Response, Status};
+use tracing::Instrument;
 
 use crate::convert;
 use crate::error::PlannerError;
@@ -122,12 +123,12 @@ impl pb::planner_service_server::PlannerService for Handler {
             .map_err(mission::refuse)?;
         let (events, stream) = tokio::sync::mpsc::channel(64);
         tracing::info!(robot = %mission.robot_id, goal = ?(mission.goal.x, mission.goal.y), "mission started");
-        tokio::spawn(mission::run(
-            self.planner.clone(),
-            self.clients.clone(),
-            mission,
-            events,
-        ));
+        // The mission runs in the Navigate call's span: its calls to the navigator, the
+        // pilot and the gateway are that span's children in a trace.
+        tokio::spawn(
+            mission::run(self.planner.clone(), self.clients.clone(), mission, events)
+                .instrument(tracing::Span::current()),
+        );
         Ok(Response::new(Box::pin(
             tokio_stream::wrappers::ReceiverStream::new(stream),
         )))

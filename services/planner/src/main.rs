@@ -38,8 +38,10 @@ fn main() -> ExitCode {
             tracing::info!(data_dir = %settings.data_dir, maps = store.list().len(), "map store opened");
             store
         };
+        // Every call of a mission carries its trace context (a no-op while traces are off).
         let lazy = |field: &str, address: &str, tls| {
             rumbo_kit::client::connect_lazy(address, tls)
+                .map(rumbo_kit::trace::traced)
                 .map_err(|e| ConfigError::new(format!("planner.{field}"), e.to_string()))
         };
         let gateway_token = rumbo_kit::client::bearer(&settings.gateway_token)
@@ -62,6 +64,7 @@ fn main() -> ExitCode {
             )?),
             gateway_token,
         };
+        rumbo_planner::cache::init_metrics();
         let handler = Handler::new(
             Planner::new(store, settings.cache_capacity),
             clients,

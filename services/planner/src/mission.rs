@@ -15,6 +15,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rumbo_geometry::{Algorithm, Footprint, PlanOutcome, Polygon};
+use rumbo_kit::trace::TracedChannel;
 use rumbo_math::Point2;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as ctl;
@@ -24,19 +25,19 @@ use rumbo_proto::trajectory::v1 as traj;
 use rumbo_record::Recorder;
 use tokio::sync::mpsc;
 use tokio_stream::StreamExt;
-use tonic::transport::Channel;
 use tonic::{Code, Status};
 
 use crate::convert;
 use crate::error::PlannerError;
 use crate::planner::{MapSource, PlanQuery, Planner};
 
-/// The services a mission drives.
+/// The services a mission drives, over channels that carry the mission's trace context
+/// ([`rumbo_kit::trace::traced`]).
 #[derive(Clone)]
 pub struct MissionClients {
-    pub trajectory: traj::trajectory_service_client::TrajectoryServiceClient<Channel>,
-    pub controller: ctl::controller_service_client::ControllerServiceClient<Channel>,
-    pub gateway: gw::robot_gateway_service_client::RobotGatewayServiceClient<Channel>,
+    pub trajectory: traj::trajectory_service_client::TrajectoryServiceClient<TracedChannel>,
+    pub controller: ctl::controller_service_client::ControllerServiceClient<TracedChannel>,
+    pub gateway: gw::robot_gateway_service_client::RobotGatewayServiceClient<TracedChannel>,
     /// `authorization` metadata for the gateway, if configured.
     pub gateway_token: Option<tonic::metadata::MetadataValue<tonic::metadata::Ascii>>,
 }
@@ -237,10 +238,12 @@ fn with_token<T>(
     request
 }
 
-/// The robot's current pose, from the gateway's state stream. A lock-step robot that has
-/// not moved since it was spawned or reset has no state yet (its clock only advances with
-/// commands): then the mission asks the gateway to stop it — always safe, and the robot is
-/// about to be driven anyway — which produces the state after a short stop.
+/// The robot's current pose, from the gateway's state stream. A lock-step robot's state at
+/// the gateway is that of its last command (its clock only advances with commands): none
+/// after a spawn, and a stale one after the simulator has reset (moved) it. So for a
+/// lock-step robot, and for any robot without a state yet, the mission asks the gateway to
+/// stop it first — always safe, and the robot is about to be driven anyway — which
+/// produces the state after a short stop.
 async fn robot_pose(
     clients: &MissionClients,
     robot_id: &str,
@@ -255,8 +258,31 @@ async fn robot_pose(
             },
             &token,
         );
+        let robots = gateway
+            .list_robots(with_token(
+                gw::ListRobotsRequest {
+                    robot_ids: vec![id.clone()],
+                },
+                &token,
+            ))
+            .await?
+            .into_inner()
+            .robots;
+        let lockstep = robots
+            .iter()
+            .any(|r| r.robot_id == id && r.clock() == gw::ClockMode::Lockstep);
+        if lockstep {
+            gateway
+                .stop(with_token(
+                    gw::StopRequest {
+                        robot_id: id.clone(),
+                    },
+                    &token,
+                ))
+                .await?;
+        }
         let mut states = gateway.stream_state(request).await?.into_inner();
-        let mut asked = false;
+        let mut asked = lockstep;
         loop {
             let msg = states
                 .next()

@@ -52,8 +52,13 @@ impl pb::simulator_service_server::SimulatorService for Handler {
         &self,
         req: Request<pb::ListRobotsRequest>,
     ) -> Result<Response<pb::ListRobotsResponse>, Status> {
-        let pb::ListRobotsRequest {} = req.into_inner();
-        let robots = self.world.list().iter().map(convert::robot_info).collect();
+        let pb::ListRobotsRequest { robot_ids } = req.into_inner();
+        let robots = if robot_ids.is_empty() {
+            self.world.list()
+        } else {
+            self.world.list_some(&robot_ids)
+        };
+        let robots = robots.iter().map(convert::robot_info).collect();
         Ok(Response::new(pb::ListRobotsResponse { robots }))
     }
 

@@ -570,6 +570,20 @@ impl World {
         robots.iter().map(|r| lock(r).info()).collect()
     }
 
+    /// The robots of `ids` that exist, ordered by id (each once).
+    pub fn list_some(&self, ids: &[String]) -> Vec<RobotInfo> {
+        let robots: Vec<_> = {
+            let inner = lock(&self.inner);
+            let mut ids: Vec<&String> = ids.iter().collect();
+            ids.sort_unstable();
+            ids.dedup();
+            ids.into_iter()
+                .filter_map(|id| inner.robots.get(id).cloned())
+                .collect()
+        };
+        robots.iter().map(|r| lock(r).info()).collect()
+    }
+
     /// Puts a robot at rest at `pose` (its initial pose if `None`), clock at 0, not
     /// collided, sensors restarted from their seed.
     pub fn reset(&self, id: &str, pose: Option<Pose2>) -> Result<(), Error> {

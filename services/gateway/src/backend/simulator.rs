@@ -1,4 +1,6 @@
-//! The simulator backend: one `SimulatorService.Connect` stream per robot.
+//! The simulator backend: one `SimulatorService.Connect` stream per robot, the robots of
+//! one simulator address sharing one HTTP/2 connection ([`Channels`]), so that a fleet's
+//! streams are multiplexed (batched writes) instead of costing a TCP connection each.
 //!
 //! The simulator's observations are merged into one [`RobotState`] per the configured pose
 //! source: the pose (and `t`) from MOCAP, ODOMETRY or TRUTH frames, the twist, wheel
@@ -10,7 +12,8 @@
 //! last observation. Real time: the reply is the latest merged state once the actuation
 //! has been handed to the stream; a stream silent for [`SILENCE`] is taken as lost.
 
-use std::collections::VecDeque;
+use std::collections::{HashMap, VecDeque};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use futures::FutureExt;
@@ -22,6 +25,7 @@ use rumbo_robot::{Actuation, RobotParams};
 use sim::simulator_service_client::SimulatorServiceClient;
 use tokio::sync::{mpsc, oneshot};
 use tokio_stream::wrappers::ReceiverStream;
+use rumbo_kit::client::ClientTls;
 use tonic::transport::Channel;
 
 use super::{Backend, BackendError, CommandReply, Link, LinkEvent, LinkRequest};
@@ -42,10 +46,56 @@ pub struct SpawnSpec {
     pub seed: u64,
 }
 
+/// The connections to simulators, one per address, shared by the robots of a gateway.
+///
+/// A connection that failed is forgotten ([`Channels::forget`]), so the next link attempt
+/// dials afresh instead of waiting on a dead connection.
+#[derive(Debug, Clone, Default)]
+pub struct Channels(Arc<Mutex<HashMap<String, Channel>>>);
+
+impl Channels {
+    /// The connection to `address` (with `tls`), dialled if there is none.
+    async fn get(&self, address: &str, tls: &ClientTls) -> Result<Channel, BackendError> {
+        if let Some(channel) = self.0.lock().expect("not poisoned").get(address) {
+            return Ok(channel.clone());
+        }
+        let endpoint = rumbo_kit::client::endpoint_with(address, tls)
+            .map_err(|e| BackendError::Unavailable(e.to_string()))?
+            .connect_timeout(CALL_TIMEOUT)
+            .tcp_nodelay(true)
+            .http2_keep_alive_interval(Duration::from_secs(1))
+            .keep_alive_timeout(Duration::from_secs(1))
+            .keep_alive_while_idle(true);
+        let channel = tokio::time::timeout(CALL_TIMEOUT, endpoint.connect())
+            .await
+            .map_err(|_| BackendError::Unavailable(format!("connecting to {address} timed out")))?
+            .map_err(|e| {
+                BackendError::Unavailable(format!("cannot reach the simulator at {address}: {e}"))
+            })?;
+        // Robots dialling at once keep the first connection made.
+        Ok(self
+            .0
+            .lock()
+            .expect("not poisoned")
+            .entry(address.to_owned())
+            .or_insert(channel)
+            .clone())
+    }
+
+    /// Drops the connection to `address` (after a failure on it).
+    fn forget(&self, address: &str) {
+        self.0.lock().expect("not poisoned").remove(address);
+    }
+}
+
 /// A simulator robot.
 #[derive(Debug, Clone)]
 pub struct SimulatorBackend {
+    /// The connections it shares with the gateway's other simulator robots.
+    pub channels: Channels,
     pub address: String,
+    /// TLS towards the simulator (empty: plaintext).
+    pub tls: ClientTls,
     pub robot_id: String,
     pub include_truth: bool,
     pub pose_source: PoseSource,
@@ -73,29 +123,21 @@ fn unavailable(what: &str, status: &tonic::Status) -> BackendError {
 
 impl SimulatorBackend {
     async fn open(&self) -> Result<Link, BackendError> {
-        let endpoint = rumbo_kit::client::endpoint(&self.address)
-            .map_err(|e| BackendError::Unavailable(e.to_string()))?
-            .connect_timeout(CALL_TIMEOUT)
-            .tcp_nodelay(true)
-            .http2_keep_alive_interval(Duration::from_secs(1))
-            .keep_alive_timeout(Duration::from_secs(1))
-            .keep_alive_while_idle(true);
-        let channel = tokio::time::timeout(CALL_TIMEOUT, endpoint.connect())
-            .await
-            .map_err(|_| {
-                BackendError::Unavailable(format!("connecting to {} timed out", self.address))
-            })?
-            .map_err(|e| {
-                BackendError::Unavailable(format!(
-                    "cannot reach the simulator at {}: {e}",
-                    self.address
-                ))
-            })?;
+        let link = self.open_on(self.channels.get(&self.address, &self.tls).await?).await;
+        if link.is_err() {
+            self.channels.forget(&self.address);
+        }
+        link
+    }
+
+    async fn open_on(&self, channel: Channel) -> Result<Link, BackendError> {
         let mut client = SimulatorServiceClient::new(channel);
         if let Some(spawn) = &self.spawn {
             self.spawn(&mut client, spawn).await?;
         }
-        let mut request = tonic::Request::new(sim::ListRobotsRequest {});
+        let mut request = tonic::Request::new(sim::ListRobotsRequest {
+            robot_ids: vec![self.robot_id.clone()],
+        });
         request.set_timeout(CALL_TIMEOUT);
         let robots = client
             .list_robots(request)
@@ -250,6 +292,21 @@ impl Merger {
 
     /// Takes one observation; returns the state to publish when it is of the pose source.
     pub fn observe(&mut self, obs: RobotState) -> Option<RobotState> {
+        // Each source's frames come in time order, so a robot clock that went back is a
+        // Reset (or a respawn): what was kept describes the robot before it and must not
+        // be published as its state now (after a Reset the first lock-step answer may hold
+        // odometry only, the first motion-capture frame being still in flight).
+        let kept = if obs.source == PoseSource::Odometry {
+            self.odometry
+        } else if obs.source == self.source {
+            self.pose
+        } else {
+            None
+        };
+        if kept.is_some_and(|k| obs.t < k.t) {
+            self.pose = None;
+            self.odometry = None;
+        }
         if obs.source == PoseSource::Odometry {
             self.odometry = Some(obs);
         }
@@ -449,6 +506,34 @@ mod tests {
             (0.25, 1.1, 0.3, PoseSource::Mocap)
         );
         assert_eq!(m.observe(obs(PoseSource::Truth, 0.3, 9.0, 9.0)), None);
+    }
+
+    #[test]
+    fn a_reset_robot_is_not_published_with_its_old_pose() {
+        let mut m = Merger::new(PoseSource::Mocap);
+        m.observe(obs(PoseSource::Mocap, 15.0, -1.0, 0.0)).unwrap();
+        m.observe(obs(PoseSource::Odometry, 15.1, -1.0, 0.0));
+        // Reset to x = 1.2: the first answer holds odometry only.
+        assert_eq!(m.observe(obs(PoseSource::Odometry, 0.001, 1.2, 0.0)), None);
+        let now = m.current().unwrap();
+        assert_eq!(
+            (now.t, now.pose.x, now.source),
+            (0.001, 1.2, PoseSource::Odometry),
+            "the state after the Reset, not the old frame"
+        );
+        let next = m.observe(obs(PoseSource::Mocap, 0.008, 1.2, 0.0)).unwrap();
+        assert_eq!((next.t, next.source), (0.008, PoseSource::Mocap));
+        // A first motion-capture frame after a Reset clears the old odometry too.
+        let mut m = Merger::new(PoseSource::Mocap);
+        m.observe(obs(PoseSource::Mocap, 9.0, -1.0, 0.0)).unwrap();
+        m.observe(obs(PoseSource::Odometry, 9.1, -1.0, 0.4));
+        let after = m.observe(obs(PoseSource::Mocap, 0.01, 1.2, 0.0)).unwrap();
+        assert_eq!((after.pose.x, after.v), (1.2, 0.0));
+        // Motion-capture frames older than the latest odometry (their latency) are normal.
+        let mut m = Merger::new(PoseSource::Mocap);
+        m.observe(obs(PoseSource::Odometry, 1.0, 0.5, 0.3));
+        let late = m.observe(obs(PoseSource::Mocap, 0.995, 0.49, 0.0)).unwrap();
+        assert_eq!((late.t, late.v), (0.995, 0.3), "odometry kept");
     }
 
     #[test]
