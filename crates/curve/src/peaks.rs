@@ -33,7 +33,13 @@ use std::collections::BinaryHeap;
 /// Relative tolerance of the branch-and-bound maxima (ω and rim speed).
 pub const PEAK_TOLERANCE: Real = 1e-9;
 const ABS_TOLERANCE: Real = 1e-12;
-const MAX_NODES: usize = 2_000_000;
+/// Most intervals one maximisation bisects. Smooth curves need a few hundred; a path that
+/// reverses along a line (a cusp where Ŝ has a double root, so that its enclosure reaches 0
+/// in a neighbourhood) is not enclosable there and would bisect without end, so the search
+/// stops, uncertified, with `bound` the largest bound left. (It was 2 000 000: found by
+/// the `trajectory_request` fuzz target, one such `Generate` request took 1.4 s of CPU in
+/// a release build, minutes with limits and repair.)
+const MAX_NODES: usize = 100_000;
 
 /// A maximum over the continuous curve: the true maximum lies in `[attained, bound]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -269,6 +275,8 @@ fn maximize(curve: &PiecewiseCubic, turns: &[Turn], alpha: Real, beta: Real) -> 
         nodes += 1;
         let tolerance = PEAK_TOLERANCE * best.abs() + ABS_TOLERANCE;
         if node.upper <= best + tolerance || nodes > MAX_NODES {
+            // Out of budget with the bound still open: not certified to the tolerance.
+            certified &= node.upper <= best + tolerance;
             bound = bound.max(node.upper);
             break;
         }
@@ -352,5 +360,32 @@ mod tests {
                 assert!(peak.bound <= peak.attained * (1.0 + 2.0 * PEAK_TOLERANCE) + 1e-12);
             }
         }
+    }
+
+    /// The `trajectory_request` fuzz target's slow input: waypoints that go up a line and
+    /// straight back down (a cusp, ω = 0 elsewhere). The turn-rate search used to bisect
+    /// 2·10⁶ intervals per sign; now it stops at [`MAX_NODES`], uncertified, with an honest
+    /// bound.
+    #[test]
+    fn a_cusp_stops_the_search_uncertified_and_quickly() {
+        use crate::timing::{Duplicates, Spacing, Timing, fit_timed};
+        let w = [
+            Point2::new(0.0, 0.5),
+            Point2::new(0.0, 2.0),
+            Point2::new(-1.2895062864549463e-117, -21.5),
+        ];
+        let timing = Timing::Duration {
+            duration: 389.99,
+            spacing: Spacing::ChordLength,
+        };
+        let t = fit_timed(&w, &timing, &EndCondition::at_rest(), Duplicates::Reject).unwrap();
+        let started = std::time::Instant::now();
+        let p = peak_turn_rate(&t.curve);
+        let elapsed = started.elapsed();
+        assert!(!p.certified, "{p:?}");
+        assert!(p.bound >= p.attained && p.attained >= 0.0, "{p:?}");
+        assert!(p.attained < 1e-6, "ω is 0 away from the cusp: {p:?}");
+        // 2·10⁶ nodes took over 10 s in a debug build; 10⁵ take well under one.
+        assert!(elapsed.as_secs_f64() < 5.0, "{elapsed:?}");
     }
 }

@@ -107,6 +107,42 @@ pub fn is_at_rest(d1: Vec2, d2: Vec2, d3: Vec2) -> bool {
 /// ε/τ³ when it is a difference of nearly equal terms (an epicycle's cusp). The piecewise
 /// spline avoids this at its rest ends by factoring the velocity (`piecewise::Deflated`).
 pub fn kinematics(t: Real, d: &Derivatives, side: Side) -> Sample {
+    // θ, ω, ω̇ and "at rest" are homogeneous of degree 0 in the derivatives, v and v̇ of
+    // degree 1: for a curve far from metre scale (a 1e-108 m circle), where |ṗ|⁴ and |p̈|⁴
+    // under- or overflow, compute on the derivatives divided by their largest component
+    // and scale v and v̇ back. Inside the range nothing changes (bit for bit).
+    let c = [d.d1, d.d2, d.d3]
+        .iter()
+        .map(|v| v.x.abs().max(v.y.abs()))
+        .fold(0.0, Real::max);
+    if c > 0.0 && c.is_finite() && !(KINEMATICS_SCALE_MIN..=KINEMATICS_SCALE_MAX).contains(&c) {
+        let unit = Derivatives {
+            position: d.position,
+            d1: d.d1 / c,
+            d2: d.d2 / c,
+            d3: d.d3 / c,
+            d4: d.d4 / c,
+        };
+        let u = kinematics_in_range(t, &unit, side);
+        return Sample {
+            v: u.v * c,
+            dv: u.dv * c,
+            dx: d.d1.x,
+            dy: d.d1.y,
+            ddx: d.d2.x,
+            ddy: d.d2.y,
+            ..u
+        };
+    }
+    kinematics_in_range(t, d, side)
+}
+
+/// The derivative magnitudes within which [`kinematics`] computes directly: `|ṗ|⁴` and
+/// the products of four derivative components neither underflow nor overflow.
+const KINEMATICS_SCALE_MIN: Real = 1e-50;
+const KINEMATICS_SCALE_MAX: Real = 1e50;
+
+fn kinematics_in_range(t: Real, d: &Derivatives, side: Side) -> Sample {
     let Derivatives {
         position,
         d1,
@@ -226,5 +262,46 @@ mod tests {
             Side::After,
         );
         assert!(s.theta.is_finite() && s.omega.is_finite() && s.dv.is_finite());
+    }
+
+    /// Found by the `trajectory_request` fuzz target: a `Reference` circle of radius
+    /// 2.66e-108 m gave ω̇ = NaN (|ṗ|⁴ underflowed to 0). Far from metre scale the
+    /// sample is the metre-scale one with v and v̇ scaled.
+    #[test]
+    fn tiny_and_huge_curves_have_finite_scale_free_kinematics() {
+        let (w, phi, dw): (Real, Real, Real) = (0.024, 0.7, 0.3);
+        // A spiral-ish curve at rest nowhere: d1, d2, d3 of a circle plus a tangential push.
+        let unit = derivs(
+            Vec2::new(-w * phi.sin(), w * phi.cos()),
+            Vec2::new(
+                -w * w * phi.cos() - dw * phi.sin(),
+                -w * w * phi.sin() + dw * phi.cos(),
+            ),
+            Vec2::new(w * w * w * phi.sin(), -w * w * w * phi.cos()),
+        );
+        let reference = kinematics(1.0, &unit, Side::After);
+        assert!(reference.domega.abs() > 1e-3, "{reference:?}");
+        for k in [2.66e-108, 1e-200, 1e-300, 1e120, 1e250] {
+            let d = Derivatives {
+                position: Point2::origin(),
+                d1: unit.d1 * k,
+                d2: unit.d2 * k,
+                d3: unit.d3 * k,
+                d4: Vec2::zeros(),
+            };
+            let s = kinematics(1.0, &d, Side::After);
+            for v in [s.theta, s.v, s.omega, s.dv, s.domega] {
+                assert!(v.is_finite(), "scale {k}: {s:?}");
+            }
+            assert_relative_eq!(s.theta, reference.theta, max_relative = 1e-12);
+            assert_relative_eq!(s.omega, reference.omega, max_relative = 1e-12);
+            assert_relative_eq!(s.domega, reference.domega, max_relative = 1e-12);
+            assert_relative_eq!(s.v, reference.v * k, max_relative = 1e-12);
+            assert_relative_eq!(s.dv, reference.dv * k, max_relative = 1e-12);
+            assert_eq!(s.dx, d.d1.x);
+        }
+        // Inside the range the direct formulas are used, unchanged.
+        let s = kinematics(1.0, &unit, Side::After);
+        assert_eq!(s, reference);
     }
 }

@@ -34,6 +34,24 @@ impl FieldError {
     }
 }
 
+/// The largest coordinate magnitude (m) of any point a request may give (map vertices,
+/// start, goal, waypoints, footprint vertices). The geometry's exact predicates and the
+/// spline's kinematics square and multiply coordinates; far beyond this (a vertex at
+/// 1e304 m) they overflow, and a map that validated once failed to validate again.
+pub const MAX_COORDINATE: f64 = 1e6;
+
+/// The index of the first finite point beyond [`MAX_COORDINATE`] (non-finite points are
+/// left to the polygon checks, which say "not finite").
+fn first_too_far(points: &[Point2]) -> Option<usize> {
+    points.iter().position(|p| {
+        p.x.abs().max(p.y.abs()) > MAX_COORDINATE && p.x.is_finite() && p.y.is_finite()
+    })
+}
+
+fn too_far(p: Point2) -> String {
+    format!("({}, {}) is beyond ±{MAX_COORDINATE} m", p.x, p.y)
+}
+
 /// A map as numbers only, before validation (from a request or from storage).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RawMap {
@@ -89,6 +107,12 @@ fn check_obstacle_id(id: &str) -> Result<(), String> {
 /// are convex; obstacle ids are unique (empty ids become `obstacle-<index>`). `field` is
 /// the map's request field (`map`).
 pub fn validate_map(raw: &RawMap, field: &str) -> Result<WorkspaceMap, FieldError> {
+    if let Some(k) = first_too_far(&raw.bounds) {
+        return Err(FieldError::new(
+            format!("{field}.bounds"),
+            format!("vertex {k} {}", too_far(raw.bounds[k])),
+        ));
+    }
     let bounds = Polygon::new_convex(raw.bounds.clone())
         .map_err(|e| FieldError::new(format!("{field}.bounds"), e.to_string()))?;
     let mut seen = HashSet::new();
@@ -105,6 +129,12 @@ pub fn validate_map(raw: &RawMap, field: &str) -> Result<WorkspaceMap, FieldErro
             return Err(FieldError::new(
                 format!("{at}.id"),
                 format!("id {id:?} is used by an earlier obstacle"),
+            ));
+        }
+        if let Some(k) = first_too_far(pts) {
+            return Err(FieldError::new(
+                format!("{at}.polygon"),
+                format!("obstacle {id:?}: vertex {k} {}", too_far(pts[k])),
             ));
         }
         let polygon = Polygon::new_validated(pts.clone()).map_err(|e| {
@@ -129,7 +159,11 @@ pub fn point(v: Option<&common::Vec2>, field: &str) -> Result<Point2, FieldError
             format!("({}, {}) is not finite", v.x, v.y),
         ));
     }
-    Ok(Point2::new(v.x, v.y))
+    let p = Point2::new(v.x, v.y);
+    if first_too_far(&[p]).is_some() {
+        return Err(FieldError::new(field, too_far(p)));
+    }
+    Ok(p)
 }
 
 /// Finite points of a repeated field (`waypoints[3]` named on error).
@@ -138,8 +172,11 @@ pub fn points_of(values: &[common::Vec2], field: &str) -> Result<Vec<Point2>, Fi
         .iter()
         .enumerate()
         .map(|(i, v)| {
-            if v.x.is_finite() && v.y.is_finite() {
-                Ok(Point2::new(v.x, v.y))
+            let p = Point2::new(v.x, v.y);
+            if first_too_far(&[p]).is_some() {
+                Err(FieldError::new(format!("{field}[{i}]"), too_far(p)))
+            } else if v.x.is_finite() && v.y.is_finite() {
+                Ok(p)
             } else {
                 Err(FieldError::new(
                     format!("{field}[{i}]"),
@@ -150,30 +187,43 @@ pub fn points_of(values: &[common::Vec2], field: &str) -> Result<Vec<Point2>, Fi
         .collect()
 }
 
+/// The largest footprint radius and margin (m) a request may give. Discs are grown as
+/// circumscribed polygons of about π·√(ρ / 2 mm) sides ([`Footprint::circle_sides`]), so an
+/// unbounded radius is an unbounded number of vertices (ρ = 1e12 m: 7·10⁷; 1e300 m: an
+/// overflow); 100 m keeps a disc under 1000 sides.
+pub const MAX_FOOTPRINT_RADIUS: f64 = 100.0;
+
 /// The robot footprint; unset is a point robot. `field` is its request field.
 pub fn footprint(f: Option<&common::Footprint>, field: &str) -> Result<Footprint, FieldError> {
     let Some(common::Footprint { shape, margin }) = f else {
         return Ok(Footprint::point());
     };
-    if !(margin.is_finite() && *margin >= 0.0) {
+    if !(margin.is_finite() && *margin >= 0.0 && *margin <= MAX_FOOTPRINT_RADIUS) {
         return Err(FieldError::new(
             format!("{field}.margin"),
-            format!("{margin} must be finite and >= 0"),
+            format!("{margin} must be finite, >= 0 and at most {MAX_FOOTPRINT_RADIUS} m"),
         ));
     }
     let base = match shape {
         None => Footprint::point(),
         Some(common::footprint::Shape::Radius(r)) => {
-            if !(r.is_finite() && *r >= 0.0) {
+            if !(r.is_finite() && *r >= 0.0 && *r <= MAX_FOOTPRINT_RADIUS) {
                 return Err(FieldError::new(
                     format!("{field}.radius"),
-                    format!("{r} must be finite and >= 0"),
+                    format!("{r} must be finite, >= 0 and at most {MAX_FOOTPRINT_RADIUS} m"),
                 ));
             }
             Footprint::disc(*r)
         }
         Some(common::footprint::Shape::Polygon(p)) => {
-            let polygon = Polygon::new_convex(points(Some(p)))
+            let pts = points(Some(p));
+            if let Some(k) = first_too_far(&pts) {
+                return Err(FieldError::new(
+                    format!("{field}.polygon"),
+                    format!("vertex {k} {}", too_far(pts[k])),
+                ));
+            }
+            let polygon = Polygon::new_convex(pts)
                 .map_err(|e| FieldError::new(format!("{field}.polygon"), e.to_string()))?;
             Footprint::polygon(polygon)
         }
@@ -345,6 +395,109 @@ mod tests {
             "footprint.polygon"
         );
         assert_eq!(footprint(None, "footprint").unwrap(), Footprint::point());
+    }
+
+    /// Found by the `map_plan` fuzz target: a footprint radius of 1e300 m overflowed
+    /// `Footprint::circle_sides` (a panic in a debug build), and 1e12 m asked for a disc of
+    /// 7·10⁷ vertices. Both are refused at the edge, naming the field.
+    #[test]
+    fn huge_footprint_discs_are_refused() {
+        use common::footprint::Shape;
+        let f = |shape, margin| common::Footprint {
+            shape: Some(shape),
+            margin,
+        };
+        for r in [1e300, 1e12, MAX_FOOTPRINT_RADIUS * 1.0001] {
+            let err = footprint(Some(&f(Shape::Radius(r), 0.0)), "footprint").unwrap_err();
+            assert_eq!(err.field, "footprint.radius", "{err}");
+            assert!(err.message.contains("at most 100 m"), "{err}");
+            let err = footprint(Some(&f(Shape::Radius(0.1), r)), "footprint").unwrap_err();
+            assert_eq!(err.field, "footprint.margin", "{err}");
+        }
+        let square = common::Polygon {
+            points: [(-0.2, -0.2), (0.2, -0.2), (0.2, 0.2), (-0.2, 0.2)]
+                .iter()
+                .map(|&(x, y)| common::Vec2 { x, y })
+                .collect(),
+        };
+        assert_eq!(
+            footprint(Some(&f(Shape::Polygon(square), 1e300)), "footprint")
+                .unwrap_err()
+                .field,
+            "footprint.margin"
+        );
+        // The largest accepted disc grows into a bounded polygon.
+        let fp = footprint(
+            Some(&f(
+                Shape::Radius(MAX_FOOTPRINT_RADIUS),
+                MAX_FOOTPRINT_RADIUS,
+            )),
+            "footprint",
+        )
+        .unwrap();
+        let region = fp.region().unwrap().unwrap();
+        assert!(region.len() < 1000, "{} sides", region.len());
+    }
+
+    /// Found by the `map_plan` fuzz target: an obstacle vertex at -3.7e304 m validated and
+    /// was stored, but the stored (normalised) polygon then failed validation ("edges 1
+    /// and 2 cross": the exact predicates overflow that far out). And by
+    /// `trajectory_request`: a waypoint at 1e175 m gave NaN speeds. Such points are
+    /// refused at the edge, naming the field.
+    #[test]
+    fn points_beyond_the_coordinate_range_are_refused() {
+        let far = MAX_COORDINATE * 2.0;
+        let raw = RawMap {
+            bounds: square(),
+            obstacles: vec![(
+                "a".into(),
+                vec![
+                    p(0.0, -3.7262615243993594e304),
+                    p(-126.5, -126.5),
+                    p(-126.5, 0.0),
+                    p(10.75, 1.25),
+                ],
+            )],
+            ..Default::default()
+        };
+        let err = validate_map(&raw, "map").unwrap_err();
+        assert_eq!(err.field, "map.obstacles[0].polygon", "{err}");
+        assert!(
+            err.message.contains("vertex 0") && err.message.contains("beyond"),
+            "{err}"
+        );
+        let raw = RawMap {
+            bounds: vec![p(0.0, 0.0), p(far, 0.0), p(0.0, 1.0)],
+            ..Default::default()
+        };
+        assert_eq!(validate_map(&raw, "map").unwrap_err().field, "map.bounds");
+        let v = |x, y| common::Vec2 { x, y };
+        assert_eq!(
+            point(Some(&v(0.0, -far)), "goal").unwrap_err().field,
+            "goal"
+        );
+        let err = points_of(&[v(0.0, 0.0), v(79.3, 1.05e175)], "waypoints").unwrap_err();
+        assert_eq!(err.field, "waypoints[1]");
+        assert!(err.message.contains("beyond"), "{err}");
+        let poly = common::Polygon {
+            points: vec![v(-1.0, -1.0), v(far, -1.0), v(0.0, 1.0)],
+        };
+        let f = common::Footprint {
+            shape: Some(common::footprint::Shape::Polygon(poly)),
+            margin: 0.0,
+        };
+        assert_eq!(
+            footprint(Some(&f), "footprint").unwrap_err().field,
+            "footprint.polygon"
+        );
+        // The range itself is accepted, and non-finite values still say so.
+        assert!(point(Some(&v(MAX_COORDINATE, -MAX_COORDINATE)), "start").is_ok());
+        assert!(
+            point(Some(&v(f64::INFINITY, 0.0)), "start")
+                .unwrap_err()
+                .message
+                .contains("not finite")
+        );
     }
 
     #[test]

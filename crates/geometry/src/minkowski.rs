@@ -107,12 +107,27 @@ impl Footprint {
     /// Number of sides of the regular polygon circumscribing a circle of radius `rho`
     /// with over-approximation `ρ(1/cos(π/n) − 1) ≤ min(max_error, 0.01 ρ)`: the smallest
     /// multiple of 4 that is ≥ 8 and ≥ π / arccos(ρ / (ρ + ε)).
+    ///
+    /// A radius so small that `0.01 ρ` underflows (subnormal) is governed by the scale-free
+    /// 1 % bound alone (the answer for ρ = 1, ε = 0.01); the count is capped at
+    /// [`Footprint::MAX_CIRCLE_SIDES`] (reached beyond ρ ≈ 8·10⁵ m at 1 mm, where the bound
+    /// is then not met; services refuse such footprints at their edge).
     pub fn circle_sides(rho: Real, max_error: Real) -> usize {
         let eps = max_error.min(0.01 * rho);
         let bound = std::f64::consts::PI / (rho / (rho + eps)).acos();
-        let n = (bound.ceil() as usize).max(8);
+        if !(bound.is_finite() && bound >= 0.0) {
+            return if rho < 1.0 {
+                Self::circle_sides(1.0, 0.01)
+            } else {
+                Self::MAX_CIRCLE_SIDES
+            };
+        }
+        let n = (bound.min(Self::MAX_CIRCLE_SIDES as Real).ceil() as usize).max(8);
         n.div_ceil(4) * 4
     }
+
+    /// The most sides [`Footprint::circle_sides`] gives (a multiple of 4).
+    pub const MAX_CIRCLE_SIDES: usize = 1 << 16;
 
     /// The over-approximation `ρ(1/cos(π/n) − 1)` of a circle of radius ρ by its
     /// circumscribed regular n-gon.
@@ -377,6 +392,32 @@ mod tests {
         }
         assert_eq!(Footprint::circle_sides(0.3, 1e-3), 40);
         assert_eq!(Footprint::circle_sides(1.0, 1e-3), 72);
+    }
+
+    /// Found by the `map_plan` fuzz target: a margin of 5e-323 m (subnormal) made
+    /// `0.01 ρ` underflow to 0, the bound π / acos(1) infinite, and `n.div_ceil(4) * 4`
+    /// overflow (a panic in a debug build); a radius of 1e300 m did the same from above.
+    #[test]
+    fn circle_sides_of_extreme_radii_are_bounded() {
+        let unit = Footprint::circle_sides(1.0, 0.01);
+        assert_eq!(unit, 24, "the 1 % bound alone");
+        for rho in [5e-323, 1e-310, 1e-300, 1e-12] {
+            assert_eq!(Footprint::circle_sides(rho, 1e-3), unit, "rho {rho}");
+        }
+        for rho in [1e12, 1e300, f64::MAX] {
+            assert_eq!(
+                Footprint::circle_sides(rho, 1e-3),
+                Footprint::MAX_CIRCLE_SIDES,
+                "rho {rho}"
+            );
+        }
+        let r = Footprint::point()
+            .with_margin(5e-323)
+            .region()
+            .unwrap()
+            .unwrap();
+        // The disc itself: a (rounded, degenerate) polygon of at most that many vertices.
+        assert!(r.len() <= unit, "{} vertices", r.len());
     }
 
     #[test]

@@ -28,14 +28,20 @@ pub fn sample_period(value: Real) -> Result<Real, NavigatorError> {
     Ok(value)
 }
 
+/// The smallest limit (and wheel radius, half track) a request may set. Below it a limit
+/// is lost in the rounding of the certified peaks: a straight line's turn rate is 0 only up
+/// to ~1e-16 rad/s, so a `max_turn_rate` of 5e-309 (found by the `trajectory_request`
+/// fuzz target) was accepted and then exceeded.
+pub const MIN_LIMIT: Real = 1e-6;
+
 fn limit(value: Real, field: &str) -> Result<Option<Real>, NavigatorError> {
     if value == 0.0 {
         return Ok(None);
     }
-    if !(value.is_finite() && value > 0.0) {
+    if !(value.is_finite() && value >= MIN_LIMIT) {
         return Err(NavigatorError::invalid(
             field,
-            format!("{value} must be > 0 (0 = not limited)"),
+            format!("{value} must be finite and at least {MIN_LIMIT} (0 = not limited)"),
         ));
     }
     Ok(Some(value))
@@ -206,5 +212,37 @@ pub fn generate_response(g: &Generated) -> pb::GenerateResponse {
         }),
         repair_knots: g.repair_knots as u32,
         unrepaired_min_clearance: g.unrepaired_min_clearance,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Found by the `trajectory_request` fuzz target: `max_turn_rate` 5.2e-309 rad/s
+    /// (subnormal) was accepted, and the straight line timed with it exceeded it by 8e299
+    /// (rounding). Limits below [`MIN_LIMIT`] are refused, naming the field.
+    #[test]
+    fn limits_below_the_rounding_of_the_peaks_are_refused() {
+        let l = |max_turn_rate| pb::Limits {
+            max_speed: 2.0,
+            max_turn_rate,
+            ..Default::default()
+        };
+        for bad in [
+            5.21640156214926e-309,
+            1e-12,
+            MIN_LIMIT / 2.0,
+            -1.0,
+            f64::NAN,
+        ] {
+            let err = limits(&l(bad)).err().expect("refused");
+            assert!(
+                matches!(&err, NavigatorError::InvalidArgument { field, .. } if field == "limits.max_turn_rate"),
+                "{err}"
+            );
+        }
+        assert_eq!(limits(&l(0.0)).unwrap().omega_max, None);
+        assert_eq!(limits(&l(MIN_LIMIT)).unwrap().omega_max, Some(MIN_LIMIT));
     }
 }

@@ -34,6 +34,51 @@ async fn blocking<T: Send + 'static>(
     }
 }
 
+/// A `Generate` call: the request checked, the trajectory generated with the configured
+/// `settings`, the response built. What the handler runs (and the fuzz target drives).
+pub fn generate(
+    req: &pb::GenerateRequest,
+    settings: &TrajectorySettings,
+) -> Result<pb::GenerateResponse, NavigatorError> {
+    let query = convert::generate_query(req)?;
+    let generated =
+        navigator::generate(&query, settings.max_samples, settings.clearance_tolerance)?;
+    Ok(convert::generate_response(&generated))
+}
+
+/// A `Reference` call: the request checked, the analytic curve sampled (at most
+/// `max_samples`), the response built. What the handler runs (and the fuzz target drives).
+pub fn reference(
+    req: pb::ReferenceRequest,
+    max_samples: usize,
+) -> Result<pb::ReferenceResponse, NavigatorError> {
+    let pb::ReferenceRequest {
+        curve,
+        duration,
+        sample_period,
+    } = req;
+    if !(duration.is_finite() && duration > 0.0 && duration <= 86_400.0) {
+        return Err(NavigatorError::invalid(
+            "duration",
+            format!("{duration} s must be > 0 and at most 86400"),
+        ));
+    }
+    let period = convert::sample_period(sample_period)?;
+    let analytic = rumbo_edge::trajectory::reference_curve(curve.as_ref(), duration, "curve")?;
+    let (samples, summary) = navigator::reference(analytic.as_ref(), period, max_samples)?;
+    Ok(pb::ReferenceResponse {
+        trajectory: Some(rumbo_proto::common::v1::Trajectory {
+            samples: samples
+                .iter()
+                .map(rumbo_edge::trajectory::sample_pb)
+                .collect(),
+            segments: Vec::new(),
+            summary: Some(convert::summary_pb(&summary)),
+            curve,
+        }),
+    })
+}
+
 #[tonic::async_trait]
 impl pb::trajectory_service_server::TrajectoryService for Handler {
     async fn generate(
@@ -42,13 +87,7 @@ impl pb::trajectory_service_server::TrajectoryService for Handler {
     ) -> Result<Response<pb::GenerateResponse>, Status> {
         let req = req.into_inner();
         let settings = self.settings.clone();
-        let response = blocking(move || {
-            let query = convert::generate_query(&req)?;
-            let generated =
-                navigator::generate(&query, settings.max_samples, settings.clearance_tolerance)?;
-            Ok(convert::generate_response(&generated))
-        })
-        .await?;
+        let response = blocking(move || generate(&req, &settings)).await?;
         Ok(Response::new(response))
     }
 
@@ -56,36 +95,9 @@ impl pb::trajectory_service_server::TrajectoryService for Handler {
         &self,
         req: Request<pb::ReferenceRequest>,
     ) -> Result<Response<pb::ReferenceResponse>, Status> {
-        let pb::ReferenceRequest {
-            curve,
-            duration,
-            sample_period,
-        } = req.into_inner();
+        let req = req.into_inner();
         let max_samples = self.settings.max_samples;
-        let response = blocking(move || {
-            if !(duration.is_finite() && duration > 0.0 && duration <= 86_400.0) {
-                return Err(NavigatorError::invalid(
-                    "duration",
-                    format!("{duration} s must be > 0 and at most 86400"),
-                ));
-            }
-            let period = convert::sample_period(sample_period)?;
-            let analytic =
-                rumbo_edge::trajectory::reference_curve(curve.as_ref(), duration, "curve")?;
-            let (samples, summary) = navigator::reference(analytic.as_ref(), period, max_samples)?;
-            Ok(pb::ReferenceResponse {
-                trajectory: Some(rumbo_proto::common::v1::Trajectory {
-                    samples: samples
-                        .iter()
-                        .map(rumbo_edge::trajectory::sample_pb)
-                        .collect(),
-                    segments: Vec::new(),
-                    summary: Some(convert::summary_pb(&summary)),
-                    curve,
-                }),
-            })
-        })
-        .await?;
+        let response = blocking(move || reference(req, max_samples)).await?;
         Ok(Response::new(response))
     }
 }

@@ -116,6 +116,22 @@ pub fn generate(
                     )));
                 }
                 ClearancePolicy::Repair => {
+                    // The curve passes through every waypoint: one that is not free cannot
+                    // be repaired around (and 24 rounds of trying took seconds: found by
+                    // the `trajectory_request` fuzz target).
+                    if let Some((i, w)) = query
+                        .waypoints
+                        .iter()
+                        .enumerate()
+                        .find(|&(_, &w)| field(w) < REQUIRED_CLEARANCE)
+                    {
+                        return Err(NavigatorError::NotClear(format!(
+                            "waypoints[{i}] ({}, {}) is not in the free space (clearance {:.4} m), so no curve through it is clear (clearance_policy REPAIR)",
+                            w.x,
+                            w.y,
+                            field(*w)
+                        )));
+                    }
                     let options = RepairOptions {
                         required_clearance: REQUIRED_CLEARANCE,
                         tolerance,
@@ -154,6 +170,11 @@ pub fn generate(
         max_acceleration: p.acceleration.attained,
         min_clearance: min_clear,
     };
+    let coefficients_finite = curve
+        .segments()
+        .iter()
+        .all(|s| s.cx.iter().chain(&s.cy).all(|c| c.is_finite()));
+    check_finite(&samples, &summary, coefficients_finite, "timing")?;
     Ok(Generated {
         curve,
         samples,
@@ -161,6 +182,43 @@ pub fn generate(
         repair_knots,
         unrepaired_min_clearance: unrepaired,
     })
+}
+
+/// Refuses a trajectory with a number that is not finite (derivatives that overflow: the
+/// waypoints too far apart for the duration or limits, or an analytic curve's parameters),
+/// naming the request `field` responsible; a response never carries NaN or infinity.
+fn check_finite(
+    samples: &[Sample],
+    summary: &Summary,
+    coefficients_finite: bool,
+    field: &str,
+) -> Result<(), NavigatorError> {
+    let bad = samples.iter().find(|s| {
+        ![
+            s.t, s.x, s.y, s.theta, s.v, s.omega, s.dx, s.dy, s.ddx, s.ddy, s.dv, s.domega,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+    });
+    let summary_finite = [
+        summary.duration,
+        summary.length,
+        summary.max_speed,
+        summary.max_turn_rate,
+        summary.max_acceleration,
+    ]
+    .iter()
+    .all(|v| v.is_finite());
+    if bad.is_some() || !summary_finite || !coefficients_finite {
+        let at = bad.map_or(String::new(), |s| format!(" (at t = {} s)", s.t));
+        return Err(NavigatorError::invalid(
+            field,
+            format!(
+                "the trajectory's speed, turn rate or acceleration overflows{at}: the motion is too fast for its size"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Samples an analytic reference curve and summarises it. The summary's maxima come from
@@ -200,6 +258,7 @@ pub fn reference(
         max_acceleration: max_a,
         min_clearance: None,
     };
+    check_finite(&samples, &summary, true, "curve")?;
     Ok((samples, summary))
 }
 
@@ -360,6 +419,68 @@ mod tests {
             g.samples
                 .iter()
                 .all(|s| s.theta.is_finite() && s.omega.is_finite())
+        );
+    }
+
+    /// Found by the `trajectory_request` fuzz target: waypoints 1e175 m apart in 3.6 s
+    /// gave samples with v = NaN (the coordinate edge now refuses those; this guards
+    /// what is left, motion too fast for its size). The answer is INVALID_ARGUMENT
+    /// naming the timing, never a NaN sample.
+    #[test]
+    fn overflowing_motion_is_refused_not_sampled_as_nan() {
+        let q = GenerateQuery {
+            waypoints: vec![p(0.0, 0.0), p(1e6, 1e6)],
+            timing: Timing::Duration {
+                // Finite coefficients (~1e246), but |ṗ|² overflows near the clamped ends.
+                duration: 1e-80,
+                spacing: Spacing::ChordLength,
+            },
+            end: EndCondition::at_rest(),
+            duplicates: Duplicates::Reject,
+            sample_period: 0.1,
+            clearance: None,
+        };
+        let err = generate(&q, 1000, 1e-4).err().expect("refused");
+        assert!(
+            matches!(&err, NavigatorError::InvalidArgument { field, .. } if field == "timing"),
+            "{err}"
+        );
+        let e = rumbo_curve::Epicycle {
+            a1: 1e300,
+            a2: 1.0,
+            w1: 1e300,
+            w2: 1.0,
+            phi1: 0.0,
+            phi2: 0.0,
+            center: p(0.0, 0.0),
+            duration: 1.0,
+        }
+        .validated()
+        .unwrap();
+        let err = reference(&e, 0.1, 1000).err().expect("refused");
+        assert!(
+            matches!(&err, NavigatorError::InvalidArgument { field, .. } if field == "curve"),
+            "{err}"
+        );
+    }
+
+    /// Found by the `trajectory_request` fuzz target: waypoints outside the map's bounds
+    /// with clearance_policy REPAIR ran all repair rounds (13 s in the fuzzer). A waypoint
+    /// that is not free is refused at once, naming it.
+    #[test]
+    fn a_waypoint_outside_the_free_space_is_not_repaired() {
+        let mut q = query(ClearancePolicy::Repair);
+        q.waypoints = vec![p(1.2, 0.0), p(1.7, 0.0), p(1.7, 1.9)];
+        let started = std::time::Instant::now();
+        let err = generate(&q, 1_000_000, 1e-4).err().expect("refused");
+        assert!(
+            matches!(&err, NavigatorError::NotClear(m) if m.contains("waypoints[2]")),
+            "{err}"
+        );
+        assert!(
+            started.elapsed().as_secs_f64() < 2.0,
+            "{:?}",
+            started.elapsed()
         );
     }
 

@@ -236,9 +236,15 @@ impl Sip {
                 _ => complete = false,
             }
         }
-        if complete && let Some(b) = self.battery_x10 {
-            d.extend(b.to_le_bytes());
-            d.extend(&self.extra);
+        if complete {
+            if let Some(b) = self.battery_x10 {
+                d.extend(b.to_le_bytes());
+                d.extend(&self.extra);
+            } else if self.extra.len() == 1 {
+                // One byte after the 8-bit fields: `parse` keeps it as `extra` (too short
+                // for the 16-bit battery), so it is written back.
+                d.extend(&self.extra);
+            }
         }
         Packet::new(self.id, d)
     }
@@ -541,6 +547,28 @@ mod tests {
         assert_abs_diff_eq!(p.theta, std::f64::consts::FRAC_PI_2 + 0.5, epsilon = 1e-12);
     }
 
+    /// Found by the `arcos_decode` fuzz target: a SIP with exactly one byte after the
+    /// optional 8-bit fields parses with `extra: [b]` and no 16-bit battery, and
+    /// `to_packet` dropped that byte, so the SIP did not survive a round trip.
+    #[test]
+    fn one_trailing_byte_survives_a_round_trip() {
+        let mut data = Sip {
+            id: 0x33,
+            ..Default::default()
+        }
+        .to_packet()
+        .unwrap()
+        .data()
+        .to_vec();
+        data.extend([103, 51, 51, 239, 222, 16]); // gripper … digital out, then one byte
+        let packet = Packet::new(0x33, data).unwrap();
+        let sip = Sip::parse(&packet).unwrap();
+        assert_eq!((sip.digital_out, sip.battery_x10), (Some(222), None));
+        assert_eq!(sip.extra, [16]);
+        assert_eq!(sip.to_packet().unwrap(), packet);
+        assert_eq!(Sip::parse(&sip.to_packet().unwrap()).unwrap(), sip);
+    }
+
     proptest! {
         /// A walk of steps below half the modulus is tracked exactly, whatever the wraps.
         #[test]
@@ -566,6 +594,13 @@ mod tests {
         #[test]
         fn sip_parse_never_panics(id in prop_oneof![Just(0x32u8), Just(0x33u8)], data in proptest::collection::vec(any::<u8>(), 0..197)) {
             let _ = Sip::parse(&Packet::new(id, data).unwrap());
+        }
+
+        #[test]
+        fn parsed_sips_round_trip(data in proptest::collection::vec(any::<u8>(), 19..60)) {
+            if let Ok(sip) = Sip::parse(&Packet::new(0x33, data).unwrap()) {
+                prop_assert_eq!(Sip::parse(&sip.to_packet().unwrap()).unwrap(), sip);
+            }
         }
 
         #[test]
