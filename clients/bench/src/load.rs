@@ -70,13 +70,8 @@ impl LevelResult {
 /// The stored-map request of `map`.
 fn request(map: &BenchMap, path_only: bool) -> pb::PlanRequest {
     pb::PlanRequest {
-        map_source: Some(pb::plan_request::MapSource::MapId(map.name.clone())),
-        start: Some(map.proto_start()),
-        goal: Some(map.proto_goal()),
-        footprint: None,
-        algorithm: pb::Algorithm::AStar as i32,
-        include_graph: false,
         omit_inflated_obstacles: path_only,
+        ..crate::rumbo::request(map, pb::plan_request::MapSource::MapId(map.name.clone()))
     }
 }
 

@@ -158,6 +158,31 @@ fn loadavg() -> String {
         .unwrap_or_default()
 }
 
+/// The planner at `address`, or one started from `bin` (default: rumbo-planner beside
+/// this binary) with `server_toml` as its `[server]` table.
+async fn planner_at(
+    address: Option<&str>,
+    bin: Option<&Path>,
+    server_toml: &str,
+) -> Result<(Option<PlannerProcess>, String)> {
+    if let Some(address) = address {
+        return Ok((None, address.to_owned()));
+    }
+    let bin = match bin {
+        Some(b) => b.to_owned(),
+        None => std::env::current_exe()?.with_file_name("rumbo-planner"),
+    };
+    let p = PlannerProcess::start(&bin, server_toml).await?;
+    eprintln!(
+        "started {} at {} (log: {})",
+        bin.display(),
+        p.address,
+        p.stderr_path.display()
+    );
+    let address = p.address.clone();
+    Ok((Some(p), address))
+}
+
 async fn planner(args: PlannerArgs) -> Result<()> {
     let maps = maps::discover(&args.maps, &args.only)?;
     let sampling = Sampling {
@@ -186,24 +211,8 @@ async fn planner(args: PlannerArgs) -> Result<()> {
         );
     }
     let loadavg_start = loadavg();
-    let (process, address) = match &args.planner {
-        Some(addr) => (None, addr.clone()),
-        None => {
-            let bin = match &args.planner_bin {
-                Some(b) => b.clone(),
-                None => std::env::current_exe()?.with_file_name("rumbo-planner"),
-            };
-            let p = PlannerProcess::start(&bin, "").await?;
-            eprintln!(
-                "started {} at {} (log: {})",
-                bin.display(),
-                p.address,
-                p.stderr_path.display()
-            );
-            let a = p.address.clone();
-            (Some(p), a)
-        }
-    };
+    let (process, address) =
+        planner_at(args.planner.as_deref(), args.planner_bin.as_deref(), "").await?;
     let mut client = rumbo::connect(&address).await?;
     let mut results = Vec::new();
     for map in &maps {
@@ -305,28 +314,13 @@ async fn load(args: LoadArgs) -> Result<()> {
         .into_iter()
         .next()
         .with_context(|| format!("no map {:?} in {}", args.map, args.maps.display()))?;
-    let (process, address, limit) = match &args.planner {
-        Some(addr) => (None, addr.clone(), None),
-        None => {
-            let bin = match &args.planner_bin {
-                Some(b) => b.clone(),
-                None => std::env::current_exe()?.with_file_name("rumbo-planner"),
-            };
-            let p = PlannerProcess::start(
-                &bin,
-                &format!("max_concurrent_requests = {}", args.max_concurrent),
-            )
-            .await?;
-            eprintln!(
-                "started {} at {} (log: {})",
-                bin.display(),
-                p.address,
-                p.stderr_path.display()
-            );
-            let a = p.address.clone();
-            (Some(p), a, Some(args.max_concurrent))
-        }
-    };
+    let (process, address) = planner_at(
+        args.planner.as_deref(),
+        args.planner_bin.as_deref(),
+        &format!("max_concurrent_requests = {}", args.max_concurrent),
+    )
+    .await?;
+    let limit = process.is_some().then_some(args.max_concurrent);
     let mut client = rumbo::connect(&address).await?;
     let length = load::prepare(&mut client, &map).await?;
     let loadavg_start = loadavg();

@@ -252,7 +252,8 @@ pub async fn connect(address: &str) -> Result<PlannerServiceClient<Channel>> {
         .max_encoding_message_size(64 * 1024 * 1024))
 }
 
-fn request(map: &BenchMap, source: pb::plan_request::MapSource) -> pb::PlanRequest {
+/// The A* Plan request of `map` from its start to its goal.
+pub fn request(map: &BenchMap, source: pb::plan_request::MapSource) -> pb::PlanRequest {
     pb::PlanRequest {
         map_source: Some(source),
         start: Some(map.proto_start()),

@@ -271,15 +271,18 @@ async fn robot_pose(
         let lockstep = robots
             .iter()
             .any(|r| r.robot_id == id && r.clock() == gw::ClockMode::Lockstep);
+        // A Stop makes a lock-step robot report a fresh state (its clock advances by the
+        // stop's hold); a real-time robot is asked only if no state comes by itself.
+        let stop = || {
+            with_token(
+                gw::StopRequest {
+                    robot_id: id.clone(),
+                },
+                &token,
+            )
+        };
         if lockstep {
-            gateway
-                .stop(with_token(
-                    gw::StopRequest {
-                        robot_id: id.clone(),
-                    },
-                    &token,
-                ))
-                .await?;
+            gateway.stop(stop()).await?;
         }
         let mut states = gateway.stream_state(request).await?.into_inner();
         let mut asked = lockstep;
@@ -295,14 +298,7 @@ async fn robot_pose(
             }
             if !asked {
                 asked = true;
-                gateway
-                    .stop(with_token(
-                        gw::StopRequest {
-                            robot_id: id.clone(),
-                        },
-                        &token,
-                    ))
-                    .await?;
+                gateway.stop(stop()).await?;
             }
         }
     })

@@ -4,8 +4,8 @@
 
 use std::sync::Arc;
 
-use rumbo_geometry::{ConfigSpace, Footprint, Polygon, WorkspaceMap};
-use rumbo_math::{Point2, Pose2, Real};
+use rumbo_geometry::{ConfigSpace, Footprint, WorkspaceMap};
+use rumbo_math::{Pose2, Real};
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::simulator::v1 as pb;
 use rumbo_robot::{
@@ -139,78 +139,22 @@ pub fn noise(n: Option<&pb::PoseNoise>, seed: u64) -> Result<(MocapConfig, Odome
     Ok((mocap, OdometryConfig::default()))
 }
 
-fn points(polygon: Option<&common::Polygon>) -> Vec<Point2> {
-    polygon
-        .map(|p| {
-            let common::Polygon { points } = p;
-            points
-                .iter()
-                .map(|&common::Vec2 { x, y }| Point2::new(x, y))
-                .collect()
-        })
-        .unwrap_or_default()
+/// The contract's field errors as the simulator's.
+fn field(e: rumbo_edge::FieldError) -> Error {
+    Error::invalid(e.field, e.message)
 }
 
 /// A map, validated as the planner does (convex bounds, simple obstacles).
 pub fn map(m: &common::Map) -> Result<WorkspaceMap, Error> {
-    let common::Map {
-        id: _,
-        bounds,
-        obstacles,
-    } = m;
-    let bounds = Polygon::new_convex(points(bounds.as_ref()))
-        .map_err(|e| Error::invalid("map.bounds", e.to_string()))?;
-    let mut out = Vec::with_capacity(obstacles.len());
-    for (i, o) in obstacles.iter().enumerate() {
-        let common::Obstacle { id, polygon } = o;
-        let id = if id.is_empty() {
-            format!("obstacle-{i}")
-        } else {
-            id.clone()
-        };
-        let polygon = Polygon::new_validated(points(polygon.as_ref())).map_err(|e| {
-            Error::invalid(
-                format!("map.obstacles[{i}].polygon"),
-                format!("obstacle {id:?}: {e}"),
-            )
-        })?;
-        out.push((id, polygon));
-    }
-    Ok(WorkspaceMap {
-        bounds,
-        obstacles: out,
-    })
+    rumbo_edge::map(m, "map").map_err(field)
 }
 
-/// The collision footprint (unset: a disc of 0.18 m).
+/// The collision footprint (unset: a disc of 0.18 m), checked as the planner checks it.
 pub fn footprint(f: Option<&common::Footprint>) -> Result<Footprint, Error> {
-    let Some(common::Footprint { shape, margin }) = f else {
-        return Ok(Footprint::disc(DEFAULT_FOOTPRINT_RADIUS));
-    };
-    if !(margin.is_finite() && *margin >= 0.0) {
-        return Err(Error::invalid(
-            "footprint.margin",
-            format!("{margin} must be finite and >= 0"),
-        ));
+    match f {
+        None => Ok(Footprint::disc(DEFAULT_FOOTPRINT_RADIUS)),
+        Some(f) => rumbo_edge::footprint(Some(f), "footprint").map_err(field),
     }
-    let base = match shape {
-        None => Footprint::point(),
-        Some(common::footprint::Shape::Radius(r)) => {
-            if !(r.is_finite() && *r >= 0.0) {
-                return Err(Error::invalid(
-                    "footprint.radius",
-                    format!("{r} must be finite and >= 0"),
-                ));
-            }
-            Footprint::disc(*r)
-        }
-        Some(common::footprint::Shape::Polygon(p)) => {
-            let polygon = Polygon::new_convex(points(Some(p)))
-                .map_err(|e| Error::invalid("footprint.polygon", e.to_string()))?;
-            Footprint::polygon(polygon)
-        }
-    };
-    Ok(base.with_margin(*margin))
 }
 
 fn model(value: i32) -> Result<Model, Error> {
