@@ -440,7 +440,9 @@ mod tests {
             sample_period: 0.1,
             clearance: None,
         };
-        let err = generate(&q, 1000, 1e-4).expect_err("refused");
+        let Err(err) = generate(&q, 1000, 1e-4) else {
+            panic!("refused")
+        };
         assert!(
             matches!(&err, NavigatorError::InvalidArgument { field, .. } if field == "timing"),
             "{err}"
