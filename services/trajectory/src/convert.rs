@@ -236,7 +236,7 @@ mod tests {
             -1.0,
             f64::NAN,
         ] {
-            let err = limits(&l(bad)).err().expect("refused");
+            let err = limits(&l(bad)).expect_err("refused");
             assert!(
                 matches!(&err, NavigatorError::InvalidArgument { field, .. } if field == "limits.max_turn_rate"),
                 "{err}"

@@ -459,7 +459,9 @@ mod tests {
         }
         .validated()
         .unwrap();
-        let err = reference(&e, 0.1, 1000).err().expect("refused");
+        let Err(err) = reference(&e, 0.1, 1000) else {
+            panic!("refused")
+        };
         assert!(
             matches!(&err, NavigatorError::InvalidArgument { field, .. } if field == "curve"),
             "{err}"
