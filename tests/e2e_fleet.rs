@@ -127,6 +127,8 @@ struct SizeResult {
     max_position_error: f64,
     /// CPU cores used by simulator, gateway and controller over the run.
     cores: [f64; 3],
+    /// p99 lateness of a bare 100 ms sleep loop in the test process over the run (s).
+    machine_p99: f64,
     wall: f64,
 }
 
@@ -162,6 +164,22 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
         ]
     };
     let cpu_before = servers().map(|s| s.cpu_seconds().unwrap_or(0.0));
+    // The machine's own jitter over the same time: a bare thread of this process waking
+    // every 100 ms, its lateness (s) recorded, the control group of the loop's numbers.
+    let stop_probe = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let probe = {
+        let stop = stop_probe.clone();
+        std::thread::spawn(move || {
+            let mut late = Vec::new();
+            let mut next = Instant::now();
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                next += Duration::from_millis(100);
+                std::thread::sleep(next.saturating_duration_since(Instant::now()));
+                late.push(Instant::now().saturating_duration_since(next).as_secs_f64());
+            }
+            late
+        })
+    };
     let started = Instant::now();
     let mut tasks = Vec::new();
     for i in 0..n {
@@ -197,6 +215,7 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
         max_error: 0.0,
         max_position_error: 0.0,
         cores: [0.0; 3],
+        machine_p99: 0.0,
         wall: 0.0,
     };
     let mut sum_p99 = 0.0;
@@ -220,6 +239,27 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
     result.mean_p99 = sum_p99 / n as f64;
     result.wall = started.elapsed().as_secs_f64();
     let cpu_after = servers().map(|s| s.cpu_seconds().unwrap_or(0.0));
+    stop_probe.store(true, std::sync::atomic::Ordering::Relaxed);
+    let mut late = probe.join().expect("the probe thread");
+    late.sort_by(f64::total_cmp);
+    result.machine_p99 =
+        late[((0.99 * late.len() as f64).ceil() as usize).clamp(1, late.len()) - 1];
+    // FLEET_LOG_LINES=N: the last N lines each server logged (at RUST_LOG's level).
+    let lines: usize = env_or("FLEET_LOG_LINES", 0);
+    if lines > 0 {
+        for server in servers() {
+            let log = server.stderr();
+            let all: Vec<&str> = log.lines().collect();
+            println!(
+                "--- {} logged {} lines; the last {lines}:",
+                server.name(),
+                all.len()
+            );
+            for l in &all[all.len().saturating_sub(lines)..] {
+                println!("    {l}");
+            }
+        }
+    }
     for k in 0..3 {
         result.cores[k] = (cpu_after[k] - cpu_before[k]) / result.wall;
     }
@@ -246,9 +286,9 @@ async fn fleet_realtime() {
         "\nFleet in real time: N robots, one Follow each at 10 Hz, {seconds} s line each; simulator + gateway + controller on this machine"
     );
     println!(
-        "| controller scheduling | robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | max position error (m) | CPU cores sim / gw / ctl | sustained (p99 < 5 ms, all arrived) | wall (s) |"
+        "| controller scheduling | robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | max position error (m) | CPU cores sim / gw / ctl | machine: p99 lateness of a bare 100 ms sleep (ms) | sustained (p99 < 5 ms, all arrived) | wall (s) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &priority in &priorities {
         let scheduling = match priority {
             0 => "time-sharing".to_owned(),
@@ -261,7 +301,7 @@ async fn fleet_realtime() {
             reasons.sort();
             reasons.dedup();
             println!(
-                "| {scheduling} | {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} / {:.2} / {:.2} | {} | {:.1} |",
+                "| {scheduling} | {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} / {:.2} / {:.2} | {:.2} | {} | {:.1} |",
                 r.n,
                 r.arrived,
                 r.other.len(),
@@ -278,6 +318,7 @@ async fn fleet_realtime() {
                 r.cores[0],
                 r.cores[1],
                 r.cores[2],
+                r.machine_p99 * 1e3,
                 if sustained { "yes" } else { "no" },
                 r.wall
             );
