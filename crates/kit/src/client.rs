@@ -129,6 +129,25 @@ impl ClientTls {
     }
 }
 
+/// Checks a peer's address setting and its TLS settings at start (the TLS files are read),
+/// for a service's `validate`: errors name `address_field`, or `tls_field.<ca|key|...>`.
+pub fn validate_peer(
+    address: &str,
+    address_field: &str,
+    tls: &ClientTls,
+    tls_field: &str,
+) -> Result<(), ConfigError> {
+    tls.validate()
+        .map_err(|e| ConfigError::new(format!("{tls_field}.{}", e.field), e.message))?;
+    endpoint_with(address, tls).map_err(|e| match e {
+        ConnectError::Tls { field, message, .. } => {
+            ConfigError::new(format!("{tls_field}.{field}"), message)
+        }
+        other => ConfigError::new(address_field, other.to_string()),
+    })?;
+    Ok(())
+}
+
 /// Errors of [`connect`] and [`wait_serving`].
 #[derive(Debug, thiserror::Error)]
 pub enum ConnectError {

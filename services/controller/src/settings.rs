@@ -12,7 +12,7 @@
 //!
 //! Environment: `RUMBO_CONTROLLER_GATEWAY_ADDRESS`, `RUMBO_CONTROLLER_GATEWAY_TOKEN`, …
 
-use rumbo_kit::client::{ClientTls, ConnectError};
+use rumbo_kit::client::ClientTls;
 use rumbo_kit::config::{ConfigError, ServiceConfig};
 use serde::{Deserialize, Serialize};
 
@@ -49,16 +49,11 @@ impl Default for ControllerSettings {
 
 impl ServiceConfig for ControllerSettings {
     fn validate(&self) -> Result<(), ConfigError> {
-        self.gateway_tls
-            .validate()
-            .map_err(|e| ConfigError::new(format!("gateway_tls.{}", e.field), e.message))?;
-        rumbo_kit::client::endpoint_with(&self.gateway_address, &self.gateway_tls).map_err(
-            |e| match e {
-                ConnectError::Tls { field, message, .. } => {
-                    ConfigError::new(format!("gateway_tls.{field}"), message)
-                }
-                other => ConfigError::new("gateway_address", other.to_string()),
-            },
+        rumbo_kit::client::validate_peer(
+            &self.gateway_address,
+            "gateway_address",
+            &self.gateway_tls,
+            "gateway_tls",
         )?;
         if self.gateway_token.chars().any(|c| !c.is_ascii_graphic()) {
             return Err(ConfigError::new(

@@ -41,7 +41,7 @@
 //! units = "amigo-sh"          # or "amigo"
 //! ```
 
-use rumbo_kit::client::{ClientTls, ConnectError};
+use rumbo_kit::client::ClientTls;
 use rumbo_kit::config::{ConfigError, ServiceConfig};
 use serde::{Deserialize, Serialize};
 
@@ -457,19 +457,11 @@ impl ServiceConfig for GatewaySettings {
                             format!("{:?} is not host:port", sim.address),
                         ));
                     }
-                    sim.tls.validate().map_err(|e| {
-                        ConfigError::new(format!("{field}.simulator.tls.{}", e.field), e.message)
-                    })?;
-                    rumbo_kit::client::endpoint_with(&sim.address, &sim.tls).map_err(
-                        |e| match e {
-                            ConnectError::Tls {
-                                field: f, message, ..
-                            } => ConfigError::new(format!("{field}.simulator.tls.{f}"), message),
-                            other => ConfigError::new(
-                                format!("{field}.simulator.address"),
-                                other.to_string(),
-                            ),
-                        },
+                    rumbo_kit::client::validate_peer(
+                        &sim.address,
+                        &format!("{field}.simulator.address"),
+                        &sim.tls,
+                        &format!("{field}.simulator.tls"),
                     )?;
                     if let Some(id) = &sim.robot_id
                         && !valid_id(id)

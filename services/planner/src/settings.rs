@@ -11,7 +11,7 @@
 
 use std::path::PathBuf;
 
-use rumbo_kit::client::{ClientTls, ConnectError};
+use rumbo_kit::client::ClientTls;
 use rumbo_kit::config::{ConfigError, ServiceConfig};
 use serde::{Deserialize, Serialize};
 
@@ -95,14 +95,7 @@ impl ServiceConfig for PlannerSettings {
                 &self.gateway_tls,
             ),
         ] {
-            tls.validate()
-                .map_err(|e| ConfigError::new(format!("{tls_field}.{}", e.field), e.message))?;
-            rumbo_kit::client::endpoint_with(address, tls).map_err(|e| match e {
-                ConnectError::Tls { field, message, .. } => {
-                    ConfigError::new(format!("{tls_field}.{field}"), message)
-                }
-                other => ConfigError::new(field, other.to_string()),
-            })?;
+            rumbo_kit::client::validate_peer(address, field, tls, tls_field)?;
         }
         if self.max_replans > 100 {
             return Err(ConfigError::new(
