@@ -22,17 +22,11 @@ mod stack;
 
 use std::time::{Duration, Instant};
 
+use rumbo_contract_tests::env_or;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as ctl;
 use rumbo_proto::simulator::v1 as sim;
 use stack::{Stack, StackOptions, epicycle, finish, line, robot};
-
-fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg").unwrap_or_default()

@@ -10,15 +10,9 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use rumbo_contract_tests::env_or;
 use rumbo_lab::experiment::{self, Settings};
 use rumbo_lab::scenario;
-
-fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// VmRSS of `pid` (MB).
 fn rss_mb(pid: u32) -> f64 {

@@ -284,3 +284,11 @@ pub fn with_grpc_timeout<T>(message: T, timeout: &str) -> tonic::Request<T> {
         .insert("grpc-timeout", timeout.parse().expect("timeout"));
     request
 }
+
+/// The environment variable `name` parsed as `T` (benchmark and soak knobs), else `default`.
+pub fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
