@@ -33,6 +33,7 @@ async fn health_and_reflection() {
             "ReleaseLease",
             "StreamState",
             "Control",
+            "ControlFleet",
             "Stop",
         ],
     )

@@ -627,6 +627,209 @@ async fn watchdog_stops_a_silent_pilot(f: &Fixture) {
         .unwrap();
 }
 
+/// The updates of a ControlFleet stream, one at a time.
+struct FleetReader {
+    stream: Streaming<pb::ControlFleetResponse>,
+    pending: std::collections::VecDeque<pb::FleetUpdate>,
+}
+
+impl FleetReader {
+    /// The next update that satisfies `pred` (those before it are skipped), within WAIT.
+    async fn next(&mut self, pred: impl Fn(&pb::FleetUpdate) -> bool) -> pb::FleetUpdate {
+        tokio::time::timeout(WAIT, async {
+            loop {
+                while let Some(u) = self.pending.pop_front() {
+                    if pred(&u) {
+                        return u;
+                    }
+                }
+                let message = self
+                    .stream
+                    .message()
+                    .await
+                    .expect("no error")
+                    .expect("open");
+                assert!(!message.updates.is_empty(), "no empty messages");
+                self.pending.extend(message.updates);
+            }
+        })
+        .await
+        .expect("the update in time")
+    }
+}
+
+/// ControlFleet: many robots' states and commands on one stream. Subscribing gives the
+/// current state then the frames; commands move a real-time robot and renew its lease;
+/// refusals come back as per-robot errors naming the field without ending the stream;
+/// `end_control` and the stream's end stop the robot; a lock-step robot is refused.
+async fn fleet_stream(f: &Fixture) {
+    let (tx, rx) = mpsc::channel::<pb::ControlFleetRequest>(16);
+    let observer = f
+        .client()
+        .control_fleet(authed(ReceiverStream::new(mpsc::channel(1).1), OBSERVER))
+        .await
+        .unwrap_err();
+    assert_eq!(observer.code(), Code::PermissionDenied, "{observer:?}");
+    let mut fleet = FleetReader {
+        stream: f
+            .client()
+            .control_fleet(authed(ReceiverStream::new(rx), PILOT))
+            .await
+            .unwrap()
+            .into_inner(),
+        pending: Default::default(),
+    };
+    let send = |request: pb::ControlFleetRequest| {
+        let tx = tx.clone();
+        async move { tx.send(request).await.expect("open") }
+    };
+    send(pb::ControlFleetRequest {
+        subscribe: vec![ROBOT.into(), "nobody".into(), String::new()],
+        ..Default::default()
+    })
+    .await;
+    let mut errors = Vec::new();
+    let mut first = None;
+    while errors.len() < 2 || first.is_none() {
+        let u = fleet.next(|_| true).await;
+        match &u.error {
+            Some(e) => errors.push((u.robot_id.clone(), e.clone())),
+            None => {
+                assert_eq!(u.robot_id, ROBOT);
+                first.get_or_insert(u);
+            }
+        }
+    }
+    errors.sort_by(|a, b| a.0.cmp(&b.0));
+    assert_eq!(errors[0].1.code, Code::InvalidArgument as i32, "{errors:?}");
+    assert!(errors[0].1.message.contains("subscribe[2]"), "{errors:?}");
+    assert_eq!(errors[1].0, "nobody");
+    assert_eq!(errors[1].1.code, Code::NotFound as i32, "{errors:?}");
+    assert!(first.unwrap().health.is_some());
+
+    let lease = f.acquire(PILOT, "alice", 1.0).await.unwrap();
+    let command = |c: common::MotionCommand| pb::ControlRequest {
+        robot_id: ROBOT.into(),
+        lease: lease.token.clone(),
+        command: Some(c),
+    };
+    if f.kind == Kind::Lockstep {
+        send(pb::ControlFleetRequest {
+            commands: vec![command(twist(0.2, 0.0, 0.1))],
+            ..Default::default()
+        })
+        .await;
+        let refused = fleet.next(|u| u.error.is_some()).await;
+        let e = refused.error.unwrap();
+        assert_eq!(e.code, Code::FailedPrecondition as i32, "{e:?}");
+        assert!(e.message.contains("lock-step"), "{e:?}");
+        return;
+    }
+    // 2 s of commands at 10 Hz, longer than the ttl: the commands renew the lease.
+    for _ in 0..20 {
+        send(pb::ControlFleetRequest {
+            commands: vec![command(twist(0.2, 0.0, 0.1))],
+            ..Default::default()
+        })
+        .await;
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let moved = fleet
+        .next(|u| {
+            u.state
+                .as_ref()
+                .is_some_and(|s| s.pose.as_ref().unwrap().x > 0.05)
+        })
+        .await;
+    let h = moved.health.unwrap();
+    assert!(!h.watchdog_stopped, "{h:?}");
+    assert_eq!(h.lease_holder, "alice", "the commands renewed the lease");
+    // A bad command: an error naming the field, the robot stopped, the stream open.
+    send(pb::ControlFleetRequest {
+        commands: vec![command(twist(0.2, 0.0, 0.1)), command(twist(0.1, 0.0, 0.0))],
+        ..Default::default()
+    })
+    .await;
+    let refused = fleet.next(|u| u.error.is_some()).await;
+    let e = refused.error.unwrap();
+    assert_eq!(e.code, Code::InvalidArgument as i32, "{e:?}");
+    assert!(e.message.contains("commands[1].command.hold"), "{e:?}");
+    let stopped = fleet
+        .next(|u| u.health.as_ref().is_some_and(|h| h.watchdog_stopped))
+        .await;
+    assert!(
+        stopped.health.unwrap().message.contains("ControlFleet"),
+        "the refusal ended the robot's control"
+    );
+    // A wrong lease token: FAILED_PRECONDITION.
+    send(pb::ControlFleetRequest {
+        commands: vec![pb::ControlRequest {
+            lease: "not-the-token".into(),
+            ..command(twist(0.1, 0.0, 0.1))
+        }],
+        ..Default::default()
+    })
+    .await;
+    let e = fleet.next(|u| u.error.is_some()).await.error.unwrap();
+    assert_eq!(e.code, Code::FailedPrecondition as i32, "{e:?}");
+    // Commanded again, then end_control: stopped at once.
+    send(pb::ControlFleetRequest {
+        commands: vec![command(twist(0.1, 0.0, 0.1))],
+        ..Default::default()
+    })
+    .await;
+    fleet
+        .next(|u| u.health.as_ref().is_some_and(|h| !h.watchdog_stopped))
+        .await;
+    let ended = Instant::now();
+    send(pb::ControlFleetRequest {
+        end_control: vec![ROBOT.into()],
+        ..Default::default()
+    })
+    .await;
+    let stopped = fleet
+        .next(|u| u.health.as_ref().is_some_and(|h| h.watchdog_stopped))
+        .await;
+    assert!(
+        ended.elapsed() < Duration::from_millis(250),
+        "{:?}",
+        ended.elapsed()
+    );
+    assert!(stopped.health.unwrap().message.contains("end_control"));
+    // Commanded again, then the stream ends: stopped at once, seen by an observer.
+    send(pb::ControlFleetRequest {
+        commands: vec![command(twist(0.1, 0.0, 0.1))],
+        ..Default::default()
+    })
+    .await;
+    fleet
+        .next(|u| u.health.as_ref().is_some_and(|h| !h.watchdog_stopped))
+        .await;
+    let mut states = f.subscribe(OBSERVER).await.unwrap();
+    let ended = Instant::now();
+    drop(tx);
+    drop(fleet);
+    let stopped = next_matching(&mut states, |m| {
+        health(m).watchdog_stopped && health(m).message.contains("ControlFleet")
+    })
+    .await
+    .expect("the stream's end stops the robot");
+    assert!(
+        ended.elapsed() < Duration::from_secs(1),
+        "{:?}",
+        ended.elapsed()
+    );
+    assert_eq!(
+        health(&stopped).lease_holder,
+        "alice",
+        "the lease outlives the stream"
+    );
+    if f.kind == Kind::Arcos {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        assert_eq!(f.emulator().commanded_wheel_speeds_mm_s(), (0.0, 0.0));
+    }
+}
+
 async fn stop_rpc(f: &Fixture) {
     let mut c = f.client();
     // Always allowed to a pilot, lease or not.
@@ -955,6 +1158,10 @@ macro_rules! suite {
             #[tokio::test]
             async fn watchdog_stops_a_silent_pilot() {
                 super::watchdog_stops_a_silent_pilot(&Fixture::start($kind).await).await;
+            }
+            #[tokio::test]
+            async fn fleet_stream() {
+                super::fleet_stream(&Fixture::start($kind).await).await;
             }
             #[tokio::test]
             async fn stop_rpc() {

@@ -11,15 +11,15 @@
 //!   reply — the state after the hold — clocks the next cycle. Feedback is sent with
 //!   back-pressure, so a slow caller slows the (virtual-time) loop instead of losing
 //!   messages.
-//! - real-time robots: a tokio interval at rate_hz (missed ticks delayed), the latest
-//!   state from a `StreamState` subscription, commands sent without waiting for their
-//!   replies (a reader task watches the Control stream for failures); the loop-period
-//!   error |actual − nominal period| is measured into the metrics; feedback a slow caller
-//!   cannot take is dropped rather than delaying the loop.
+//! - real-time robots: a tokio interval at rate_hz (missed ticks delayed); the latest
+//!   state and the commands travel on the controller's one shared `ControlFleet` stream
+//!   ([`crate::fleet_link`]), which also reports a refused command, a collision or the
+//!   stream's loss; the loop-period error |actual − nominal period| is measured into the
+//!   metrics; feedback a slow caller cannot take is dropped rather than delaying the loop.
 //!
-//! In every ending the pilot sends a stop, ends its Control stream and releases the
-//! lease; if this process dies, the gateway's watchdog (and the broken Control stream)
-//! stops the robot.
+//! In every ending the pilot sends a stop, ends its control (the Control stream, or the
+//! robot's control on the fleet stream) and releases the lease; if this process dies,
+//! the gateway's watchdog (and the broken stream) stops the robot.
 //!
 //! Recording (`recording_path`): the file is created before the lease is taken (an
 //! unwritable path is INVALID_ARGUMENT), every step's observed pose, reference, command
@@ -40,7 +40,7 @@ use rumbo_proto::controller::v1 as pb;
 use rumbo_proto::gateway::v1 as gw;
 use rumbo_record::Recorder;
 use rumbo_robot::Actuation;
-use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc, oneshot, watch};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc, oneshot};
 use tokio::time::{Instant, MissedTickBehavior};
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::metadata::AsciiMetadataValue;
@@ -49,6 +49,7 @@ use tonic::{Code, Request, Status, Streaming};
 
 use crate::convert::{self, FollowQuery};
 use crate::error::ControllerError;
+use crate::fleet_link::{Attached, FleetLink};
 use crate::follow::{Cycle, Feedback, FollowPlan, Observation, Outcome, Tracker};
 use crate::law::Output;
 use crate::settings::ControllerSettings;
@@ -75,6 +76,8 @@ pub struct Fleet {
     lease_ttl: Real,
     shutdown: Shutdown,
     serial: AtomicU64,
+    /// The shared ControlFleet stream of the real-time Follows.
+    link: FleetLink,
 }
 
 impl Fleet {
@@ -91,8 +94,10 @@ impl Fleet {
                 .connect_lazy();
         let token = rumbo_kit::client::bearer(&settings.gateway_token)
             .map_err(|m| ConfigError::new("controller.gateway_token", m))?;
+        let gateway = RobotGatewayServiceClient::new(channel);
         Ok(Self {
-            gateway: RobotGatewayServiceClient::new(channel),
+            link: FleetLink::new(gateway.clone(), token.clone()),
+            gateway,
             address: settings.gateway_address.clone(),
             token,
             permits: Arc::new(Semaphore::new(settings.max_follows)),
@@ -203,22 +208,34 @@ impl Fleet {
             .map(|l| l.token)
             .unwrap_or_default();
 
-        let (commands, outbound) = mpsc::channel::<gw::ControlRequest>(8);
-        let replies = match gateway
-            .control(self.request(ReceiverStream::new(outbound), None))
-            .await
-        {
-            Ok(r) => r.into_inner(),
-            Err(s) => {
-                let link = Link {
-                    gateway,
-                    token: self.token.clone(),
-                    robot_id: q.robot_id.clone(),
-                    lease,
-                    commands: None,
-                };
-                link.release().await;
-                return Err(self.gateway_error("Control", &s));
+        let unlink = |gateway| Link {
+            gateway,
+            token: self.token.clone(),
+            robot_id: q.robot_id.clone(),
+            lease: lease.clone(),
+            commands: None,
+        };
+        // Lock-step robots: one Control stream (each command answered); real-time robots:
+        // the shared fleet stream.
+        let (commands, replies, attached) = if lockstep {
+            let (commands, outbound) = mpsc::channel::<gw::ControlRequest>(8);
+            match gateway
+                .control(self.request(ReceiverStream::new(outbound), None))
+                .await
+            {
+                Ok(r) => (Some(commands), Some(r.into_inner()), None),
+                Err(s) => {
+                    unlink(gateway).release().await;
+                    return Err(self.gateway_error("Control", &s));
+                }
+            }
+        } else {
+            match self.link.attach(&q.robot_id, &lease).await {
+                Ok(attached) => (None, None, Some(attached)),
+                Err(s) => {
+                    unlink(gateway).release().await;
+                    return Err(self.gateway_error("ControlFleet", &s));
+                }
             }
         };
         tracing::info!(robot = %q.robot_id, %holder, lockstep, rate_hz = plan.rate_hz, law = plan.spec.law.name(), "follow started");
@@ -229,9 +246,10 @@ impl Fleet {
                 token: self.token.clone(),
                 robot_id: q.robot_id,
                 lease,
-                commands: Some(commands),
+                commands,
             },
-            replies: Some(replies),
+            replies,
+            attached,
             plan,
             lockstep,
             tx,
@@ -248,7 +266,7 @@ impl Fleet {
     }
 }
 
-fn with_auth<T>(
+pub(crate) fn with_auth<T>(
     token: Option<&AsciiMetadataValue>,
     message: T,
     timeout: Option<Duration>,
@@ -380,11 +398,7 @@ impl Link {
 
 /// Why a gateway exchange failed, as an abort reason.
 fn control_failure(status: &Status) -> String {
-    match status.code() {
-        Code::FailedPrecondition => format!("lease lost: {}", status.message()),
-        Code::InvalidArgument => format!("command refused by the gateway: {}", status.message()),
-        code => format!("gateway lost: {} ({code:?})", status.message()),
-    }
+    crate::fleet_link::failure_reason(status)
 }
 
 /// How a loop ended.
@@ -406,7 +420,10 @@ impl End {
 
 struct FollowTask {
     link: Link,
+    /// Lock-step: the Control replies.
     replies: Option<Streaming<gw::ControlResponse>>,
+    /// Real time: the robot on the shared fleet stream.
+    attached: Option<Attached>,
     plan: FollowPlan,
     lockstep: bool,
     tx: mpsc::Sender<Result<pb::FollowResponse, Status>>,
@@ -475,6 +492,8 @@ impl FollowTask {
         }
         let metrics = tracker.as_ref().map(Tracker::metrics).unwrap_or_default();
         tracing::info!(robot = %self.link.robot_id, ?outcome, steps = metrics.steps, max_error = metrics.max_position_error, "follow over");
+        // Ends the robot's control on the fleet stream before the lease goes back.
+        drop(self.attached.take());
         let Self { link, tx, plan, .. } = self;
         link.release().await;
         if outcome == Outcome::Cancelled {
@@ -499,6 +518,10 @@ impl FollowTask {
     /// Commands a stop for one period (lock-step: and waits for its reply).
     async fn stop(&mut self) {
         let hold = self.plan.period();
+        if let Some(attached) = &self.attached {
+            attached.command(&Actuation::STOP, hold);
+            return;
+        }
         let request = self.link.control(&Actuation::STOP, hold);
         let Some(commands) = &self.link.commands else {
             return;
@@ -607,47 +630,14 @@ impl FollowTask {
         let dt = self.plan.period();
         let period = Duration::from_secs_f64(dt);
         let stale = Duration::from_secs_f64((5.0 * dt).max(0.5));
-        // The latest state, from the gateway's state stream.
-        let mut gateway = self.link.gateway.clone();
-        let request = with_auth(
-            self.link.token.as_ref(),
-            gw::StreamStateRequest {
-                robot_id: self.link.robot_id.clone(),
-            },
-            None,
-        );
-        let mut states = match gateway.stream_state(request).await {
-            Ok(s) => s.into_inner(),
-            Err(s) => return self.failed(control_failure(&s), None),
+        let Some(attached) = self.attached.as_mut() else {
+            return self.failed(
+                "gateway lost: the robot is not on the fleet stream".into(),
+                None,
+            );
         };
-        let (latest_tx, mut latest) = watch::channel::<Option<(Observation, Instant)>>(None);
-        let state_reader = tokio::spawn(async move {
-            while let Ok(Some(message)) = states.message().await {
-                if let Some(obs) = message.state.as_ref().and_then(convert::observation) {
-                    latest_tx.send_replace(Some((obs, Instant::now())));
-                }
-            }
-        });
-        let _abort_states = AbortOnDrop(state_reader);
-        // Failures of the Control stream.
-        let (failure_tx, mut failure) = oneshot::channel::<String>();
-        let mut replies = self.replies.take().expect("the Control replies");
-        let reply_reader = tokio::spawn(async move {
-            let reason = loop {
-                match replies.message().await {
-                    Ok(Some(reply)) => {
-                        if reply.health.as_ref().is_some_and(|h| h.collided) {
-                            break "collided: the robot touched an obstacle and stopped".to_owned();
-                        }
-                    }
-                    Ok(None) => break "gateway lost: the Control stream ended".to_owned(),
-                    Err(status) => break control_failure(&status),
-                }
-            };
-            let _ = failure_tx.send(reason);
-        });
-        let _abort_replies = AbortOnDrop(reply_reader);
-
+        let mut latest = attached.latest.clone();
+        let mut failure = std::mem::replace(&mut attached.failure, oneshot::channel().1);
         let first = tokio::time::timeout(CALL_TIMEOUT, async {
             loop {
                 if let Some(v) = *latest.borrow_and_update() {
@@ -673,7 +663,7 @@ impl FollowTask {
                 () = self.tx.closed() => return End::new(Outcome::Cancelled, Some(tracker)),
                 () = self.shutdown.wait() => return self.failed("controller shutting down".into(), Some(tracker)),
                 reason = &mut failure => {
-                    let reason = reason.unwrap_or_else(|_| "gateway lost: the Control stream ended".into());
+                    let reason = reason.unwrap_or_else(|_| "gateway lost: the ControlFleet stream ended".into());
                     return self.failed(reason, Some(tracker));
                 }
             }
@@ -717,24 +707,15 @@ impl FollowTask {
                     };
                 }
                 Ok(Cycle::Command(command, feedback)) => {
-                    let request = self.link.control(&command, dt);
-                    let Some(commands) = &self.link.commands else {
+                    let sent = self
+                        .attached
+                        .as_ref()
+                        .is_some_and(|a| a.command(&command, dt));
+                    if !sent {
                         return self.failed(
-                            "gateway lost: the Control stream is closed".into(),
+                            "gateway lost: the ControlFleet stream closed".into(),
                             Some(tracker),
                         );
-                    };
-                    match commands.try_send(request) {
-                        Ok(()) => {}
-                        Err(mpsc::error::TrySendError::Full(_)) => {
-                            tracing::warn!(robot = %self.link.robot_id, "the gateway is not taking commands; one skipped");
-                        }
-                        Err(mpsc::error::TrySendError::Closed(_)) => {
-                            return self.failed(
-                                "gateway lost: the Control stream closed".into(),
-                                Some(tracker),
-                            );
-                        }
                     }
                     let message = pb::FollowResponse {
                         feedback: Some(convert::pb_feedback(&feedback, dt)),
@@ -761,13 +742,4 @@ fn reply_observation(reply: &gw::ControlResponse) -> Result<Observation, String>
         .as_ref()
         .and_then(convert::observation)
         .ok_or_else(|| "gateway lost: a Control reply without a usable robot state".into())
-}
-
-/// Aborts a background task when dropped.
-struct AbortOnDrop(tokio::task::JoinHandle<()>);
-
-impl Drop for AbortOnDrop {
-    fn drop(&mut self) {
-        self.0.abort();
-    }
 }

@@ -5,7 +5,7 @@
 //! their common vocabulary and the pure step function in [`law`], and the closed loop
 //! against a simulated robot in [`closed_loop`] (the thesis's experiments E1/E2). `Follow`,
 //! the closed loop through the robot gateway, is the pure cycle of [`follow`] driven by
-//! [`fleet`] (one task per Follow, bounded, one shared gateway channel). The gRPC adapter
+//! [`fleet`] (one task per Follow, bounded, one shared gateway channel; real-time robots share one batched ControlFleet stream, [`fleet_link`]). The gRPC adapter
 //! is [`grpc`] with [`convert`] and [`error`]; the `[controller]` settings are [`settings`].
 
 pub mod closed_loop;
@@ -13,6 +13,7 @@ pub mod convert;
 pub mod de_luca;
 pub mod error;
 pub mod fleet;
+pub mod fleet_link;
 pub mod follow;
 pub mod grpc;
 pub mod kanayama;

@@ -162,6 +162,15 @@ pub fn stream_update(robot_id: &str, u: &Update) -> pb::StreamStateResponse {
     }
 }
 
+pub fn fleet_update(robot_id: &str, u: &Update) -> pb::FleetUpdate {
+    pb::FleetUpdate {
+        robot_id: robot_id.to_owned(),
+        state: u.state.as_ref().map(|s| state(robot_id, s)),
+        health: Some(health(&u.health)),
+        error: None,
+    }
+}
+
 pub fn control_update(robot_id: &str, u: &Update) -> pb::ControlResponse {
     pb::ControlResponse {
         state: u.state.as_ref().map(|s| state(robot_id, s)),

@@ -147,6 +147,21 @@ impl pb::robot_gateway_service_server::RobotGatewayService for Handler {
         Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
     }
 
+    type ControlFleetStream = BoxStream<pb::ControlFleetResponse>;
+    async fn control_fleet(
+        &self,
+        request: Request<Streaming<pb::ControlFleetRequest>>,
+    ) -> Result<Response<Self::ControlFleetStream>, Status> {
+        let principal = self.authorize(&request, Role::Pilot)?;
+        let responses = crate::fleet::start(
+            self.gateway.clone(),
+            principal,
+            request.into_inner(),
+            self.shutdown.clone(),
+        );
+        Ok(Response::new(Box::pin(ReceiverStream::new(responses))))
+    }
+
     async fn stop(
         &self,
         request: Request<pb::StopRequest>,

@@ -10,6 +10,7 @@ pub mod auth;
 pub mod backend;
 pub mod convert;
 pub mod error;
+pub mod fleet;
 pub mod grpc;
 pub mod hub;
 pub mod lease;

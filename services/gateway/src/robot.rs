@@ -221,42 +221,78 @@ impl Robot {
         Ok(())
     }
 
+    /// Checks a command under the lease `token` and renews the lease: the link to send it
+    /// on and the robot's clock.
+    fn admit(
+        &self,
+        token: &str,
+        command: &Command,
+    ) -> Result<(mpsc::Sender<LinkRequest>, ClockMode), GatewayError> {
+        let robot = || self.spec.id.clone();
+        let mut s = self.lock();
+        let now = Instant::now();
+        s.lease
+            .renew(now, token)
+            .map_err(|source| GatewayError::Lease {
+                robot: robot(),
+                source,
+            })?;
+        let Some(commands) = s.commands.clone().filter(|_| s.link == Link::Connected) else {
+            return Err(GatewayError::unavailable(&self.spec.id, s.message.clone()));
+        };
+        let mode = CommandMode::of(&command.actuation);
+        if !s.capabilities.contains(&mode) {
+            return Err(GatewayError::Precondition {
+                robot: robot(),
+                message: format!(
+                    "does not take {} commands (it takes {:?})",
+                    command.actuation.kind(),
+                    s.capabilities
+                ),
+            });
+        }
+        let was_stopped = s.watchdog.stopped();
+        s.watchdog.on_command(now);
+        if was_stopped {
+            s.message = "commanded".into();
+            self.publish(&s);
+        }
+        Ok((commands, s.clock.unwrap_or(ClockMode::Realtime)))
+    }
+
+    /// Applies a command of a real-time robot without waiting for the backend (the
+    /// fleet stream): the same checks as [`Robot::command`], then the command is queued on
+    /// the link. FAILED_PRECONDITION for a lock-step robot (its commands need answers),
+    /// UNAVAILABLE when the link's queue is full.
+    pub fn command_nowait(&self, token: &str, command: Command) -> Result<(), GatewayError> {
+        if self.lock().clock == Some(ClockMode::Lockstep) {
+            return Err(GatewayError::Precondition {
+                robot: self.spec.id.clone(),
+                message: "runs in lock-step: its commands go on Control, which answers each".into(),
+            });
+        }
+        let (commands, _) = self.admit(token, &command)?;
+        self.wake.notify_one();
+        commands
+            .try_send(LinkRequest {
+                command,
+                reply: None,
+            })
+            .map_err(|e| match e {
+                mpsc::error::TrySendError::Full(_) => {
+                    GatewayError::unavailable(&self.spec.id, "the backend does not take commands")
+                }
+                mpsc::error::TrySendError::Closed(_) => {
+                    GatewayError::unavailable(&self.spec.id, "the link dropped")
+                }
+            })
+    }
+
     /// Applies a command under the lease `token`, renewing it; answers with the state to
     /// give the pilot (lock-step: after the hold; real time: the latest after sending).
     pub async fn command(&self, token: &str, command: Command) -> Result<Update, GatewayError> {
-        let robot = || self.spec.id.clone();
         let (reply_tx, reply_rx) = oneshot::channel();
-        let (commands, clock) = {
-            let mut s = self.lock();
-            let now = Instant::now();
-            s.lease
-                .renew(now, token)
-                .map_err(|source| GatewayError::Lease {
-                    robot: robot(),
-                    source,
-                })?;
-            let Some(commands) = s.commands.clone().filter(|_| s.link == Link::Connected) else {
-                return Err(GatewayError::unavailable(&self.spec.id, s.message.clone()));
-            };
-            let mode = CommandMode::of(&command.actuation);
-            if !s.capabilities.contains(&mode) {
-                return Err(GatewayError::Precondition {
-                    robot: robot(),
-                    message: format!(
-                        "does not take {} commands (it takes {:?})",
-                        command.actuation.kind(),
-                        s.capabilities
-                    ),
-                });
-            }
-            let was_stopped = s.watchdog.stopped();
-            s.watchdog.on_command(now);
-            if was_stopped {
-                s.message = "commanded".into();
-                self.publish(&s);
-            }
-            (commands, s.clock.unwrap_or(ClockMode::Realtime))
-        };
+        let (commands, clock) = self.admit(token, &command)?;
         self.wake.notify_one();
         let request = LinkRequest {
             command,

@@ -1,0 +1,358 @@
+//! The controller's one `ControlFleet` stream to the gateway, shared by every real-time
+//! Follow: each robot's states arrive on it and its commands leave on it, many robots per
+//! HTTP/2 message (at 500 robots one stream per robot cost more than the control laws).
+//!
+//! [`FleetLink::attach`] registers a robot (opening the stream on first use, or again
+//! after it broke) and answers an [`Attached`]: the robot's latest observation (a watch)
+//! and a one-shot failure (its subscription or a command refused, collided, or the stream
+//! lost). Dropping the `Attached` ends the robot's control on the stream (the gateway
+//! stops it) and its subscription.
+//!
+//! Writing: one queue of operations per stream; the request stream takes whatever is
+//! queued when HTTP/2 can send (so batches grow with load and a lone command is not
+//! delayed), split only where the gateway's field order (subscribe, unsubscribe,
+//! commands, end_control) would reorder two operations. Reading: one task routes each
+//! update to its robot.
+
+use std::collections::{HashMap, VecDeque};
+use std::sync::{Arc, Mutex, Weak};
+
+use gw::robot_gateway_service_client::RobotGatewayServiceClient;
+use rumbo_math::Real;
+use rumbo_proto::gateway::v1 as gw;
+use rumbo_robot::Actuation;
+use tokio::sync::{mpsc, oneshot, watch};
+use tokio::time::Instant;
+use tonic::metadata::AsciiMetadataValue;
+use tonic::transport::Channel;
+use tonic::{Code, Status};
+
+use crate::convert;
+use crate::follow::Observation;
+
+/// The latest observation of a robot and when it arrived.
+pub type Latest = Option<(Observation, Instant)>;
+
+/// Most operations in one request message.
+const MAX_BATCH: usize = 1024;
+
+/// One operation on the stream, in the gateway's field order.
+#[derive(Debug)]
+enum Op {
+    Subscribe(String),
+    Unsubscribe(String),
+    Command(gw::ControlRequest),
+    EndControl(String),
+}
+
+impl Op {
+    /// The position of the operation's field in a request (applied in this order).
+    fn rank(&self) -> u8 {
+        match self {
+            Op::Subscribe(_) => 0,
+            Op::Unsubscribe(_) => 1,
+            Op::Command(_) => 2,
+            Op::EndControl(_) => 3,
+        }
+    }
+}
+
+/// The next request: queued operations in order, as many as keep the gateway's field
+/// order (an operation ranked before the previous one starts the next request).
+fn next_request(pending: &mut VecDeque<Op>) -> gw::ControlFleetRequest {
+    let mut request = gw::ControlFleetRequest::default();
+    let mut rank = 0;
+    let mut taken = 0;
+    while let Some(op) = pending.front() {
+        if op.rank() < rank || taken == MAX_BATCH {
+            break;
+        }
+        rank = op.rank();
+        taken += 1;
+        match pending.pop_front().expect("a front") {
+            Op::Subscribe(id) => request.subscribe.push(id),
+            Op::Unsubscribe(id) => request.unsubscribe.push(id),
+            Op::Command(c) => request.commands.push(c),
+            Op::EndControl(id) => request.end_control.push(id),
+        }
+    }
+    request
+}
+
+/// A robot registered on the stream.
+struct Slot {
+    serial: u64,
+    latest: watch::Sender<Latest>,
+    failure: Option<oneshot::Sender<String>>,
+}
+
+/// One open ControlFleet stream.
+struct FleetStream {
+    ops: mpsc::UnboundedSender<Op>,
+    robots: Mutex<HashMap<String, Slot>>,
+    serial: std::sync::atomic::AtomicU64,
+}
+
+impl FleetStream {
+    fn fail(&self, robot_id: &str, reason: String) {
+        let mut robots = self.robots.lock().expect("fleet robots");
+        if let Some(failure) = robots.get_mut(robot_id).and_then(|s| s.failure.take()) {
+            let _ = failure.send(reason);
+        }
+    }
+
+    /// Routes one update to its robot.
+    fn route(&self, update: gw::FleetUpdate) {
+        if let Some(error) = &update.error {
+            let status = Status::new(Code::from(error.code), error.message.clone());
+            self.fail(&update.robot_id, failure_reason(&status));
+            return;
+        }
+        if update.health.as_ref().is_some_and(|h| h.collided) {
+            self.fail(
+                &update.robot_id,
+                "collided: the robot touched an obstacle and stopped".into(),
+            );
+            return;
+        }
+        let Some(obs) = update.state.as_ref().and_then(convert::observation) else {
+            return;
+        };
+        let robots = self.robots.lock().expect("fleet robots");
+        if let Some(slot) = robots.get(&update.robot_id) {
+            slot.latest.send_replace(Some((obs, Instant::now())));
+        }
+    }
+
+    /// The stream is over: every robot on it fails with `reason`.
+    fn close(&self, reason: &str) {
+        let mut robots = self.robots.lock().expect("fleet robots");
+        for slot in robots.values_mut() {
+            if let Some(failure) = slot.failure.take() {
+                let _ = failure.send(reason.to_owned());
+            }
+        }
+    }
+}
+
+/// Why a refusal or the stream's end stops a Follow, as its abort reason.
+pub fn failure_reason(status: &Status) -> String {
+    match status.code() {
+        Code::FailedPrecondition => format!("lease lost: {}", status.message()),
+        Code::InvalidArgument => format!("command refused by the gateway: {}", status.message()),
+        code => format!("gateway lost: {} ({code:?})", status.message()),
+    }
+}
+
+/// The controller's shared ControlFleet stream (opened lazily, reopened after a break).
+#[derive(Debug)]
+pub struct FleetLink {
+    gateway: RobotGatewayServiceClient<Channel>,
+    token: Option<AsciiMetadataValue>,
+    current: tokio::sync::Mutex<Weak<FleetStream>>,
+}
+
+impl std::fmt::Debug for FleetStream {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FleetStream").finish_non_exhaustive()
+    }
+}
+
+impl FleetLink {
+    pub fn new(
+        gateway: RobotGatewayServiceClient<Channel>,
+        token: Option<AsciiMetadataValue>,
+    ) -> Self {
+        Self {
+            gateway,
+            token,
+            current: tokio::sync::Mutex::new(Weak::new()),
+        }
+    }
+
+    /// Registers `robot_id` (commanded under `lease`) on the stream and subscribes to its
+    /// states. Errors: the gateway refused the stream (the status).
+    pub async fn attach(&self, robot_id: &str, lease: &str) -> Result<Attached, Status> {
+        let stream = self.stream().await?;
+        let (latest_tx, latest) = watch::channel(None);
+        let (failure_tx, failure) = oneshot::channel();
+        let serial = stream
+            .serial
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        stream.robots.lock().expect("fleet robots").insert(
+            robot_id.to_owned(),
+            Slot {
+                serial,
+                latest: latest_tx,
+                failure: Some(failure_tx),
+            },
+        );
+        if stream.ops.send(Op::Subscribe(robot_id.to_owned())).is_err() {
+            stream.fail(
+                robot_id,
+                "gateway lost: the ControlFleet stream ended".into(),
+            );
+        }
+        Ok(Attached {
+            stream,
+            serial,
+            robot_id: robot_id.to_owned(),
+            lease: lease.to_owned(),
+            latest,
+            failure,
+        })
+    }
+
+    /// The open stream, or a new one.
+    async fn stream(&self) -> Result<Arc<FleetStream>, Status> {
+        let mut current = self.current.lock().await;
+        if let Some(stream) = current.upgrade()
+            && !stream.ops.is_closed()
+        {
+            return Ok(stream);
+        }
+        let (ops, queue) = mpsc::unbounded_channel::<Op>();
+        let requests = futures::stream::unfold(
+            (queue, VecDeque::new()),
+            |(mut queue, mut pending)| async move {
+                if pending.is_empty() {
+                    let mut received = Vec::new();
+                    if queue.recv_many(&mut received, MAX_BATCH).await == 0 {
+                        return None;
+                    }
+                    pending.extend(received);
+                }
+                // Whatever else is queued now joins (no waiting).
+                while pending.len() < MAX_BATCH {
+                    match queue.try_recv() {
+                        Ok(op) => pending.push_back(op),
+                        Err(_) => break,
+                    }
+                }
+                let request = next_request(&mut pending);
+                Some((request, (queue, pending)))
+            },
+        );
+        let mut gateway = self.gateway.clone();
+        let request = crate::fleet::with_auth(self.token.as_ref(), requests, None);
+        let mut responses = gateway.control_fleet(request).await?.into_inner();
+        let stream = Arc::new(FleetStream {
+            ops,
+            robots: Mutex::new(HashMap::new()),
+            serial: std::sync::atomic::AtomicU64::new(0),
+        });
+        let weak = Arc::downgrade(&stream);
+        tokio::spawn(async move {
+            let reason = loop {
+                match responses.message().await {
+                    Ok(Some(message)) => {
+                        let Some(stream) = weak.upgrade() else { return };
+                        for update in message.updates {
+                            stream.route(update);
+                        }
+                    }
+                    Ok(None) => break "gateway lost: the ControlFleet stream ended".to_owned(),
+                    Err(status) => break failure_reason(&status),
+                }
+            };
+            if let Some(stream) = weak.upgrade() {
+                tracing::warn!(%reason, "the ControlFleet stream is over");
+                stream.close(&reason);
+            }
+        });
+        *current = Arc::downgrade(&stream);
+        Ok(stream)
+    }
+}
+
+/// One robot on the fleet stream. Dropping it ends the robot's control there (the gateway
+/// stops the robot) and its subscription.
+pub struct Attached {
+    stream: Arc<FleetStream>,
+    serial: u64,
+    robot_id: String,
+    lease: String,
+    /// The robot's latest observation.
+    pub latest: watch::Receiver<Latest>,
+    /// Why the robot's link on the stream failed (sent once).
+    pub failure: oneshot::Receiver<String>,
+}
+
+impl Attached {
+    /// Queues a command held `hold` s. `false`: the stream is gone.
+    pub fn command(&self, command: &Actuation, hold: Real) -> bool {
+        let request = gw::ControlRequest {
+            robot_id: self.robot_id.clone(),
+            lease: self.lease.clone(),
+            command: Some(convert::pb_command(command, hold)),
+        };
+        self.stream.ops.send(Op::Command(request)).is_ok()
+    }
+}
+
+impl Drop for Attached {
+    fn drop(&mut self) {
+        let _ = self.stream.ops.send(Op::EndControl(self.robot_id.clone()));
+        let _ = self.stream.ops.send(Op::Unsubscribe(self.robot_id.clone()));
+        let mut robots = self.stream.robots.lock().expect("fleet robots");
+        if robots
+            .get(&self.robot_id)
+            .is_some_and(|s| s.serial == self.serial)
+        {
+            robots.remove(&self.robot_id);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn command(id: &str) -> Op {
+        Op::Command(gw::ControlRequest {
+            robot_id: id.into(),
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn requests_keep_the_gateways_field_order() {
+        let mut pending: VecDeque<Op> = [
+            Op::Subscribe("a".into()),
+            command("a"),
+            command("b"),
+            Op::EndControl("b".into()),
+            // Ranked before end_control: must wait for the next request, or the gateway
+            // would unsubscribe before the end of control (harmless) — and the next
+            // subscribe of "b" would be applied before its end (wrong).
+            Op::Unsubscribe("b".into()),
+            Op::Subscribe("b".into()),
+            command("b"),
+        ]
+        .into();
+        let first = next_request(&mut pending);
+        assert_eq!(first.subscribe, ["a"]);
+        assert_eq!(first.commands.len(), 2);
+        assert_eq!(first.end_control, ["b"]);
+        assert!(first.unsubscribe.is_empty());
+        let second = next_request(&mut pending);
+        assert_eq!(second.unsubscribe, ["b"]);
+        assert!(
+            second.subscribe.is_empty(),
+            "subscribe ranks before unsubscribe"
+        );
+        let third = next_request(&mut pending);
+        assert_eq!(third.subscribe, ["b"]);
+        assert_eq!(third.commands[0].robot_id, "b");
+        assert!(pending.is_empty());
+    }
+
+    #[test]
+    fn a_request_holds_at_most_max_batch_operations() {
+        let mut pending: VecDeque<Op> = (0..MAX_BATCH + 5)
+            .map(|i| command(&i.to_string()))
+            .collect();
+        assert_eq!(next_request(&mut pending).commands.len(), MAX_BATCH);
+        assert_eq!(next_request(&mut pending).commands.len(), 5);
+    }
+}
