@@ -15,14 +15,18 @@
 //!   and how the Follows ended, for each controller scheduling of `FLEET_PRIORITIES`
 //!   (default 0,50: time-sharing, then SCHED_FIFO 50). A size is sustained when every
 //!   Follow arrived and the worst per-robot p99 is under 5 ms; each sweep stops at the
-//!   first size that is not.
+//!   first size that is not. Beside the numbers: the CPU of each process (the Follow
+//!   clients are this test process), the whole machine's busy cores and the cores the
+//!   hypervisor stole (/proc/stat), and a bare 100 ms sleep loop's p99 lateness: a run
+//!   on a machine that is busy with other work, or whose VM is descheduled, shows it
+//!   there.
 
 #[path = "e2e_stack.rs"]
 mod stack;
 
 use std::time::{Duration, Instant};
 
-use rumbo_contract_tests::env_or;
+use rumbo_contract_tests::{cpu_seconds_of, env_or, machine_cpu_seconds};
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as ctl;
 use rumbo_proto::simulator::v1 as sim;
@@ -119,8 +123,12 @@ struct SizeResult {
     max_error: f64,
     /// Largest position error of any robot (m), a check that the loop tracked.
     max_position_error: f64,
-    /// CPU cores used by simulator, gateway and controller over the run.
-    cores: [f64; 3],
+    /// CPU cores used by simulator, gateway, controller and this test process (the
+    /// Follow clients) over the run.
+    cores: [f64; 4],
+    /// Cores the whole machine was busy, and cores stolen by the hypervisor.
+    machine_busy: f64,
+    steal: f64,
     /// p99 lateness of a bare 100 ms sleep loop in the test process over the run (s).
     machine_p99: f64,
     wall: f64,
@@ -157,7 +165,13 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
             &stack.controller,
         ]
     };
-    let cpu_before = servers().map(|s| s.cpu_seconds().unwrap_or(0.0));
+    let me = std::process::id();
+    let cpu = || {
+        let [a, b, c] = servers().map(|s| s.cpu_seconds().unwrap_or(0.0));
+        [a, b, c, cpu_seconds_of(me).unwrap_or(0.0)]
+    };
+    let cpu_before = cpu();
+    let machine_before = machine_cpu_seconds().unwrap_or_default();
     // The machine's own jitter over the same time: a bare thread of this process waking
     // every 100 ms, its lateness (s) recorded, the control group of the loop's numbers.
     let stop_probe = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -208,7 +222,9 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
         mean_p99: 0.0,
         max_error: 0.0,
         max_position_error: 0.0,
-        cores: [0.0; 3],
+        cores: [0.0; 4],
+        machine_busy: 0.0,
+        steal: 0.0,
         machine_p99: 0.0,
         wall: 0.0,
     };
@@ -232,7 +248,8 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
     }
     result.mean_p99 = sum_p99 / n as f64;
     result.wall = started.elapsed().as_secs_f64();
-    let cpu_after = servers().map(|s| s.cpu_seconds().unwrap_or(0.0));
+    let cpu_after = cpu();
+    let machine_after = machine_cpu_seconds().unwrap_or_default();
     stop_probe.store(true, std::sync::atomic::Ordering::Relaxed);
     let mut late = probe.join().expect("the probe thread");
     late.sort_by(f64::total_cmp);
@@ -254,9 +271,11 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
             }
         }
     }
-    for k in 0..3 {
+    for k in 0..4 {
         result.cores[k] = (cpu_after[k] - cpu_before[k]) / result.wall;
     }
+    result.machine_busy = (machine_after.0 - machine_before.0) / result.wall;
+    result.steal = (machine_after.1 - machine_before.1) / result.wall;
     drop(stack);
     result
 }
@@ -280,9 +299,9 @@ async fn fleet_realtime() {
         "\nFleet in real time: N robots, one Follow each at 10 Hz, {seconds} s line each; simulator + gateway + controller on this machine"
     );
     println!(
-        "| controller scheduling | robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | max position error (m) | CPU cores sim / gw / ctl | machine: p99 lateness of a bare 100 ms sleep (ms) | sustained (p99 < 5 ms, all arrived) | wall (s) |"
+        "| controller scheduling | robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | max position error (m) | CPU cores sim / gw / ctl / clients | machine: busy cores, stolen cores | machine: p99 lateness of a bare 100 ms sleep (ms) | sustained (p99 < 5 ms, all arrived) | wall (s) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &priority in &priorities {
         let scheduling = match priority {
             0 => "time-sharing".to_owned(),
@@ -295,7 +314,7 @@ async fn fleet_realtime() {
             reasons.sort();
             reasons.dedup();
             println!(
-                "| {scheduling} | {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} / {:.2} / {:.2} | {:.2} | {} | {:.1} |",
+                "| {scheduling} | {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2}, {:.3} | {:.2} | {} | {:.1} |",
                 r.n,
                 r.arrived,
                 r.other.len(),
@@ -312,6 +331,9 @@ async fn fleet_realtime() {
                 r.cores[0],
                 r.cores[1],
                 r.cores[2],
+                r.cores[3],
+                r.machine_busy,
+                r.steal,
                 r.machine_p99 * 1e3,
                 if sustained { "yes" } else { "no" },
                 r.wall
