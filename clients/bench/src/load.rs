@@ -110,7 +110,33 @@ pub async fn prepare(client: &mut PlannerServiceClient<Channel>, map: &BenchMap)
 }
 
 /// Runs one level against the planner at `address`; `length` is the expected path length.
+///
+/// The clients run on a runtime of their own with one worker thread per core, as separate
+/// client programs would use every core: on the caller's single-threaded runtime, one
+/// thread decodes every reply of every client, and a reply that waits for that thread
+/// counts as planner latency.
 pub async fn run(address: &str, map: &BenchMap, length: f64, level: Level) -> Result<LevelResult> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .thread_name("bench-client")
+        .enable_all()
+        .build()
+        .context("starting the clients' runtime")?;
+    let (address, map) = (address.to_owned(), map.clone());
+    let result = runtime
+        .spawn(async move { run_level(&address, &map, length, level).await })
+        .await;
+    // Dropping a runtime may block, which an async context may not.
+    runtime.shutdown_background();
+    result.context("the load level panicked")?
+}
+
+async fn run_level(
+    address: &str,
+    map: &BenchMap,
+    length: f64,
+    level: Level,
+) -> Result<LevelResult> {
     // Connect every client first, so that the timed part is all planning.
     let mut clients = Vec::with_capacity(level.clients);
     for _ in 0..level.clients {

@@ -1,7 +1,8 @@
 //! The mission planner's domain service: stored maps, the configuration-space cache and
 //! shortest-path queries (thesis section 2.7). No transport types.
 
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, RwLock};
 use std::time::Instant;
 
 use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome, WorkspaceMap};
@@ -51,21 +52,52 @@ pub struct PlanReport {
 pub struct Planner {
     store: MapStore,
     cache: SpaceCache,
+    /// The current version of every stored map, so that a plan on a cached configuration
+    /// space does not copy the map's record out of the store just to learn its version.
+    /// The store is private to the planner, so `put_map` and `delete_map` are its only
+    /// writers; they run one at a time (`writes`) and update this index before returning.
+    versions: RwLock<HashMap<String, u64>>,
+    writes: Mutex<()>,
 }
 
 impl Planner {
     pub fn new(store: MapStore, cache_capacity: usize) -> Self {
+        let versions = store
+            .list()
+            .into_iter()
+            .map(|r| (r.id, r.version))
+            .collect();
         Self {
             store,
             cache: SpaceCache::new(cache_capacity),
+            versions: RwLock::new(versions),
+            writes: Mutex::new(()),
         }
+    }
+
+    /// The current version of a stored map.
+    fn version(&self, id: &str) -> Result<u64, PlannerError> {
+        let versions = self.versions.read().expect("versions lock");
+        versions
+            .get(id)
+            .copied()
+            .ok_or_else(|| PlannerError::MapNotFound(id.to_owned()))
     }
 
     /// Validates and stores a map under a new version.
     pub fn put_map(&self, raw: &RawMap) -> Result<MapRecord, PlannerError> {
         check_id(&raw.id).map_err(|m| PlannerError::invalid("map.id", m))?;
         let map = rumbo_edge::validate_map(raw, "map")?;
-        let stored = self.store.put(maps::to_record(&raw.id, &map))?;
+        let record = maps::to_record(&raw.id, &map);
+        let stored = {
+            let _write = self.writes.lock().expect("writes lock");
+            let stored = self.store.put(record)?;
+            self.versions
+                .write()
+                .expect("versions lock")
+                .insert(stored.id.clone(), stored.version);
+            stored
+        };
         tracing::info!(map = %stored.id, version = stored.version, obstacles = stored.obstacles.len(), "map stored");
         Ok(stored)
     }
@@ -79,7 +111,11 @@ impl Planner {
     }
 
     pub fn delete_map(&self, id: &str) -> Result<(), PlannerError> {
-        self.store.delete(id)?;
+        {
+            let _write = self.writes.lock().expect("writes lock");
+            self.store.delete(id)?;
+            self.versions.write().expect("versions lock").remove(id);
+        }
         self.cache.forget_map(id);
         tracing::info!(map = %id, "map deleted");
         Ok(())
@@ -104,15 +140,22 @@ impl Planner {
                 Ok((space, 0, false, t))
             }
             MapSource::Stored(id) => {
-                let record = self.store.get(id)?;
+                let version = self.version(id)?;
                 let key = SpaceKey {
                     map_id: id.clone(),
-                    version: record.version,
+                    version,
                     footprint: footprint.into(),
                 };
                 if let Some(space) = self.cache.get(&key) {
-                    return Ok((space, record.version, true, 0.0));
+                    return Ok((space, version, true, 0.0));
                 }
+                // A miss builds from the record itself (which may be newer than `version`
+                // if a put raced this plan: then the space is cached under its own version).
+                let record = self.store.get(id)?;
+                let key = SpaceKey {
+                    version: record.version,
+                    ..key
+                };
                 let map = maps::from_record(&record)?;
                 let (space, t) = build(&map)?;
                 self.cache.insert(key, space.clone());
@@ -202,6 +245,27 @@ mod tests {
             "a new version is a new configuration space"
         );
         assert!(third.map_version > second.map_version);
+    }
+
+    #[test]
+    fn maps_already_in_the_store_are_planned_on_and_deleted_maps_are_not() {
+        let store = MapStore::in_memory();
+        let map = rumbo_edge::validate_map(&thesis_map(), "map").unwrap();
+        let stored = store.put(maps::to_record("thesis", &map)).unwrap();
+        let planner = Planner::new(store, 4);
+        let stored_query = query(MapSource::Stored("thesis".into()));
+        let report = planner.plan(&stored_query).unwrap();
+        assert_eq!(report.map_version, stored.version);
+        assert!(planner.plan(&stored_query).unwrap().cache_hit);
+        planner.delete_map("thesis").unwrap();
+        assert!(matches!(
+            planner.plan(&stored_query),
+            Err(PlannerError::MapNotFound(_))
+        ));
+        let again = planner.put_map(&thesis_map()).unwrap();
+        let report = planner.plan(&stored_query).unwrap();
+        assert_eq!(report.map_version, again.version);
+        assert!(!report.cache_hit);
     }
 
     #[test]
