@@ -127,6 +127,7 @@ async fn health_and_reflection() {
             "ListRobots",
             "Reset",
             "Connect",
+            "ConnectFleet",
         ],
     )
     .await;
@@ -957,6 +958,168 @@ async fn a_realtime_wheel_speed_command_stops_after_its_hold() {
     assert!(
         stopped_at > t_sent + hold && stopped_at < t_sent + hold + 1.0,
         "stopped at {stopped_at}, sent {t_sent}"
+    );
+}
+
+/// The observations of a ConnectFleet stream, one at a time.
+struct Fleet {
+    tx: tokio::sync::mpsc::Sender<pb::ConnectFleetRequest>,
+    stream: tonic::Streaming<pb::ConnectFleetResponse>,
+    pending: std::collections::VecDeque<pb::FleetObservation>,
+}
+
+impl Fleet {
+    async fn open(c: &mut Client) -> Fleet {
+        let (tx, rx) = tokio::sync::mpsc::channel(16);
+        let stream = c
+            .connect_fleet(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await
+            .unwrap()
+            .into_inner();
+        Fleet {
+            tx,
+            stream,
+            pending: Default::default(),
+        }
+    }
+
+    async fn send(&self, request: pb::ConnectFleetRequest) {
+        self.tx.send(request).await.unwrap();
+    }
+
+    /// The next observation that satisfies `pred` (earlier ones skipped), within 10 s.
+    async fn next(&mut self, pred: impl Fn(&pb::FleetObservation) -> bool) -> pb::FleetObservation {
+        tokio::time::timeout(Duration::from_secs(10), async {
+            loop {
+                while let Some(o) = self.pending.pop_front() {
+                    if pred(&o) {
+                        return o;
+                    }
+                }
+                let m = self.stream.message().await.unwrap().expect("open");
+                assert!(!m.observations.is_empty(), "no empty messages");
+                self.pending.extend(m.observations);
+            }
+        })
+        .await
+        .expect("in time")
+    }
+}
+
+#[tokio::test]
+async fn connect_fleet_streams_many_robots_and_refuses_per_robot() {
+    let server = Server::start(BIN).await;
+    let mut c = client(server.channel());
+    for id in ["a", "b"] {
+        let req = pb::SpawnRobotRequest {
+            robot_id: id.into(),
+            clock: pb::Clock::Realtime as i32,
+            ..Default::default()
+        };
+        spawn(&mut c, req).await;
+    }
+    spawn(
+        &mut c,
+        pb::SpawnRobotRequest {
+            robot_id: "ls".into(),
+            ..Default::default()
+        },
+    )
+    .await;
+    let mut fleet = Fleet::open(&mut c).await;
+    let sub = |id: &str, include_truth| pb::FleetSubscription {
+        robot_id: id.into(),
+        include_truth,
+    };
+    fleet
+        .send(pb::ConnectFleetRequest {
+            subscribe: vec![
+                sub("a", true),
+                sub("b", false),
+                sub("nobody", false),
+                sub("ls", false),
+            ],
+            // Not subscribed: refused.
+            actuations: vec![act("zz", twist(0.1, 0.0, 0.1))],
+            ..Default::default()
+        })
+        .await;
+    let mut seen = std::collections::BTreeMap::new();
+    while seen.len() < 5 {
+        let o = fleet.next(|_| true).await;
+        let what = match &o.error {
+            Some(e) => format!("{:?}: {}", tonic::Code::from(e.code), e.message),
+            None => "observed".to_owned(),
+        };
+        seen.entry(o.robot_id.clone()).or_insert(what);
+    }
+    assert_eq!(seen["a"], "observed");
+    assert_eq!(seen["b"], "observed");
+    assert!(seen["nobody"].starts_with("NotFound"), "{seen:?}");
+    assert!(
+        seen["ls"].starts_with("FailedPrecondition") && seen["ls"].contains("lock-step"),
+        "{seen:?}"
+    );
+    assert!(
+        seen["zz"].starts_with("FailedPrecondition") && seen["zz"].contains("subscribe"),
+        "{seen:?}"
+    );
+    // TRUTH only for the robot that asked.
+    let truth = fleet
+        .next(|o| {
+            o.observation
+                .as_ref()
+                .is_some_and(|s| s.source() == common::PoseSource::Truth)
+        })
+        .await;
+    assert_eq!(truth.robot_id, "a");
+    // Actuations in one message move both robots; a bad one names its field.
+    fleet
+        .send(pb::ConnectFleetRequest {
+            actuations: vec![
+                act("a", twist(0.3, 0.0, 1.0)),
+                act("b", twist(0.3, 0.0, 0.0)),
+                act("b", twist(0.3, 0.0, 1.0)),
+            ],
+            ..Default::default()
+        })
+        .await;
+    let bad = fleet.next(|o| o.error.is_some()).await;
+    assert_eq!(bad.robot_id, "b");
+    let e = bad.error.unwrap();
+    assert_eq!(e.code, tonic::Code::InvalidArgument as i32);
+    assert!(e.message.contains("actuations[1].command.hold"), "{e:?}");
+    for id in ["a", "b"] {
+        fleet
+            .next(|o| {
+                o.robot_id == id
+                    && o.observation
+                        .as_ref()
+                        .is_some_and(|s| s.pose.unwrap().x > 0.05)
+            })
+            .await;
+    }
+    // Unsubscribed: no more of "b"; deleted: NOT_FOUND for "a".
+    fleet
+        .send(pb::ConnectFleetRequest {
+            unsubscribe: vec!["b".into()],
+            ..Default::default()
+        })
+        .await;
+    c.delete_robot(pb::DeleteRobotRequest {
+        robot_id: "a".into(),
+    })
+    .await
+    .unwrap();
+    let gone = fleet.next(|o| o.robot_id == "a" && o.error.is_some()).await;
+    assert_eq!(gone.error.unwrap().code, tonic::Code::NotFound as i32);
+    // Nothing from either afterwards (b may still have had a batch in flight: drain).
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    fleet.pending.clear();
+    let quiet = tokio::time::timeout(Duration::from_millis(500), fleet.stream.message()).await;
+    assert!(
+        quiet.is_err(),
+        "no observation after unsubscribing and deleting: {quiet:?}"
     );
 }
 

@@ -26,7 +26,7 @@ SERVICES = {
         "ControlFleet",
     },
     "rumbo.simulator.v1.SimulatorService": {
-        "SpawnRobot", "DeleteRobot", "ListRobots", "Reset", "Connect",
+        "SpawnRobot", "DeleteRobot", "ListRobots", "Reset", "Connect", "ConnectFleet",
     },
 }  # fmt: skip
 

@@ -21,6 +21,7 @@
 //! No domain code lives here.
 
 pub mod app;
+pub mod batch;
 pub mod client;
 pub mod config;
 pub mod layer;

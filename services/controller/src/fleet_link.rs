@@ -8,13 +8,12 @@
 //! lost). Dropping the `Attached` ends the robot's control on the stream (the gateway
 //! stops it) and its subscription.
 //!
-//! Writing: one queue of operations per stream; the request stream takes whatever is
-//! queued when HTTP/2 can send (so batches grow with load and a lone command is not
-//! delayed), split only where the gateway's field order (subscribe, unsubscribe,
-//! commands, end_control) would reorder two operations. Reading: one task routes each
-//! update to its robot.
+//! Writing: one queue of operations per stream, sent by [`rumbo_kit::batch::requests`]
+//! (whatever is queued when HTTP/2 can send; split where the gateway's field order —
+//! subscribe, unsubscribe, commands, end_control — would reorder two operations).
+//! Reading: one task routes each update to its robot.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::HashMap;
 use std::sync::{Arc, Mutex, Weak};
 
 use gw::robot_gateway_service_client::RobotGatewayServiceClient;
@@ -45,8 +44,7 @@ enum Op {
     EndControl(String),
 }
 
-impl Op {
-    /// The position of the operation's field in a request (applied in this order).
+impl rumbo_kit::batch::Ranked for Op {
     fn rank(&self) -> u8 {
         match self {
             Op::Subscribe(_) => 0,
@@ -57,19 +55,11 @@ impl Op {
     }
 }
 
-/// The next request: queued operations in order, as many as keep the gateway's field
-/// order (an operation ranked before the previous one starts the next request).
-fn next_request(pending: &mut VecDeque<Op>) -> gw::ControlFleetRequest {
+/// One request of the stream's operations (in the gateway's field order).
+fn request(ops: Vec<Op>) -> gw::ControlFleetRequest {
     let mut request = gw::ControlFleetRequest::default();
-    let mut rank = 0;
-    let mut taken = 0;
-    while let Some(op) = pending.front() {
-        if op.rank() < rank || taken == MAX_BATCH {
-            break;
-        }
-        rank = op.rank();
-        taken += 1;
-        match pending.pop_front().expect("a front") {
+    for op in ops {
+        match op {
             Op::Subscribe(id) => request.subscribe.push(id),
             Op::Unsubscribe(id) => request.unsubscribe.push(id),
             Op::Command(c) => request.commands.push(c),
@@ -212,27 +202,7 @@ impl FleetLink {
             return Ok(stream);
         }
         let (ops, queue) = mpsc::unbounded_channel::<Op>();
-        let requests = futures::stream::unfold(
-            (queue, VecDeque::new()),
-            |(mut queue, mut pending)| async move {
-                if pending.is_empty() {
-                    let mut received = Vec::new();
-                    if queue.recv_many(&mut received, MAX_BATCH).await == 0 {
-                        return None;
-                    }
-                    pending.extend(received);
-                }
-                // Whatever else is queued now joins (no waiting).
-                while pending.len() < MAX_BATCH {
-                    match queue.try_recv() {
-                        Ok(op) => pending.push_back(op),
-                        Err(_) => break,
-                    }
-                }
-                let request = next_request(&mut pending);
-                Some((request, (queue, pending)))
-            },
-        );
+        let requests = rumbo_kit::batch::requests(queue, MAX_BATCH, request);
         let mut gateway = self.gateway.clone();
         let request = crate::fleet::with_auth(self.token.as_ref(), requests, None);
         let mut responses = gateway.control_fleet(request).await?.into_inner();
@@ -301,58 +271,5 @@ impl Drop for Attached {
         {
             robots.remove(&self.robot_id);
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn command(id: &str) -> Op {
-        Op::Command(gw::ControlRequest {
-            robot_id: id.into(),
-            ..Default::default()
-        })
-    }
-
-    #[test]
-    fn requests_keep_the_gateways_field_order() {
-        let mut pending: VecDeque<Op> = [
-            Op::Subscribe("a".into()),
-            command("a"),
-            command("b"),
-            Op::EndControl("b".into()),
-            // Ranked before end_control: must wait for the next request, or the gateway
-            // would unsubscribe before the end of control (harmless) — and the next
-            // subscribe of "b" would be applied before its end (wrong).
-            Op::Unsubscribe("b".into()),
-            Op::Subscribe("b".into()),
-            command("b"),
-        ]
-        .into();
-        let first = next_request(&mut pending);
-        assert_eq!(first.subscribe, ["a"]);
-        assert_eq!(first.commands.len(), 2);
-        assert_eq!(first.end_control, ["b"]);
-        assert!(first.unsubscribe.is_empty());
-        let second = next_request(&mut pending);
-        assert_eq!(second.unsubscribe, ["b"]);
-        assert!(
-            second.subscribe.is_empty(),
-            "subscribe ranks before unsubscribe"
-        );
-        let third = next_request(&mut pending);
-        assert_eq!(third.subscribe, ["b"]);
-        assert_eq!(third.commands[0].robot_id, "b");
-        assert!(pending.is_empty());
-    }
-
-    #[test]
-    fn a_request_holds_at_most_max_batch_operations() {
-        let mut pending: VecDeque<Op> = (0..MAX_BATCH + 5)
-            .map(|i| command(&i.to_string()))
-            .collect();
-        assert_eq!(next_request(&mut pending).commands.len(), MAX_BATCH);
-        assert_eq!(next_request(&mut pending).commands.len(), 5);
     }
 }

@@ -16,6 +16,10 @@ pub enum Error {
     AlreadyExists(String),
     #[error("the simulator already holds its limit of {0} robots")]
     TooManyRobots(usize),
+    /// A request the robot's state does not allow (e.g. a lock-step robot on the fleet
+    /// stream); the message names the robot and says why.
+    #[error("{0}")]
+    Precondition(String),
     /// A broken invariant (an integration failure); logged, not sent.
     #[error("internal error: {0}")]
     Internal(String),
@@ -26,6 +30,17 @@ impl Error {
         Self::InvalidArgument {
             field: field.into(),
             message: message.into(),
+        }
+    }
+
+    /// The same error with `prefix.` before its field (a message inside a list).
+    pub fn within(self, prefix: &str) -> Self {
+        match self {
+            Self::InvalidArgument { field, message } => Self::InvalidArgument {
+                field: format!("{prefix}.{field}"),
+                message,
+            },
+            other => other,
         }
     }
 
@@ -74,6 +89,7 @@ impl From<Error> for Status {
             Error::RobotNotFound(_) => Status::not_found(err.to_string()),
             Error::AlreadyExists(_) => Status::already_exists(err.to_string()),
             Error::TooManyRobots(_) => Status::resource_exhausted(err.to_string()),
+            Error::Precondition(_) => Status::failed_precondition(err.to_string()),
             Error::Internal(detail) => {
                 tracing::error!(error = %detail, "simulator invariant broken");
                 Status::internal("the simulator failed; see its log")

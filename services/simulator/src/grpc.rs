@@ -83,6 +83,16 @@ impl pb::simulator_service_server::SimulatorService for Handler {
         tokio::spawn(session(self.world.clone(), inbound, tx));
         Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
     }
+
+    type ConnectFleetStream = BoxStream<pb::ConnectFleetResponse>;
+
+    async fn connect_fleet(
+        &self,
+        req: Request<Streaming<pb::ConnectFleetRequest>>,
+    ) -> Result<Response<Self::ConnectFleetStream>, Status> {
+        let responses = crate::fleet::start(self.world.clone(), req.into_inner());
+        Ok(Response::new(Box::pin(ReceiverStream::new(responses))))
+    }
 }
 
 type Out = mpsc::Sender<Result<pb::ConnectResponse, Status>>;

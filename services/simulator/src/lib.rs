@@ -3,11 +3,12 @@
 //! `ode45` — many independent robots, each with a lock-step or real-time clock, a
 //! motion-capture pose stream, wheel odometry and an optional map to collide with.
 //!
-//! Reading order: `main.rs`, [`grpc`] (the adapter), [`convert`] (contract ⇄ domain),
+//! Reading order: `main.rs`, [`grpc`] (the adapter) and [`fleet`] (the batched many-robot stream), [`convert`] (contract ⇄ domain),
 //! [`world`] (the domain: robots, clocks, observations, collisions).
 
 pub mod convert;
 pub mod error;
+pub mod fleet;
 pub mod grpc;
 pub mod settings;
 pub mod world;

@@ -9,6 +9,7 @@
 
 pub mod arcos;
 pub mod simulator;
+pub mod simulator_fleet;
 
 use futures::future::BoxFuture;
 use tokio::sync::{mpsc, oneshot};

@@ -1,6 +1,7 @@
-//! The simulator backend: one `SimulatorService.Connect` stream per robot, the robots of
-//! one simulator address sharing one HTTP/2 connection ([`Channels`]), so that a fleet's
-//! streams are multiplexed (batched writes) instead of costing a TCP connection each.
+//! The simulator backend: the robots of one simulator address share one HTTP/2 connection
+//! ([`Channels`]); real-time robots share one `ConnectFleet` stream on it (many robots per
+//! message, [`super::simulator_fleet`]); a lock-step robot has a `Connect` stream of its
+//! own, whose answers follow each actuation.
 //!
 //! The simulator's observations are merged into one [`RobotState`] per the configured pose
 //! source: the pose (and `t`) from MOCAP, ODOMETRY or TRUTH frames, the twist, wheel
@@ -18,6 +19,7 @@ use std::time::Duration;
 
 use futures::FutureExt;
 use futures::future::BoxFuture;
+use rumbo_kit::client::ClientTls;
 use rumbo_math::Pose2;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::simulator::v1 as sim;
@@ -25,9 +27,9 @@ use rumbo_robot::{Actuation, RobotParams};
 use sim::simulator_service_client::SimulatorServiceClient;
 use tokio::sync::{mpsc, oneshot};
 use tokio_stream::wrappers::ReceiverStream;
-use rumbo_kit::client::ClientTls;
 use tonic::transport::Channel;
 
+use super::simulator_fleet::{Attached, FleetStreams};
 use super::{Backend, BackendError, CommandReply, Link, LinkEvent, LinkRequest};
 use crate::state::{BackendKind, ClockMode, Command, CommandMode, PoseSource, RobotState, Wheels};
 
@@ -51,12 +53,16 @@ pub struct SpawnSpec {
 /// A connection that failed is forgotten ([`Channels::forget`]), so the next link attempt
 /// dials afresh instead of waiting on a dead connection.
 #[derive(Debug, Clone, Default)]
-pub struct Channels(Arc<Mutex<HashMap<String, Channel>>>);
+pub struct Channels {
+    channels: Arc<Mutex<HashMap<String, Channel>>>,
+    /// The real-time robots' shared ConnectFleet streams, one per address.
+    fleets: FleetStreams,
+}
 
 impl Channels {
     /// The connection to `address` (with `tls`), dialled if there is none.
     async fn get(&self, address: &str, tls: &ClientTls) -> Result<Channel, BackendError> {
-        if let Some(channel) = self.0.lock().expect("not poisoned").get(address) {
+        if let Some(channel) = self.channels.lock().expect("not poisoned").get(address) {
             return Ok(channel.clone());
         }
         let endpoint = rumbo_kit::client::endpoint_with(address, tls)
@@ -74,7 +80,7 @@ impl Channels {
             })?;
         // Robots dialling at once keep the first connection made.
         Ok(self
-            .0
+            .channels
             .lock()
             .expect("not poisoned")
             .entry(address.to_owned())
@@ -84,7 +90,7 @@ impl Channels {
 
     /// Drops the connection to `address` (after a failure on it).
     fn forget(&self, address: &str) {
-        self.0.lock().expect("not poisoned").remove(address);
+        self.channels.lock().expect("not poisoned").remove(address);
     }
 }
 
@@ -123,7 +129,9 @@ fn unavailable(what: &str, status: &tonic::Status) -> BackendError {
 
 impl SimulatorBackend {
     async fn open(&self) -> Result<Link, BackendError> {
-        let link = self.open_on(self.channels.get(&self.address, &self.tls).await?).await;
+        let link = self
+            .open_on(self.channels.get(&self.address, &self.tls).await?)
+            .await;
         if link.is_err() {
             self.channels.forget(&self.address);
         }
@@ -131,6 +139,7 @@ impl SimulatorBackend {
     }
 
     async fn open_on(&self, channel: Channel) -> Result<Link, BackendError> {
+        let client_channel = channel.clone();
         let mut client = SimulatorServiceClient::new(channel);
         if let Some(spawn) = &self.spawn {
             self.spawn(&mut client, spawn).await?;
@@ -167,25 +176,45 @@ impl SimulatorBackend {
             _ => vec![CommandMode::WheelSpeeds, CommandMode::Twist],
         };
 
-        let (out_tx, out_rx) = mpsc::channel::<sim::ConnectRequest>(64);
-        out_tx
-            .try_send(sim::ConnectRequest {
-                robot_id: self.robot_id.clone(),
-                command: None,
-                include_truth: self.include_truth,
-            })
-            .expect("fresh channel");
-        // The stream lives as long as the link; only opening it is bounded.
-        let inbound =
-            tokio::time::timeout(CALL_TIMEOUT, client.connect(ReceiverStream::new(out_rx)))
-                .await
-                .map_err(|_| {
-                    BackendError::Unavailable(
-                        "opening the simulator's Connect stream timed out".into(),
-                    )
-                })?
-                .map_err(|s| unavailable("Connect", &s))?
-                .into_inner();
+        // Real time: the simulator's shared fleet stream; lock-step: a Connect stream of
+        // its own (each actuation answered in order).
+        let wire = if clock == ClockMode::Realtime {
+            let attached = self
+                .channels
+                .fleets
+                .attach(
+                    &self.address,
+                    client_channel,
+                    &self.robot_id,
+                    self.include_truth,
+                )
+                .await?;
+            Wire::Fleet(attached)
+        } else {
+            let (out_tx, out_rx) = mpsc::channel::<sim::ConnectRequest>(64);
+            out_tx
+                .try_send(sim::ConnectRequest {
+                    robot_id: self.robot_id.clone(),
+                    command: None,
+                    include_truth: self.include_truth,
+                })
+                .expect("fresh channel");
+            // The stream lives as long as the link; only opening it is bounded.
+            let inbound =
+                tokio::time::timeout(CALL_TIMEOUT, client.connect(ReceiverStream::new(out_rx)))
+                    .await
+                    .map_err(|_| {
+                        BackendError::Unavailable(
+                            "opening the simulator's Connect stream timed out".into(),
+                        )
+                    })?
+                    .map_err(|s| unavailable("Connect", &s))?
+                    .into_inner();
+            Wire::Connect {
+                out: out_tx,
+                inbound,
+            }
+        };
 
         let (cmd_tx, cmd_rx) = mpsc::channel::<LinkRequest>(64);
         let (ev_tx, ev_rx) = mpsc::channel::<LinkEvent>(1024);
@@ -198,12 +227,11 @@ impl SimulatorBackend {
                 PoseSource::Odometry
             },
             merger: Merger::new(self.pose_source),
-            out: out_tx,
             events: ev_tx,
             pending: VecDeque::new(),
             collided: info.collided,
         };
-        tokio::spawn(session.run(inbound, cmd_rx));
+        tokio::spawn(session.run(wire, cmd_rx));
         Ok(Link {
             clock,
             capabilities,
@@ -386,12 +414,42 @@ pub fn motion_command(command: &Command) -> common::MotionCommand {
     }
 }
 
+/// How a link talks to its robot in the simulator.
+enum Wire {
+    /// A Connect stream of its own (lock-step).
+    Connect {
+        out: mpsc::Sender<sim::ConnectRequest>,
+        inbound: tonic::Streaming<sim::ConnectResponse>,
+    },
+    /// The simulator's shared fleet stream (real time).
+    Fleet(Attached),
+}
+
+impl Wire {
+    /// The next observation; `Ok(None)` when the simulator ended the stream.
+    async fn recv(&mut self) -> Result<Option<sim::ConnectResponse>, String> {
+        match self {
+            Wire::Connect { inbound, .. } => inbound.message().await.map_err(|status| {
+                format!(
+                    "the simulator's Connect stream failed: {} ({:?})",
+                    status.message(),
+                    status.code()
+                )
+            }),
+            Wire::Fleet(attached) => match attached.inbound.recv().await {
+                Some(Ok(message)) => Ok(Some(message)),
+                Some(Err(reason)) => Err(reason),
+                None => Ok(None),
+            },
+        }
+    }
+}
+
 struct Session {
     robot_id: String,
     clock: ClockMode,
     end_source: PoseSource,
     merger: Merger,
-    out: mpsc::Sender<sim::ConnectRequest>,
     events: mpsc::Sender<LinkEvent>,
     /// Lock-step commands awaiting the end of their answers, in order.
     pending: VecDeque<Option<oneshot::Sender<CommandReply>>>,
@@ -399,11 +457,7 @@ struct Session {
 }
 
 impl Session {
-    async fn run(
-        mut self,
-        mut inbound: tonic::Streaming<sim::ConnectResponse>,
-        mut commands: mpsc::Receiver<LinkRequest>,
-    ) {
+    async fn run(mut self, mut wire: Wire, mut commands: mpsc::Receiver<LinkRequest>) {
         let reason = loop {
             let silence = async {
                 match self.clock {
@@ -414,16 +468,18 @@ impl Session {
             tokio::select! {
                 request = commands.recv() => match request {
                     None => break "the gateway closed the link".to_owned(),
-                    Some(request) => if let Err(reason) = self.send(request).await { break reason },
+                    Some(request) => if let Err(reason) = self.send(&wire, request).await { break reason },
                 },
-                message = inbound.message() => match message {
+                message = wire.recv() => match message {
                     Ok(Some(message)) => self.receive(message).await,
-                    Ok(None) => break "the simulator ended the Connect stream".to_owned(),
-                    Err(status) => break format!("the simulator's Connect stream failed: {} ({:?})", status.message(), status.code()),
+                    Ok(None) => break "the simulator ended the stream".to_owned(),
+                    Err(reason) => break reason,
                 },
                 () = silence => break format!("no observation from the simulator for {SILENCE:?}"),
             }
         };
+        // Off the stream before the supervisor hears of it (and links again).
+        drop(wire);
         tracing::warn!(robot = %self.robot_id, %reason, "simulator link down");
         for reply in self.pending.drain(..).flatten() {
             let _ = reply.send(Err(BackendError::Unavailable(reason.clone())));
@@ -431,16 +487,28 @@ impl Session {
         let _ = self.events.send(LinkEvent::Down(reason)).await;
     }
 
-    async fn send(&mut self, request: LinkRequest) -> Result<(), String> {
-        let message = sim::ConnectRequest {
-            robot_id: String::new(),
-            command: Some(motion_command(&request.command)),
-            include_truth: false,
-        };
-        match tokio::time::timeout(CALL_TIMEOUT, self.out.send(message)).await {
-            Ok(Ok(())) => {}
-            Ok(Err(_)) => return Err("the simulator's Connect stream closed".into()),
-            Err(_) => return Err("the simulator does not take commands (send timed out)".into()),
+    async fn send(&mut self, wire: &Wire, request: LinkRequest) -> Result<(), String> {
+        let command = motion_command(&request.command);
+        match wire {
+            Wire::Connect { out, .. } => {
+                let message = sim::ConnectRequest {
+                    robot_id: String::new(),
+                    command: Some(command),
+                    include_truth: false,
+                };
+                match tokio::time::timeout(CALL_TIMEOUT, out.send(message)).await {
+                    Ok(Ok(())) => {}
+                    Ok(Err(_)) => return Err("the simulator's Connect stream closed".into()),
+                    Err(_) => {
+                        return Err("the simulator does not take commands (send timed out)".into());
+                    }
+                }
+            }
+            Wire::Fleet(attached) => {
+                if !attached.actuate(command) {
+                    return Err("the simulator's ConnectFleet stream closed".into());
+                }
+            }
         }
         match self.clock {
             ClockMode::Lockstep => self.pending.push_back(request.reply),
