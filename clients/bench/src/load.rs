@@ -45,6 +45,9 @@ pub struct LevelResult {
     pub examples: BTreeMap<String, String>,
     /// A plan that came back OK but not FOUND, or with another length: a wrong answer.
     pub wrong: usize,
+    /// The machine's own jitter over the level: the p99 lateness (s) of a bare thread
+    /// sleeping 10 ms at a time, the control group of the latency numbers.
+    pub machine_p99_s: f64,
 }
 
 impl LevelResult {
@@ -123,12 +126,49 @@ pub async fn run(address: &str, map: &BenchMap, length: f64, level: Level) -> Re
         .build()
         .context("starting the clients' runtime")?;
     let (address, map) = (address.to_owned(), map.clone());
+    let probe = SleepProbe::start(Duration::from_millis(10));
     let result = runtime
         .spawn(async move { run_level(&address, &map, length, level).await })
         .await;
+    let machine_p99_s = probe.p99();
     // Dropping a runtime may block, which an async context may not.
     runtime.shutdown_background();
-    result.context("the load level panicked")?
+    let mut result = result.context("the load level panicked")??;
+    result.machine_p99_s = machine_p99_s;
+    Ok(result)
+}
+
+/// A bare thread sleeping `period` at a time, recording how late it wakes.
+struct SleepProbe {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: std::thread::JoinHandle<Vec<f64>>,
+}
+
+impl SleepProbe {
+    fn start(period: Duration) -> Self {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            let mut late = Vec::new();
+            while !flag.load(std::sync::atomic::Ordering::Relaxed) {
+                let t0 = Instant::now();
+                std::thread::sleep(period);
+                late.push(t0.elapsed().saturating_sub(period).as_secs_f64());
+            }
+            late
+        });
+        Self { stop, thread }
+    }
+
+    /// Stops the probe: the p99 of its lateness (s).
+    fn p99(self) -> f64 {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        let late = self.thread.join().unwrap_or_default();
+        if late.is_empty() {
+            return 0.0;
+        }
+        Summary::of(late).p99
+    }
 }
 
 async fn run_level(
@@ -213,6 +253,7 @@ async fn run_level(
         errors,
         examples,
         wrong,
+        machine_p99_s: 0.0,
     })
 }
 
@@ -230,8 +271,8 @@ pub fn table(map: &BenchMap, limit: Option<usize>, results: &[LevelResult]) -> S
             "; planner server.max_concurrent_requests = {l}"
         ))
     );
-    out.push_str("| clients | answered | plans/s | p50 (ms) | p90 (ms) | p99 (ms) | max (ms) | RESOURCE_EXHAUSTED | other errors | wrong answers |\n");
-    out.push_str("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    out.push_str("| clients | answered | plans/s | p50 (ms) | p90 (ms) | p99 (ms) | max (ms) | RESOURCE_EXHAUSTED | other errors | wrong answers | machine: p99 lateness of a bare 10 ms sleep (ms) |\n");
+    out.push_str("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for r in results {
         let (p50, p90, p99, max) = match &r.latency_s {
             Some(s) => {
@@ -249,7 +290,7 @@ pub fn table(map: &BenchMap, limit: Option<usize>, results: &[LevelResult]) -> S
             .map(|(c, n)| format!("{n} {c} ({})", r.examples.get(c).map_or("", |m| m.as_str())))
             .collect();
         out.push_str(&format!(
-            "| {} | {} | {:.0} | {p50} | {p90} | {p99} | {max} | {} | {} | {} |\n",
+            "| {} | {} | {:.0} | {p50} | {p90} | {p99} | {max} | {} | {} | {} | {} |\n",
             r.clients,
             r.ok,
             r.throughput(),
@@ -259,7 +300,8 @@ pub fn table(map: &BenchMap, limit: Option<usize>, results: &[LevelResult]) -> S
             } else {
                 other.join("; ")
             },
-            r.wrong
+            r.wrong,
+            ms(r.machine_p99_s)
         ));
     }
     out
@@ -278,6 +320,7 @@ mod tests {
             errors: errors.iter().map(|(c, n)| (c.to_string(), *n)).collect(),
             examples: BTreeMap::new(),
             wrong: 0,
+            machine_p99_s: 0.004,
         }
     }
 
