@@ -18,6 +18,8 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
+
+rumbo_kit::global_allocator!();
 use serde::Serialize;
 
 use crate::peers::{LIBS, PeerResult, PeerRunner, published, published_length};

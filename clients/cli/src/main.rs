@@ -51,6 +51,8 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
 }
 
+rumbo_kit::global_allocator!();
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let runtime = match tokio::runtime::Builder::new_multi_thread()

@@ -20,6 +20,7 @@
 //!
 //! No domain code lives here.
 
+pub mod alloc;
 pub mod app;
 pub mod batch;
 pub mod client;

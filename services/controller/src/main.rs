@@ -11,6 +11,8 @@ use rumbo_kit::app::ServiceDescriptor;
 use rumbo_kit::{ServerConfig, ServiceSet};
 use rumbo_proto::controller::v1::controller_service_server::ControllerServiceServer;
 
+rumbo_kit::global_allocator!();
+
 fn main() -> ExitCode {
     let descriptor = ServiceDescriptor {
         binary: "rumbo-controller",

@@ -11,6 +11,8 @@ use rumbo_kit::app::ServiceDescriptor;
 use rumbo_kit::{ServerConfig, ServiceSet};
 use rumbo_proto::gateway::v1::robot_gateway_service_server::RobotGatewayServiceServer;
 
+rumbo_kit::global_allocator!();
+
 fn main() -> ExitCode {
     let descriptor = ServiceDescriptor {
         binary: "rumbo-gateway",

@@ -16,6 +16,8 @@ use rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceC
 use rumbo_proto::planner::v1::planner_service_server::PlannerServiceServer;
 use rumbo_proto::trajectory::v1::trajectory_service_client::TrajectoryServiceClient;
 
+rumbo_kit::global_allocator!();
+
 fn main() -> ExitCode {
     let descriptor = ServiceDescriptor {
         binary: "rumbo-planner",

@@ -11,6 +11,8 @@ use rumbo_simulator::grpc::Handler;
 use rumbo_simulator::settings::SimulatorSettings;
 use rumbo_simulator::world::World;
 
+rumbo_kit::global_allocator!();
+
 fn main() -> ExitCode {
     let descriptor = ServiceDescriptor {
         binary: "rumbo-simulator",

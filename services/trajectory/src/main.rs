@@ -8,6 +8,8 @@ use rumbo_proto::trajectory::v1::trajectory_service_server::TrajectoryServiceSer
 use rumbo_trajectory::grpc::Handler;
 use rumbo_trajectory::settings::TrajectorySettings;
 
+rumbo_kit::global_allocator!();
+
 fn main() -> ExitCode {
     let descriptor = ServiceDescriptor {
         binary: "rumbo-trajectory",
