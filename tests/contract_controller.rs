@@ -64,7 +64,10 @@ async fn realtime_priority_puts_every_thread_under_fifo() {
         );
         threads += 1;
     }
-    assert!(threads >= 2, "the runtime's workers are there too ({threads})");
+    assert!(
+        threads >= 2,
+        "the runtime's workers are there too ({threads})"
+    );
 }
 
 #[path = "e2e_stack.rs"]
@@ -128,7 +131,10 @@ async fn follow_arrives_on_a_short_lockstep_trajectory() {
     let wall = started.elapsed();
     assert_eq!(result.status(), pb::FollowStatus::Arrived, "{result:?}");
     let m = result.metrics.expect("metrics");
-    assert!(feedback >= 40, "{feedback} feedback messages for 4 s at 10 Hz");
+    assert!(
+        feedback >= 40,
+        "{feedback} feedback messages for 4 s at 10 Hz"
+    );
     assert!(m.steps >= 40 && m.steps as usize <= feedback, "{m:?}");
     assert!(m.duration >= 4.0, "{m:?}");
     assert!(m.max_position_error < 0.05, "{m:?}");
@@ -136,7 +142,10 @@ async fn follow_arrives_on_a_short_lockstep_trajectory() {
     assert!(wall < Duration::from_secs(5), "lock-step took {wall:?}");
     let truth = stack.truth("amigo").await;
     let pose = truth.pose.unwrap();
-    assert!((pose.x - 0.8).abs() < 0.06 && pose.y.abs() < 0.06, "{pose:?}");
+    assert!(
+        (pose.x - 0.8).abs() < 0.06 && pose.y.abs() < 0.06,
+        "{pose:?}"
+    );
     assert!(truth.v.abs() < 0.02, "the robot was left moving: {truth:?}");
     // The lease is free again.
     let robots = stack
@@ -190,6 +199,66 @@ async fn cancelling_follow_stops_the_robot() {
     }
 }
 
+/// Real-time Follows share the controller's one ControlFleet stream (and the gateway's one
+/// ConnectFleet stream per simulator): twelve robots at once, each on a line at its own
+/// speed (so that a state or a command routed to the wrong robot shows), all arrive where
+/// their own line ends; cancelling one of them mid-run stops that robot only.
+#[tokio::test]
+async fn realtime_follows_share_one_fleet_stream() {
+    let n = 12;
+    let speed = |i: usize| 0.1 + 0.01 * i as f64;
+    let robots: Vec<_> = (0..n)
+        .map(|i| robot(&format!("rt{i}"), sim::Clock::Realtime, (0.0, 0.0, 0.0)))
+        .collect();
+    let stack = Stack::start(&robots).await;
+    let mut streams = Vec::new();
+    for i in 0..n {
+        let stream = stack
+            .controller()
+            .follow(follow_request(&format!("rt{i}"), line(speed(i), 2.0)))
+            .await
+            .expect("Follow")
+            .into_inner();
+        streams.push(stream);
+    }
+    // The last one is cancelled after a few steps.
+    let mut cancelled = streams.pop().unwrap();
+    for _ in 0..5 {
+        let m = cancelled.message().await.unwrap().expect("running");
+        assert!(m.result.is_none(), "rt{}: {m:?}", n - 1);
+    }
+    drop(cancelled);
+    let results = futures::future::join_all(streams.iter_mut().map(finish)).await;
+    for (i, (feedback, result)) in results.iter().enumerate() {
+        assert_eq!(
+            result.status(),
+            pb::FollowStatus::Arrived,
+            "rt{i}: {result:?}"
+        );
+        assert!(
+            *feedback >= 15,
+            "rt{i}: {feedback} feedback messages for 2 s at 10 Hz"
+        );
+    }
+    for i in 0..n - 1 {
+        let pose = stack.truth(&format!("rt{i}")).await.pose.unwrap();
+        let end = 2.0 * speed(i);
+        assert!(
+            (pose.x - end).abs() < 0.05 && pose.y.abs() < 0.05,
+            "rt{i} ended at {pose:?}, not at the end of its own line (x = {end})"
+        );
+    }
+    let stopped = stack.truth(&format!("rt{}", n - 1)).await;
+    assert!(
+        stopped.v.abs() < 0.01,
+        "the cancelled robot is at rest: {stopped:?}"
+    );
+    assert!(
+        stopped.pose.unwrap().x < 0.15,
+        "the cancelled robot stopped early: {stopped:?}"
+    );
+}
+
 /// Killing the gateway mid-Follow ends it ABORTED with a reason starting "gateway lost".
 #[tokio::test]
 async fn losing_the_gateway_aborts_follow() {
@@ -208,6 +277,43 @@ async fn losing_the_gateway_aborts_follow() {
     let (_, result) = finish(&mut stream).await;
     assert_eq!(result.status(), pb::FollowStatus::Aborted, "{result:?}");
     assert!(result.reason.starts_with("gateway lost"), "{result:?}");
+}
+
+/// Killing the gateway under real-time Follows on the shared fleet stream aborts every one
+/// of them with a reason starting "gateway lost".
+#[tokio::test]
+async fn losing_the_gateway_aborts_every_realtime_follow() {
+    let robots: Vec<_> = (0..3)
+        .map(|i| robot(&format!("rt{i}"), sim::Clock::Realtime, (0.0, 0.0, 0.0)))
+        .collect();
+    let mut stack = Stack::start(&robots).await;
+    let mut streams = Vec::new();
+    for i in 0..3 {
+        let mut stream = stack
+            .controller()
+            .follow(follow_request(&format!("rt{i}"), line(0.2, 30.0)))
+            .await
+            .expect("Follow")
+            .into_inner();
+        stream.message().await.unwrap().expect("running");
+        streams.push(stream);
+    }
+    drop(stack.gateway.take());
+    for (i, (_, result)) in futures::future::join_all(streams.iter_mut().map(finish))
+        .await
+        .into_iter()
+        .enumerate()
+    {
+        assert_eq!(
+            result.status(),
+            pb::FollowStatus::Aborted,
+            "rt{i}: {result:?}"
+        );
+        assert!(
+            result.reason.starts_with("gateway lost"),
+            "rt{i}: {result:?}"
+        );
+    }
 }
 
 /// A robot whose lease another pilot holds: FAILED_PRECONDITION naming the holder; an
@@ -534,11 +640,7 @@ async fn state_round_trips() {
         L::DeLuca(pb::DeLucaLaw::default()),
         common::CommandMode::Twist,
     );
-    let first = c
-        .step(step_request(spec))
-        .await
-        .unwrap()
-        .into_inner();
+    let first = c.step(step_request(spec)).await.unwrap().into_inner();
     let s1 = first.state.unwrap();
     // xi starts at the reference speed.
     assert!(s1.initialized && (s1.xi - 0.3).abs() < 0.3 * 0.1 * 10.0);
