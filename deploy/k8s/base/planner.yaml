@@ -18,6 +18,10 @@ spec:
       app.kubernetes.io/name: rumbo-planner
   template:
     metadata:
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
       labels:
         app.kubernetes.io/name: rumbo-planner
         app.kubernetes.io/component: planner
@@ -50,6 +54,9 @@ spec:
           ports:
             - name: grpc
               containerPort: 50051
+              protocol: TCP
+            - name: metrics
+              containerPort: 9464
               protocol: TCP
           # grpc.health.v1.Health on the service port: SERVING from the start, NOT_SERVING
           # once a SIGTERM starts the drain. Plaintext only: with [server] TLS on, replace

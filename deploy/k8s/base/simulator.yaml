@@ -16,6 +16,10 @@ spec:
       app.kubernetes.io/name: rumbo-simulator
   template:
     metadata:
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
       labels:
         app.kubernetes.io/name: rumbo-simulator
         app.kubernetes.io/component: simulator
@@ -42,6 +46,9 @@ spec:
           ports:
             - name: grpc
               containerPort: 50055
+              protocol: TCP
+            - name: metrics
+              containerPort: 9464
               protocol: TCP
           # grpc.health.v1.Health on the service port: SERVING from the start, NOT_SERVING
           # once a SIGTERM starts the drain. Plaintext only: with [server] TLS on, replace
