@@ -272,6 +272,36 @@ fn health(m: &pb::StreamStateResponse) -> &pb::RobotHealth {
     m.health.as_ref().expect("health")
 }
 
+/// After a pilot's stream ended at `ended`: the observer sees the robot stopped within
+/// 1 s, the stop's message naming `stream`, the lease still alice's, and (ARCOS) the
+/// wheels commanded to zero.
+async fn stopped_by_the_streams_end(
+    f: &Fixture,
+    states: &mut Streaming<pb::StreamStateResponse>,
+    ended: Instant,
+    stream: &str,
+) {
+    let stopped = next_matching(states, |m| {
+        health(m).watchdog_stopped && health(m).message.contains(stream)
+    })
+    .await
+    .unwrap_or_else(|| panic!("the end of the {stream} stops the robot"));
+    assert!(
+        ended.elapsed() < Duration::from_secs(1),
+        "{:?}",
+        ended.elapsed()
+    );
+    assert_eq!(
+        health(&stopped).lease_holder,
+        "alice",
+        "the lease outlives the stream"
+    );
+    if f.kind == Kind::Arcos {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        assert_eq!(f.emulator().commanded_wheel_speeds_mm_s(), (0.0, 0.0));
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // The suite.
 
@@ -598,25 +628,7 @@ async fn watchdog_stops_a_silent_pilot(f: &Fixture) {
     // Ending the stream stops the robot at once, in every clock mode.
     let ended = Instant::now();
     drop(pilot);
-    let stopped = next_matching(&mut states, |m| {
-        health(m).watchdog_stopped && health(m).message.contains("Control stream")
-    })
-    .await
-    .expect("a disconnect stops the robot");
-    assert!(
-        ended.elapsed() < Duration::from_secs(1),
-        "{:?}",
-        ended.elapsed()
-    );
-    assert_eq!(
-        health(&stopped).lease_holder,
-        "alice",
-        "the lease outlives the stream"
-    );
-    if f.kind == Kind::Arcos {
-        tokio::time::sleep(Duration::from_millis(100)).await;
-        assert_eq!(f.emulator().commanded_wheel_speeds_mm_s(), (0.0, 0.0));
-    }
+    stopped_by_the_streams_end(f, &mut states, ended, "Control stream").await;
     let release = pb::ReleaseLeaseRequest {
         robot_id: ROBOT.into(),
         token: lease.token,
@@ -809,25 +821,7 @@ async fn fleet_stream(f: &Fixture) {
     let ended = Instant::now();
     drop(tx);
     drop(fleet);
-    let stopped = next_matching(&mut states, |m| {
-        health(m).watchdog_stopped && health(m).message.contains("ControlFleet")
-    })
-    .await
-    .expect("the stream's end stops the robot");
-    assert!(
-        ended.elapsed() < Duration::from_secs(1),
-        "{:?}",
-        ended.elapsed()
-    );
-    assert_eq!(
-        health(&stopped).lease_holder,
-        "alice",
-        "the lease outlives the stream"
-    );
-    if f.kind == Kind::Arcos {
-        tokio::time::sleep(Duration::from_millis(100)).await;
-        assert_eq!(f.emulator().commanded_wheel_speeds_mm_s(), (0.0, 0.0));
-    }
+    stopped_by_the_streams_end(f, &mut states, ended, "ControlFleet").await;
 }
 
 async fn stop_rpc(f: &Fixture) {

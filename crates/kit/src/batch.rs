@@ -6,10 +6,14 @@
 //! commands, ...), so a message may only hold operations whose [`Ranked::rank`] (their
 //! field's position) does not decrease: an operation ranked before the previous one starts
 //! the next message, and operations are applied in the order they were queued.
+//!
+//! The serving side batches too: [`run_outbound`] sends whatever the subscribed robots
+//! have ready as one message.
 
 use std::collections::VecDeque;
 
-use futures::Stream;
+use futures::stream::{BoxStream, SelectAll};
+use futures::{FutureExt, Stream, StreamExt};
 use tokio::sync::mpsc;
 
 /// An operation placed in a message field.
@@ -64,6 +68,79 @@ where
             Some((build(batch), (queue, pending)))
         },
     )
+}
+
+/// The outbound side of a fleet stream (a server's responses): the inbound task sends
+/// orders (subscribe a robot, unsubscribe it, report a refusal), the subscribed robots'
+/// streams are merged (polled only when they wake), and each response message carries
+/// whatever is ready, at most `max` items.
+pub trait Outbound {
+    /// What the inbound task tells the outbound one.
+    type Order;
+    /// What one subscribed robot's stream yields.
+    type Event;
+    /// One entry of a response message.
+    type Item;
+    /// Applies an order: may push a robot's stream into `merged` and items into `batch`.
+    fn order(
+        &mut self,
+        order: Self::Order,
+        merged: &mut SelectAll<BoxStream<'static, Self::Event>>,
+        batch: &mut Vec<Self::Item>,
+    );
+    /// Turns an event into items of the message being built.
+    fn event(&mut self, event: Self::Event, batch: &mut Vec<Self::Item>);
+}
+
+/// Runs `outbound` until the client goes, `stop` resolves, or the inbound task has ended
+/// and no robot is left: `build` makes each response message of a batch.
+pub async fn run_outbound<O: Outbound, M>(
+    mut outbound: O,
+    mut orders: mpsc::UnboundedReceiver<O::Order>,
+    tx: mpsc::Sender<Result<M, tonic::Status>>,
+    max: usize,
+    build: fn(Vec<O::Item>) -> M,
+    stop: impl Future<Output = ()>,
+) {
+    let mut merged: SelectAll<BoxStream<'static, O::Event>> = SelectAll::new();
+    let mut batch = Vec::new();
+    let mut orders_open = true;
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            order = orders.recv(), if orders_open => match order {
+                Some(order) => outbound.order(order, &mut merged, &mut batch),
+                None => orders_open = false,
+            },
+            Some(event) = merged.next(), if !merged.is_empty() => outbound.event(event, &mut batch),
+            () = tx.closed() => return,
+            () = &mut stop => return,
+        }
+        if !orders_open && merged.is_empty() && batch.is_empty() {
+            return;
+        }
+        // Whatever else is ready goes in the same message.
+        while batch.len() < max {
+            if let Ok(order) = orders.try_recv() {
+                outbound.order(order, &mut merged, &mut batch);
+                continue;
+            }
+            match merged.next().now_or_never() {
+                Some(Some(event)) => outbound.event(event, &mut batch),
+                _ => break,
+            }
+        }
+        if batch.is_empty() {
+            continue;
+        }
+        if tx
+            .send(Ok(build(std::mem::take(&mut batch))))
+            .await
+            .is_err()
+        {
+            return;
+        }
+    }
 }
 
 #[cfg(test)]

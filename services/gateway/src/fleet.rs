@@ -4,16 +4,16 @@
 //!   outbound task), commands ([`Robot::command_nowait`]: checked, the lease renewed, queued
 //!   on the robot's link without waiting) and ends of control ([`Robot::pilot_gone`]) —
 //!   and, when the stream ends or breaks, stops every robot it commanded;
-//! - the outbound task merges the subscribed robots' broadcasts (polling only the robots
-//!   that woke it) and sends whatever is ready as one message, so that under load a
-//!   message carries many robots and the per-message cost of HTTP/2 is paid once.
+//! - the outbound task ([`rumbo_kit::batch::run_outbound`]) merges the subscribed robots'
+//!   broadcasts (polling only the robots that woke it) and sends whatever is ready as one
+//!   message, so that under load a message carries many robots and the per-message cost
+//!   of HTTP/2 is paid once.
 
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use futures::FutureExt;
-use futures::stream::{SelectAll, StreamExt};
-use rumbo_kit::Shutdown;
+use futures::stream::{BoxStream, SelectAll, StreamExt};
+use rumbo_kit::{Shutdown, batch};
 use rumbo_proto::gateway::v1 as pb;
 use tokio::sync::{mpsc, oneshot};
 use tokio_stream::wrappers::BroadcastStream;
@@ -50,7 +50,19 @@ pub fn start(
         outbound: to_outbound,
     };
     tokio::spawn(session.run(inbound, tx.clone(), shutdown.clone()));
-    tokio::spawn(outbound(from_inbound, tx, shutdown));
+    tokio::spawn(async move {
+        let build = |updates| pb::ControlFleetResponse { updates };
+        let stop = shutdown.wait_owned();
+        batch::run_outbound(
+            Outbound::default(),
+            from_inbound,
+            tx,
+            MAX_BATCH,
+            build,
+            stop,
+        )
+        .await;
+    });
     rx
 }
 
@@ -164,7 +176,7 @@ impl Session {
             robot_id,
             state: None,
             health: None,
-            error: Some(pb::FleetError {
+            error: Some(rumbo_proto::common::v1::FleetError {
                 code: status.code() as i32,
                 message: status.message().to_owned(),
             }),
@@ -172,82 +184,48 @@ impl Session {
     }
 }
 
-/// One subscribed robot's updates, ending when its `cancel` sender is dropped.
-type Subscription = futures::stream::BoxStream<'static, (String, Update)>;
-
-async fn outbound(
-    mut from_inbound: mpsc::UnboundedReceiver<ToOutbound>,
-    tx: mpsc::Sender<Result<pb::ControlFleetResponse, Status>>,
-    shutdown: Shutdown,
-) {
-    let mut merged: SelectAll<Subscription> = SelectAll::new();
-    // Dropping a robot's sender ends its subscription.
-    let mut cancels: HashMap<String, oneshot::Sender<()>> = HashMap::new();
-    let mut batch: Vec<pb::FleetUpdate> = Vec::new();
-    let mut inbound_open = true;
-    loop {
-        tokio::select! {
-            order = from_inbound.recv(), if inbound_open => match order {
-                Some(order) => take(order, &mut merged, &mut cancels, &mut batch),
-                None => inbound_open = false,
-            },
-            Some((id, update)) = merged.next(), if !merged.is_empty() => {
-                batch.push(convert::fleet_update(&id, &update));
-            }
-            () = tx.closed() => return,
-            () = shutdown.wait() => return,
-        }
-        if !inbound_open && merged.is_empty() && batch.is_empty() {
-            return;
-        }
-        // Whatever else is ready goes in the same message.
-        while batch.len() < MAX_BATCH {
-            if let Ok(order) = from_inbound.try_recv() {
-                take(order, &mut merged, &mut cancels, &mut batch);
-                continue;
-            }
-            match merged.next().now_or_never() {
-                Some(Some((id, update))) => batch.push(convert::fleet_update(&id, &update)),
-                _ => break,
-            }
-        }
-        if batch.is_empty() {
-            continue;
-        }
-        let message = pb::ControlFleetResponse {
-            updates: std::mem::take(&mut batch),
-        };
-        if tx.send(Ok(message)).await.is_err() {
-            return;
-        }
-    }
+/// The outbound side: the subscribed robots' updates; dropping a robot's sender in
+/// `cancels` ends its subscription.
+#[derive(Default)]
+struct Outbound {
+    cancels: HashMap<String, oneshot::Sender<()>>,
 }
 
-fn take(
-    order: ToOutbound,
-    merged: &mut SelectAll<Subscription>,
-    cancels: &mut HashMap<String, oneshot::Sender<()>>,
-    batch: &mut Vec<pb::FleetUpdate>,
-) {
-    match order {
-        ToOutbound::Subscribe(id, first, updates) => {
-            if cancels.contains_key(&id) {
-                return;
+impl batch::Outbound for Outbound {
+    type Order = ToOutbound;
+    type Event = (String, Update);
+    type Item = pb::FleetUpdate;
+
+    fn order(
+        &mut self,
+        order: ToOutbound,
+        merged: &mut SelectAll<BoxStream<'static, (String, Update)>>,
+        batch: &mut Vec<pb::FleetUpdate>,
+    ) {
+        match order {
+            ToOutbound::Subscribe(id, first, updates) => {
+                if self.cancels.contains_key(&id) {
+                    return;
+                }
+                batch.push(convert::fleet_update(&id, &first));
+                let (cancel, cancelled) = oneshot::channel::<()>();
+                self.cancels.insert(id.clone(), cancel);
+                let stream = BroadcastStream::new(updates)
+                    // A slow subscriber skips ahead (a lag is the only error).
+                    .filter_map(|u| futures::future::ready(u.ok()))
+                    .map(move |u| (id.clone(), u))
+                    .take_until(cancelled)
+                    .boxed();
+                merged.push(stream);
             }
-            batch.push(convert::fleet_update(&id, &first));
-            let (cancel, cancelled) = oneshot::channel::<()>();
-            cancels.insert(id.clone(), cancel);
-            let stream = BroadcastStream::new(updates)
-                // A slow subscriber skips ahead (a lag is the only error).
-                .filter_map(|u| futures::future::ready(u.ok()))
-                .map(move |u| (id.clone(), u))
-                .take_until(cancelled)
-                .boxed();
-            merged.push(stream);
+            ToOutbound::Unsubscribe(id) => {
+                self.cancels.remove(&id);
+            }
+            ToOutbound::Error(update) => batch.push(update),
         }
-        ToOutbound::Unsubscribe(id) => {
-            cancels.remove(&id);
-        }
-        ToOutbound::Error(update) => batch.push(update),
+    }
+
+    fn event(&mut self, (id, update): (String, Update), batch: &mut Vec<pb::FleetUpdate>) {
+        batch.push(convert::fleet_update(&id, &update));
     }
 }

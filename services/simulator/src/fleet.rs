@@ -3,14 +3,15 @@
 //! - the inbound task applies each request in field order: subscriptions
 //!   ([`World::subscribe`], the receiver handed to the outbound task), unsubscriptions,
 //!   and actuations ([`World::actuate`] on the robot's subscription);
-//! - the outbound task merges the subscribed robots' observation batches (polling only
-//!   the robots that woke it) and sends whatever is ready as one message.
+//! - the outbound task ([`rumbo_kit::batch::run_outbound`]) merges the subscribed robots'
+//!   observation batches (polling only the robots that woke it) and sends whatever is
+//!   ready as one message.
 
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use futures::FutureExt;
 use futures::stream::{BoxStream, SelectAll, StreamExt};
+use rumbo_kit::batch;
 use rumbo_proto::simulator::v1 as pb;
 use tokio::sync::{mpsc, oneshot};
 use tokio_stream::wrappers::ReceiverStream;
@@ -38,7 +39,16 @@ pub fn start(world: Arc<World>, inbound: Streaming<pb::ConnectFleetRequest>) -> 
         outbound: to_outbound,
     };
     tokio::spawn(session.run(inbound, tx.clone()));
-    tokio::spawn(outbound(from_inbound, tx));
+    let build = |observations| pb::ConnectFleetResponse { observations };
+    let never = futures::future::pending();
+    tokio::spawn(batch::run_outbound(
+        Outbound::default(),
+        from_inbound,
+        tx,
+        MAX_BATCH,
+        build,
+        never,
+    ));
     rx
 }
 
@@ -173,7 +183,7 @@ fn refusal(robot_id: String, error: Error) -> pb::FleetObservation {
         robot_id,
         observation: None,
         collided: false,
-        error: Some(pb::FleetError {
+        error: Some(rumbo_proto::common::v1::FleetError {
             code: status.code() as i32,
             message: status.message().to_owned(),
         }),
@@ -181,112 +191,78 @@ fn refusal(robot_id: String, error: Error) -> pb::FleetObservation {
 }
 
 /// What one subscribed robot yields: a batch, or `None` once the robot is deleted.
-type Robot = BoxStream<'static, (Arc<str>, Option<Batch>)>;
+type Event = (Arc<str>, Option<Batch>);
 
-async fn outbound(
-    mut from_inbound: mpsc::UnboundedReceiver<ToOutbound>,
-    tx: mpsc::Sender<Result<pb::ConnectFleetResponse, Status>>,
-) {
-    let mut merged: SelectAll<Robot> = SelectAll::new();
-    // Dropping a robot's sender ends its stream; the flag says whether TRUTH is sent.
-    let mut robots: HashMap<String, (oneshot::Sender<()>, bool)> = HashMap::new();
-    let mut batch: Vec<pb::FleetObservation> = Vec::new();
-    let mut inbound_open = true;
-    loop {
-        tokio::select! {
-            order = from_inbound.recv(), if inbound_open => match order {
-                Some(order) => take(order, &mut merged, &mut robots, &mut batch),
-                None => inbound_open = false,
-            },
-            Some((id, reports)) = merged.next(), if !merged.is_empty() => {
-                add(&id, reports, &mut robots, &mut batch);
+/// The outbound side: per subscribed robot, the sender whose drop ends its stream and
+/// whether TRUTH is sent.
+#[derive(Default)]
+struct Outbound {
+    robots: HashMap<String, (oneshot::Sender<()>, bool)>,
+}
+
+impl batch::Outbound for Outbound {
+    type Order = ToOutbound;
+    type Event = Event;
+    type Item = pb::FleetObservation;
+
+    fn order(
+        &mut self,
+        order: ToOutbound,
+        merged: &mut SelectAll<BoxStream<'static, Event>>,
+        batch: &mut Vec<pb::FleetObservation>,
+    ) {
+        match order {
+            ToOutbound::Subscribe(id, rx, truth) => {
+                let (cancel, cancelled) = oneshot::channel::<()>();
+                self.robots.insert(id.clone(), (cancel, truth));
+                let name: Arc<str> = id.into();
+                let ended = name.clone();
+                // The batches, then `None` when the robot's sender closes (deleted) —
+                // unless the subscription was cancelled first.
+                let stream = ReceiverStream::new(rx)
+                    .map(move |b| (name.clone(), Some(b)))
+                    .chain(futures::stream::once(async move { (ended, None) }))
+                    .take_until(cancelled)
+                    .boxed();
+                merged.push(stream);
             }
-            () = tx.closed() => return,
+            ToOutbound::Truth(id, truth) => {
+                if let Some(r) = self.robots.get_mut(&id) {
+                    r.1 = truth;
+                }
+            }
+            ToOutbound::Unsubscribe(id) => {
+                self.robots.remove(&id);
+            }
+            ToOutbound::Error(update) => batch.push(update),
         }
-        if !inbound_open && merged.is_empty() && batch.is_empty() {
+    }
+
+    /// Adds a robot's batch (or the news of its deletion) to the message being built.
+    fn event(&mut self, (id, reports): Event, batch: &mut Vec<pb::FleetObservation>) {
+        let Some(reports) = reports else {
+            self.robots.remove(&*id);
+            batch.push(refusal(
+                id.to_string(),
+                Error::RobotNotFound(id.to_string()),
+            ));
             return;
-        }
-        while batch.len() < MAX_BATCH {
-            if let Ok(order) = from_inbound.try_recv() {
-                take(order, &mut merged, &mut robots, &mut batch);
+        };
+        let truth = self.robots.get(&*id).is_some_and(|r| r.1);
+        for r in reports.iter() {
+            if !truth && world::is_truth(r) {
                 continue;
             }
-            match merged.next().now_or_never() {
-                Some(Some((id, reports))) => add(&id, reports, &mut robots, &mut batch),
-                _ => break,
-            }
+            let pb::ConnectResponse {
+                observation,
+                collided,
+            } = convert::observation(&id, r);
+            batch.push(pb::FleetObservation {
+                robot_id: id.to_string(),
+                observation,
+                collided,
+                error: None,
+            });
         }
-        if batch.is_empty() {
-            continue;
-        }
-        let message = pb::ConnectFleetResponse {
-            observations: std::mem::take(&mut batch),
-        };
-        if tx.send(Ok(message)).await.is_err() {
-            return;
-        }
-    }
-}
-
-/// Adds a robot's batch (or the news of its deletion) to the message being built.
-fn add(
-    id: &str,
-    reports: Option<Batch>,
-    robots: &mut HashMap<String, (oneshot::Sender<()>, bool)>,
-    batch: &mut Vec<pb::FleetObservation>,
-) {
-    let Some(reports) = reports else {
-        robots.remove(id);
-        batch.push(refusal(id.to_owned(), Error::RobotNotFound(id.to_owned())));
-        return;
-    };
-    let truth = robots.get(id).is_some_and(|r| r.1);
-    for r in reports.iter() {
-        if !truth && world::is_truth(r) {
-            continue;
-        }
-        let pb::ConnectResponse {
-            observation,
-            collided,
-        } = convert::observation(id, r);
-        batch.push(pb::FleetObservation {
-            robot_id: id.to_owned(),
-            observation,
-            collided,
-            error: None,
-        });
-    }
-}
-
-fn take(
-    order: ToOutbound,
-    merged: &mut SelectAll<Robot>,
-    robots: &mut HashMap<String, (oneshot::Sender<()>, bool)>,
-    batch: &mut Vec<pb::FleetObservation>,
-) {
-    match order {
-        ToOutbound::Subscribe(id, rx, truth) => {
-            let (cancel, cancelled) = oneshot::channel::<()>();
-            robots.insert(id.clone(), (cancel, truth));
-            let name: Arc<str> = id.into();
-            let ended = name.clone();
-            // The batches, then `None` when the robot's sender closes (deleted) — unless
-            // the subscription was cancelled first.
-            let stream = ReceiverStream::new(rx)
-                .map(move |b| (name.clone(), Some(b)))
-                .chain(futures::stream::once(async move { (ended, None) }))
-                .take_until(cancelled)
-                .boxed();
-            merged.push(stream);
-        }
-        ToOutbound::Truth(id, truth) => {
-            if let Some(r) = robots.get_mut(&id) {
-                r.1 = truth;
-            }
-        }
-        ToOutbound::Unsubscribe(id) => {
-            robots.remove(&id);
-        }
-        ToOutbound::Error(update) => batch.push(update),
     }
 }
