@@ -7,6 +7,7 @@ Leases, Control and Stop are not wrapped yet (see the README).
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -48,6 +49,12 @@ theta = 0.3
 @pytest.fixture()
 def gateway(gateway_server: Server) -> Iterator[rumbo.Gateway]:
     with rumbo.Gateway(gateway_server.address, token=TOKEN, timeout=10.0) as client:
+        # The robot's clock and capabilities are known once its link to the simulator is
+        # up, which may take a moment after the gateway starts listening.
+        deadline = time.monotonic() + 10.0
+        while client.list_robots()[0].link != "CONNECTED":
+            assert time.monotonic() < deadline, "the robot's link never came up"
+            time.sleep(0.02)
         yield client
 
 
