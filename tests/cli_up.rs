@@ -93,12 +93,25 @@ async fn up_starts_all_five_and_stops_them_on_sigterm() {
         .await
         .unwrap();
     let listed = String::from_utf8_lossy(&robots.stdout);
-    assert!(robots.status.success() && listed.contains("amigo-1"), "{listed}");
-    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/maps/thesis.json");
+    assert!(
+        robots.status.success() && listed.contains("amigo-1"),
+        "{listed}"
+    );
+    let map =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/maps/thesis.json");
     let navigate = tokio::time::timeout(
         Duration::from_secs(60),
         Command::new(binary("rumbo"))
-            .args(["navigate", "--robot", "amigo-1", "--to", "0.9,-0.8", "--planner", &format!("127.0.0.1:{base}"), "--map"])
+            .args([
+                "navigate",
+                "--robot",
+                "amigo-1",
+                "--to",
+                "0.9,-0.8",
+                "--planner",
+                &format!("127.0.0.1:{base}"),
+                "--map",
+            ])
             .arg(&map)
             .output(),
     )
@@ -106,7 +119,11 @@ async fn up_starts_all_five_and_stops_them_on_sigterm() {
     .expect("navigate finished")
     .unwrap();
     let said = String::from_utf8_lossy(&navigate.stdout);
-    assert!(navigate.status.success(), "navigate failed:\n{said}\n{}", String::from_utf8_lossy(&navigate.stderr));
+    assert!(
+        navigate.status.success(),
+        "navigate failed:\n{said}\n{}",
+        String::from_utf8_lossy(&navigate.stderr)
+    );
     assert!(said.contains("arrived in"), "{said}");
 
     let started = Instant::now();

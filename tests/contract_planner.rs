@@ -541,7 +541,10 @@ async fn a_repeated_plan_hits_the_cache() {
     assert!((l - 89.78225471378695).abs() < 1e-9 * l, "{l}");
     // The path only, without the grown obstacles.
     let path_only = c
-        .plan(pb::PlanRequest { omit_inflated_obstacles: true, ..plan_on("random_50", map.start, map.goal) })
+        .plan(pb::PlanRequest {
+            omit_inflated_obstacles: true,
+            ..plan_on("random_50", map.start, map.goal)
+        })
         .await
         .unwrap()
         .into_inner();
@@ -575,6 +578,77 @@ async fn a_repeated_plan_hits_the_cache() {
         .unwrap()
         .into_inner();
     assert!(!third.stats.unwrap().cache_hit);
+}
+
+/// `known_map_version`: a client that holds the grown obstacles of the map's current version
+/// gets the path only; after a PutMap (a new version) it gets them again, with the new
+/// version; an inline map (version 0) always carries them.
+#[tokio::test]
+async fn a_client_holding_the_grown_obstacles_gets_them_once_per_map_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = planner_in(dir.path()).await;
+    let mut c = client(server.channel());
+    let map = bench_map("random_50");
+    async fn put(c: &mut Client, map: &common::Map) -> u64 {
+        let put = pb::PutMapRequest {
+            map: Some(map.clone()),
+        };
+        c.put_map(put)
+            .await
+            .unwrap()
+            .into_inner()
+            .info
+            .unwrap()
+            .version
+    }
+    let v1 = put(&mut c, &map.map).await;
+    let plan = |known: u64| pb::PlanRequest {
+        known_map_version: known,
+        ..plan_on("random_50", map.start, map.goal)
+    };
+    let first = c.plan(plan(0)).await.unwrap().into_inner();
+    assert_eq!(first.map_version, v1);
+    assert_eq!(first.inflated_obstacles.len(), 50);
+    let held = c.plan(plan(v1)).await.unwrap().into_inner();
+    assert_eq!(held.map_version, v1, "the version held is still the map's");
+    assert!(held.inflated_obstacles.is_empty());
+    assert_eq!(held.path, first.path);
+    assert_eq!(
+        held.free_bounds, first.free_bounds,
+        "the bounds are always sent"
+    );
+    // A version the client never had (an older or a made-up one) gets them.
+    let stale = c.plan(plan(v1 + 1000)).await.unwrap().into_inner();
+    assert_eq!(stale.inflated_obstacles, first.inflated_obstacles);
+    // The map changes: the client's version is now stale.
+    let v2 = put(&mut c, &map.map).await;
+    assert_ne!(v1, v2);
+    let changed = c.plan(plan(v1)).await.unwrap().into_inner();
+    assert_eq!(changed.map_version, v2);
+    assert_eq!(changed.inflated_obstacles, first.inflated_obstacles);
+    let held = c.plan(plan(v2)).await.unwrap().into_inner();
+    assert!(held.inflated_obstacles.is_empty());
+    // omit_inflated_obstacles wins over a stale version.
+    let omitted = c
+        .plan(pb::PlanRequest {
+            omit_inflated_obstacles: true,
+            ..plan(v1)
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(omitted.inflated_obstacles.is_empty());
+    // An inline map has version 0 and always carries them, whatever the client says.
+    let inline = c
+        .plan(pb::PlanRequest {
+            map_source: Some(pb::plan_request::MapSource::Map(map.map.clone())),
+            ..plan(v2)
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(inline.map_version, 0);
+    assert_eq!(inline.inflated_obstacles.len(), 50);
 }
 
 #[tokio::test]
@@ -660,7 +734,10 @@ async fn a_deadline_shorter_than_the_work_is_exceeded() {
 async fn navigate_checks_its_request_and_reports_an_unreachable_gateway() {
     let dir = tempfile::tempdir().unwrap();
     // Nothing listens on the gateway port given here.
-    let dead = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let dead = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap();
     let server = Server::start_with(
         BIN,
         StartOptions {
@@ -681,12 +758,43 @@ async fn navigate_checks_its_request_and_reports_an_unreachable_gateway() {
         ..Default::default()
     };
     let cases: Vec<(pb::NavigateRequest, Code, &str)> = vec![
-        (pb::NavigateRequest { robot_id: String::new(), ..good.clone() }, Code::InvalidArgument, "robot_id"),
-        (pb::NavigateRequest { map_source: None, ..good.clone() }, Code::InvalidArgument, "map_source"),
-        (pb::NavigateRequest { goal: None, ..good.clone() }, Code::InvalidArgument, "goal"),
-        (pb::NavigateRequest { rate_hz: -1.0, ..good.clone() }, Code::InvalidArgument, "rate_hz"),
         (
-            pb::NavigateRequest { map_source: Some(pb::navigate_request::MapSource::MapId("nope".into())), ..good.clone() },
+            pb::NavigateRequest {
+                robot_id: String::new(),
+                ..good.clone()
+            },
+            Code::InvalidArgument,
+            "robot_id",
+        ),
+        (
+            pb::NavigateRequest {
+                map_source: None,
+                ..good.clone()
+            },
+            Code::InvalidArgument,
+            "map_source",
+        ),
+        (
+            pb::NavigateRequest {
+                goal: None,
+                ..good.clone()
+            },
+            Code::InvalidArgument,
+            "goal",
+        ),
+        (
+            pb::NavigateRequest {
+                rate_hz: -1.0,
+                ..good.clone()
+            },
+            Code::InvalidArgument,
+            "rate_hz",
+        ),
+        (
+            pb::NavigateRequest {
+                map_source: Some(pb::navigate_request::MapSource::MapId("nope".into())),
+                ..good.clone()
+            },
             Code::NotFound,
             "nope",
         ),
@@ -698,13 +806,18 @@ async fn navigate_checks_its_request_and_reports_an_unreachable_gateway() {
     }
     // A well-formed mission whose gateway is unreachable fails with a reason, as an event.
     let mut events = c.navigate(good).await.unwrap().into_inner();
-    let first = tokio::time::timeout(Duration::from_secs(20), futures::StreamExt::next(&mut events))
-        .await
-        .expect("an event")
-        .expect("not the end")
-        .expect("an event, not an error");
+    let first = tokio::time::timeout(
+        Duration::from_secs(20),
+        futures::StreamExt::next(&mut events),
+    )
+    .await
+    .expect("an event")
+    .expect("not the end")
+    .expect("an event, not an error");
     match first.event.unwrap().event.unwrap() {
-        pb::mission_event::Event::Failed(f) => assert!(f.reason.contains("pose of robot"), "{}", f.reason),
+        pb::mission_event::Event::Failed(f) => {
+            assert!(f.reason.contains("pose of robot"), "{}", f.reason)
+        }
         other => panic!("expected a failure, got {other:?}"),
     }
 }

@@ -27,8 +27,7 @@ fn scenario(name: &str) -> Value {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios")
         .join(name);
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     text.parse::<toml::Table>()
         .map(Value::Table)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -216,12 +215,19 @@ async fn e1_and_e2_through_the_processes() {
                 wall,
                 feedback,
             });
-            println!("{id} {preset}: {} {}", result.status().as_str_name(), result.reason);
+            println!(
+                "{id} {preset}: {} {}",
+                result.status().as_str_name(),
+                result.reason
+            );
         }
     }
 
     println!();
-    println!("constants (scenarios/e1.toml, e2.toml): epicycle {:?}", curve(&scenarios[0]));
+    println!(
+        "constants (scenarios/e1.toml, e2.toml): epicycle {:?}",
+        curve(&scenarios[0])
+    );
     println!(
         "robot AmigoBot, dynamic model, wheel-speed input; mocap σ = {} m / {} rad, latency {} s, {} Hz, dropout {}; loop {} Hz; steady state after {} s; lock-step",
         num(&scenarios[0], "noise.position_stddev"),
@@ -237,10 +243,7 @@ async fn e1_and_e2_through_the_processes() {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
-        let s = scenarios
-            .iter()
-            .find(|s| text(s, "id") == r.id)
-            .unwrap();
+        let s = scenarios.iter().find(|s| text(s, "id") == r.id).unwrap();
         let m = &r.metrics;
         println!(
             "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.3} | {} | {:.3} | {} / {} |",
@@ -260,10 +263,7 @@ async fn e1_and_e2_through_the_processes() {
         assert!(r.feedback >= m.steps as usize);
     }
     for r in rows.iter().filter(|r| r.preset == "rumbo") {
-        let s = scenarios
-            .iter()
-            .find(|s| text(s, "id") == r.id)
-            .unwrap();
+        let s = scenarios.iter().find(|s| text(s, "id") == r.id).unwrap();
         let bound = num(s, "expect.max_position_error_below");
         assert_eq!(r.status, ctl::FollowStatus::Arrived, "{} rumbo", r.id);
         assert!(
@@ -272,6 +272,11 @@ async fn e1_and_e2_through_the_processes() {
             r.id,
             r.metrics.max_position_error
         );
-        assert!(r.metrics.steps >= 600, "{}: {} steps", r.id, r.metrics.steps);
+        assert!(
+            r.metrics.steps >= 600,
+            "{}: {} steps",
+            r.id,
+            r.metrics.steps
+        );
     }
 }

@@ -38,20 +38,36 @@ async fn rumbo_experiment_e3_json_meets_the_issue_and_writes_figures() {
             .await
             .unwrap();
         let stdout = String::from_utf8_lossy(&output.stdout);
-        let doc: serde_json::Value = serde_json::from_str(&stdout)
-            .unwrap_or_else(|e| panic!("not JSON ({e}): {stdout}\n{}", String::from_utf8_lossy(&output.stderr)));
+        let doc: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| {
+            panic!(
+                "not JSON ({e}): {stdout}\n{}",
+                String::from_utf8_lossy(&output.stderr)
+            )
+        });
         let e3 = &doc["experiments"][0];
         assert_eq!(e3["id"], "E3");
         assert_eq!(e3["settings"], settings);
         let m = &e3["metrics"];
-        for key in ["max_position_error", "rms_position_error", "max_heading_error", "mean_distance", "max_wheel_torque"] {
+        for key in [
+            "max_position_error",
+            "rms_position_error",
+            "max_heading_error",
+            "mean_distance",
+            "max_wheel_torque",
+        ] {
             assert!(m[key].as_f64().unwrap().is_finite(), "{key}: {m}");
         }
         assert_eq!(e3["thesis"]["mean_distance"], 0.18);
-        assert!(e3["constants"]["goal"].is_array(), "the constants are printed");
+        assert!(
+            e3["constants"]["goal"].is_array(),
+            "the constants are printed"
+        );
         let mean = m["mean_distance"].as_f64().unwrap();
         let torque = m["max_wheel_torque"].as_f64().unwrap();
-        println!("E3 {settings}: mean distance {mean:.4} m (thesis 0.18), max wheel torque {torque:.3} N·m, wall {:.2} s", e3["wall_time"]);
+        println!(
+            "E3 {settings}: mean distance {mean:.4} m (thesis 0.18), max wheel torque {torque:.3} N·m, wall {:.2} s",
+            e3["wall_time"]
+        );
         assert!(torque < 0.5, "wheel torques stay under 0.5 N·m: {torque}");
         if settings == "rumbo" {
             assert!(output.status.success(), "every expectation met: {stdout}");
@@ -60,13 +76,25 @@ async fn rumbo_experiment_e3_json_meets_the_issue_and_writes_figures() {
             let path = e3["plan"]["path"].as_array().unwrap();
             assert_eq!(path.len(), 6, "start, four grown vertices, goal: {path:?}");
         } else {
-            assert!(mean > 0.1, "the thesis's law lags behind the moving reference: {mean}");
+            assert!(
+                mean > 0.1,
+                "the thesis's law lags behind the moving reference: {mean}"
+            );
         }
         // The figures exist and are well-formed SVG.
-        for name in ["workspace", "trajectory", "speeds", "wheels", "errors", "summary"] {
+        for name in [
+            "workspace",
+            "trajectory",
+            "speeds",
+            "wheels",
+            "errors",
+            "summary",
+        ] {
             let path = out.path().join(format!("e3-{settings}-{name}.svg"));
-            let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let svg = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let text = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let svg = roxmltree::Document::parse(&text)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             assert_eq!(svg.root_element().tag_name().name(), "svg");
         }
     }
@@ -76,9 +104,13 @@ async fn e3_lab() -> (Lab, scenario::MissionScenario) {
     let s = scenario::mission(&scenarios()).unwrap();
     let robot = experiment::robot("e3", &s.robot, &s.noise, experiment::mission_start(&s)).unwrap();
     let lab = Lab::start(&bin_dir(), &[robot], "warn").await.unwrap();
-    let mut planner = pb::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
+    let mut planner =
+        pb::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
     let map = experiment::bench_map(&scenarios().join(&s.map), "e3").unwrap();
-    planner.put_map(pb::PutMapRequest { map: Some(map) }).await.unwrap();
+    planner
+        .put_map(pb::PutMapRequest { map: Some(map) })
+        .await
+        .unwrap();
     (lab, s)
 }
 
@@ -86,19 +118,27 @@ fn navigate(goal: (f64, f64)) -> pb::NavigateRequest {
     pb::NavigateRequest {
         robot_id: "e3".into(),
         map_source: Some(pb::navigate_request::MapSource::MapId("e3".into())),
-        goal: Some(common::Vec2 { x: goal.0, y: goal.1 }),
+        goal: Some(common::Vec2 {
+            x: goal.0,
+            y: goal.1,
+        }),
         ..Default::default()
     }
 }
 
 async fn truth_speed(lab: &Lab) -> f64 {
-    let robots = sim::simulator_service_client::SimulatorServiceClient::new(lab.simulator.channel.clone())
-        .list_robots(sim::ListRobotsRequest::default())
-        .await
-        .unwrap()
-        .into_inner()
-        .robots;
-    let truth = robots.iter().find(|r| r.robot_id == "e3").and_then(|r| r.truth.clone()).unwrap();
+    let robots =
+        sim::simulator_service_client::SimulatorServiceClient::new(lab.simulator.channel.clone())
+            .list_robots(sim::ListRobotsRequest::default())
+            .await
+            .unwrap()
+            .into_inner()
+            .robots;
+    let truth = robots
+        .iter()
+        .find(|r| r.robot_id == "e3")
+        .and_then(|r| r.truth.clone())
+        .unwrap();
     truth.v.abs() + truth.omega.abs()
 }
 
@@ -118,19 +158,42 @@ fn kind(e: &pb::NavigateResponse) -> &'static str {
 #[tokio::test]
 async fn navigate_events_come_in_order_and_cancel_stops_the_robot() {
     let (lab, _) = e3_lab().await;
-    let mut planner = pb::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
+    let mut planner =
+        pb::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
     // A whole mission: planned, ready, following..., arrived.
-    let events: Vec<pb::NavigateResponse> = planner.navigate(navigate((-1.0, 0.0))).await.unwrap().into_inner().map(|e| e.unwrap()).collect().await;
+    let events: Vec<pb::NavigateResponse> = planner
+        .navigate(navigate((-1.0, 0.0)))
+        .await
+        .unwrap()
+        .into_inner()
+        .map(|e| e.unwrap())
+        .collect()
+        .await;
     let kinds: Vec<&str> = events.iter().map(kind).collect();
     assert_eq!(kinds[0], "planned");
     assert_eq!(kinds[1], "ready");
-    assert_eq!(*kinds.last().unwrap(), "arrived", "{:?}", &kinds[kinds.len().saturating_sub(3)..]);
+    assert_eq!(
+        *kinds.last().unwrap(),
+        "arrived",
+        "{:?}",
+        &kinds[kinds.len().saturating_sub(3)..]
+    );
     assert!(kinds[2..kinds.len() - 1].iter().all(|k| *k == "following"));
-    let elapsed: Vec<f64> = events.iter().map(|e| e.event.as_ref().unwrap().elapsed).collect();
-    assert!(elapsed.windows(2).all(|w| w[0] <= w[1]), "elapsed times increase");
+    let elapsed: Vec<f64> = events
+        .iter()
+        .map(|e| e.event.as_ref().unwrap().elapsed)
+        .collect();
+    assert!(
+        elapsed.windows(2).all(|w| w[0] <= w[1]),
+        "elapsed times increase"
+    );
 
     // Cancel mid-mission: the pilot's Follow is dropped and the robot is stopped.
-    let mut stream = planner.navigate(navigate((1.2, 0.0))).await.unwrap().into_inner();
+    let mut stream = planner
+        .navigate(navigate((1.2, 0.0)))
+        .await
+        .unwrap()
+        .into_inner();
     let mut following = 0;
     while let Some(e) = stream.next().await {
         if kind(&e.unwrap()) == "following" {
@@ -148,7 +211,10 @@ async fn navigate_events_come_in_order_and_cancel_stops_the_robot() {
         if speed < 1e-3 {
             break;
         }
-        assert!(tokio::time::Instant::now() < deadline, "robot still moving after the cancel: |v| + |ω| = {speed}");
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "robot still moving after the cancel: |v| + |ω| = {speed}"
+        );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     lab.stop().await;
@@ -157,12 +223,39 @@ async fn navigate_events_come_in_order_and_cancel_stops_the_robot() {
 #[tokio::test]
 async fn a_deviation_abort_replans_from_where_the_robot_is() {
     let (lab, _) = e3_lab().await;
-    let mut planner = pb::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
+    let mut planner =
+        pb::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
     // A deviation bound below the motion-capture noise: every follow aborts for deviation.
-    let request = pb::NavigateRequest { max_position_error: 0.0005, max_replans: Some(1), ..navigate((-1.0, 0.0)) };
-    let events: Vec<pb::NavigateResponse> = planner.navigate(request).await.unwrap().into_inner().map(|e| e.unwrap()).collect().await;
-    let kinds: Vec<&str> = events.iter().map(kind).filter(|k| *k != "following").collect();
-    assert_eq!(kinds, ["planned", "ready", "replanning", "planned", "ready", "failed"], "{kinds:?}");
+    let request = pb::NavigateRequest {
+        max_position_error: 0.0005,
+        max_replans: Some(1),
+        ..navigate((-1.0, 0.0))
+    };
+    let events: Vec<pb::NavigateResponse> = planner
+        .navigate(request)
+        .await
+        .unwrap()
+        .into_inner()
+        .map(|e| e.unwrap())
+        .collect()
+        .await;
+    let kinds: Vec<&str> = events
+        .iter()
+        .map(kind)
+        .filter(|k| *k != "following")
+        .collect();
+    assert_eq!(
+        kinds,
+        [
+            "planned",
+            "ready",
+            "replanning",
+            "planned",
+            "ready",
+            "failed"
+        ],
+        "{kinds:?}"
+    );
     use pb::mission_event::Event;
     let attempts: Vec<u32> = events
         .iter()
@@ -172,11 +265,17 @@ async fn a_deviation_abort_replans_from_where_the_robot_is() {
         })
         .collect();
     assert_eq!(attempts, [0, 1]);
-    let Some(Event::Replanning(r)) = events.iter().find(|e| kind(e) == "replanning").and_then(|e| e.event.clone()?.event) else {
+    let Some(Event::Replanning(r)) = events
+        .iter()
+        .find(|e| kind(e) == "replanning")
+        .and_then(|e| e.event.clone()?.event)
+    else {
         panic!("no replanning event")
     };
     assert!(r.reason.starts_with("tracking error"), "{}", r.reason);
-    let Some(Event::Failed(f)) = events.last().and_then(|e| e.event.clone()?.event) else { panic!("no failure") };
+    let Some(Event::Failed(f)) = events.last().and_then(|e| e.event.clone()?.event) else {
+        panic!("no failure")
+    };
     assert!(f.reason.contains("tracking error"), "{}", f.reason);
     lab.stop().await;
 }

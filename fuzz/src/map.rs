@@ -35,6 +35,8 @@ pub struct PlanSpec {
     pub omit_inflated_obstacles: bool,
     /// Also store the map (`PutMap`) and plan on it by id.
     pub stored: bool,
+    /// The grown obstacles' version the caller claims to hold.
+    pub known_map_version: u64,
 }
 
 impl PlanSpec {
@@ -54,6 +56,7 @@ impl PlanSpec {
             },
             include_graph: self.include_graph,
             omit_inflated_obstacles: self.omit_inflated_obstacles,
+            known_map_version: self.known_map_version,
         }
     }
 }

@@ -26,8 +26,34 @@ pub struct Level {
     pub duration: Duration,
     /// At most this many requests per client (a bound besides the time).
     pub max_requests_per_client: usize,
-    /// Ask for the path only (`omit_inflated_obstacles`).
-    pub path_only: bool,
+    /// What each reply carries.
+    pub reply: Reply,
+}
+
+/// What a load level's replies carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Reply {
+    /// The path and every grown obstacle, in every reply.
+    Full,
+    /// The grown obstacles once per client, then the path only while the map's version is
+    /// the one the client holds (`known_map_version`), as a client that caches them does.
+    Cached,
+    /// The path only (`omit_inflated_obstacles`).
+    PathOnly,
+}
+
+impl Reply {
+    /// The words of the report.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Reply::Full => "full (path and grown obstacles in every reply)",
+            Reply::Cached => {
+                "cached (grown obstacles in each client's first reply, then known_map_version)"
+            }
+            Reply::PathOnly => "path only (omit_inflated_obstacles)",
+        }
+    }
 }
 
 /// The outcome of one level.
@@ -43,7 +69,8 @@ pub struct LevelResult {
     pub errors: BTreeMap<String, usize>,
     /// One message per error code, for the report.
     pub examples: BTreeMap<String, String>,
-    /// A plan that came back OK but not FOUND, or with another length: a wrong answer.
+    /// A plan that came back OK but not FOUND, with another length, or without the grown
+    /// obstacles it should carry (or with those it should leave out): a wrong answer.
     pub wrong: usize,
     /// The machine's own jitter over the level: the p99 lateness (s) of a bare thread
     /// sleeping 10 ms at a time, the control group of the latency numbers.
@@ -71,10 +98,36 @@ impl LevelResult {
 }
 
 /// The stored-map request of `map`.
-fn request(map: &BenchMap, path_only: bool) -> pb::PlanRequest {
+fn request(map: &BenchMap, reply: Reply) -> pb::PlanRequest {
     pb::PlanRequest {
-        omit_inflated_obstacles: path_only,
+        omit_inflated_obstacles: reply == Reply::PathOnly,
         ..crate::rumbo::request(map, pb::plan_request::MapSource::MapId(map.name.clone()))
+    }
+}
+
+/// A client's copy of the grown obstacles, as a caching client keeps it.
+#[derive(Default)]
+struct ObstacleCache {
+    /// The map version they belong to (0: none held).
+    version: u64,
+    obstacles: Vec<pb::InflatedObstacle>,
+}
+
+impl ObstacleCache {
+    /// Takes in a reply to a request that sent `self.version`; false if the reply breaks the
+    /// contract (obstacles left out of a reply that does not match the version held, or
+    /// sent again while it does).
+    fn take(&mut self, reply: &mut pb::PlanResponse) -> bool {
+        let held = self.version != 0 && reply.map_version == self.version;
+        if held {
+            return reply.inflated_obstacles.is_empty();
+        }
+        if reply.inflated_obstacles.is_empty() {
+            return false;
+        }
+        self.version = reply.map_version;
+        self.obstacles = std::mem::take(&mut reply.inflated_obstacles);
+        true
     }
 }
 
@@ -97,7 +150,7 @@ pub async fn prepare(client: &mut PlannerServiceClient<Channel>, map: &BenchMap)
         .await
         .with_context(|| format!("{}: PutMap", map.name))?;
     let reply = client
-        .plan(request(map, true))
+        .plan(request(map, Reply::PathOnly))
         .await
         .with_context(|| format!("{}: Plan", map.name))?
         .into_inner();
@@ -192,23 +245,32 @@ async fn run_level(
     let deadline = tokio::time::Instant::now() + level.duration;
     let mut tasks = Vec::with_capacity(level.clients);
     for mut client in clients {
-        let req = request(map, level.path_only);
+        let mut req = request(map, level.reply);
         tasks.push(tokio::spawn(async move {
             let mut tally = ClientTally::default();
+            let mut cache = ObstacleCache::default();
             for _ in 0..level.max_requests_per_client {
                 if tokio::time::Instant::now() >= deadline {
                     break;
+                }
+                if level.reply == Reply::Cached {
+                    req.known_map_version = cache.version;
                 }
                 let t0 = Instant::now();
                 match client.plan(req.clone()).await {
                     Ok(reply) => {
                         let seconds = t0.elapsed().as_secs_f64();
-                        let reply = reply.into_inner();
+                        let mut reply = reply.into_inner();
                         let found = reply.outcome == pb::PlanOutcome::Found as i32;
+                        let carried = match level.reply {
+                            Reply::Full => !reply.inflated_obstacles.is_empty(),
+                            Reply::Cached => cache.take(&mut reply),
+                            Reply::PathOnly => reply.inflated_obstacles.is_empty(),
+                        };
                         let same = reply
                             .path
                             .is_some_and(|p| (p.length - length).abs() <= 1e-9 * length.max(1.0));
-                        if found && same {
+                        if found && same && carried {
                             tally.latencies.push(seconds);
                         } else {
                             tally.wrong += 1;

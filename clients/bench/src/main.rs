@@ -64,9 +64,9 @@ struct LoadArgs {
     /// At most this many requests per client and level.
     #[arg(long, default_value_t = 1_000_000)]
     max_requests: usize,
-    /// Ask for the path only (`omit_inflated_obstacles`); by default the full reply.
-    #[arg(long)]
-    path_only: bool,
+    /// What each reply carries.
+    #[arg(long, value_enum, default_value = "full")]
+    reply: load::Reply,
     /// Address of a running planner; by default one is started from --planner-bin.
     #[arg(long, value_name = "ADDR")]
     planner: Option<String>,
@@ -332,7 +332,7 @@ async fn load(args: LoadArgs) -> Result<()> {
             clients,
             duration: Duration::from_secs_f64(args.seconds),
             max_requests_per_client: args.max_requests,
-            path_only: args.path_only,
+            reply: args.reply,
         };
         let r = load::run(&address, &map, length, level).await?;
         eprintln!(
@@ -352,11 +352,7 @@ async fn load(args: LoadArgs) -> Result<()> {
         "{} cores; load average at start {loadavg_start}, at end {}; reply: {}.",
         std::thread::available_parallelism().map_or(1, |n| n.get()),
         loadavg(),
-        if args.path_only {
-            "path only"
-        } else {
-            "full (path and grown obstacles)"
-        }
+        args.reply.describe()
     );
     if let Some(path) = &args.json {
         std::fs::write(path, serde_json::to_string_pretty(&results)?)

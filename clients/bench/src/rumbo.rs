@@ -262,6 +262,7 @@ pub fn request(map: &BenchMap, source: pb::plan_request::MapSource) -> pb::PlanR
         algorithm: pb::Algorithm::AStar as i32,
         include_graph: false,
         omit_inflated_obstacles: false,
+        known_map_version: 0,
     }
 }
 

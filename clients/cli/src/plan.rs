@@ -158,6 +158,7 @@ pub async fn run(args: PlanArgs) -> anyhow::Result<ExitCode> {
         algorithm: args.algorithm.to_proto() as i32,
         include_graph: args.svg.is_some(),
         omit_inflated_obstacles: false,
+        known_map_version: 0,
     };
     let response = client
         .plan(request)

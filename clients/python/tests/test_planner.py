@@ -55,6 +55,27 @@ def test_plan_by_id_dijkstra_with_graph(planner: rumbo.Planner, thesis: rumbo.Be
         planner.delete_map(m.id)
 
 
+def test_known_map_version_leaves_out_the_grown_obstacles_held(
+    planner: rumbo.Planner, thesis: rumbo.BenchMap
+) -> None:
+    m = rumbo.Map(unique("thesis"), thesis.map.bounds, thesis.map.obstacles)
+    v1 = planner.put_map(m).version
+    try:
+        first = planner.plan(m.id, thesis.start, thesis.goal, 0.1)
+        assert first.map_version == v1 and len(first.inflated_obstacles) == 2
+        held = planner.plan(m.id, thesis.start, thesis.goal, 0.1, known_map_version=v1)
+        assert held.map_version == v1 and held.inflated_obstacles == {}
+        assert held.path == first.path
+        v2 = planner.put_map(m).version
+        changed = planner.plan(m.id, thesis.start, thesis.goal, 0.1, known_map_version=v1)
+        assert changed.map_version == v2 != v1
+        assert changed.inflated_obstacles == first.inflated_obstacles
+        omitted = planner.plan(m.id, thesis.start, thesis.goal, 0.1, omit_inflated_obstacles=True)
+        assert omitted.inflated_obstacles == {} and omitted.path == first.path
+    finally:
+        planner.delete_map(m.id)
+
+
 def test_plan_with_footprint_is_longer(planner: rumbo.Planner, thesis: rumbo.BenchMap) -> None:
     point = planner.plan(thesis.map, thesis.start, thesis.goal)
     disc = planner.plan(thesis.map, thesis.start, thesis.goal, footprint=rumbo.Footprint(radius=0.05))

@@ -34,8 +34,8 @@ pub mod search;
 pub mod visibility;
 
 pub use config_space::{
-    ConfigSpace, ConfigSpaceStats, Endpoint, FreeSpace, GeometryError, GrownObstacle, PlanOutcome, QueryError,
-    WorkspaceMap,
+    ConfigSpace, ConfigSpaceStats, Endpoint, FreeSpace, GeometryError, GrownObstacle, PlanOutcome,
+    QueryError, WorkspaceMap,
 };
 pub use minkowski::{Footprint, FootprintError, FootprintShape};
 pub use polygon::{Polygon, PolygonError};

@@ -558,6 +558,7 @@ pub async fn run_mission(
             algorithm: algorithm as i32,
             include_graph: true,
             omit_inflated_obstacles: false,
+            known_map_version: 0,
         })
         .await
         .map_err(rpc("planner Plan"))?

@@ -412,16 +412,36 @@ fn e2_thesis_potential_lags_as_predicted() {
 /// arrive, with rumbo's potential defaults.
 #[test]
 fn potential_defaults_arrive_when_the_path_starts_behind_the_robot() {
-    let path = [Point2::new(1.2, 0.0), Point2::new(1.05, -0.45), Point2::new(0.9, -0.8)];
-    let timing = Timing::Duration { duration: 4.0, spacing: Spacing::ChordLength };
-    let curve = fit_timed(&path, &timing, &EndCondition::at_rest(), Duplicates::Reject).unwrap().curve;
+    let path = [
+        Point2::new(1.2, 0.0),
+        Point2::new(1.05, -0.45),
+        Point2::new(0.9, -0.8),
+    ];
+    let timing = Timing::Duration {
+        duration: 4.0,
+        spacing: Spacing::ChordLength,
+    };
+    let curve = fit_timed(&path, &timing, &EndCondition::at_rest(), Duplicates::Reject)
+        .unwrap()
+        .curve;
     for theta in [std::f64::consts::PI, 0.5 * std::f64::consts::PI] {
-        let mut cfg = LoopConfig::new(potential(PotentialParams::rumbo()), Pose2::new(1.2, 0.0, theta), 12.0);
+        let mut cfg = LoopConfig::new(
+            potential(PotentialParams::rumbo()),
+            Pose2::new(1.2, 0.0, theta),
+            12.0,
+        );
         cfg.steady_after = 0.0;
         let run = simulate(&curve, &cfg).unwrap();
         let last = run.records.last().unwrap();
         let miss = (last.pose.x - 0.9).hypot(last.pose.y + 0.8);
-        println!("start heading {theta:.2}: ends {miss:.3} m from the goal, v {:.3}", last.twist.v);
-        assert!(miss < 0.05 && last.twist.v.abs() < 0.05, "heading {theta}: {miss} m off, v = {}", last.twist.v);
+        println!(
+            "start heading {theta:.2}: ends {miss:.3} m from the goal, v {:.3}",
+            last.twist.v
+        );
+        assert!(
+            miss < 0.05 && last.twist.v.abs() < 0.05,
+            "heading {theta}: {miss} m off, v = {}",
+            last.twist.v
+        );
     }
 }

@@ -29,6 +29,17 @@ pub struct Output {
     pub graph: bool,
     /// The grown obstacles.
     pub inflated_obstacles: bool,
+    /// The stored map's version whose grown obstacles the caller already holds (0: none):
+    /// while the map is at it, they are left out.
+    pub known_map_version: u64,
+}
+
+impl Output {
+    /// Whether a response on a map at `map_version` carries the grown obstacles.
+    pub fn carries_inflated_obstacles(&self, map_version: u64) -> bool {
+        self.inflated_obstacles
+            && (self.known_map_version == 0 || self.known_map_version != map_version)
+    }
 }
 
 /// A plan request as a query and what its response carries.
@@ -41,6 +52,7 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, Output), PlannerE
         algorithm: alg,
         include_graph,
         omit_inflated_obstacles,
+        known_map_version,
     } = req;
     let map = match map_source {
         None => {
@@ -64,6 +76,7 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, Output), PlannerE
         Output {
             graph: *include_graph,
             inflated_obstacles: !*omit_inflated_obstacles,
+            known_map_version: *known_map_version,
         },
     ))
 }
@@ -174,7 +187,7 @@ pub fn plan_response(report: &PlanReport, query: &PlanQuery, output: Output) -> 
         inflated_obstacles: space
             .grown_obstacles()
             .iter()
-            .filter(|_| output.inflated_obstacles)
+            .filter(|_| output.carries_inflated_obstacles(report.map_version))
             .map(|g| pb::InflatedObstacle {
                 obstacle_id: g.id.clone(),
                 parts: g.parts.iter().map(polygon).collect(),

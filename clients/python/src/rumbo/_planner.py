@@ -213,6 +213,8 @@ class Planner(Client):
         algorithm: str = "a_star",
         include_graph: bool = False,
         *,
+        omit_inflated_obstacles: bool = False,
+        known_map_version: int = 0,
         timeout: Optional[float] = None,
     ) -> PlanResult:
         """Plans the shortest collision-free path from ``start`` to ``goal`` (m).
@@ -223,6 +225,11 @@ class Planner(Client):
                 or a message); None is a point robot.
             algorithm: ``"a_star"`` or ``"dijkstra"``.
             include_graph: also return the visibility graph.
+            omit_inflated_obstacles: leave the grown obstacles out of the answer.
+            known_map_version: the ``map_version`` of an earlier answer on this stored map
+                and footprint whose ``inflated_obstacles`` the caller keeps: while the map
+                is still at that version they are left out (the answer's ``map_version``
+                equals it); after a change they come again with the new version.
 
         Raises:
             InvalidArgument: bad map, footprint, start or goal (the message names it).
@@ -233,6 +240,8 @@ class Planner(Client):
             goal=vec2(goal),
             algorithm=enum_value(planner_pb2.Algorithm, algorithm, "ALGORITHM_", "algorithm"),
             include_graph=include_graph,
+            omit_inflated_obstacles=omit_inflated_obstacles,
+            known_map_version=known_map_version,
         )
         _set_map_source(req, map)
         if footprint is not None:
