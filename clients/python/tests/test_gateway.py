@@ -1,7 +1,6 @@
-"""RobotGatewayService's read side (ListRobots, StreamState) through the real
-rumbo-gateway binary, with a robot in a real rumbo-simulator and bearer-token auth.
-
-Leases, Control and Stop are not wrapped yet (see the README).
+"""RobotGatewayService through the real rumbo-gateway binary, with robots in a real
+rumbo-simulator and bearer-token auth: ListRobots and StreamState (amigo-1, left at its
+spawn pose), leases, Control and Stop (amigo-2, driven).
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ from conftest import bin_dir
 from rumbo.server import Server, start_server
 
 TOKEN = "observer-token-1"
+PILOT_TOKEN = "pilot-token-1"
 
 
 @pytest.fixture(scope="module")
@@ -30,6 +30,22 @@ def gateway_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]
 name = "tests"
 role = "observer"
 token = "{TOKEN}"
+
+[[gateway.tokens]]
+name = "pilots"
+role = "pilot"
+token = "{PILOT_TOKEN}"
+
+[[gateway.robots]]
+id = "amigo-2"
+backend = "simulator"
+[gateway.robots.simulator]
+address = "{sim.address}"
+[gateway.robots.simulator.spawn]
+clock = "realtime"
+x = -1.0
+y = 1.0
+theta = 0.0
 
 [[gateway.robots]]
 id = "amigo-1"
@@ -52,7 +68,7 @@ def gateway(gateway_server: Server) -> Iterator[rumbo.Gateway]:
         # The robot's clock and capabilities are known once its link to the simulator is
         # up, which may take a moment after the gateway starts listening.
         deadline = time.monotonic() + 10.0
-        while client.list_robots()[0].link != "CONNECTED":
+        while any(r.link != "CONNECTED" for r in client.list_robots()):
             assert time.monotonic() < deadline, "the robot's link never came up"
             time.sleep(0.02)
         yield client
@@ -60,7 +76,7 @@ def gateway(gateway_server: Server) -> Iterator[rumbo.Gateway]:
 
 def test_list_robots(gateway: rumbo.Gateway) -> None:
     robots = gateway.list_robots()
-    assert [r.robot_id for r in robots] == ["amigo-1"]
+    assert [r.robot_id for r in robots] == ["amigo-1", "amigo-2"]
     amigo = robots[0]
     assert amigo.backend == "SIMULATOR"
     assert amigo.clock == "REALTIME"
@@ -95,3 +111,79 @@ def test_calls_without_a_valid_token_are_unauthenticated(gateway_server: Server)
             with pytest.raises(rumbo.Unauthenticated) as err:
                 anonymous.list_robots()
             assert err.value.code == grpc.StatusCode.UNAUTHENTICATED
+
+
+@pytest.fixture()
+def pilot(gateway: rumbo.Gateway, gateway_server: Server) -> Iterator[rumbo.Gateway]:
+    with rumbo.Gateway(gateway_server.address, token=PILOT_TOKEN, timeout=10.0) as client:
+        yield client
+
+
+def _latest(gateway: rumbo.Gateway, robot_id: str) -> rumbo.StateUpdate:
+    """The robot's current state and health (the first message of StreamState)."""
+    for update in gateway.stream_state(robot_id, timeout=10.0):
+        if update.state is not None:
+            return update
+    raise AssertionError("no state")
+
+
+def test_control_drives_the_robot_and_its_end_stops_it(pilot: rumbo.Gateway) -> None:
+    lease = pilot.acquire_lease("amigo-2", "pytest", ttl=5.0)
+    assert lease.robot_id == "amigo-2" and lease.holder == "pytest" and lease.token
+    try:
+        assert pilot.list_robots()[1].lease_holder == "pytest"
+        start = _latest(pilot, "amigo-2").state
+        assert start is not None
+        with pilot.control(lease) as session:
+            # 0.2 m/s straight ahead (heading 0: +x) for about a second, in 0.1 s steps.
+            deadline = time.monotonic() + 1.0
+            answers = 0
+            while time.monotonic() < deadline:
+                update = session.twist(0.2, 0.0, 0.3)
+                assert update.state is not None and update.health.link == "CONNECTED"
+                answers += 1
+                time.sleep(0.1)
+            assert answers >= 5
+            moving = _latest(pilot, "amigo-2")
+            assert moving.state is not None and moving.state.v > 0.05, moving
+            assert not moving.health.watchdog_stopped
+        # The stream's end stopped the robot; the lease is still held.
+        stopped = _latest(pilot, "amigo-2")
+        assert stopped.health.watchdog_stopped, stopped.health
+        assert stopped.health.lease_holder == "pytest"
+        assert stopped.state is not None and stopped.state.pose.x > start.pose.x + 0.05
+        assert abs(stopped.state.pose.y - start.pose.y) < 0.02
+    finally:
+        pilot.release_lease(lease)
+    assert pilot.list_robots()[1].lease_holder == ""
+
+
+def test_control_refusals_name_the_field_and_the_holder(pilot: rumbo.Gateway) -> None:
+    lease = pilot.acquire_lease("amigo-2", "pytest", ttl=5.0)
+    try:
+        with pytest.raises(rumbo.FailedPrecondition) as held:
+            pilot.acquire_lease("amigo-2", "someone-else")
+        assert "pytest" in held.value.message
+        with pilot.control(lease) as session:
+            with pytest.raises(rumbo.InvalidArgument) as bad:
+                session.twist(0.1, 0.0, -1.0)
+            assert "command.hold" in bad.value.message
+        forged = rumbo.Lease(lease.robot_id, lease.holder, "not-the-token", lease.ttl)
+        with pilot.control(forged) as session:
+            with pytest.raises(rumbo.FailedPrecondition) as wrong:
+                session.twist(0.1, 0.0, 0.2)
+            assert "pytest" in wrong.value.message
+        with pytest.raises(ValueError):
+            rumbo.Command("teleport", (1.0, 2.0), 0.1).to_proto()
+    finally:
+        pilot.release_lease(lease)
+    with pytest.raises(rumbo.FailedPrecondition):
+        pilot.release_lease(lease)  # no longer current
+
+
+def test_stop_needs_a_pilot_and_no_lease(pilot: rumbo.Gateway, gateway: rumbo.Gateway) -> None:
+    pilot.stop("amigo-2")
+    with pytest.raises(rumbo.PermissionDenied):
+        gateway.stop("amigo-2")  # an observer may not
+    with pytest.raises(rumbo.NotFound):
+        pilot.stop("no-such-robot")

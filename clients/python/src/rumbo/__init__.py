@@ -6,7 +6,9 @@ and is a context manager):
 - :class:`Planner` -- maps, :meth:`Planner.plan`, :meth:`Planner.navigate`
 - :class:`Trajectory` -- :meth:`Trajectory.generate`, :meth:`Trajectory.reference`
 - :class:`Controller` -- :meth:`Controller.step`, :meth:`Controller.follow`
-- :class:`Gateway` -- :meth:`Gateway.list_robots`, :meth:`Gateway.stream_state`
+- :class:`Gateway` -- :meth:`Gateway.list_robots`, :meth:`Gateway.stream_state`,
+  leases (:meth:`Gateway.acquire_lease`), :meth:`Gateway.control` (a
+  :class:`ControlSession`), :meth:`Gateway.stop`
 
 Failed calls raise a :class:`RumboError` subclass named after the gRPC status code
 (:class:`InvalidArgument`, :class:`NotFound`, ...). The generated protobuf modules are
@@ -22,7 +24,7 @@ from rumbo._controller import (
     TrackingError,
     controller_spec,
 )
-from rumbo._gateway import Gateway, Health, RobotInfo, StateUpdate
+from rumbo._gateway import ControlSession, Gateway, Health, Lease, RobotInfo, StateUpdate
 from rumbo._planner import Graph, MapInfo, MissionEvent, Planner, PlanResult, PlanStats
 from rumbo._trajectory import Limits, Trajectory
 from rumbo.errors import *  # noqa: F403
@@ -55,7 +57,7 @@ __all__ = [
     "Epicycle", "Circle", "Line",
     "Controller", "StepResult", "FollowFeedback", "FollowResult", "TrackingError",
     "controller_spec",
-    "Gateway", "RobotInfo", "StateUpdate", "Health",
+    "Gateway", "RobotInfo", "StateUpdate", "Health", "Lease", "ControlSession",
     "Map", "Obstacle", "Footprint", "Point", "Pose", "RobotState", "Command",
     "BenchMap", "load_bench_map", "Server", "start_server",
     "RumboError", "from_rpc_error", *_errors.__all__,

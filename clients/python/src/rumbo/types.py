@@ -364,6 +364,15 @@ class Command:
             values = (0.0, 0.0)
         return cls(mode, values, c.hold)
 
+    def to_proto(self) -> robot_pb2.MotionCommand:
+        a, b = self.values
+        if self.mode == "twist":
+            return robot_pb2.MotionCommand(twist=robot_pb2.Twist(v=a, omega=b), hold=self.hold)
+        if self.mode in ("wheel_speeds", "wheel_torques"):
+            pair = robot_pb2.WheelPair(left=a, right=b)
+            return robot_pb2.MotionCommand(hold=self.hold, **{self.mode: pair})
+        raise ValueError(f"Command.mode: {self.mode!r} is not twist, wheel_speeds or wheel_torques")
+
 
 def robot_state_proto(s: Union[RobotState, robot_pb2.RobotState, Pose]) -> robot_pb2.RobotState:
     if isinstance(s, robot_pb2.RobotState):
