@@ -68,6 +68,11 @@ impl SpaceCache {
         }
     }
 
+    /// How many spaces it holds at most.
+    pub fn capacity(&self) -> usize {
+        self.inner.lock().expect("cache lock").cap().get()
+    }
+
     pub fn get(&self, key: &SpaceKey) -> Option<Arc<ConfigSpace>> {
         let found = self.inner.lock().expect("cache lock").get(key).cloned();
         LOOKUPS.inc(if found.is_some() { "hit" } else { "miss" });

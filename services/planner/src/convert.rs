@@ -1,7 +1,7 @@
 //! Conversions between the contract (`rumbo.planner.v1`, `rumbo.common.v1`) and the domain,
 //! with the field-naming checks of the service edge.
 
-use rumbo_geometry::{Algorithm, Polygon};
+use rumbo_geometry::{Algorithm, ConfigSpace, Polygon};
 use rumbo_math::Point2;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::planner::v1 as pb;
@@ -83,6 +83,18 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, Output), PlannerE
 
 fn vec2(p: Point2) -> common::Vec2 {
     common::Vec2 { x: p.x, y: p.y }
+}
+
+/// The grown obstacles of a configuration space, as a response carries them.
+pub fn inflated_obstacles(space: &ConfigSpace) -> Vec<pb::InflatedObstacle> {
+    space
+        .grown_obstacles()
+        .iter()
+        .map(|g| pb::InflatedObstacle {
+            obstacle_id: g.id.clone(),
+            parts: g.parts.iter().map(polygon).collect(),
+        })
+        .collect()
 }
 
 fn polygon(p: &Polygon) -> common::Polygon {
@@ -184,15 +196,11 @@ pub fn plan_response(report: &PlanReport, query: &PlanQuery, output: Output) -> 
         outcome: outcome as i32,
         reason,
         path,
-        inflated_obstacles: space
-            .grown_obstacles()
-            .iter()
-            .filter(|_| output.carries_inflated_obstacles(report.map_version))
-            .map(|g| pb::InflatedObstacle {
-                obstacle_id: g.id.clone(),
-                parts: g.parts.iter().map(polygon).collect(),
-            })
-            .collect(),
+        inflated_obstacles: if output.carries_inflated_obstacles(report.map_version) {
+            inflated_obstacles(space)
+        } else {
+            Vec::new()
+        },
         graph,
         stats: Some(pb::PlanStats {
             nodes: stats.nodes as u32,

@@ -11,6 +11,7 @@ use crate::convert;
 use crate::error::PlannerError;
 use crate::mission::{self, MissionClients};
 use crate::planner::Planner;
+use crate::wire::{self, EncodedObstacles, server};
 
 /// The handler of `rumbo.planner.v1.PlannerService`.
 #[derive(Clone)]
@@ -19,6 +20,8 @@ pub struct Handler {
     clients: MissionClients,
     max_replans: u32,
     compute: ComputeStage,
+    /// The encoded grown obstacles of the cached spaces.
+    obstacles: Arc<EncodedObstacles>,
 }
 
 impl Handler {
@@ -27,6 +30,7 @@ impl Handler {
     /// ([`ComputeStage::per_core`]).
     pub fn new(planner: Planner, clients: MissionClients, max_replans: u32) -> Self {
         Self {
+            obstacles: Arc::new(EncodedObstacles::new(planner.cache_capacity())),
             planner: Arc::new(planner),
             clients,
             max_replans,
@@ -130,7 +134,7 @@ async fn blocking<T: Send + 'static>(
 }
 
 #[tonic::async_trait]
-impl pb::planner_service_server::PlannerService for Handler {
+impl server::planner_service_server::PlannerService for Handler {
     async fn put_map(
         &self,
         req: Request<pb::PutMapRequest>,
@@ -184,13 +188,13 @@ impl pb::planner_service_server::PlannerService for Handler {
     async fn plan(
         &self,
         req: Request<pb::PlanRequest>,
-    ) -> Result<Response<pb::PlanResponse>, Status> {
+    ) -> Result<Response<wire::PlanResponse>, Status> {
         let req = req.into_inner();
-        let planner = self.planner.clone();
+        let (planner, obstacles) = (self.planner.clone(), self.obstacles.clone());
         let response = blocking(&self.compute, move || {
             let (query, output) = convert::plan_query(&req)?;
             let report = planner.plan(&query)?;
-            Ok(convert::plan_response(&report, &query, output))
+            Ok(wire::plan_response(&report, &query, output, &obstacles))
         })
         .await?;
         Ok(Response::new(response))

@@ -10,6 +10,7 @@ pub mod mission;
 pub mod planner;
 pub mod settings;
 pub mod store;
+pub mod wire;
 
 /// Default port (DESIGN.md section 3).
 pub const DEFAULT_PORT: u16 = 50051;

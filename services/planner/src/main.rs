@@ -11,9 +11,9 @@ use rumbo_planner::mission::MissionClients;
 use rumbo_planner::planner::Planner;
 use rumbo_planner::settings::PlannerSettings;
 use rumbo_planner::store::MapStore;
+use rumbo_planner::wire::server::planner_service_server::PlannerServiceServer;
 use rumbo_proto::controller::v1::controller_service_client::ControllerServiceClient;
 use rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceClient;
-use rumbo_proto::planner::v1::planner_service_server::PlannerServiceServer;
 use rumbo_proto::trajectory::v1::trajectory_service_client::TrajectoryServiceClient;
 
 rumbo_kit::global_allocator!();

@@ -165,6 +165,11 @@ impl Planner {
         }
     }
 
+    /// How many configuration spaces it keeps at most.
+    pub fn cache_capacity(&self) -> usize {
+        self.cache.capacity()
+    }
+
     /// Plans the shortest collision-free path (a NO_PATH outcome is an answer, not an
     /// error).
     pub fn plan(&self, query: &PlanQuery) -> Result<PlanReport, PlannerError> {

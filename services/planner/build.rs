@@ -1,0 +1,27 @@
+//! Generates the planner's own copy of the `rumbo.planner.v1.PlannerService` server, in
+//! which `Plan` answers with [`wire::PlanResponse`](src/wire.rs) (the same message on the
+//! wire, with its grown obstacles pre-encoded) instead of the contract crate's
+//! `PlanResponse`. Every other type is the contract crate's (`rumbo_proto`).
+
+use std::path::PathBuf;
+
+const FILE: &str = "rumbo/planner/v1/planner.proto";
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR")?).join("../../proto");
+    println!("cargo:rerun-if-changed={}", root.join(FILE).display());
+    let mut fds = protox::compile([FILE], [&root])?;
+    // Only the service: the messages of every package come from rumbo_proto.
+    fds.file.retain(|f| f.name() == FILE);
+    tonic_prost_build::configure()
+        .build_client(false)
+        .build_server(true)
+        .build_transport(false)
+        .extern_path(".rumbo", "::rumbo_proto")
+        .extern_path(
+            ".rumbo.planner.v1.PlanResponse",
+            "crate::wire::PlanResponse",
+        )
+        .compile_fds(fds)?;
+    Ok(())
+}
