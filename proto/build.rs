@@ -30,6 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // The simulator has an RPC named `Connect`, which would clash with the generated
         // `connect` constructor; clients are built from a channel (`rumbo_kit::client`).
         .build_transport(false)
+        .codec_path("crate::codec::Codec")
         .compile_fds(fds)?;
     Ok(())
 }

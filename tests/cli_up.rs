@@ -37,6 +37,15 @@ async fn status(base: u16) -> (bool, String) {
     )
 }
 
+/// Rows of `rumbo status` whose state column says SERVING (a down service's message may
+/// quote the word: `did not report "..." SERVING within 1s`).
+fn serving(table: &str) -> usize {
+    table
+        .lines()
+        .filter(|row| row.split_whitespace().nth(2) == Some("SERVING"))
+        .count()
+}
+
 #[tokio::test]
 async fn up_starts_all_five_and_stops_them_on_sigterm() {
     let base = free_base_port();
@@ -84,7 +93,7 @@ async fn up_starts_all_five_and_stops_them_on_sigterm() {
 
     let (all_up, table) = status(base).await;
     assert!(all_up, "rumbo status says not all up:\n{table}");
-    assert_eq!(table.matches("SERVING").count(), 5, "{table}");
+    assert_eq!(serving(&table), 5, "{table}");
 
     // The lab has the simulated robot amigo-1, and it goes where it is told (real time).
     let robots = Command::new(binary("rumbo"))
@@ -140,5 +149,5 @@ async fn up_starts_all_five_and_stops_them_on_sigterm() {
         !still_up,
         "services still up after rumbo up stopped:\n{table}"
     );
-    assert_eq!(table.matches("SERVING").count(), 0, "{table}");
+    assert_eq!(serving(&table), 0, "{table}");
 }

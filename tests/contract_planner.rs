@@ -651,6 +651,91 @@ async fn a_client_holding_the_grown_obstacles_gets_them_once_per_map_version() {
     assert_eq!(inline.inflated_obstacles.len(), 50);
 }
 
+/// Raw bytes in, raw bytes out: a client that sends whatever it is given.
+#[derive(Default)]
+struct RawCodec;
+
+impl tonic::codec::Codec for RawCodec {
+    type Encode = Vec<u8>;
+    type Decode = Vec<u8>;
+    type Encoder = RawCodec;
+    type Decoder = RawCodec;
+    fn encoder(&mut self) -> RawCodec {
+        RawCodec
+    }
+    fn decoder(&mut self) -> RawCodec {
+        RawCodec
+    }
+}
+
+impl tonic::codec::Encoder for RawCodec {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+    fn encode(
+        &mut self,
+        item: Vec<u8>,
+        dst: &mut tonic::codec::EncodeBuf<'_>,
+    ) -> Result<(), tonic::Status> {
+        use prost::bytes::BufMut;
+        dst.put_slice(&item);
+        Ok(())
+    }
+}
+
+impl tonic::codec::Decoder for RawCodec {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+    fn decode(
+        &mut self,
+        src: &mut tonic::codec::DecodeBuf<'_>,
+    ) -> Result<Option<Vec<u8>>, tonic::Status> {
+        use prost::bytes::Buf;
+        Ok(Some(src.copy_to_bytes(src.remaining()).to_vec()))
+    }
+}
+
+/// Bytes that are not a PlanRequest are INTERNAL (as gRPC's status codes say of a parse
+/// error), and the planner goes on answering; the same request well-formed is answered
+/// exactly as the generated client's.
+#[tokio::test]
+async fn a_request_that_is_not_protobuf_is_internal_and_the_server_goes_on() {
+    use prost::Message;
+    let server = Server::start(BIN).await;
+    let mut grpc = tonic::client::Grpc::new(server.channel());
+    let path = http::uri::PathAndQuery::from_static("/rumbo.planner.v1.PlannerService/Plan");
+    let thesis = bench_map("thesis");
+    let good = pb::PlanRequest {
+        map_source: Some(pb::plan_request::MapSource::Map(thesis.map.clone())),
+        ..plan_on("", thesis.start, thesis.goal)
+    };
+    let mut truncated = good.encode_to_vec();
+    truncated.truncate(truncated.len() - 3);
+    for bad in [vec![0x0f], vec![0x1a, 0x50, 0x01], truncated] {
+        grpc.ready().await.unwrap();
+        let status = grpc
+            .unary(tonic::Request::new(bad.clone()), path.clone(), RawCodec)
+            .await
+            .expect_err("garbage planned");
+        assert_eq!(status.code(), Code::Internal, "{bad:?}: {status:?}");
+    }
+    grpc.ready().await.unwrap();
+    let raw = grpc
+        .unary(tonic::Request::new(good.encode_to_vec()), path, RawCodec)
+        .await
+        .unwrap()
+        .into_inner();
+    let reply = pb::PlanResponse::decode(raw.as_slice()).unwrap();
+    let typed = client(server.channel())
+        .plan(good)
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(reply.outcome(), pb::PlanOutcome::Found);
+    assert_eq!(reply.path, typed.path);
+    assert_eq!(reply.inflated_obstacles, typed.inflated_obstacles);
+    assert!((reply.path.unwrap().length - THESIS_LENGTH).abs() < 1e-9);
+}
+
 #[tokio::test]
 async fn maps_survive_a_restart() {
     let dir = tempfile::tempdir().unwrap();

@@ -6,6 +6,8 @@
 
 #![allow(clippy::large_enum_variant, clippy::doc_lazy_continuation)]
 
+pub mod codec;
+
 /// Shared messages (`rumbo.common.v1`).
 pub mod common {
     pub mod v1 {

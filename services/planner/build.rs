@@ -17,6 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .build_client(false)
         .build_server(true)
         .build_transport(false)
+        .codec_path("::rumbo_proto::codec::Codec")
         .extern_path(".rumbo", "::rumbo_proto")
         .extern_path(
             ".rumbo.planner.v1.PlanResponse",
