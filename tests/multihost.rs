@@ -1007,21 +1007,18 @@ async fn planner_kill(h: &Hosts<'_>, lab: &mut Lab, table: &mut Table) {
     .await
     .expect("the Navigate client hears of the kill")
     .unwrap_or_else(|e| panic!("{e}"));
+    let error = rumbo_kit::client::connection_lost(error);
     let heard = killed.elapsed().as_secs_f64();
     println!(
         "planner killed: the Navigate client got {:?}: {}",
         error.code(),
         error.message()
     );
-    // A server that dies mid-stream: tonic's client reports the broken connection as
-    // UNKNOWN "h2 protocol error: error reading a body from connection" (the transport's
-    // words; gRPC's own clients say UNAVAILABLE). Either way, an error naming the
-    // connection, not a silent end or a hang.
+    // A server that dies mid-stream: UNAVAILABLE naming the connection (tonic's client
+    // says UNKNOWN "h2 protocol error: error reading a body from connection", which
+    // `connection_lost` reads as gRPC's own clients do), not a silent end or a hang.
     assert!(
-        matches!(
-            error.code(),
-            tonic::Code::Unavailable | tonic::Code::Unknown
-        ) && error.message().contains("connection"),
+        error.code() == tonic::Code::Unavailable && error.message().contains("connection"),
         "{error}"
     );
     let rest = truth_when(&mut truth, killed, WAIT, at_rest)

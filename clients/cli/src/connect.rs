@@ -33,5 +33,6 @@ pub async fn channel(
 
 /// A gRPC status as one line: `<service>: <CODE>: <message>`.
 pub fn status(service: &str, status: tonic::Status) -> anyhow::Error {
+    let status = rumbo_kit::client::connection_lost(status);
     anyhow::anyhow!("{service} said {:?}: {}", status.code(), status.message())
 }

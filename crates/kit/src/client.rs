@@ -397,3 +397,41 @@ mod tests {
         assert!(matches!(err, ConnectError::BadAddress { .. }), "{err}");
     }
 }
+
+/// A status as gRPC's status codes define it for a call whose connection broke.
+///
+/// When the server's connection drops in the middle of a call (the server died, the link
+/// was cut), tonic's client reports UNKNOWN "h2 protocol error: error reading a body from
+/// connection"; gRPC's specification, and its C++, Java and Python clients, say UNAVAILABLE
+/// (retryable). This returns UNAVAILABLE "connection lost: ..." for such a status and any
+/// other status unchanged.
+pub fn connection_lost(status: tonic::Status) -> tonic::Status {
+    if status.code() == tonic::Code::Unknown && status.message().starts_with("h2 protocol error") {
+        return tonic::Status::unavailable(format!("connection lost: {}", status.message()));
+    }
+    status
+}
+
+#[cfg(test)]
+mod connection_lost_tests {
+    use super::connection_lost;
+    use tonic::{Code, Status};
+
+    #[test]
+    fn a_broken_connection_is_unavailable_and_other_statuses_are_kept() {
+        let broken = connection_lost(Status::unknown(
+            "h2 protocol error: error reading a body from connection",
+        ));
+        assert_eq!(broken.code(), Code::Unavailable);
+        assert!(broken.message().contains("error reading a body"));
+        for kept in [
+            Status::unknown("the handler said so"),
+            Status::internal("h2 protocol error: ..."),
+            Status::invalid_argument("goal: outside the map"),
+        ] {
+            let (code, message) = (kept.code(), kept.message().to_owned());
+            let after = connection_lost(kept);
+            assert_eq!((after.code(), after.message()), (code, message.as_str()));
+        }
+    }
+}
