@@ -127,6 +127,12 @@ fn navigate(goal: (f64, f64)) -> pb::NavigateRequest {
 }
 
 async fn truth_speed(lab: &Lab) -> f64 {
+    let (v, omega) = truth_twist(lab).await;
+    v.abs() + omega.abs()
+}
+
+/// The robot's true forward speed (m/s) and turn rate (rad/s).
+async fn truth_twist(lab: &Lab) -> (f64, f64) {
     let robots =
         sim::simulator_service_client::SimulatorServiceClient::new(lab.simulator.channel.clone())
             .list_robots(sim::ListRobotsRequest::default())
@@ -139,7 +145,7 @@ async fn truth_speed(lab: &Lab) -> f64 {
         .find(|r| r.robot_id == "e3")
         .and_then(|r| r.truth.clone())
         .unwrap();
-    truth.v.abs() + truth.omega.abs()
+    (truth.v, truth.omega)
 }
 
 fn kind(e: &pb::NavigateResponse) -> &'static str {
@@ -204,16 +210,22 @@ async fn navigate_events_come_in_order_and_cancel_stops_the_robot() {
         }
     }
     assert_eq!(following, 30, "the robot moved before the cancel");
+    let moving = truth_speed(&lab).await;
+    assert!(moving > 0.05, "the robot was not moving: |v| + |ω| = {moving}");
     drop(stream);
+    // At rest as the multi-host test defines it (|v| < 5 mm/s, |ω| < 0.02 rad/s): in
+    // lock-step a stop advances the robot by its stop hold (0.5 s) with zero wheel speeds,
+    // which leaves about 1 mm/s of a 0.3 m/s cruise (the wheels' velocity loop decays with
+    // a time constant near 0.1 s), and then its time stands still.
     let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
     loop {
-        let speed = truth_speed(&lab).await;
-        if speed < 1e-3 {
+        let (v, omega) = truth_twist(&lab).await;
+        if v.abs() < 0.005 && omega.abs() < 0.02 {
             break;
         }
         assert!(
             tokio::time::Instant::now() < deadline,
-            "robot still moving after the cancel: |v| + |ω| = {speed}"
+            "robot still moving after the cancel: v = {v}, ω = {omega}"
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
