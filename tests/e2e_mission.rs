@@ -211,7 +211,10 @@ async fn navigate_events_come_in_order_and_cancel_stops_the_robot() {
     }
     assert_eq!(following, 30, "the robot moved before the cancel");
     let moving = truth_speed(&lab).await;
-    assert!(moving > 0.05, "the robot was not moving: |v| + |ω| = {moving}");
+    assert!(
+        moving > 0.05,
+        "the robot was not moving: |v| + |ω| = {moving}"
+    );
     drop(stream);
     // At rest as the multi-host test defines it (|v| < 5 mm/s, |ω| < 0.02 rad/s): in
     // lock-step a stop advances the robot by its stop hold (0.5 s) with zero wheel speeds,
