@@ -126,11 +126,6 @@ fn navigate(goal: (f64, f64)) -> pb::NavigateRequest {
     }
 }
 
-async fn truth_speed(lab: &Lab) -> f64 {
-    let (v, omega) = truth_twist(lab).await;
-    v.abs() + omega.abs()
-}
-
 /// The robot's true forward speed (m/s) and turn rate (rad/s).
 async fn truth_twist(lab: &Lab) -> (f64, f64) {
     let robots =
@@ -210,7 +205,8 @@ async fn navigate_events_come_in_order_and_cancel_stops_the_robot() {
         }
     }
     assert_eq!(following, 30, "the robot moved before the cancel");
-    let moving = truth_speed(&lab).await;
+    let (v, omega) = truth_twist(&lab).await;
+    let moving = v.abs() + omega.abs();
     assert!(
         moving > 0.05,
         "the robot was not moving: |v| + |ω| = {moving}"

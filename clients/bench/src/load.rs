@@ -105,19 +105,19 @@ fn request(map: &BenchMap, reply: Reply) -> pb::PlanRequest {
     }
 }
 
-/// A client's copy of the grown obstacles, as a caching client keeps it.
+/// Which version of the grown obstacles a caching client holds (it has decoded them; the
+/// benchmark needs only their version).
 #[derive(Default)]
 struct ObstacleCache {
     /// The map version they belong to (0: none held).
     version: u64,
-    obstacles: Vec<pb::InflatedObstacle>,
 }
 
 impl ObstacleCache {
     /// Takes in a reply to a request that sent `self.version`; false if the reply breaks the
     /// contract (obstacles left out of a reply that does not match the version held, or
     /// sent again while it does).
-    fn take(&mut self, reply: &mut pb::PlanResponse) -> bool {
+    fn take(&mut self, reply: &pb::PlanResponse) -> bool {
         let held = self.version != 0 && reply.map_version == self.version;
         if held {
             return reply.inflated_obstacles.is_empty();
@@ -126,7 +126,6 @@ impl ObstacleCache {
             return false;
         }
         self.version = reply.map_version;
-        self.obstacles = std::mem::take(&mut reply.inflated_obstacles);
         true
     }
 }
@@ -260,11 +259,11 @@ async fn run_level(
                 match client.plan(req.clone()).await {
                     Ok(reply) => {
                         let seconds = t0.elapsed().as_secs_f64();
-                        let mut reply = reply.into_inner();
+                        let reply = reply.into_inner();
                         let found = reply.outcome == pb::PlanOutcome::Found as i32;
                         let carried = match level.reply {
                             Reply::Full => !reply.inflated_obstacles.is_empty(),
-                            Reply::Cached => cache.take(&mut reply),
+                            Reply::Cached => cache.take(&reply),
                             Reply::PathOnly => reply.inflated_obstacles.is_empty(),
                         };
                         let same = reply
