@@ -259,6 +259,53 @@ async fn realtime_follows_share_one_fleet_stream() {
     );
 }
 
+/// Real-time Follows at different rates run at once, each at its own rate: a 10 Hz and a
+/// 4 Hz Follow both arrive, and each sent as many commands as its rate times the robot
+/// time it ran (the controller steps each rate on a beat of its own).
+#[tokio::test]
+async fn realtime_follows_at_different_rates_keep_their_own_rates() {
+    let rates = [10.0, 4.0];
+    let robots: Vec<_> = (0..rates.len())
+        .map(|i| robot(&format!("rate{i}"), sim::Clock::Realtime, (0.0, 0.0, 0.0)))
+        .collect();
+    let stack = Stack::start(&robots).await;
+    let mut streams = Vec::new();
+    for (i, rate) in rates.iter().enumerate() {
+        let request = pb::FollowRequest {
+            rate_hz: *rate,
+            ..follow_request(&format!("rate{i}"), line(0.15, 2.0))
+        };
+        streams.push(
+            stack
+                .controller()
+                .follow(request)
+                .await
+                .expect("Follow")
+                .into_inner(),
+        );
+    }
+    let results = futures::future::join_all(streams.iter_mut().map(finish)).await;
+    for ((_, result), rate) in results.iter().zip(rates) {
+        assert_eq!(
+            result.status(),
+            pb::FollowStatus::Arrived,
+            "{rate} Hz: {result:?}"
+        );
+        let m = result.metrics.unwrap_or_default();
+        let expected = rate * m.duration;
+        assert!(
+            (f64::from(m.steps) - expected).abs() <= 0.15 * expected + 2.0,
+            "{rate} Hz: {} steps over {:.2} s of robot time (expected about {expected:.1})",
+            m.steps,
+            m.duration
+        );
+        assert!(
+            m.p99_period_error > 0.0 && m.p99_period_error <= m.max_period_error,
+            "{rate} Hz: the loop period error was measured: {m:?}"
+        );
+    }
+}
+
 /// Killing the gateway mid-Follow ends it ABORTED with a reason starting "gateway lost".
 #[tokio::test]
 async fn losing_the_gateway_aborts_follow() {

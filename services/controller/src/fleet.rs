@@ -11,11 +11,15 @@
 //!   reply — the state after the hold — clocks the next cycle. Feedback is sent with
 //!   back-pressure, so a slow caller slows the (virtual-time) loop instead of losing
 //!   messages.
-//! - real-time robots: a tokio interval at rate_hz (missed ticks delayed); the latest
-//!   state and the commands travel on the controller's one shared `ControlFleet` stream
+//! - real-time robots: the first command at once, then one step per period on the
+//!   [`crate::pacer`]'s beat of rate_hz, which steps every real-time Follow of that rate
+//!   in one pass on one thread (late beats delayed, never bursting); the latest state and
+//!   the commands travel on the controller's one shared `ControlFleet` stream
 //!   ([`crate::fleet_link`]), which also reports a refused command, a collision or the
 //!   stream's loss; the loop-period error |actual − nominal period| is measured into the
 //!   metrics; feedback a slow caller cannot take is dropped rather than delaying the loop.
+//!   The Follow's task waits meanwhile for the loop's end, the caller's cancel, the
+//!   stream's failure or shutdown, and takes the loop back off the beat at the first.
 //!
 //! In every ending the pilot sends a stop, ends its control (the Control stream, or the
 //! robot's control on the fleet stream) and releases the lease; if this process dies,
@@ -40,8 +44,9 @@ use rumbo_proto::controller::v1 as pb;
 use rumbo_proto::gateway::v1 as gw;
 use rumbo_record::Recorder;
 use rumbo_robot::Actuation;
-use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc, oneshot};
-use tokio::time::{Instant, MissedTickBehavior};
+use std::time::Instant;
+
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc, oneshot, watch};
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::metadata::AsciiMetadataValue;
 use tonic::transport::Channel;
@@ -49,9 +54,10 @@ use tonic::{Code, Request, Status, Streaming};
 
 use crate::convert::{self, FollowQuery};
 use crate::error::ControllerError;
-use crate::fleet_link::{Attached, FleetLink};
+use crate::fleet_link::{Attached, Commander, FleetLink, Latest};
 use crate::follow::{Cycle, Feedback, FollowPlan, Observation, Outcome, Tracker};
 use crate::law::Output;
+use crate::pacer::{Paced, Pacer};
 use crate::settings::ControllerSettings;
 
 /// Deadline of each unary gateway call, and the slack beyond the hold for a Control reply.
@@ -78,6 +84,8 @@ pub struct Fleet {
     serial: AtomicU64,
     /// The shared ControlFleet stream of the real-time Follows.
     link: FleetLink,
+    /// The beat that steps the real-time Follows.
+    pacer: Arc<Pacer<RealtimeLoop>>,
 }
 
 impl Fleet {
@@ -106,6 +114,7 @@ impl Fleet {
             lease_ttl: settings.lease_ttl,
             shutdown,
             serial: AtomicU64::new(0),
+            pacer: Arc::new(Pacer::new()),
         })
     }
 
@@ -255,6 +264,7 @@ impl Fleet {
             tx,
             shutdown: self.shutdown.clone(),
             recorder,
+            pacer: self.pacer.clone(),
             _permit: permit,
         };
         // The loop's later calls (StreamState, ReleaseLease) stay in the Follow's trace.
@@ -430,6 +440,7 @@ struct FollowTask {
     shutdown: Shutdown,
     /// The run's recording, if asked for; finished when the loop ends.
     recorder: Option<Recorder>,
+    pacer: Arc<Pacer<RealtimeLoop>>,
     _permit: OwnedSemaphorePermit,
 }
 
@@ -628,8 +639,6 @@ impl FollowTask {
 
     async fn realtime(&mut self) -> End {
         let dt = self.plan.period();
-        let period = Duration::from_secs_f64(dt);
-        let stale = Duration::from_secs_f64((5.0 * dt).max(0.5));
         let Some(attached) = self.attached.as_mut() else {
             return self.failed(
                 "gateway lost: the robot is not on the fleet stream".into(),
@@ -638,6 +647,7 @@ impl FollowTask {
         };
         let mut latest = attached.latest.clone();
         let mut failure = std::mem::replace(&mut attached.failure, oneshot::channel().1);
+        let commander = attached.commander();
         let first = tokio::time::timeout(CALL_TIMEOUT, async {
             loop {
                 if let Some(v) = *latest.borrow_and_update() {
@@ -652,79 +662,143 @@ impl FollowTask {
         let Ok(Some((first, _))) = first else {
             return self.failed("gateway lost: no robot state arrived".into(), None);
         };
-        let mut tracker = Tracker::new(self.plan.clone(), first.measurement.t);
-        let start = Instant::now();
-        let mut interval = tokio::time::interval(period);
-        interval.set_missed_tick_behavior(MissedTickBehavior::Delay);
-        let mut last_tick: Option<Instant> = None;
-        loop {
-            tokio::select! {
-                _ = interval.tick() => {}
-                () = self.tx.closed() => return End::new(Outcome::Cancelled, Some(tracker)),
-                () = self.shutdown.wait() => return self.failed("controller shutting down".into(), Some(tracker)),
-                reason = &mut failure => {
-                    let reason = reason.unwrap_or_else(|_| "gateway lost: the ControlFleet stream ended".into());
-                    return self.failed(reason, Some(tracker));
-                }
-            }
-            let now = Instant::now();
-            if let Some(prev) = last_tick {
-                tracker.record_period_error((now - prev).as_secs_f64() - dt);
-                rumbo_kit::metrics::control_loop_tick(now - prev, period);
-            }
-            last_tick = Some(now);
-            let tau = (now - start).as_secs_f64();
-            let Some((obs, at)) = *latest.borrow() else {
-                return self.failed("gateway lost: no robot state".into(), Some(tracker));
-            };
-            if now.saturating_duration_since(at) > stale {
-                let why = if latest.has_changed().is_err() {
-                    "the state stream ended"
-                } else {
-                    "the robot's states stopped"
-                };
-                return self.failed(
-                    format!(
-                        "gateway lost: {why} (no state for {:.2} s)",
-                        (now - at).as_secs_f64()
-                    ),
-                    Some(tracker),
-                );
-            }
-            let cycle = tracker.cycle(tau, &obs);
-            if let (Some(recorder), Ok(Cycle::Command(_, feedback) | Cycle::Done(_, feedback))) =
-                (self.recorder.as_mut(), &cycle)
-            {
-                record_step(recorder, &obs, feedback, dt);
-            }
-            match cycle {
-                Err(e) => return self.failed(format!("bad robot state: {e}"), Some(tracker)),
-                Ok(Cycle::Done(outcome, feedback)) => {
-                    return End {
-                        outcome,
-                        feedback: Some(feedback),
-                        tracker: Some(tracker),
-                    };
-                }
-                Ok(Cycle::Command(command, feedback)) => {
-                    let sent = self
-                        .attached
-                        .as_ref()
-                        .is_some_and(|a| a.command(&command, dt));
-                    if !sent {
+        let mut run = RealtimeLoop {
+            tracker: Tracker::new(self.plan.clone(), first.measurement.t),
+            latest,
+            commander,
+            tx: self.tx.clone(),
+            recorder: self.recorder.take(),
+            dt,
+            period: Duration::from_secs_f64(dt),
+            stale: Duration::from_secs_f64((5.0 * dt).max(0.5)),
+            start: Instant::now(),
+            last_step: None,
+        };
+        // The first command at once; the rest on the beat of this rate, whose first
+        // period after the join is not a loop period.
+        let first = run.step(Instant::now());
+        run.last_step = None;
+        let (run, ending) = match first {
+            Some(ending) => (run, ending),
+            None => {
+                let membership = match self.pacer.join(run.period, run) {
+                    Ok(m) => m,
+                    Err(e) => {
                         return self.failed(
-                            "gateway lost: the ControlFleet stream closed".into(),
-                            Some(tracker),
+                            format!("controller cannot start its control thread: {e}"),
+                            None,
                         );
                     }
-                    let message = pb::FollowResponse {
-                        feedback: Some(convert::pb_feedback(&feedback, dt)),
-                        result: None,
-                    };
-                    if let Err(mpsc::error::TrySendError::Closed(_)) = self.tx.try_send(Ok(message))
-                    {
-                        return End::new(Outcome::Cancelled, Some(tracker));
-                    }
+                };
+                let interrupted = tokio::select! {
+                    () = membership.ended() => None,
+                    () = self.tx.closed() => Some(LoopEnd::Cancelled),
+                    () = self.shutdown.wait() => Some(LoopEnd::Failed("controller shutting down".into())),
+                    reason = &mut failure => Some(LoopEnd::Failed(reason.unwrap_or_else(|_| "gateway lost: the ControlFleet stream ended".into()))),
+                };
+                let Some((run, ended)) = membership.take() else {
+                    unreachable!("only this task takes the loop off the beat");
+                };
+                // A loop that ended by itself keeps its own ending.
+                match ended.or(interrupted) {
+                    Some(ending) => (run, ending),
+                    None => unreachable!("the loop ended or was interrupted"),
+                }
+            }
+        };
+        let RealtimeLoop {
+            tracker, recorder, ..
+        } = run;
+        self.recorder = recorder;
+        match ending {
+            LoopEnd::Done(outcome, feedback) => End {
+                outcome,
+                feedback: Some(feedback),
+                tracker: Some(tracker),
+            },
+            LoopEnd::Failed(reason) => self.failed(reason, Some(tracker)),
+            LoopEnd::Cancelled => End::new(Outcome::Cancelled, Some(tracker)),
+        }
+    }
+}
+
+/// How a real-time loop ended by itself.
+enum LoopEnd {
+    /// The tracker's ending, with the last step's feedback.
+    Done(Outcome, Feedback),
+    /// An abort reason.
+    Failed(String),
+    /// The caller went away.
+    Cancelled,
+}
+
+/// One real-time Follow's loop, stepped on the [`Pacer`]'s beat of its rate: each step
+/// reads the robot's latest state, runs the tracker at the step's time, queues the
+/// command on the fleet stream and offers the feedback (dropped if the caller is slow).
+/// The loop-period error is the time between two steps minus the period.
+struct RealtimeLoop {
+    tracker: Tracker,
+    latest: watch::Receiver<Latest>,
+    commander: Commander,
+    tx: mpsc::Sender<Result<pb::FollowResponse, Status>>,
+    recorder: Option<Recorder>,
+    dt: Real,
+    period: Duration,
+    /// Abort when the latest state is older than this.
+    stale: Duration,
+    /// τ = 0.
+    start: Instant,
+    last_step: Option<Instant>,
+}
+
+impl Paced for RealtimeLoop {
+    type Ending = LoopEnd;
+
+    fn step(&mut self, now: Instant) -> Option<LoopEnd> {
+        let dt = self.dt;
+        if let Some(prev) = self.last_step {
+            self.tracker
+                .record_period_error((now - prev).as_secs_f64() - dt);
+            rumbo_kit::metrics::control_loop_tick(now - prev, self.period);
+        }
+        self.last_step = Some(now);
+        let tau = (now - self.start).as_secs_f64();
+        let Some((obs, at)) = *self.latest.borrow() else {
+            return Some(LoopEnd::Failed("gateway lost: no robot state".into()));
+        };
+        if now.saturating_duration_since(at) > self.stale {
+            let why = if self.latest.has_changed().is_err() {
+                "the state stream ended"
+            } else {
+                "the robot's states stopped"
+            };
+            return Some(LoopEnd::Failed(format!(
+                "gateway lost: {why} (no state for {:.2} s)",
+                (now - at).as_secs_f64()
+            )));
+        }
+        let cycle = self.tracker.cycle(tau, &obs);
+        if let (Some(recorder), Ok(Cycle::Command(_, feedback) | Cycle::Done(_, feedback))) =
+            (self.recorder.as_mut(), &cycle)
+        {
+            record_step(recorder, &obs, feedback, dt);
+        }
+        match cycle {
+            Err(e) => Some(LoopEnd::Failed(format!("bad robot state: {e}"))),
+            Ok(Cycle::Done(outcome, feedback)) => Some(LoopEnd::Done(outcome, feedback)),
+            Ok(Cycle::Command(command, feedback)) => {
+                if !self.commander.command(&command, dt) {
+                    return Some(LoopEnd::Failed(
+                        "gateway lost: the ControlFleet stream closed".into(),
+                    ));
+                }
+                let message = pb::FollowResponse {
+                    feedback: Some(convert::pb_feedback(&feedback, dt)),
+                    result: None,
+                };
+                match self.tx.try_send(Ok(message)) {
+                    Err(mpsc::error::TrySendError::Closed(_)) => Some(LoopEnd::Cancelled),
+                    _ => None,
                 }
             }
         }

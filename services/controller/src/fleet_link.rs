@@ -15,13 +15,13 @@
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, Weak};
+use std::time::Instant;
 
 use gw::robot_gateway_service_client::RobotGatewayServiceClient;
 use rumbo_math::Real;
 use rumbo_proto::gateway::v1 as gw;
 use rumbo_robot::Actuation;
 use tokio::sync::{mpsc, oneshot, watch};
-use tokio::time::Instant;
 use tonic::metadata::AsciiMetadataValue;
 use tonic::transport::Channel;
 use tonic::{Code, Status};
@@ -184,10 +184,12 @@ impl FleetLink {
             );
         }
         Ok(Attached {
-            stream,
+            commander: Commander {
+                stream,
+                robot_id: robot_id.to_owned(),
+                lease: lease.to_owned(),
+            },
             serial,
-            robot_id: robot_id.to_owned(),
-            lease: lease.to_owned(),
             latest,
             failure,
         })
@@ -238,10 +240,8 @@ impl FleetLink {
 /// One robot on the fleet stream. Dropping it ends the robot's control there (the gateway
 /// stops the robot) and its subscription.
 pub struct Attached {
-    stream: Arc<FleetStream>,
+    commander: Commander,
     serial: u64,
-    robot_id: String,
-    lease: String,
     /// The robot's latest observation.
     pub latest: watch::Receiver<Latest>,
     /// Why the robot's link on the stream failed (sent once).
@@ -249,6 +249,27 @@ pub struct Attached {
 }
 
 impl Attached {
+    /// Queues a command held `hold` s. `false`: the stream is gone.
+    pub fn command(&self, command: &Actuation, hold: Real) -> bool {
+        self.commander.command(command, hold)
+    }
+
+    /// A sender of this robot's commands, for a loop that runs elsewhere (it does not
+    /// keep the robot attached).
+    pub fn commander(&self) -> Commander {
+        self.commander.clone()
+    }
+}
+
+/// Sends one attached robot's commands on the fleet stream.
+#[derive(Clone)]
+pub struct Commander {
+    stream: Arc<FleetStream>,
+    robot_id: String,
+    lease: String,
+}
+
+impl Commander {
     /// Queues a command held `hold` s. `false`: the stream is gone.
     pub fn command(&self, command: &Actuation, hold: Real) -> bool {
         let request = gw::ControlRequest {
@@ -262,14 +283,17 @@ impl Attached {
 
 impl Drop for Attached {
     fn drop(&mut self) {
-        let _ = self.stream.ops.send(Op::EndControl(self.robot_id.clone()));
-        let _ = self.stream.ops.send(Op::Unsubscribe(self.robot_id.clone()));
-        let mut robots = self.stream.robots.lock().expect("fleet robots");
+        let Commander {
+            stream, robot_id, ..
+        } = &self.commander;
+        let _ = stream.ops.send(Op::EndControl(robot_id.clone()));
+        let _ = stream.ops.send(Op::Unsubscribe(robot_id.clone()));
+        let mut robots = stream.robots.lock().expect("fleet robots");
         if robots
-            .get(&self.robot_id)
+            .get(robot_id)
             .is_some_and(|s| s.serial == self.serial)
         {
-            robots.remove(&self.robot_id);
+            robots.remove(robot_id);
         }
     }
 }

@@ -5,7 +5,9 @@
 //! their common vocabulary and the pure step function in [`law`], and the closed loop
 //! against a simulated robot in [`closed_loop`] (the thesis's experiments E1/E2). `Follow`,
 //! the closed loop through the robot gateway, is the pure cycle of [`follow`] driven by
-//! [`fleet`] (one task per Follow, bounded, one shared gateway channel; real-time robots share one batched ControlFleet stream, [`fleet_link`]). The gRPC adapter
+//! [`fleet`] (one task per Follow, bounded, one shared gateway channel; real-time robots
+//! share one batched ControlFleet stream, [`fleet_link`], and are stepped together, one
+//! pass per period on one thread, by [`pacer`]). The gRPC adapter
 //! is [`grpc`] with [`convert`] and [`error`]; the `[controller]` settings are [`settings`].
 
 pub mod closed_loop;
@@ -19,6 +21,7 @@ pub mod grpc;
 pub mod kanayama;
 pub mod law;
 pub mod open_loop;
+pub mod pacer;
 pub mod potential;
 pub mod settings;
 

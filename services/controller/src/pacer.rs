@@ -1,0 +1,441 @@
+//! The beat of the real-time Follows: one thread (`rumbo-pacer`) that steps every
+//! real-time loop of a rate in one pass per period, instead of one timer and one task
+//! wake-up per loop (chapter 3.3's 10 Hz pilot, many robots at once).
+//!
+//! Why a thread of its own: at 500 robots, 500 tokio intervals woke 5 000 tasks a second;
+//! the controller's CPU went to waking and switching them, and each tick waited for a
+//! worker thread that was busy with the gRPC streams. Here one thread sleeps on a
+//! high-resolution timeout to the next deadline (tokio's timer rounds to 1 ms), wakes
+//! once per period for all loops of that period, and never waits behind network work. It
+//! is spawned from the runtime, so it inherits `server.realtime_priority`'s SCHED_FIFO.
+//!
+//! The schedule is absolute (the k-th beat at start + k·period) while beats wake on time;
+//! a beat late by more than [`LATE`] restarts it one period after the late beat (tokio's
+//! `MissedTickBehavior::Delay`), so a stall makes one long period, never a short one
+//! after it nor a burst of catch-up steps.
+//!
+//! A loop is a [`Paced`] value. [`Pacer::join`] hands it over and answers a
+//! [`Membership`]: the loop's owner waits on [`Membership::ended`] (the loop's own ending)
+//! and [`Membership::take`]s it back then — or at any time before, which removes it from
+//! the beat (a cancel, a lost link). Dropping the membership takes it back too.
+
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
+use std::time::{Duration, Instant};
+
+use tokio::sync::Notify;
+
+/// A loop stepped on the beat.
+pub trait Paced: Send + 'static {
+    /// How the loop ended.
+    type Ending: Send + 'static;
+
+    /// One step at `now` (read just before the call); `Some` ends the loop.
+    fn step(&mut self, now: Instant) -> Option<Self::Ending>;
+}
+
+enum State<P: Paced> {
+    Running(P),
+    Over(P, P::Ending),
+    Taken,
+}
+
+struct Member<P: Paced> {
+    state: Mutex<State<P>>,
+    over: Notify,
+}
+
+impl<P: Paced> Member<P> {
+    fn lock(&self) -> MutexGuard<'_, State<P>> {
+        // A panic in a step leaves the state as it was; the loop is still whole.
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// One step if the loop is still running; `false`: it is not any more (drop it).
+    fn step(&self) -> bool {
+        let mut state = self.lock();
+        let State::Running(paced) = &mut *state else {
+            return false;
+        };
+        let Some(ending) = paced.step(Instant::now()) else {
+            return true;
+        };
+        let State::Running(paced) = std::mem::replace(&mut *state, State::Taken) else {
+            unreachable!("the state was Running above");
+        };
+        *state = State::Over(paced, ending);
+        drop(state);
+        self.over.notify_one();
+        false
+    }
+}
+
+/// A loop on the beat, as its owner holds it.
+pub struct Membership<P: Paced> {
+    member: Arc<Member<P>>,
+}
+
+impl<P: Paced> Membership<P> {
+    /// Waits until the loop ends by itself (its step answered an ending).
+    pub async fn ended(&self) {
+        self.member.over.notified().await;
+    }
+
+    /// Takes the loop off the beat: with its ending if it ended by itself. `None` once
+    /// taken.
+    pub fn take(&self) -> Option<(P, Option<P::Ending>)> {
+        match std::mem::replace(&mut *self.member.lock(), State::Taken) {
+            State::Running(paced) => Some((paced, None)),
+            State::Over(paced, ending) => Some((paced, Some(ending))),
+            State::Taken => None,
+        }
+    }
+}
+
+impl<P: Paced> Drop for Membership<P> {
+    fn drop(&mut self) {
+        drop(self.take());
+    }
+}
+
+struct Inbox<P: Paced> {
+    joining: Vec<(Duration, Arc<Member<P>>)>,
+    closed: bool,
+    /// The beat thread, once spawned.
+    thread: Option<std::thread::JoinHandle<()>>,
+    started: bool,
+}
+
+struct Shared<P: Paced> {
+    inbox: Mutex<Inbox<P>>,
+    wake: Condvar,
+}
+
+impl<P: Paced> Shared<P> {
+    fn lock(&self) -> MutexGuard<'_, Inbox<P>> {
+        self.inbox.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+/// The loops of one period.
+struct Group<P: Paced> {
+    period: Duration,
+    next: Instant,
+    members: Vec<Arc<Member<P>>>,
+}
+
+/// The beat: one thread for every rate, spawned on the first [`Pacer::join`] and ended
+/// when the pacer is dropped.
+pub struct Pacer<P: Paced> {
+    shared: Arc<Shared<P>>,
+}
+
+impl<P: Paced> std::fmt::Debug for Pacer<P> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pacer").finish_non_exhaustive()
+    }
+}
+
+impl<P: Paced> Default for Pacer<P> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<P: Paced> Pacer<P> {
+    pub fn new() -> Self {
+        Self {
+            shared: Arc::new(Shared {
+                inbox: Mutex::new(Inbox {
+                    joining: Vec::new(),
+                    closed: false,
+                    thread: None,
+                    started: false,
+                }),
+                wake: Condvar::new(),
+            }),
+        }
+    }
+
+    /// Puts `paced` on the beat of `period` (> 0). Its first step comes on that beat's
+    /// next deadline (one period after now for a new beat). Errors: the thread could not
+    /// be spawned.
+    pub fn join(&self, period: Duration, paced: P) -> std::io::Result<Membership<P>> {
+        assert!(!period.is_zero(), "a beat needs a period > 0");
+        let member = Arc::new(Member {
+            state: Mutex::new(State::Running(paced)),
+            over: Notify::new(),
+        });
+        let mut inbox = self.shared.lock();
+        if !inbox.started {
+            let shared = Arc::downgrade(&self.shared);
+            let thread = std::thread::Builder::new()
+                .name("rumbo-pacer".into())
+                .spawn(move || beat(&shared))?;
+            inbox.thread = Some(thread);
+            inbox.started = true;
+        }
+        inbox.joining.push((period, member.clone()));
+        drop(inbox);
+        self.shared.wake.notify_one();
+        Ok(Membership { member })
+    }
+}
+
+impl<P: Paced> Drop for Pacer<P> {
+    fn drop(&mut self) {
+        self.shared.lock().closed = true;
+        self.shared.wake.notify_one();
+    }
+}
+
+/// A beat later than this restarts the schedule (tokio's `Interval` uses the same 5 ms).
+pub const LATE: Duration = Duration::from_millis(5);
+
+/// The deadline after the beat due at `due`, which woke at `woke` and finished its steps
+/// at `done`: one period later on the absolute schedule, or one period after the wake if
+/// the beat was late by more than [`LATE`], or one period after `done` if its steps ran
+/// past the next deadline. A stall thus makes one long period, not a long one and then a
+/// short one, nor a burst of catch-up steps.
+fn next_deadline(due: Instant, period: Duration, woke: Instant, done: Instant) -> Instant {
+    let next = if woke.saturating_duration_since(due) > LATE {
+        woke + period
+    } else {
+        due + period
+    };
+    if next <= done { done + period } else { next }
+}
+
+/// The beat thread: waits for the earliest deadline (or a join), steps the groups due.
+fn beat<P: Paced>(shared: &Weak<Shared<P>>) {
+    let mut groups: Vec<Group<P>> = Vec::new();
+    loop {
+        let Some(shared) = shared.upgrade() else {
+            return;
+        };
+        let mut inbox = shared.lock();
+        loop {
+            if inbox.closed {
+                return;
+            }
+            if !inbox.joining.is_empty() {
+                break;
+            }
+            let due = groups.iter().map(|g| g.next).min();
+            match due {
+                None => inbox = shared.wake.wait(inbox).unwrap_or_else(|e| e.into_inner()),
+                Some(due) => {
+                    let now = Instant::now();
+                    if now >= due {
+                        break;
+                    }
+                    inbox = shared
+                        .wake
+                        .wait_timeout(inbox, due - now)
+                        .unwrap_or_else(|e| e.into_inner())
+                        .0;
+                }
+            }
+        }
+        let joining = std::mem::take(&mut inbox.joining);
+        drop(inbox);
+        drop(shared);
+        for (period, member) in joining {
+            match groups.iter_mut().find(|g| g.period == period) {
+                Some(group) => group.members.push(member),
+                None => groups.push(Group {
+                    period,
+                    next: Instant::now() + period,
+                    members: vec![member],
+                }),
+            }
+        }
+        for group in &mut groups {
+            let woke = Instant::now();
+            if woke < group.next {
+                continue;
+            }
+            group.members.retain(|m| m.step());
+            group.next = next_deadline(group.next, group.period, woke, Instant::now());
+        }
+        groups.retain(|g| !g.members.is_empty());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Counts its steps and ends after `steps`; records when it was stepped.
+    struct Counter {
+        steps: usize,
+        at: Vec<Instant>,
+    }
+
+    impl Paced for Counter {
+        type Ending = usize;
+        fn step(&mut self, now: Instant) -> Option<usize> {
+            self.at.push(now);
+            (self.at.len() >= self.steps).then_some(self.at.len())
+        }
+    }
+
+    fn counter(steps: usize) -> Counter {
+        Counter {
+            steps,
+            at: Vec::new(),
+        }
+    }
+
+    fn periods(at: &[Instant]) -> Vec<f64> {
+        at.windows(2).map(|w| (w[1] - w[0]).as_secs_f64()).collect()
+    }
+
+    #[tokio::test]
+    async fn loops_are_stepped_at_their_own_periods_and_their_endings_reported() {
+        let pacer = Pacer::new();
+        let fast = pacer.join(Duration::from_millis(10), counter(10)).unwrap();
+        let slow = pacer.join(Duration::from_millis(40), counter(3)).unwrap();
+        let started = Instant::now();
+        tokio::time::timeout(Duration::from_secs(10), fast.ended())
+            .await
+            .expect("the 10 ms loop ends after 10 steps");
+        tokio::time::timeout(Duration::from_secs(10), slow.ended())
+            .await
+            .expect("the 40 ms loop ends after 3 steps");
+        let (fast, ending) = fast.take().unwrap();
+        assert_eq!(ending, Some(10));
+        let (slow, ending) = slow.take().unwrap();
+        assert_eq!(ending, Some(3));
+        // Over the whole run each loop kept its own period: the k-th step is k periods
+        // after the first (within a generous bound for a loaded machine, and never early:
+        // the schedule is absolute).
+        let span = |c: &Counter| (c.at[c.at.len() - 1] - c.at[0]).as_secs_f64();
+        assert!(span(&fast) >= 9.0 * 0.010 - 1e-4, "{:?}", periods(&fast.at));
+        assert!(span(&slow) >= 2.0 * 0.040 - 1e-4, "{:?}", periods(&slow.at));
+        assert!(span(&fast) < 9.0 * 0.010 + 2.0, "{:?}", periods(&fast.at));
+        // The first step is one period after the join, not at once.
+        assert!(fast.at[0] - started >= Duration::from_millis(9));
+        assert!(slow.at[0] - started >= Duration::from_millis(39));
+    }
+
+    #[tokio::test]
+    async fn a_loop_taken_off_the_beat_is_not_stepped_again() {
+        let pacer = Pacer::new();
+        let member = pacer
+            .join(Duration::from_millis(5), counter(usize::MAX))
+            .unwrap();
+        let other = pacer.join(Duration::from_millis(5), counter(30)).unwrap();
+        tokio::time::sleep(Duration::from_millis(30)).await;
+        let (taken, ending) = member.take().expect("running");
+        assert_eq!(ending, None, "it did not end by itself");
+        assert!(member.take().is_none(), "taken once");
+        let steps = taken.at.len();
+        // The other loop of the same beat goes on to its end.
+        tokio::time::timeout(Duration::from_secs(10), other.ended())
+            .await
+            .expect("the other loop ends");
+        assert_eq!(other.take().unwrap().1, Some(30));
+        assert_eq!(taken.at.len(), steps);
+    }
+
+    #[test]
+    fn the_schedule_is_absolute_for_small_lateness_and_restarts_after_a_stall() {
+        let t0 = Instant::now();
+        let ms = Duration::from_millis;
+        let p = ms(100);
+        // On time, or late by up to LATE: the next deadline stays on the grid.
+        assert_eq!(next_deadline(t0, p, t0, t0 + ms(1)), t0 + p);
+        assert_eq!(next_deadline(t0, p, t0 + ms(4), t0 + ms(5)), t0 + p);
+        // A 30 ms stall: one period after the late wake.
+        assert_eq!(next_deadline(t0, p, t0 + ms(30), t0 + ms(31)), t0 + ms(130));
+        // Steps that ran past the next deadline: one period after they finished.
+        assert_eq!(next_deadline(t0, p, t0, t0 + ms(150)), t0 + ms(250));
+    }
+
+    #[test]
+    fn a_late_beat_restarts_the_schedule_instead_of_bursting() {
+        // A loop whose step takes 3 periods: each beat is late by more than a period, so
+        // the next one comes a full period after it, never at once.
+        struct Slow {
+            at: Vec<Instant>,
+        }
+        impl Paced for Slow {
+            type Ending = ();
+            fn step(&mut self, now: Instant) -> Option<()> {
+                self.at.push(now);
+                std::thread::sleep(Duration::from_millis(15));
+                (self.at.len() >= 5).then_some(())
+            }
+        }
+        let pacer = Pacer::new();
+        let member = pacer
+            .join(Duration::from_millis(5), Slow { at: Vec::new() })
+            .unwrap();
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_time()
+            .build()
+            .unwrap();
+        runtime.block_on(async {
+            tokio::time::timeout(Duration::from_secs(10), member.ended())
+                .await
+                .expect("ends after 5 steps");
+        });
+        let (slow, _) = member.take().unwrap();
+        for gap in periods(&slow.at) {
+            assert!(
+                gap >= 0.015 + 0.005 - 1e-4,
+                "a catch-up step came {gap} s after"
+            );
+        }
+    }
+
+    #[test]
+    fn a_dropped_membership_leaves_the_beat_and_dropping_the_pacer_ends_its_thread() {
+        struct Flagged(Arc<std::sync::atomic::AtomicUsize>);
+        impl Paced for Flagged {
+            type Ending = ();
+            fn step(&mut self, _: Instant) -> Option<()> {
+                self.0.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                None
+            }
+        }
+        let steps = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let pacer = Pacer::new();
+        let member = pacer
+            .join(Duration::from_millis(2), Flagged(steps.clone()))
+            .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while steps.load(std::sync::atomic::Ordering::SeqCst) < 3 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        assert!(
+            steps.load(std::sync::atomic::Ordering::SeqCst) >= 3,
+            "it is stepped"
+        );
+        drop(member);
+        // The loop itself is dropped with its membership (the beat holds no other copy).
+        assert_eq!(Arc::strong_count(&steps), 1, "the loop was dropped");
+        let after = steps.load(std::sync::atomic::Ordering::SeqCst);
+        std::thread::sleep(Duration::from_millis(20));
+        assert_eq!(
+            steps.load(std::sync::atomic::Ordering::SeqCst),
+            after,
+            "not stepped again"
+        );
+
+        let thread = pacer
+            .shared
+            .lock()
+            .thread
+            .take()
+            .expect("the beat thread was spawned");
+        drop(pacer);
+        let (done, joined) = std::sync::mpsc::channel();
+        std::thread::spawn(move || done.send(thread.join().is_ok()));
+        assert_eq!(
+            joined.recv_timeout(Duration::from_secs(5)),
+            Ok(true),
+            "the beat thread ends when its pacer is dropped"
+        );
+    }
+}
