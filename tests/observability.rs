@@ -455,6 +455,7 @@ async fn run(collector_socket: std::net::TcpListener) {
     for name in [
         "rumbo_control_loop_period_seconds",
         "rumbo_control_loop_period_error_seconds",
+        "rumbo_control_beat_duration_seconds",
     ] {
         assert!(
             controller.contains(&format!("# TYPE {name} histogram")),

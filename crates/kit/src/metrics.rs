@@ -2,8 +2,10 @@
 //!
 //! One process-wide [`Registry`] holds every metric. The kit registers what every server
 //! has ([`rpc_duration`], recorded by the global [`RpcLayer`](crate::layer::RpcLayer) for
-//! every RPC) and the control loop's period and jitter ([`control_loop_tick`], for the
-//! controller's real-time loop, listed from the start after [`init_control_loop`]);
+//! every RPC) and the controller's real-time loops, listed from the start after
+//! [`init_control_loop`]: each loop's period and jitter ([`control_loop_tick`]), and the
+//! work of each beat that steps them and their number ([`control_beat`],
+//! [`control_loops`]);
 //! services register their own with [`LabeledCounter`] or [`counter_family`]
 //! (the gateway's watchdog stops and lease changes, the planner's cache hits).
 //!
@@ -13,8 +15,9 @@
 //! [`app::run`](crate::app::run), which prints `metrics on ADDR` on stderr.
 //!
 //! Names: `rumbo_rpc_duration_seconds{method,code}` (histogram),
-//! `rumbo_control_loop_period_seconds` and `rumbo_control_loop_period_error_seconds`
-//! (histograms), and the services' counters (`..._total`).
+//! `rumbo_control_loop_period_seconds`, `rumbo_control_loop_period_error_seconds` and
+//! `rumbo_control_beat_duration_seconds` (histograms), `rumbo_control_loops` (gauge),
+//! and the services' counters (`..._total`).
 
 use std::convert::Infallible;
 use std::sync::{LazyLock, Mutex};
@@ -23,6 +26,7 @@ use std::time::Duration;
 use prometheus_client::encoding::{EncodeLabelSet, text};
 use prometheus_client::metrics::counter::Counter;
 use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
 use prometheus_client::metrics::histogram::Histogram;
 use prometheus_client::registry::{Metric, Registry};
 use tokio::net::TcpListener;
@@ -129,6 +133,8 @@ type RpcFamily = Family<RpcLabels, Histogram, fn() -> Histogram>;
 struct LoopMetrics {
     period: Histogram,
     error: Histogram,
+    beat: Histogram,
+    loops: Gauge,
 }
 
 /// Bucket bounds (s) of RPC durations: 0.5 ms to 5 min (streams last long).
@@ -174,7 +180,25 @@ static LOOP: LazyLock<LoopMetrics> = LazyLock::new(|| {
         "Jitter of a real-time control loop: |actual - nominal period| of each tick",
         error.clone(),
     );
-    LoopMetrics { period, error }
+    let beat = Histogram::new(JITTER_BUCKETS);
+    register(
+        "rumbo_control_beat_duration_seconds",
+        "Time one beat took to step every real-time control loop of its rate; near the \
+         period, the controller is at its capacity",
+        beat.clone(),
+    );
+    let loops = Gauge::default();
+    register(
+        "rumbo_control_loops",
+        "Real-time control loops stepped on the beats now",
+        loops.clone(),
+    );
+    LoopMetrics {
+        period,
+        error,
+        beat,
+        loops,
+    }
 });
 
 /// Registers the control-loop histograms, so that a controller lists them before its
@@ -207,6 +231,17 @@ pub fn control_loop_tick(actual: Duration, nominal: Duration) {
     let actual_s = actual.as_secs_f64();
     LOOP.period.observe(actual_s);
     LOOP.error.observe((actual_s - nominal.as_secs_f64()).abs());
+}
+
+/// Records one beat of real-time loops: how long stepping them took
+/// (`rumbo_control_beat_duration_seconds`).
+pub fn control_beat(work: Duration) {
+    LOOP.beat.observe(work.as_secs_f64());
+}
+
+/// Sets how many real-time loops the beats hold now (`rumbo_control_loops`).
+pub fn control_loops(loops: usize) {
+    LOOP.loops.set(i64::try_from(loops).unwrap_or(i64::MAX));
 }
 
 /// The canonical upper-case name of a gRPC status code.
@@ -307,6 +342,8 @@ mod tests {
         rpc_duration(method, tonic::Code::NotFound, Duration::from_millis(1));
         rpc_duration("/no.Such/Thing", tonic::Code::Unimplemented, Duration::ZERO);
         control_loop_tick(Duration::from_micros(100_700), Duration::from_millis(100));
+        control_beat(Duration::from_micros(1_500));
+        control_loops(500);
         let text = render();
         let count = format!("rumbo_rpc_duration_seconds_count{{method=\"{method}\",code=\"OK\"}}");
         assert_eq!(sample(&text, &count), Some(2.0), "{text}");
@@ -339,6 +376,19 @@ mod tests {
                 >= 1.0
         );
         assert!(sample(&text, "rumbo_control_loop_period_seconds_count").unwrap() >= 1.0);
+        // 1.5 ms of beat work falls in the 2 ms bucket, not the 1 ms one.
+        let beat = |le: &str| {
+            sample(
+                &text,
+                &format!("rumbo_control_beat_duration_seconds_bucket{{le=\"{le}\"}}"),
+            )
+            .unwrap()
+        };
+        assert!(
+            beat("0.002") >= 1.0 && beat("0.002") > beat("0.001"),
+            "{text}"
+        );
+        assert_eq!(sample(&text, "rumbo_control_loops "), Some(500.0), "{text}");
         assert!(text.ends_with("# EOF\n"), "OpenMetrics text ends with EOF");
     }
 

@@ -255,9 +255,12 @@ fn beat<P: Paced>(shared: &Weak<Shared<P>>) {
                 continue;
             }
             group.members.retain(|m| m.step());
-            group.next = next_deadline(group.next, group.period, woke, Instant::now());
+            let done = Instant::now();
+            group.next = next_deadline(group.next, group.period, woke, done);
+            rumbo_kit::metrics::control_beat(done - woke);
         }
         groups.retain(|g| !g.members.is_empty());
+        rumbo_kit::metrics::control_loops(groups.iter().map(|g| g.members.len()).sum());
     }
 }
 
