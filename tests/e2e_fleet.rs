@@ -19,14 +19,16 @@
 //!   clients are this test process), the whole machine's busy cores and the cores the
 //!   hypervisor stole (/proc/stat), and a bare 100 ms sleep loop's p99 lateness: a run
 //!   on a machine that is busy with other work, or whose VM is descheduled, shows it
-//!   there.
+//!   there. From the controller's metrics: the share of all its loop periods off by more
+//!   than 5 ms, beside the share of the bare loop's wake-ups late by more than 5 ms (the
+//!   machine's floor), and a bound on the 99th percentile of one beat's work.
 
 #[path = "e2e_stack.rs"]
 mod stack;
 
 use std::time::{Duration, Instant};
 
-use rumbo_contract_tests::{cpu_seconds_of, env_or, machine_cpu_seconds};
+use rumbo_contract_tests::{cpu_seconds_of, env_or, machine_cpu_seconds, metrics};
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as ctl;
 use rumbo_proto::simulator::v1 as sim;
@@ -131,6 +133,12 @@ struct SizeResult {
     steal: f64,
     /// p99 lateness of a bare 100 ms sleep loop in the test process over the run (s).
     machine_p99: f64,
+    /// Share of that loop's wake-ups late by more than 5 ms.
+    machine_late_share: f64,
+    /// Share of all the controller's loop periods off by more than 5 ms, and a bound on
+    /// the 99th percentile of one beat's work (s), from its metrics.
+    loop_off_share: f64,
+    beat_p99: f64,
     wall: f64,
 }
 
@@ -153,7 +161,9 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
         .collect();
     let options = StackOptions {
         server_toml: "max_concurrent_requests = 100000".into(),
-        controller_server_toml: format!("realtime_priority = {priority}"),
+        controller_server_toml: format!(
+            "realtime_priority = {priority}\nmetrics_address = \"127.0.0.1:0\""
+        ),
         controller_toml: "max_follows = 100000".into(),
         ..Default::default()
     };
@@ -226,6 +236,9 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
         machine_busy: 0.0,
         steal: 0.0,
         machine_p99: 0.0,
+        machine_late_share: 0.0,
+        loop_off_share: 0.0,
+        beat_p99: 0.0,
         wall: 0.0,
     };
     let mut sum_p99 = 0.0;
@@ -255,6 +268,16 @@ async fn run_fleet(n: usize, seconds: f64, priority: u8) -> SizeResult {
     late.sort_by(f64::total_cmp);
     result.machine_p99 =
         late[((0.99 * late.len() as f64).ceil() as usize).clamp(1, late.len()) - 1];
+    result.machine_late_share =
+        late.iter().filter(|&&l| l > 0.005).count() as f64 / late.len() as f64;
+    let text = metrics::scrape(
+        &metrics::address(stack.controller.name(), || stack.controller.stderr()).await,
+    )
+    .await;
+    let periods = metrics::buckets(&text, "rumbo_control_loop_period_error_seconds");
+    result.loop_off_share = metrics::share_above(&periods, 0.005).unwrap_or(f64::NAN);
+    let beats = metrics::buckets(&text, "rumbo_control_beat_duration_seconds");
+    result.beat_p99 = metrics::quantile_bound(&beats, 0.99).unwrap_or(f64::NAN);
     // FLEET_LOG_LINES=N: the last N lines each server logged (at RUST_LOG's level).
     let lines: usize = env_or("FLEET_LOG_LINES", 0);
     if lines > 0 {
@@ -299,9 +322,9 @@ async fn fleet_realtime() {
         "\nFleet in real time: N robots, one Follow each at 10 Hz, {seconds} s line each; simulator + gateway + controller on this machine"
     );
     println!(
-        "| controller scheduling | robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | max position error (m) | CPU cores sim / gw / ctl / clients | machine: busy cores, stolen cores | machine: p99 lateness of a bare 100 ms sleep (ms) | sustained (p99 < 5 ms, all arrived) | wall (s) |"
+        "| controller scheduling | robots | arrived | other endings | worst per-robot p99 period error (ms) | mean p99 (ms) | max (ms) | max position error (m) | CPU cores sim / gw / ctl / clients | machine: busy cores, stolen cores | machine: p99 lateness of a bare 100 ms sleep (ms) | loop periods off by > 5 ms: controller / bare sleeps late by > 5 ms | one beat's work, p99 bound (ms) | sustained (p99 < 5 ms, all arrived) | wall (s) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &priority in &priorities {
         let scheduling = match priority {
             0 => "time-sharing".to_owned(),
@@ -314,7 +337,7 @@ async fn fleet_realtime() {
             reasons.sort();
             reasons.dedup();
             println!(
-                "| {scheduling} | {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2}, {:.3} | {:.2} | {} | {:.1} |",
+                "| {scheduling} | {} | {} | {} {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2}, {:.3} | {:.2} | {:.2} % / {:.2} % | {:.2} | {} | {:.1} |",
                 r.n,
                 r.arrived,
                 r.other.len(),
@@ -335,6 +358,9 @@ async fn fleet_realtime() {
                 r.machine_busy,
                 r.steal,
                 r.machine_p99 * 1e3,
+                r.loop_off_share * 100.0,
+                r.machine_late_share * 100.0,
+                r.beat_p99 * 1e3,
                 if sustained { "yes" } else { "no" },
                 r.wall
             );

@@ -22,13 +22,13 @@ use opentelemetry_proto::tonic::collector::trace::v1::{
 };
 use opentelemetry_proto::tonic::common::v1::any_value::Value;
 use rumbo_contract_tests::binary;
+use rumbo_contract_tests::metrics::{self, scrape, value};
 use rumbo_lab::experiment;
 use rumbo_lab::scenario;
-use rumbo_lab::stack::{Lab, Process};
+use rumbo_lab::stack::Lab;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::gateway::v1 as gw;
 use rumbo_proto::planner::v1 as pb;
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_stream::wrappers::ReceiverStream;
 
 const SERVICES: [&str; 5] = [
@@ -97,61 +97,6 @@ impl TraceService for Collector {
     }
 }
 
-/// The metrics address a service printed on stderr (`metrics on ADDR`).
-async fn metrics_address(p: &Process) -> String {
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
-    loop {
-        if let Some(a) = p
-            .stderr()
-            .lines()
-            .find_map(|l| l.strip_prefix("metrics on ").map(|a| a.trim().to_owned()))
-        {
-            return a;
-        }
-        assert!(
-            tokio::time::Instant::now() < deadline,
-            "{} printed no `metrics on` line:\n{}",
-            p.name,
-            p.stderr()
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-}
-
-/// `GET /metrics` over plain HTTP/1.1: the status line, headers and body.
-async fn scrape(address: &str) -> String {
-    let mut s = tokio::net::TcpStream::connect(address).await.unwrap();
-    s.write_all(b"GET /metrics HTTP/1.1\r\nhost: rumbo\r\nconnection: close\r\n\r\n")
-        .await
-        .unwrap();
-    let mut out = String::new();
-    s.read_to_string(&mut out).await.unwrap();
-    assert!(out.starts_with("HTTP/1.1 200"), "{address}: {out}");
-    assert!(
-        out.to_ascii_lowercase()
-            .contains("content-type: application/openmetrics-text"),
-        "{out}"
-    );
-    out
-}
-
-/// The sum of the samples named `name` whose labels include every `labels` pair.
-fn value(text: &str, name: &str, labels: &[(&str, &str)]) -> f64 {
-    text.lines()
-        .filter(|l| !l.starts_with('#'))
-        .filter_map(|l| {
-            let (series, v) = l.rsplit_once(' ')?;
-            let (n, rest) = series.split_once('{').unwrap_or((series, ""));
-            (n == name
-                && labels
-                    .iter()
-                    .all(|(k, v)| rest.contains(&format!("{k}=\"{v}\""))))
-            .then(|| v.parse::<f64>().ok())
-            .flatten()
-        })
-        .sum()
-}
-
 fn rpc_count(text: &str, method: &str) -> f64 {
     value(
         text,
@@ -213,7 +158,7 @@ async fn run(collector_socket: std::net::TcpListener) {
         &lab.gateway,
         &lab.simulator,
     ] {
-        addresses.insert(p.name, metrics_address(p).await);
+        addresses.insert(p.name, metrics::address(p.name, || p.stderr()).await);
     }
     println!("metrics endpoints: {addresses:?}");
 

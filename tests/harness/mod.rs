@@ -9,6 +9,7 @@
 pub mod arcos_emulator;
 pub mod common;
 pub mod maps;
+pub mod metrics;
 pub mod netns;
 
 use std::path::PathBuf;
