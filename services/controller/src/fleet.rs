@@ -754,6 +754,13 @@ struct RealtimeLoop {
 impl Paced for RealtimeLoop {
     type Ending = LoopEnd;
 
+    fn panicked(&mut self, message: &str) -> LoopEnd {
+        tracing::error!(%message, "a real-time control step panicked");
+        LoopEnd::Failed(format!(
+            "controller error: the control step failed ({message})"
+        ))
+    }
+
     fn step(&mut self, now: Instant) -> Option<LoopEnd> {
         let dt = self.dt;
         if let Some(prev) = self.last_step {

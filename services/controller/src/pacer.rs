@@ -31,6 +31,10 @@ pub trait Paced: Send + 'static {
 
     /// One step at `now` (read just before the call); `Some` ends the loop.
     fn step(&mut self, now: Instant) -> Option<Self::Ending>;
+
+    /// The ending of a loop whose step panicked with `message` (the beat goes on with
+    /// the other loops; this one is stepped no more).
+    fn panicked(&mut self, message: &str) -> Self::Ending;
 }
 
 enum State<P: Paced> {
@@ -56,8 +60,19 @@ impl<P: Paced> Member<P> {
         let State::Running(paced) = &mut *state else {
             return false;
         };
-        let Some(ending) = paced.step(Instant::now()) else {
-            return true;
+        let now = Instant::now();
+        let stepped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| paced.step(now)));
+        let ending = match stepped {
+            Ok(None) => return true,
+            Ok(Some(ending)) => ending,
+            Err(panic) => {
+                let message = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| (*s).to_owned())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "a panic".to_owned());
+                paced.panicked(&message)
+            }
         };
         let State::Running(paced) = std::mem::replace(&mut *state, State::Taken) else {
             unreachable!("the state was Running above");
@@ -278,7 +293,12 @@ mod tests {
         type Ending = usize;
         fn step(&mut self, now: Instant) -> Option<usize> {
             self.at.push(now);
+            assert!(self.steps > 0, "a counter of no steps");
             (self.at.len() >= self.steps).then_some(self.at.len())
+        }
+        fn panicked(&mut self, message: &str) -> usize {
+            assert!(message.contains("a counter of no steps"), "{message}");
+            usize::MAX
         }
     }
 
@@ -341,6 +361,23 @@ mod tests {
         assert_eq!(taken.at.len(), steps);
     }
 
+    #[tokio::test]
+    async fn a_loop_that_panics_ends_with_its_panic_and_the_beat_goes_on() {
+        let pacer = Pacer::new();
+        let other = pacer.join(Duration::from_millis(5), counter(20)).unwrap();
+        let broken = pacer.join(Duration::from_millis(5), counter(0)).unwrap();
+        tokio::time::timeout(Duration::from_secs(10), broken.ended())
+            .await
+            .expect("the panicking loop ends");
+        let (stepped, ending) = broken.take().unwrap();
+        assert_eq!(ending, Some(usize::MAX), "its ending is the panic's");
+        assert_eq!(stepped.at.len(), 1, "stepped once, not again");
+        tokio::time::timeout(Duration::from_secs(10), other.ended())
+            .await
+            .expect("the other loop of the beat goes on to its end");
+        assert_eq!(other.take().unwrap().1, Some(20));
+    }
+
     #[test]
     fn the_schedule_is_absolute_for_small_lateness_and_restarts_after_a_stall() {
         let t0 = Instant::now();
@@ -369,6 +406,7 @@ mod tests {
                 std::thread::sleep(Duration::from_millis(15));
                 (self.at.len() >= 5).then_some(())
             }
+            fn panicked(&mut self, _: &str) {}
         }
         let pacer = Pacer::new();
         let member = pacer
@@ -401,6 +439,7 @@ mod tests {
                 self.0.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                 None
             }
+            fn panicked(&mut self, _: &str) {}
         }
         let steps = Arc::new(std::sync::atomic::AtomicUsize::new(0));
         let pacer = Pacer::new();
