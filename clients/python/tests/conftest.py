@@ -50,6 +50,11 @@ def controller_server() -> Iterator[Server]:
     yield from _serve("rumbo-controller")
 
 
+@pytest.fixture(scope="session")
+def simulator_server() -> Iterator[Server]:
+    yield from _serve("rumbo-simulator")
+
+
 @pytest.fixture()
 def planner(planner_server: Server) -> Iterator[rumbo.Planner]:
     with rumbo.Planner(planner_server.address, timeout=10.0) as client:
@@ -65,6 +70,12 @@ def trajectory(trajectory_server: Server) -> Iterator[rumbo.Trajectory]:
 @pytest.fixture()
 def controller(controller_server: Server) -> Iterator[rumbo.Controller]:
     with rumbo.Controller(controller_server.address, timeout=10.0) as client:
+        yield client
+
+
+@pytest.fixture()
+def simulator(simulator_server: Server) -> Iterator[rumbo.Simulator]:
+    with rumbo.Simulator(simulator_server.address, timeout=10.0) as client:
         yield client
 
 

@@ -93,3 +93,54 @@ def test_footprint_conversions() -> None:
 def test_missing_binary_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(rumbo.server.ServerError, match="cannot find rumbo-nothing"):
         rumbo.start_server("rumbo-nothing", bin_dir=tmp_path)
+
+
+def test_fleet_errors_map_to_error_classes() -> None:
+    from rumbo.common.v1 import robot_pb2
+    from rumbo.gateway.v1 import gateway_pb2
+
+    err = rumbo.from_status(9, 'robot "a": the robot has no lease')
+    assert type(err) is rumbo.FailedPrecondition and err.code == grpc.StatusCode.FAILED_PRECONDITION
+    assert type(rumbo.from_status(3, "x")) is rumbo.InvalidArgument
+    assert type(rumbo.from_status(5, "x")) is rumbo.NotFound
+    odd = rumbo.from_status(999, "?")
+    assert type(odd) is rumbo.Unknown and odd.code == grpc.StatusCode.UNKNOWN
+
+    refused = rumbo.FleetUpdate.from_proto(
+        gateway_pb2.FleetUpdate(robot_id="a", error=robot_pb2.FleetError(code=3, message="commands[0].command.hold: -1"))
+    )
+    assert refused.robot_id == "a" and not refused.ok and refused.state is None and refused.health is None
+    assert isinstance(refused.error, rumbo.InvalidArgument) and refused.error.message.startswith("commands[0]")
+    fine = rumbo.FleetUpdate.from_proto(
+        gateway_pb2.FleetUpdate(
+            robot_id="b",
+            state=robot_pb2.RobotState(robot_id="b", t=1.5, v=0.2),
+            health=gateway_pb2.RobotHealth(link=gateway_pb2.LINK_STATUS_CONNECTED, lease_holder="me"),
+        )
+    )
+    assert fine.ok and fine.state is not None and fine.state.v == 0.2
+    assert fine.health is not None and fine.health.link == "CONNECTED" and fine.health.lease_holder == "me"
+
+
+def test_simulator_conversions() -> None:
+    from rumbo._simulator import params_proto, pose_proto
+    from rumbo.simulator.v1 import simulator_pb2
+
+    p = params_proto({"mass": 4.0, "max_wheel_speed": 8})
+    assert (p.mass, p.inertia, p.wheel_radius, p.half_track, p.max_wheel_speed) == (4.0, 0.04, 0.05, 0.09, 8.0)
+    assert rumbo.AMIGOBOT.mass == 3.6  # the defaults are not changed by an override
+    with pytest.raises(ValueError, match="unknown 'weight'"):
+        params_proto({"weight": 1.0})
+    assert pose_proto((1, 2)) == geometry_pb2.Pose2(x=1.0, y=2.0)
+    assert pose_proto(rumbo.Pose(1, 2, 3)).theta == 3.0
+    with pytest.raises(ValueError):
+        pose_proto((1.0,))
+    noise = rumbo.PoseNoise(position_stddev=0.01, rate_hz=240).to_proto()
+    assert isinstance(noise, simulator_pb2.PoseNoise) and noise.rate_hz == 240 and noise.latency == 0
+
+    states = [rumbo.RobotState("r", t, rumbo.Pose(t, 0.0), source=s)
+              for t, s in ((0.05, "MOCAP"), (0.1, "MOCAP"), (0.1, "ODOMETRY"), (0.1, "TRUTH"))]  # fmt: skip
+    step = rumbo.SimStep(states, collided=False, raw=[])
+    assert [m.t for m in step.mocap] == [0.05, 0.1] and step.t == 0.1
+    assert step.odometry.source == "ODOMETRY" and step.truth is not None and step.truth.source == "TRUTH"
+    assert rumbo.SimStep(states[:3], collided=False, raw=[]).truth is None

@@ -8,7 +8,11 @@ and is a context manager):
 - :class:`Controller` -- :meth:`Controller.step`, :meth:`Controller.follow`
 - :class:`Gateway` -- :meth:`Gateway.list_robots`, :meth:`Gateway.stream_state`,
   leases (:meth:`Gateway.acquire_lease`), :meth:`Gateway.control` (a
-  :class:`ControlSession`), :meth:`Gateway.stop`
+  :class:`ControlSession`), :meth:`Gateway.control_fleet` (a :class:`FleetSession`),
+  :meth:`Gateway.stop`
+- :class:`Simulator` -- :meth:`Simulator.spawn_robot`, :meth:`Simulator.list_robots`,
+  :meth:`Simulator.reset`, :meth:`Simulator.delete_robot`, :meth:`Simulator.connect`
+  (a :class:`LockstepSession`)
 
 Failed calls raise a :class:`RumboError` subclass named after the gRPC status code
 (:class:`InvalidArgument`, :class:`NotFound`, ...). The generated protobuf modules are
@@ -24,11 +28,29 @@ from rumbo._controller import (
     TrackingError,
     controller_spec,
 )
-from rumbo._gateway import ControlSession, Gateway, Health, Lease, RobotInfo, StateUpdate
+from rumbo._gateway import (
+    ControlSession,
+    FleetSession,
+    FleetUpdate,
+    Gateway,
+    Health,
+    Lease,
+    RobotInfo,
+    StateUpdate,
+)
 from rumbo._planner import Graph, MapInfo, MissionEvent, Planner, PlanResult, PlanStats
+from rumbo._simulator import (
+    AMIGOBOT,
+    LockstepSession,
+    PoseNoise,
+    SimRobotInfo,
+    SimStep,
+    Simulator,
+    Slope,
+)
 from rumbo._trajectory import Limits, Trajectory
 from rumbo.errors import *  # noqa: F403
-from rumbo.errors import RumboError, from_rpc_error
+from rumbo.errors import RumboError, from_rpc_error, from_status
 from rumbo.maps import BenchMap, load_bench_map
 from rumbo.server import Server, start_server
 from rumbo.types import (
@@ -58,6 +80,9 @@ __all__ = [
     "Controller", "StepResult", "FollowFeedback", "FollowResult", "TrackingError",
     "controller_spec",
     "Gateway", "RobotInfo", "StateUpdate", "Health", "Lease", "ControlSession",
+    "FleetSession", "FleetUpdate",
+    "Simulator", "SimRobotInfo", "PoseNoise", "Slope", "LockstepSession", "SimStep",
+    "AMIGOBOT",
     "Map", "Obstacle", "Footprint", "Point", "Pose", "RobotState", "Command",
     "BenchMap", "load_bench_map", "Server", "start_server",
     "RumboError", "from_rpc_error", *_errors.__all__,

@@ -34,6 +34,7 @@ __all__ = [
     "DataLoss",
     "Unauthenticated",
     "from_rpc_error",
+    "from_status",
 ]
 
 
@@ -131,3 +132,15 @@ def from_rpc_error(err: grpc.RpcError) -> RumboError:
     extra = trailing() if callable(trailing) else None
     cls = _BY_CODE.get(code, RumboError)
     return cls(message, code=code, details=extra)
+
+
+_BY_NUMBER: dict[int, grpc.StatusCode] = {c.value[0]: c for c in grpc.StatusCode}
+
+
+def from_status(code: int, message: str) -> RumboError:
+    """The RumboError subclass of a numeric status code (``google.rpc.Code``, as in a
+    ``FleetError``) with ``message``; an unknown number gives a plain RumboError with
+    code UNKNOWN."""
+    status = _BY_NUMBER.get(code, grpc.StatusCode.UNKNOWN)
+    cls = _BY_CODE.get(status, RumboError)
+    return cls(message, code=status)
