@@ -10,7 +10,9 @@ need it (it is never skipped).
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -33,6 +35,45 @@ def _serve(name: str) -> Iterator[Server]:
         yield server
     finally:
         server.stop()
+
+
+@contextmanager
+def gateway_over_simulator(
+    workdir: Path,
+    tokens: Mapping[str, tuple[str, str]],
+    robots: Mapping[str, tuple[str, float, float, float]],
+    watchdog: float | None = None,
+) -> Iterator[Server]:
+    """A rumbo-gateway over its own rumbo-simulator: ``tokens`` maps a token's name to
+    ``(role, token)``, ``robots`` a robot id to ``(clock, x, y, theta)`` (spawned by the
+    gateway in the simulator), ``watchdog`` (s) is every robot's, or the default."""
+    with start_server("rumbo-simulator", bin_dir=bin_dir()) as sim:
+        text = ""
+        for name, (role, token) in tokens.items():
+            text += f'\n[[gateway.tokens]]\nname = "{name}"\nrole = "{role}"\ntoken = "{token}"\n'
+        for robot_id, (clock, x, y, theta) in robots.items():
+            text += f'\n[[gateway.robots]]\nid = "{robot_id}"\nbackend = "simulator"\n'
+            if watchdog is not None:
+                text += f"watchdog = {watchdog}\n"
+            text += (
+                f'[gateway.robots.simulator]\naddress = "{sim.address}"\n'
+                f'[gateway.robots.simulator.spawn]\nclock = "{clock}"\n'
+                f"x = {x}\ny = {y}\ntheta = {theta}\n"
+            )
+        config = workdir / "gateway.toml"
+        config.write_text(text)
+        with start_server("rumbo-gateway", ["--config", str(config)], bin_dir=bin_dir()) as gw:
+            yield gw
+
+
+def wait_connected(client: rumbo.Gateway, timeout: float = 10.0) -> None:
+    """Waits until the gateway reports every robot's link CONNECTED (its clock and
+    capabilities are known once its link to the simulator is up, which may take a moment
+    after the gateway starts listening)."""
+    deadline = time.monotonic() + timeout
+    while any(r.link != "CONNECTED" for r in client.list_robots()):
+        assert time.monotonic() < deadline, "the robots' links never came up"
+        time.sleep(0.02)
 
 
 @pytest.fixture(scope="session")

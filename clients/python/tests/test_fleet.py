@@ -13,14 +13,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
 import grpc
 import pytest
 
 import rumbo
-from conftest import bin_dir
-from rumbo.server import Server, start_server
+from conftest import gateway_over_simulator, wait_connected
+from rumbo.server import Server
 
 PILOT_TOKEN = "fleet-pilot-token-1"
 OBSERVER_TOKEN = "fleet-observer-token-1"
@@ -35,45 +34,19 @@ STILL = 0.005  # m/s: a robot slower than this has stopped
 
 @pytest.fixture(scope="module")
 def fleet_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    with start_server("rumbo-simulator", bin_dir=bin_dir()) as sim:
-        config = Path(tmp_path_factory.mktemp("fleet")) / "gateway.toml"
-        text = f'''
-[[gateway.tokens]]
-name = "fleet-pilot"
-role = "pilot"
-token = "{PILOT_TOKEN}"
-
-[[gateway.tokens]]
-name = "fleet-observer"
-role = "observer"
-token = "{OBSERVER_TOKEN}"
-'''
-        for robot_id, (clock, x, y, theta) in ROBOTS.items():
-            text += f'''
-[[gateway.robots]]
-id = "{robot_id}"
-backend = "simulator"
-watchdog = 10.0
-[gateway.robots.simulator]
-address = "{sim.address}"
-[gateway.robots.simulator.spawn]
-clock = "{clock}"
-x = {x}
-y = {y}
-theta = {theta}
-'''
-        config.write_text(text)
-        with start_server("rumbo-gateway", ["--config", str(config)], bin_dir=bin_dir()) as gw:
-            yield gw
+    with gateway_over_simulator(
+        tmp_path_factory.mktemp("fleet"),
+        tokens={"fleet-pilot": ("pilot", PILOT_TOKEN), "fleet-observer": ("observer", OBSERVER_TOKEN)},
+        robots=ROBOTS,
+        watchdog=10.0,
+    ) as gw:
+        yield gw
 
 
 @pytest.fixture()
 def pilot(fleet_server: Server) -> Iterator[rumbo.Gateway]:
     with rumbo.Gateway(fleet_server.address, token=PILOT_TOKEN, timeout=10.0) as client:
-        deadline = time.monotonic() + 10.0
-        while any(r.link != "CONNECTED" for r in client.list_robots()):
-            assert time.monotonic() < deadline, "the robots' links never came up"
-            time.sleep(0.02)
+        wait_connected(client)
         yield client
         # Leave every robot at rest and free for the next test.
         for robot_id in ROBOTS:

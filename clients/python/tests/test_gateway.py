@@ -8,14 +8,13 @@ from __future__ import annotations
 import itertools
 import time
 from collections.abc import Iterator
-from pathlib import Path
 
 import grpc
 import pytest
 
 import rumbo
-from conftest import bin_dir
-from rumbo.server import Server, start_server
+from conftest import gateway_over_simulator, wait_connected
+from rumbo.server import Server
 
 TOKEN = "observer-token-1"
 PILOT_TOKEN = "pilot-token-1"
@@ -23,54 +22,21 @@ PILOT_TOKEN = "pilot-token-1"
 
 @pytest.fixture(scope="module")
 def gateway_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    with start_server("rumbo-simulator", bin_dir=bin_dir()) as sim:
-        config = Path(tmp_path_factory.mktemp("gateway")) / "gateway.toml"
-        config.write_text(f'''
-[[gateway.tokens]]
-name = "tests"
-role = "observer"
-token = "{TOKEN}"
-
-[[gateway.tokens]]
-name = "pilots"
-role = "pilot"
-token = "{PILOT_TOKEN}"
-
-[[gateway.robots]]
-id = "amigo-2"
-backend = "simulator"
-[gateway.robots.simulator]
-address = "{sim.address}"
-[gateway.robots.simulator.spawn]
-clock = "realtime"
-x = -1.0
-y = 1.0
-theta = 0.0
-
-[[gateway.robots]]
-id = "amigo-1"
-backend = "simulator"
-[gateway.robots.simulator]
-address = "{sim.address}"
-[gateway.robots.simulator.spawn]
-clock = "realtime"
-x = 0.5
-y = -0.25
-theta = 0.3
-''')
-        with start_server("rumbo-gateway", ["--config", str(config)], bin_dir=bin_dir()) as gw:
-            yield gw
+    with gateway_over_simulator(
+        tmp_path_factory.mktemp("gateway"),
+        tokens={"tests": ("observer", TOKEN), "pilots": ("pilot", PILOT_TOKEN)},
+        robots={
+            "amigo-2": ("realtime", -1.0, 1.0, 0.0),
+            "amigo-1": ("realtime", 0.5, -0.25, 0.3),
+        },
+    ) as gw:
+        yield gw
 
 
 @pytest.fixture()
 def gateway(gateway_server: Server) -> Iterator[rumbo.Gateway]:
     with rumbo.Gateway(gateway_server.address, token=TOKEN, timeout=10.0) as client:
-        # The robot's clock and capabilities are known once its link to the simulator is
-        # up, which may take a moment after the gateway starts listening.
-        deadline = time.monotonic() + 10.0
-        while any(r.link != "CONNECTED" for r in client.list_robots()):
-            assert time.monotonic() < deadline, "the robot's link never came up"
-            time.sleep(0.02)
+        wait_connected(client)
         yield client
 
 
