@@ -117,10 +117,21 @@ def test_one_stream_drives_two_robots(pilot: rumbo.Gateway, leases: dict[str, ru
             assert u.health is not None and u.health.link == "CONNECTED"
             assert u.health.lease_holder == "pytest-fleet"
 
-        # 0.2 m/s straight ahead, both robots in every message, for about a second.
+        # 0.2 m/s straight ahead, both robots in every message, until each has gone
+        # 0.1 m (about a second; at most 10 s on a loaded machine).
+        s1, s2 = start["fleet-1"], start["fleet-2"]
+        assert s1 is not None and s2 is not None
         forward = rumbo.Command("twist", (0.2, 0.0), 0.3)
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
+
+        def gone(robot_id: str, along: Callable[[rumbo.RobotState], float]) -> bool:
+            u = session.latest(robot_id)
+            return u is not None and u.state is not None and along(u.state) > 0.1
+
+        deadline = time.monotonic() + 10.0
+        while not (
+            gone("fleet-1", lambda s: s.pose.x - s1.pose.x) and gone("fleet-2", lambda s: s.pose.y - s2.pose.y)
+        ):
+            assert time.monotonic() < deadline, "the robots did not go 0.1 m in 10 s"
             session.command({"fleet-1": forward, "fleet-2": forward})
             session.poll()
             time.sleep(0.1)
@@ -130,8 +141,6 @@ def test_one_stream_drives_two_robots(pilot: rumbo.Gateway, leases: dict[str, ru
         assert one is not None and one.state is not None and one.health is not None
         assert two is not None and two.state is not None
         assert not one.health.watchdog_stopped
-    s1, s2 = start["fleet-1"], start["fleet-2"]
-    assert s1 is not None and s2 is not None
     # fleet-1 heads +x, fleet-2 heads +y: each moved along its own heading only.
     assert one.state.pose.x > s1.pose.x + 0.1 and abs(one.state.pose.y - s1.pose.y) < 0.01
     assert two.state.pose.y > s2.pose.y + 0.1 and abs(two.state.pose.x - s2.pose.x) < 0.01

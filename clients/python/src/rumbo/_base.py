@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import queue
 import time
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, Optional, TypeVar
+from typing import Any, Generic, Optional, TypeVar
 
 import grpc
 from grpc_health.v1 import health_pb2, health_pb2_grpc
@@ -35,6 +36,30 @@ def stream(responses: Iterator[T]) -> Iterator[T]:
         cancel = getattr(responses, "cancel", None)
         if callable(cancel):
             cancel()
+
+
+class Requests(Generic[T]):
+    """The request side of a client-streaming call, fed from any thread: give the object
+    itself to the stub as the request iterator, :meth:`put` each message, and
+    :meth:`end` to half-close."""
+
+    _END = object()
+
+    def __init__(self) -> None:
+        self._queue: "queue.Queue[object]" = queue.Queue()
+
+    def put(self, message: T) -> None:
+        self._queue.put(message)
+
+    def end(self) -> None:
+        self._queue.put(self._END)
+
+    def __iter__(self) -> Iterator[T]:
+        while True:
+            message = self._queue.get()
+            if message is self._END:
+                return
+            yield message  # type: ignore[misc]
 
 
 class Client:

@@ -12,11 +12,11 @@ from typing import Any, Optional, Union
 
 import grpc
 
-from rumbo._base import Client, call, enum_name, stream
+from rumbo._base import Client, Requests, call, enum_name, stream
 from rumbo.common.v1 import robot_pb2
 from rumbo.errors import DeadlineExceeded, RumboError, from_rpc_error, from_status
 from rumbo.gateway.v1 import gateway_pb2, gateway_pb2_grpc
-from rumbo.types import Command, RobotState
+from rumbo.types import Command, CommandShortcuts, RobotState
 
 CommandLike = Union[Command, robot_pb2.MotionCommand]
 
@@ -102,10 +102,8 @@ class Lease:
         return cls(lease.robot_id, lease.holder, lease.token, lease.ttl)
 
 
-_END = object()
 
-
-class ControlSession:
+class ControlSession(CommandShortcuts[StateUpdate]):
     """One ``Control`` stream of one robot (:meth:`Gateway.control`): each command is
     answered, in order, with the robot's state (lock-step: at the end of the command's
     hold; real time: once the robot has taken the command).
@@ -119,16 +117,9 @@ class ControlSession:
 
     def __init__(self, stub: Any, lease: Lease, timeout: Optional[float], metadata: Any) -> None:
         self._lease = lease
-        self._requests: "queue.Queue[object]" = queue.Queue()
-        self._replies = stream(stub.Control(self._outgoing(), timeout=timeout, metadata=metadata))
+        self._requests: Requests[gateway_pb2.ControlRequest] = Requests()
+        self._replies = stream(stub.Control(iter(self._requests), timeout=timeout, metadata=metadata))
         self._closed = False
-
-    def _outgoing(self) -> Iterator[gateway_pb2.ControlRequest]:
-        while True:
-            r = self._requests.get()
-            if r is _END:
-                return
-            yield r  # type: ignore[misc]
 
     def send(self, command: CommandLike) -> StateUpdate:
         """Sends one command and waits for its answer."""
@@ -145,24 +136,14 @@ class ControlSession:
             self.close()
             raise
 
-    def twist(self, v: float, omega: float, hold: float) -> StateUpdate:
-        """Forward speed ``v`` (m/s) and turn rate ``omega`` (rad/s) for ``hold`` s."""
-        return self.send(Command("twist", (v, omega), hold))
-
-    def wheel_speeds(self, left: float, right: float, hold: float) -> StateUpdate:
-        """Wheel speeds (rad/s) for ``hold`` s."""
-        return self.send(Command("wheel_speeds", (left, right), hold))
-
-    def wheel_torques(self, left: float, right: float, hold: float) -> StateUpdate:
-        """Wheel torques (N·m) for ``hold`` s."""
-        return self.send(Command("wheel_torques", (left, right), hold))
+    _apply = send
 
     def close(self) -> None:
         """Ends the stream: the gateway stops the robot."""
         if self._closed:
             return
         self._closed = True
-        self._requests.put(_END)
+        self._requests.end()
         # Drain to the stream's end, so the gateway has seen it end when this returns.
         for _ in self._replies:
             pass
@@ -172,6 +153,10 @@ class ControlSession:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+# What the fleet reader puts in the inbox when the stream ends normally.
+_INBOX_END = object()
 
 
 @dataclass(frozen=True)
@@ -243,7 +228,7 @@ class FleetSession:
     ) -> None:
         self.leases: dict[str, Lease] = {lease.robot_id: lease for lease in leases}
         """The leases of the robots this session commands, by robot id."""
-        self._requests: "queue.Queue[object]" = queue.Queue()
+        self._requests: Requests[gateway_pb2.ControlFleetRequest] = Requests()
         self._inbox: "queue.Queue[object]" = queue.Queue(maxsize=max(1, buffer))
         self._pending: "deque[FleetUpdate]" = deque()
         self._latest: dict[str, FleetUpdate] = {}
@@ -251,7 +236,7 @@ class FleetSession:
         self._closed = False
         self._ended = False  # the reader saw the stream end (normally or not)
         self._error: Optional[RumboError] = None
-        self._call = stub.ControlFleet(self._outgoing(), timeout=timeout, metadata=metadata)
+        self._call = stub.ControlFleet(iter(self._requests), timeout=timeout, metadata=metadata)
         self._reader = threading.Thread(target=self._read, name="rumbo-fleet-reader", daemon=True)
         self._reader.start()
         ids = list(subscribe)
@@ -262,18 +247,11 @@ class FleetSession:
 
     # ------------------------------------------------------------------ the stream
 
-    def _outgoing(self) -> Iterator[gateway_pb2.ControlFleetRequest]:
-        while True:
-            r = self._requests.get()
-            if r is _END:
-                return
-            yield r  # type: ignore[misc]
-
     def _read(self) -> None:
         try:
             for response in self._call:
                 self._inbox.put(response)
-            end: object = _END
+            end: object = _INBOX_END
         except grpc.RpcError as e:
             end = from_rpc_error(e)
         except BaseException as e:  # pragma: no cover - a bug, reported to the reader
@@ -456,7 +434,7 @@ class FleetSession:
         if not self._ended and self._subscribed:
             # The gateway ends the response stream once no robot is subscribed.
             self._requests.put(gateway_pb2.ControlFleetRequest(unsubscribe=list(self._subscribed)))
-        self._requests.put(_END)
+        self._requests.end()
         deadline = time.monotonic() + timeout
         cancelled = False
         while self._reader.is_alive():

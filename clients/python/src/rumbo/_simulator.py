@@ -8,17 +8,17 @@ or use the generated ``rumbo.simulator.v1.simulator_pb2_grpc`` stub.
 
 from __future__ import annotations
 
-import queue
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Optional, Union
 
-from rumbo._base import Client, call, enum_name, enum_value, stream
+from rumbo._base import Client, Requests, call, enum_name, enum_value, stream
 from rumbo.common.v1 import geometry_pb2, robot_pb2
 from rumbo.errors import FailedPrecondition, NotFound
 from rumbo.simulator.v1 import simulator_pb2, simulator_pb2_grpc
 from rumbo.types import (
     Command,
+    CommandShortcuts,
     FootprintLike,
     MapLike,
     Pose,
@@ -167,10 +167,9 @@ class SimStep:
         return self.observations[-1].t
 
 
-_END = object()
 
 
-class LockstepSession:
+class LockstepSession(CommandShortcuts["SimStep"]):
     """One ``Connect`` stream of one lock-step robot (:meth:`Simulator.connect`): each
     :meth:`step` advances the robot's clock by the command's hold and returns what was
     observed during it (:class:`SimStep`). The same spawn request (seed included) and the
@@ -187,18 +186,11 @@ class LockstepSession:
         self.robot_id = robot_id
         self.include_truth = include_truth
         self._last = "TRUTH" if include_truth else "ODOMETRY"
-        self._requests: "queue.Queue[object]" = queue.Queue()
+        self._requests: Requests[simulator_pb2.ConnectRequest] = Requests()
         # The first message names the robot and only subscribes (no command).
         self._requests.put(simulator_pb2.ConnectRequest(robot_id=robot_id, include_truth=include_truth))
-        self._replies = stream(stub.Connect(self._outgoing(), timeout=timeout, metadata=metadata))
+        self._replies = stream(stub.Connect(iter(self._requests), timeout=timeout, metadata=metadata))
         self._closed = False
-
-    def _outgoing(self) -> Iterator[simulator_pb2.ConnectRequest]:
-        while True:
-            r = self._requests.get()
-            if r is _END:
-                return
-            yield r  # type: ignore[misc]
 
     def step(self, command: Union[Command, robot_pb2.MotionCommand]) -> SimStep:
         """Applies ``command`` for its hold (s, in (0, 10]) and returns the step's
@@ -220,24 +212,14 @@ class LockstepSession:
             raise
         return SimStep([RobotState.from_proto(r.observation) for r in raw], raw[-1].collided, raw)
 
-    def twist(self, v: float, omega: float, hold: float) -> SimStep:
-        """Forward speed ``v`` (m/s) and turn rate ``omega`` (rad/s) for ``hold`` s."""
-        return self.step(Command("twist", (v, omega), hold))
-
-    def wheel_speeds(self, left: float, right: float, hold: float) -> SimStep:
-        """Wheel speeds (rad/s) for ``hold`` s."""
-        return self.step(Command("wheel_speeds", (left, right), hold))
-
-    def wheel_torques(self, left: float, right: float, hold: float) -> SimStep:
-        """Wheel torques (N·m) for ``hold`` s (robots spawned with ``input_mode="torque"``)."""
-        return self.step(Command("wheel_torques", (left, right), hold))
+    _apply = step
 
     def close(self) -> None:
         """Half-closes the stream; the simulator ends it after the last answer."""
         if self._closed:
             return
         self._closed = True
-        self._requests.put(_END)
+        self._requests.end()
         try:
             for _ in self._replies:
                 pass

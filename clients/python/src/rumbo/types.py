@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Optional, Union
+from typing import Any, Generic, Optional, TypeVar, Union
 
 from rumbo.common.v1 import geometry_pb2, robot_pb2, trajectory_pb2
 
@@ -372,6 +372,29 @@ class Command:
             pair = robot_pb2.WheelPair(left=a, right=b)
             return robot_pb2.MotionCommand(hold=self.hold, **{self.mode: pair})
         raise ValueError(f"Command.mode: {self.mode!r} is not twist, wheel_speeds or wheel_torques")
+
+
+R = TypeVar("R")
+
+
+class CommandShortcuts(Generic[R]):
+    """``twist``, ``wheel_speeds`` and ``wheel_torques`` for a session whose ``_apply``
+    sends one :class:`Command` and answers what the session answers (an ``R``)."""
+
+    def _apply(self, command: Command) -> R:
+        raise NotImplementedError
+
+    def twist(self, v: float, omega: float, hold: float) -> R:
+        """Forward speed ``v`` (m/s) and turn rate ``omega`` (rad/s) for ``hold`` s."""
+        return self._apply(Command("twist", (v, omega), hold))
+
+    def wheel_speeds(self, left: float, right: float, hold: float) -> R:
+        """Wheel speeds (rad/s) for ``hold`` s."""
+        return self._apply(Command("wheel_speeds", (left, right), hold))
+
+    def wheel_torques(self, left: float, right: float, hold: float) -> R:
+        """Wheel torques (N·m) for ``hold`` s (a robot that takes torques)."""
+        return self._apply(Command("wheel_torques", (left, right), hold))
 
 
 def robot_state_proto(s: Union[RobotState, robot_pb2.RobotState, Pose]) -> robot_pb2.RobotState:
