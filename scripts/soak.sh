@@ -8,4 +8,4 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 cargo build --release --bins >&2
 RUST_LOG=${RUST_LOG:-warn} cargo test --release -p rumbo-contract-tests --test soak -- \
-  --ignored --nocapture --test-threads 1 2>&1 | grep -E '^(\||Soak|[0-9]+ rounds)|panicked|assert'
+  --ignored --nocapture --test-threads 1 2>&1 | grep -E '^(\||Soak|[0-9]+ (rounds|of)|round [0-9]+)|panicked|assert'

@@ -6,10 +6,12 @@
 //! sampled each `SOAK_SAMPLE` (default 60) s. Beside each round's experiments,
 //! `SOAK_REALTIME` (default 10) real-time robots each follow one lap of a small circle at
 //! 10 Hz at the same time (the controller's shared ControlFleet stream and its beat, the
-//! gateway's fleet link), and must arrive back where they started. It prints the samples
+//! gateway's fleet link), and must arrive back where they started (a failed lap is
+//! printed at once and fails the soak at its end). It prints the samples
 //! and, per process, the growth from the end of the warm-up (the first sixth of the run)
 //! to the end; it fails if a mission or a lap fails or a process grows by more than
 //! `SOAK_MAX_GROWTH_MB` (default 8) MB.
+
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -155,6 +157,7 @@ async fn soak_memory_stays_flat() {
     let mut next_sample = 0.0;
     let mut rounds = 0u64;
     let mut walls = Vec::new();
+    let mut failed_laps: Vec<String> = Vec::new();
     loop {
         let t = started.elapsed().as_secs_f64();
         if t >= next_sample {
@@ -186,8 +189,12 @@ async fn soak_memory_stays_flat() {
                 r.id, r.status, r.reason
             );
         }
-        let failed = laps.await.expect("the laps task");
-        assert!(failed.is_empty(), "round {rounds}: laps failed: {failed:?}");
+        // A lap that fails is reported (and fails the soak at its end), so that one bad
+        // moment does not cost the hour's memory samples.
+        for reason in laps.await.expect("the laps task") {
+            println!("round {rounds}: a lap failed: {reason}");
+            failed_laps.push(format!("round {rounds}: {reason}"));
+        }
         walls.push(round.elapsed().as_secs_f64());
         rounds += 1;
         let rest = period - round.elapsed().as_secs_f64();
@@ -222,6 +229,12 @@ async fn soak_memory_stays_flat() {
         );
     }
     lab.stop().await;
+    println!(
+        "{} of {} laps failed",
+        failed_laps.len(),
+        rounds * realtime as u64
+    );
+    assert!(failed_laps.is_empty(), "laps failed: {failed_laps:?}");
     assert!(
         worst <= max_growth,
         "a process grew by {worst:.1} MB after the warm-up (at most {max_growth} MB)"
