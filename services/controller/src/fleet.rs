@@ -673,10 +673,11 @@ impl FollowTask {
             stale: Duration::from_secs_f64((5.0 * dt).max(0.5)),
             start: Instant::now(),
             last_step: None,
+            outbox: None,
         };
         // The first command at once; the rest on the beat of this rate, whose first
         // period after the join is not a loop period.
-        let first = run.step(Instant::now());
+        let first = run.step(Instant::now()).or_else(|| run.publish());
         run.last_step = None;
         let (run, ending) = match first {
             Some(ending) => (run, ending),
@@ -733,9 +734,10 @@ enum LoopEnd {
 }
 
 /// One real-time Follow's loop, stepped on the [`Pacer`]'s beat of its rate: each step
-/// reads the robot's latest state, runs the tracker at the step's time, queues the
-/// command on the fleet stream and offers the feedback (dropped if the caller is slow).
-/// The loop-period error is the time between two steps minus the period.
+/// reads the robot's latest state and runs the tracker at the step's time; its publish,
+/// once every loop of the beat has stepped, queues the command on the fleet stream and
+/// offers the feedback (dropped if the caller is slow). The loop-period error is the
+/// time between two steps minus the period.
 struct RealtimeLoop {
     tracker: Tracker,
     latest: watch::Receiver<Latest>,
@@ -749,6 +751,8 @@ struct RealtimeLoop {
     /// τ = 0.
     start: Instant,
     last_step: Option<Instant>,
+    /// The last step's command and feedback, until published.
+    outbox: Option<(Actuation, Feedback)>,
 }
 
 impl Paced for RealtimeLoop {
@@ -794,20 +798,26 @@ impl Paced for RealtimeLoop {
             Err(e) => Some(LoopEnd::Failed(format!("bad robot state: {e}"))),
             Ok(Cycle::Done(outcome, feedback)) => Some(LoopEnd::Done(outcome, feedback)),
             Ok(Cycle::Command(command, feedback)) => {
-                if !self.commander.command(&command, dt) {
-                    return Some(LoopEnd::Failed(
-                        "gateway lost: the ControlFleet stream closed".into(),
-                    ));
-                }
-                let message = pb::FollowResponse {
-                    feedback: Some(convert::pb_feedback(&feedback, dt)),
-                    result: None,
-                };
-                match self.tx.try_send(Ok(message)) {
-                    Err(mpsc::error::TrySendError::Closed(_)) => Some(LoopEnd::Cancelled),
-                    _ => None,
-                }
+                self.outbox = Some((command, feedback));
+                None
             }
+        }
+    }
+
+    fn publish(&mut self) -> Option<LoopEnd> {
+        let (command, feedback) = self.outbox.take()?;
+        if !self.commander.command(&command, self.dt) {
+            return Some(LoopEnd::Failed(
+                "gateway lost: the ControlFleet stream closed".into(),
+            ));
+        }
+        let message = pb::FollowResponse {
+            feedback: Some(convert::pb_feedback(&feedback, self.dt)),
+            result: None,
+        };
+        match self.tx.try_send(Ok(message)) {
+            Err(mpsc::error::TrySendError::Closed(_)) => Some(LoopEnd::Cancelled),
+            _ => None,
         }
     }
 }

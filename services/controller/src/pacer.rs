@@ -14,6 +14,13 @@
 //! `MissedTickBehavior::Delay`), so a stall makes one long period, never a short one
 //! after it nor a burst of catch-up steps.
 //!
+//! Each beat has two passes: every loop [`Paced::step`]s (reads its state, computes),
+//! then every loop [`Paced::publish`]es what its step produced. The sends of the second
+//! pass wake other threads (the gRPC tasks of the Follow streams, the fleet stream's
+//! writer); in one pass they would preempt the sampling of the loops after them on a
+//! busy machine, and the loops late in the beat would see their period stretched by
+//! every wake-up before them.
+//!
 //! A loop is a [`Paced`] value. [`Pacer::join`] hands it over and answers a
 //! [`Membership`]: the loop's owner waits on [`Membership::ended`] (the loop's own ending)
 //! and [`Membership::take`]s it back then — or at any time before, which removes it from
@@ -31,6 +38,12 @@ pub trait Paced: Send + 'static {
 
     /// One step at `now` (read just before the call); `Some` ends the loop.
     fn step(&mut self, now: Instant) -> Option<Self::Ending>;
+
+    /// Sends what the last step produced, after every loop of the beat has stepped;
+    /// `Some` ends the loop. Not called after a step that ended it.
+    fn publish(&mut self) -> Option<Self::Ending> {
+        None
+    }
 
     /// The ending of a loop whose step panicked with `message` (the beat goes on with
     /// the other loops; this one is stepped no more).
@@ -56,13 +69,23 @@ impl<P: Paced> Member<P> {
 
     /// One step if the loop is still running; `false`: it is not any more (drop it).
     fn step(&self) -> bool {
+        self.run(|paced| paced.step(Instant::now()))
+    }
+
+    /// The step's sends if the loop is still running; `false`: it is not any more.
+    fn publish(&self) -> bool {
+        self.run(P::publish)
+    }
+
+    /// `act` on the running loop, inside its lock; an ending or a panic ends it. `false`:
+    /// it is not running any more.
+    fn run(&self, act: impl FnOnce(&mut P) -> Option<P::Ending>) -> bool {
         let mut state = self.lock();
         let State::Running(paced) = &mut *state else {
             return false;
         };
-        let now = Instant::now();
-        let stepped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| paced.step(now)));
-        let ending = match stepped {
+        let acted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| act(paced)));
+        let ending = match acted {
             Ok(None) => return true,
             Ok(Some(ending)) => ending,
             Err(panic) => {
@@ -270,6 +293,7 @@ fn beat<P: Paced>(shared: &Weak<Shared<P>>) {
                 continue;
             }
             group.members.retain(|m| m.step());
+            group.members.retain(|m| m.publish());
             let done = Instant::now();
             group.next = next_deadline(group.next, group.period, woke, done);
             rumbo_kit::metrics::control_beat(done - woke);
@@ -376,6 +400,63 @@ mod tests {
             .await
             .expect("the other loop of the beat goes on to its end");
         assert_eq!(other.take().unwrap().1, Some(20));
+    }
+
+    #[tokio::test]
+    async fn every_loop_of_a_beat_steps_before_any_publishes_and_a_publish_can_end_it() {
+        // Each loop logs its steps and publishes as (beat, loop, what); the second ends on
+        // its third publish.
+        type Log = Arc<Mutex<Vec<(usize, usize, &'static str)>>>;
+        struct Logged {
+            id: usize,
+            beats: usize,
+            log: Log,
+            end_on_publish: usize,
+        }
+        impl Paced for Logged {
+            type Ending = &'static str;
+            fn step(&mut self, _: Instant) -> Option<&'static str> {
+                self.beats += 1;
+                self.log.lock().unwrap().push((self.beats, self.id, "step"));
+                None
+            }
+            fn publish(&mut self) -> Option<&'static str> {
+                self.log.lock().unwrap().push((self.beats, self.id, "publish"));
+                (self.beats == self.end_on_publish).then_some("published")
+            }
+            fn panicked(&mut self, _: &str) -> &'static str {
+                "panicked"
+            }
+        }
+        let log: Log = Arc::default();
+        let logged = |id, end_on_publish| Logged {
+            id,
+            beats: 0,
+            log: log.clone(),
+            end_on_publish,
+        };
+        let pacer = Pacer::new();
+        // Long enough for both joins to land before the first beat on a loaded machine.
+        let period = Duration::from_millis(50);
+        let a = pacer.join(period, logged(0, 6)).unwrap();
+        let b = pacer.join(period, logged(1, 3)).unwrap();
+        tokio::time::timeout(Duration::from_secs(10), a.ended())
+            .await
+            .expect("a ends on its 6th publish");
+        assert_eq!(b.take().unwrap().1, Some("published"));
+        assert_eq!(a.take().unwrap().1, Some("published"));
+        let log = log.lock().unwrap().clone();
+        // Both joined before the first beat (the join wakes the thread, which only steps
+        // once a period has gone by): beats 1..=3 hold both loops, steps first.
+        for beat in 1..=3 {
+            let this: Vec<_> = log.iter().filter(|e| e.0 == beat).collect();
+            assert_eq!(this.len(), 4, "beat {beat}: {this:?}");
+            assert!(this[..2].iter().all(|e| e.2 == "step"), "{this:?}");
+            assert!(this[2..].iter().all(|e| e.2 == "publish"), "{this:?}");
+        }
+        // b ended on its third publish: not stepped again; a went on alone.
+        assert!(!log.iter().any(|e| e.1 == 1 && e.0 > 3), "{log:?}");
+        assert_eq!(log.iter().filter(|e| e.1 == 0).count(), 12, "{log:?}");
     }
 
     #[test]
