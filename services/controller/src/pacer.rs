@@ -421,7 +421,10 @@ mod tests {
                 None
             }
             fn publish(&mut self) -> Option<&'static str> {
-                self.log.lock().unwrap().push((self.beats, self.id, "publish"));
+                self.log
+                    .lock()
+                    .unwrap()
+                    .push((self.beats, self.id, "publish"));
                 (self.beats == self.end_on_publish).then_some("published")
             }
             fn panicked(&mut self, _: &str) -> &'static str {
