@@ -340,9 +340,9 @@ mod tests {
     #[tokio::test]
     async fn loops_are_stepped_at_their_own_periods_and_their_endings_reported() {
         let pacer = Pacer::new();
+        let joined = Instant::now();
         let fast = pacer.join(Duration::from_millis(10), counter(10)).unwrap();
         let slow = pacer.join(Duration::from_millis(40), counter(3)).unwrap();
-        let started = Instant::now();
         tokio::time::timeout(Duration::from_secs(10), fast.ended())
             .await
             .expect("the 10 ms loop ends after 10 steps");
@@ -353,16 +353,18 @@ mod tests {
         assert_eq!(ending, Some(10));
         let (slow, ending) = slow.take().unwrap();
         assert_eq!(ending, Some(3));
-        // Over the whole run each loop kept its own period: the k-th step is k periods
-        // after the first (within a generous bound for a loaded machine, and never early:
-        // the schedule is absolute).
-        let span = |c: &Counter| (c.at[c.at.len() - 1] - c.at[0]).as_secs_f64();
-        assert!(span(&fast) >= 9.0 * 0.010 - 1e-4, "{:?}", periods(&fast.at));
-        assert!(span(&slow) >= 2.0 * 0.040 - 1e-4, "{:?}", periods(&slow.at));
-        assert!(span(&fast) < 9.0 * 0.010 + 2.0, "{:?}", periods(&fast.at));
-        // The first step is one period after the join, not at once.
-        assert!(fast.at[0] - started >= Duration::from_millis(9));
-        assert!(slow.at[0] - started >= Duration::from_millis(39));
+        // Each loop kept its own period and was never early: the schedule is absolute from
+        // the beat's start (after the join), so the k-th step comes k periods after the join
+        // or later (a late step does not make the next one early, but it can make the gap
+        // to it short), and all of them within a generous bound for a loaded machine.
+        for (c, period) in [(&fast, 0.010), (&slow, 0.040)] {
+            for (k, at) in c.at.iter().enumerate() {
+                let since = (*at - joined).as_secs_f64();
+                assert!(since >= (k + 1) as f64 * period, "step {k}: {:?}", c.at);
+            }
+        }
+        let span = (fast.at[9] - fast.at[0]).as_secs_f64();
+        assert!(span < 9.0 * 0.010 + 2.0, "{:?}", periods(&fast.at));
     }
 
     #[tokio::test]
