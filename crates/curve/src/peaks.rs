@@ -245,6 +245,11 @@ impl Ord for Node {
 
 /// Branch and bound for max of α v + β ω over the whole curve.
 fn maximize(curve: &PiecewiseCubic, turns: &[Turn], alpha: Real, beta: Real) -> Peak {
+    search(curve, turns, alpha, beta).0
+}
+
+/// [`maximize`], with the number of intervals it popped (at most [`MAX_NODES`] + 1).
+fn search(curve: &PiecewiseCubic, turns: &[Turn], alpha: Real, beta: Real) -> (Peak, usize) {
     let mut best = Real::NEG_INFINITY;
     let mut best_t = curve.t_start();
     let mut certified = true;
@@ -300,12 +305,13 @@ fn maximize(curve: &PiecewiseCubic, turns: &[Turn], alpha: Real, beta: Real) -> 
             }
         }
     }
-    Peak {
+    let peak = Peak {
         bound: bound.max(best),
         attained: best,
         at_t: best_t,
         certified,
-    }
+    };
+    (peak, nodes)
 }
 
 #[cfg(test)]
@@ -365,9 +371,10 @@ mod tests {
     /// The `trajectory_request` fuzz target's slow input: waypoints that go up a line and
     /// straight back down (a cusp, ω = 0 elsewhere). The turn-rate search used to bisect
     /// 2·10⁶ intervals per sign; now it stops at [`MAX_NODES`], uncertified, with an honest
-    /// bound.
+    /// bound. (The work is counted in intervals, not timed: a wall-clock limit failed on a
+    /// busy CI machine.)
     #[test]
-    fn a_cusp_stops_the_search_uncertified_and_quickly() {
+    fn a_cusp_stops_the_search_uncertified_at_its_budget() {
         use crate::timing::{Duplicates, Spacing, Timing, fit_timed};
         let w = [
             Point2::new(0.0, 0.5),
@@ -379,13 +386,15 @@ mod tests {
             spacing: Spacing::ChordLength,
         };
         let t = fit_timed(&w, &timing, &EndCondition::at_rest(), Duplicates::Reject).unwrap();
-        let started = std::time::Instant::now();
         let p = peak_turn_rate(&t.curve);
-        let elapsed = started.elapsed();
         assert!(!p.certified, "{p:?}");
         assert!(p.bound >= p.attained && p.attained >= 0.0, "{p:?}");
         assert!(p.attained < 1e-6, "ω is 0 away from the cusp: {p:?}");
-        // 2·10⁶ nodes took over 10 s in a debug build; 10⁵ take well under one.
-        assert!(elapsed.as_secs_f64() < 5.0, "{elapsed:?}");
+        // Each sign's search ran out of budget, and stopped there.
+        let turns = prepare(&t.curve);
+        for beta in [1.0, -1.0] {
+            let (_, nodes) = search(&t.curve, &turns, 0.0, beta);
+            assert_eq!(nodes, MAX_NODES + 1, "β = {beta}");
+        }
     }
 }
