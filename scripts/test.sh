@@ -36,4 +36,5 @@ bash scripts/fuzz.sh smoke
 # --- end of the fuzzing smoke
 
 echo "== test"
-cargo test --workspace --locked "$@"
+# --no-fail-fast: one failing test binary does not hide what the others would say.
+cargo test --workspace --locked --no-fail-fast "$@"
