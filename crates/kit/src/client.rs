@@ -318,6 +318,27 @@ pub fn bearer(
         .map_err(|_| "must be printable ASCII".to_owned())
 }
 
+/// A request from one rumbo service to another on its own authority: the caller's trace
+/// context (W3C `traceparent`, see [`crate::trace::inject`]), the bearer `token` (from
+/// [`bearer`]) when there is one, and the `timeout` when set.
+pub fn authorized<T>(
+    message: T,
+    token: Option<&tonic::metadata::AsciiMetadataValue>,
+    timeout: Option<Duration>,
+) -> tonic::Request<T> {
+    let mut request = tonic::Request::new(message);
+    crate::trace::inject(request.metadata_mut());
+    if let Some(token) = token {
+        request
+            .metadata_mut()
+            .insert("authorization", token.clone());
+    }
+    if let Some(timeout) = timeout {
+        request.set_timeout(timeout);
+    }
+    request
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

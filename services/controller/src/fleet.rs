@@ -124,7 +124,7 @@ impl Fleet {
     }
 
     fn request<T>(&self, message: T, timeout: Option<Duration>) -> Request<T> {
-        with_auth(self.token.as_ref(), message, timeout)
+        rumbo_kit::client::authorized(message, self.token.as_ref(), timeout)
     }
 
     fn gateway_error(&self, call: &str, status: &Status) -> ControllerError {
@@ -276,24 +276,6 @@ impl Fleet {
     }
 }
 
-pub(crate) fn with_auth<T>(
-    token: Option<&AsciiMetadataValue>,
-    message: T,
-    timeout: Option<Duration>,
-) -> Request<T> {
-    let mut request = Request::new(message);
-    rumbo_kit::trace::inject(request.metadata_mut());
-    if let Some(token) = token {
-        request
-            .metadata_mut()
-            .insert("authorization", token.clone());
-    }
-    if let Some(timeout) = timeout {
-        request.set_timeout(timeout);
-    }
-    request
-}
-
 /// The plan of a query on this robot: its parameters as the model unless the spec gave
 /// one, and the output the robot takes (the first of the law's outputs it supports).
 fn resolve(q: &FollowQuery, info: &gw::RobotInfo) -> Result<FollowPlan, ControllerError> {
@@ -392,12 +374,12 @@ impl Link {
     /// both). Best effort, bounded in time.
     async fn release(mut self) {
         self.commands = None;
-        let request = with_auth(
-            self.token.as_ref(),
+        let request = rumbo_kit::client::authorized(
             gw::ReleaseLeaseRequest {
                 robot_id: self.robot_id.clone(),
                 token: self.lease.clone(),
             },
+            self.token.as_ref(),
             Some(Duration::from_secs(2)),
         );
         if let Err(status) = self.gateway.release_lease(request).await {

@@ -206,7 +206,7 @@ impl FleetLink {
         let (ops, queue) = mpsc::unbounded_channel::<Op>();
         let requests = rumbo_kit::batch::requests(queue, MAX_BATCH, request);
         let mut gateway = self.gateway.clone();
-        let request = crate::fleet::with_auth(self.token.as_ref(), requests, None);
+        let request = rumbo_kit::client::authorized(requests, self.token.as_ref(), None);
         let mut responses = gateway.control_fleet(request).await?.into_inner();
         let stream = Arc::new(FleetStream {
             ops,

@@ -225,19 +225,6 @@ impl Run {
     }
 }
 
-fn with_token<T>(
-    message: T,
-    token: &Option<tonic::metadata::MetadataValue<tonic::metadata::Ascii>>,
-) -> tonic::Request<T> {
-    let mut request = tonic::Request::new(message);
-    if let Some(token) = token {
-        request
-            .metadata_mut()
-            .insert("authorization", token.clone());
-    }
-    request
-}
-
 /// The robot's current pose, from the gateway's state stream. A lock-step robot's state at
 /// the gateway is that of its last command (its clock only advances with commands): none
 /// after a spawn, and a stale one after the simulator has reset (moved) it. So for a
@@ -252,18 +239,20 @@ async fn robot_pose(
     let token = clients.gateway_token.clone();
     let id = robot_id.to_owned();
     tokio::time::timeout(Duration::from_secs(5), async move {
-        let request = with_token(
+        let request = rumbo_kit::client::authorized(
             gw::StreamStateRequest {
                 robot_id: id.clone(),
             },
-            &token,
+            token.as_ref(),
+            None,
         );
         let robots = gateway
-            .list_robots(with_token(
+            .list_robots(rumbo_kit::client::authorized(
                 gw::ListRobotsRequest {
                     robot_ids: vec![id.clone()],
                 },
-                &token,
+                token.as_ref(),
+                None,
             ))
             .await?
             .into_inner()
@@ -274,11 +263,12 @@ async fn robot_pose(
         // A Stop makes a lock-step robot report a fresh state (its clock advances by the
         // stop's hold); a real-time robot is asked only if no state comes by itself.
         let stop = || {
-            with_token(
+            rumbo_kit::client::authorized(
                 gw::StopRequest {
                     robot_id: id.clone(),
                 },
-                &token,
+                token.as_ref(),
+                None,
             )
         };
         if lockstep {
