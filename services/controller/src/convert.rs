@@ -8,13 +8,14 @@ use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as pb;
 use rumbo_robot::{Actuation, RobotParams};
 
-use crate::de_luca::DeLucaParams;
+use rumbo_pilot::de_luca::DeLucaParams;
+use rumbo_pilot::follow::{Feedback, FollowMetrics, Observation, WheelReport};
+use rumbo_pilot::kanayama::KanayamaParams;
+use rumbo_pilot::law::{ControllerSpec, Law, StepOutput};
+use rumbo_pilot::potential::PotentialParams;
+use rumbo_pilot::vocabulary::{ControllerState, LawError, Measurement, Output, TrackingError};
+
 use crate::error::ControllerError;
-use crate::kanayama::KanayamaParams;
-use crate::law::{
-    ControllerSpec, ControllerState, Law, Measurement, Output, StepOutput, TrackingError,
-};
-use crate::potential::PotentialParams;
 
 /// The largest dt (s): the contract's hold limit of a `MotionCommand`.
 pub const MAX_DT: Real = 10.0;
@@ -191,7 +192,7 @@ pub fn spec(s: Option<&pb::ControllerSpec>) -> Result<ControllerSpec, Controller
         robot: robot_params(robot.as_ref(), "controller.robot")?,
     };
     spec.validate().map_err(|e| match e {
-        crate::law::LawError::Unsupported { law, output } => ControllerError::invalid(
+        LawError::Unsupported { law, output } => ControllerError::invalid(
             "controller.output",
             format!("the {law} law does not command {output}"),
         ),
@@ -502,8 +503,8 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
 }
 
 /// One step's feedback as the contract's.
-pub fn pb_feedback(f: &crate::follow::Feedback, hold: Real) -> pb::FollowFeedback {
-    let crate::follow::Feedback {
+pub fn pb_feedback(f: &Feedback, hold: Real) -> pb::FollowFeedback {
+    let Feedback {
         t,
         pose,
         reference,
@@ -526,8 +527,8 @@ pub fn pb_feedback(f: &crate::follow::Feedback, hold: Real) -> pb::FollowFeedbac
 }
 
 /// A run's metrics as the contract's.
-pub fn pb_metrics(m: &crate::follow::FollowMetrics) -> pb::FollowMetrics {
-    let crate::follow::FollowMetrics {
+pub fn pb_metrics(m: &FollowMetrics) -> pb::FollowMetrics {
+    let FollowMetrics {
         max_position_error,
         rms_position_error,
         max_heading_error,
@@ -556,7 +557,7 @@ pub fn pb_metrics(m: &crate::follow::FollowMetrics) -> pb::FollowMetrics {
 }
 
 /// A robot state from the gateway as an observation; `None` without a finite pose.
-pub fn observation(s: &common::RobotState) -> Option<crate::follow::Observation> {
+pub fn observation(s: &common::RobotState) -> Option<Observation> {
     let common::RobotState {
         robot_id: _,
         t,
@@ -575,7 +576,7 @@ pub fn observation(s: &common::RobotState) -> Option<crate::follow::Observation>
     let wheel_torque = wheel_torques
         .as_ref()
         .map_or(0.0, |w| w.left.abs().max(w.right.abs()));
-    Some(crate::follow::Observation {
+    Some(Observation {
         measurement: Measurement {
             t: *t,
             pose: Pose2::new(p.x, p.y, p.theta),
@@ -587,7 +588,7 @@ pub fn observation(s: &common::RobotState) -> Option<crate::follow::Observation>
         } else {
             0.0
         },
-        wheels: crate::follow::WheelReport {
+        wheels: WheelReport {
             speeds: wheel_speeds.as_ref().map(|w| [w.left, w.right]),
             torques: wheel_torques.as_ref().map(|w| [w.left, w.right]),
         },

@@ -2,7 +2,7 @@
 
 use tonic::Status;
 
-use crate::law::LawError;
+use rumbo_pilot::vocabulary::LawError;
 
 /// Everything that can go wrong in the controller service.
 #[derive(Debug, thiserror::Error)]

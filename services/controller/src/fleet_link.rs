@@ -17,17 +17,15 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, Weak};
 use std::time::Instant;
 
-use gw::robot_gateway_service_client::RobotGatewayServiceClient;
 use rumbo_math::Real;
+use rumbo_pilot::follow::Observation;
 use rumbo_proto::gateway::v1 as gw;
 use rumbo_robot::Actuation;
 use tokio::sync::{mpsc, oneshot, watch};
-use tonic::metadata::AsciiMetadataValue;
-use tonic::transport::Channel;
 use tonic::{Code, Status};
 
 use crate::convert;
-use crate::follow::Observation;
+use crate::gateway_client::{GatewayClient, failure_reason};
 
 /// The latest observation of a robot and when it arrived.
 pub type Latest = Option<(Observation, Instant)>;
@@ -125,20 +123,10 @@ impl FleetStream {
     }
 }
 
-/// Why a refusal or the stream's end stops a Follow, as its abort reason.
-pub fn failure_reason(status: &Status) -> String {
-    match status.code() {
-        Code::FailedPrecondition => format!("lease lost: {}", status.message()),
-        Code::InvalidArgument => format!("command refused by the gateway: {}", status.message()),
-        code => format!("gateway lost: {} ({code:?})", status.message()),
-    }
-}
-
 /// The controller's shared ControlFleet stream (opened lazily, reopened after a break).
 #[derive(Debug)]
 pub struct FleetLink {
-    gateway: RobotGatewayServiceClient<Channel>,
-    token: Option<AsciiMetadataValue>,
+    gateway: GatewayClient,
     current: tokio::sync::Mutex<Weak<FleetStream>>,
 }
 
@@ -149,13 +137,10 @@ impl std::fmt::Debug for FleetStream {
 }
 
 impl FleetLink {
-    pub fn new(
-        gateway: RobotGatewayServiceClient<Channel>,
-        token: Option<AsciiMetadataValue>,
-    ) -> Self {
+    /// A link that opens its stream on `gateway` at the first attach.
+    pub fn new(gateway: GatewayClient) -> Self {
         Self {
             gateway,
-            token,
             current: tokio::sync::Mutex::new(Weak::new()),
         }
     }
@@ -205,9 +190,7 @@ impl FleetLink {
         }
         let (ops, queue) = mpsc::unbounded_channel::<Op>();
         let requests = rumbo_kit::batch::requests(queue, MAX_BATCH, request);
-        let mut gateway = self.gateway.clone();
-        let request = rumbo_kit::client::authorized(requests, self.token.as_ref(), None);
-        let mut responses = gateway.control_fleet(request).await?.into_inner();
+        let mut responses = self.gateway.control_fleet(requests).await?;
         let stream = Arc::new(FleetStream {
             ops,
             robots: Mutex::new(HashMap::new()),

@@ -7,10 +7,10 @@ use rumbo_proto::controller::v1 as pb;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
 
+use crate::admission::Fleet;
 use crate::convert::{self, FollowQuery, StepQuery};
 use crate::error::ControllerError;
-use crate::fleet::Fleet;
-use crate::law;
+use rumbo_pilot::law;
 
 /// The handler of `rumbo.controller.v1.ControllerService`.
 #[derive(Debug, Clone)]

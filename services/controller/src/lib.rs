@@ -1,29 +1,29 @@
-//! The controller service (DESIGN.md section 2): the pilot of thesis sections 2.5-2.6.
+//! The controller service: the pilot of thesis sections 2.5-2.6 on gRPC. The laws, their
+//! dispatch and a Follow's cycle are the `rumbo-pilot` crate; this crate puts them on the
+//! wire and drives them against the robot gateway (design: `docs/pilot.md`).
 //!
-//! Domain modules, named after their mathematics: [`potential`] (2.22)-(2.29),
-//! [`de_luca`] (2.30)-(2.32), [`open_loop`] (2.21), [`kanayama`] (Kanayama et al. 1990),
-//! their common vocabulary and the pure step function in [`law`], and the closed loop
-//! against a simulated robot in [`closed_loop`] (the thesis's experiments E1/E2). `Follow`,
-//! the closed loop through the robot gateway, is the pure cycle of [`follow`] driven by
-//! [`fleet`] (one task per Follow, bounded, one shared gateway channel; real-time robots
-//! share one batched ControlFleet stream, [`fleet_link`], and are stepped together, one
-//! pass per period on one thread, by [`pacer`]). The gRPC adapter
-//! is [`grpc`] with [`convert`] and [`error`]; the `[controller]` settings are [`settings`].
+//! * the adapter: [`grpc`] (Step and Follow), the edge conversion [`convert`] and
+//!   [`gateway_robot`] (the gateway's RobotInfo, once), the one error [`error`], the
+//!   `[controller]` settings [`settings`];
+//! * the Follows: [`admission`] takes them in, [`follow_task`] runs each to its end —
+//!   lock-step robots on a Control stream of their own, real-time robots on the shared
+//!   ControlFleet stream ([`fleet_link`]) stepped together by the [`pacer`]'s beat
+//!   ([`realtime_loop`]) — and [`recording`] writes a run's MCAP file;
+//! * the gateway client with its Status→error map: [`gateway_client`].
 
-pub mod closed_loop;
+pub mod admission;
 pub mod convert;
-pub mod de_luca;
 pub mod error;
-pub mod fleet;
 pub mod fleet_link;
-pub mod follow;
+pub mod follow_task;
+pub mod gateway_client;
+pub mod gateway_robot;
 pub mod grpc;
-pub mod kanayama;
-pub mod law;
-pub mod open_loop;
 pub mod pacer;
-pub mod potential;
+pub mod realtime_loop;
+pub mod recording;
 pub mod settings;
 
-/// Default port (DESIGN.md section 3).
+/// Default port: the services listen on 50051-50055 in the order of a mission
+/// (planner, trajectory, controller, gateway, simulator).
 pub const DEFAULT_PORT: u16 = 50053;

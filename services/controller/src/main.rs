@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use std::sync::Arc;
 
-use rumbo_controller::fleet::Fleet;
+use rumbo_controller::admission::Fleet;
 use rumbo_controller::grpc::Handler;
 use rumbo_controller::settings::ControllerSettings;
 use rumbo_kit::app::ServiceDescriptor;

@@ -12,7 +12,7 @@ use rumbo_curve::Sample;
 use rumbo_robot::dynamics::{self, TwistRate};
 use rumbo_robot::{Actuation, RobotParams, Twist};
 
-use crate::law::{Output, speed_command};
+use crate::vocabulary::{Output, speed_command};
 
 /// The open-loop command for the reference sample (at the robot's time). O(1).
 pub fn command(robot: &RobotParams, output: Output, reference: &Sample) -> Actuation {

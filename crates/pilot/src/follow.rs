@@ -19,9 +19,8 @@ use rumbo_curve::{Curve, Sample};
 use rumbo_math::{Pose2, Real};
 use rumbo_robot::Actuation;
 
-use crate::law::{
-    self, ControllerSpec, ControllerState, Law, LawError, Measurement, TrackingError,
-};
+use crate::law::{self, ControllerSpec, Law};
+use crate::vocabulary::{ControllerState, LawError, Measurement, TrackingError};
 
 /// Below this speed (m/s) the robot counts as slow for arrival.
 pub const SLOW_SPEED: Real = 0.1;
@@ -426,8 +425,8 @@ impl Tracker {
 mod tests {
     use super::*;
     use crate::de_luca::DeLucaParams;
-    use crate::law::Output;
     use crate::potential::PotentialParams;
+    use crate::vocabulary::Output;
     use rumbo_curve::Line;
     use rumbo_math::Point2;
     use rumbo_robot::{InputMode, Model, RobotParams, RobotSim, SimConfig};

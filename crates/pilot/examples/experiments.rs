@@ -1,13 +1,14 @@
-//! Prints E1/E2 (DESIGN §5) in process: `cargo run -p rumbo-controller --example experiments`.
+//! Prints E1/E2 (DESIGN §5) in process: `cargo run -p rumbo-pilot --example experiments`.
 //!
 //! `EXACT=1` also runs E1 without mocap noise and on the kinematic model;
 //! `TUNE=lookahead,control_point,linear_gain,k1d,k2d,k2p` runs E1/E2 with rumbo's potential
 //! pilot so changed.
 
-use rumbo_controller::closed_loop::{Run, scenario, simulate};
-use rumbo_controller::de_luca::DeLucaParams;
-use rumbo_controller::law::{ControllerSpec, Law, Output};
-use rumbo_controller::potential::PotentialParams;
+use rumbo_pilot::closed_loop::{Run, scenario, simulate};
+use rumbo_pilot::de_luca::DeLucaParams;
+use rumbo_pilot::law::{ControllerSpec, Law};
+use rumbo_pilot::potential::PotentialParams;
+use rumbo_pilot::vocabulary::Output;
 use rumbo_robot::RobotParams;
 
 fn spec(law: Law) -> ControllerSpec {

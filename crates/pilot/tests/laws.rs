@@ -1,13 +1,14 @@
 //! Closed-loop tests of the laws against rumbo-robot's simulator, and the thesis's
 //! experiments E1/E2 (DESIGN §5) in process.
 
-use rumbo_controller::closed_loop::{LoopConfig, Run, scenario, simulate};
-use rumbo_controller::de_luca::DeLucaParams;
-use rumbo_controller::kanayama::KanayamaParams;
-use rumbo_controller::law::{ControllerSpec, Law, Output};
-use rumbo_controller::potential::PotentialParams;
 use rumbo_curve::{Circle, Curve, Duplicates, EndCondition, Line, Spacing, Timing, fit_timed};
 use rumbo_math::{Point2, Pose2, Real};
+use rumbo_pilot::closed_loop::{LoopConfig, Run, scenario, simulate};
+use rumbo_pilot::de_luca::DeLucaParams;
+use rumbo_pilot::kanayama::KanayamaParams;
+use rumbo_pilot::law::{ControllerSpec, Law};
+use rumbo_pilot::potential::PotentialParams;
+use rumbo_pilot::vocabulary::Output;
 use rumbo_robot::{Actuation, Model, RobotParams, Twist};
 
 fn spec(law: Law, output: Output) -> ControllerSpec {

@@ -23,7 +23,7 @@ use rumbo_curve::Sample;
 use rumbo_math::Real;
 use rumbo_robot::{Actuation, RobotParams};
 
-use crate::law::{
+use crate::vocabulary::{
     ControllerState, LawError, Measurement, Output, non_negative, positive, speed_command,
 };
 

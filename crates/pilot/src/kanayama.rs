@@ -15,7 +15,7 @@ use rumbo_curve::Sample;
 use rumbo_math::{Real, wrap_angle};
 use rumbo_robot::{Actuation, RobotParams};
 
-use crate::law::{LawError, Measurement, Output, non_negative, speed_command};
+use crate::vocabulary::{LawError, Measurement, Output, non_negative, speed_command};
 
 /// Gains of Kanayama's law.
 #[derive(Debug, Clone, Copy, PartialEq)]

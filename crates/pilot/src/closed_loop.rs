@@ -17,9 +17,8 @@ use rumbo_robot::{
 };
 use thiserror::Error;
 
-use crate::law::{
-    self, ControllerSpec, ControllerState, Law, LawError, Measurement, TrackingError,
-};
+use crate::law::{self, ControllerSpec, Law};
+use crate::vocabulary::{ControllerState, LawError, Measurement, TrackingError};
 
 /// How to run one closed loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,7 +47,7 @@ impl LoopConfig {
     /// measurements, starting at rest at `initial_pose`.
     pub fn new(spec: ControllerSpec, initial_pose: Pose2, duration: Real) -> Self {
         let input_mode = match spec.resolved_output() {
-            law::Output::WheelTorques => InputMode::Torque,
+            crate::vocabulary::Output::WheelTorques => InputMode::Torque,
             _ => InputMode::WheelSpeed,
         };
         Self {

@@ -30,7 +30,9 @@ use rumbo_math::{Pose2, Real};
 use rumbo_robot::dynamics::{self, TwistRate};
 use rumbo_robot::{Actuation, RobotParams, Twist};
 
-use crate::law::{ControllerState, LawError, Measurement, Output, non_negative, speed_command};
+use crate::vocabulary::{
+    ControllerState, LawError, Measurement, Output, non_negative, speed_command,
+};
 
 /// The longest lookahead [`PotentialParams::lookahead_time`] returns, s (a reference at
 /// rest would otherwise ask for an infinite one).
