@@ -689,8 +689,17 @@ async fn state_round_trips() {
     );
     let first = c.step(step_request(spec)).await.unwrap().into_inner();
     let s1 = first.state.unwrap();
-    // xi starts at the reference speed.
-    assert!(s1.initialized && (s1.xi - 0.3).abs() < 0.3 * 0.1 * 10.0);
+    // ξ starts at the reference speed, 0.3 m/s, and moves by (2.30) over the period:
+    // ξ̇ = u1 cos ψ + u2 sin ψ, with table 2.2's gains and the error entering as
+    // K (x_r − x) (the thesis prints K (x − x_r), unstable with its positive gains).
+    let (xi0, psi, dt) = (0.3, 0.1_f64, 0.1);
+    let u1 = 3.0 * (0.0 - 0.0) + 1.5 * (0.3 - xi0 * psi.cos());
+    let u2 = 3.0 * (0.0 - -0.05) + 1.5 * (0.0 - xi0 * psi.sin());
+    let xi1 = xi0 + dt * (u1 * psi.cos() + u2 * psi.sin());
+    assert!(
+        s1.initialized && (s1.xi - xi1).abs() < 1e-12,
+        "{s1:?}, want ξ = {xi1}"
+    );
     assert!((s1.t - 1.0).abs() < 1e-12);
     let mut again = step_request(spec);
     again.state = Some(s1);
@@ -716,7 +725,26 @@ async fn state_round_trips() {
         .into_inner()
         .state
         .unwrap();
-    assert!(p1.v.is_finite() && p1.omega.is_finite() && p1.v != 0.25);
+    // rumbo's preset (table 2.1's gains, damping on the speed error, linear gain 20, a
+    // control point 0.5 m ahead, faded by cos(θ − θ_r) at this speed): with Ω = 0 at the
+    // start there is no drift, so over the period v̇ = c_v − k1d v, Ω̇ = c_Ω − k2d Ω
+    // (unsaturated here), solved exactly from v = 0.25, Ω = 0.
+    let (k1p, k1d, k2p, k2d, k_lin) = (20.0, 16.0, 2.25, 4.5, 20.0);
+    let d = 0.5 * psi.cos();
+    let ex = (0.0 + d) - (0.0 + d * psi.cos());
+    let ey = (0.0 + 0.0) - (-0.05 + d * psi.sin());
+    let g = k1p * ex.hypot(ey) + k_lin;
+    let c_v = g * (ex * psi.cos() + ey * psi.sin()) + k1d * 0.3;
+    let c_omega = k2p * g * (-ex * psi.sin() + ey * psi.cos());
+    let v = c_v / k1d + (0.25 - c_v / k1d) * (-k1d * dt).exp();
+    let omega = c_omega / k2d * (1.0 - (-k2d * dt).exp());
+    // The pilot integrates on sub-steps (backward Euler): within 1e-3 m/s of the exact v
+    // here (the step moves v by 0.04), and of Ω to 2 %.
+    assert!((p1.v - v).abs() < 1e-3, "{p1:?}, want v = {v}");
+    assert!(
+        (p1.omega - omega).abs() < 0.02 * omega.abs(),
+        "{p1:?}, want omega = {omega}"
+    );
 }
 
 #[tokio::test]

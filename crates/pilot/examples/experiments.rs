@@ -1,4 +1,4 @@
-//! Prints E1/E2 (DESIGN §5) in process: `cargo run -p rumbo-pilot --example experiments`.
+//! Prints E1/E2 (`docs/pilot.md`) in process: `cargo run -p rumbo-pilot --example experiments`.
 //!
 //! `EXACT=1` also runs E1 without mocap noise and on the kinematic model;
 //! `TUNE=lookahead,control_point,linear_gain,k1d,k2d,k2p` runs E1/E2 with rumbo's potential

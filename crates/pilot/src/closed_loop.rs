@@ -1,13 +1,7 @@
-//! The closed loop in process: a law run at `rate_hz` against a simulated robot
-//! (rumbo-robot's [`RobotSim`], dynamic or kinematic model, torque or wheel-speed input)
-//! measured by an optional motion-capture model, tracking a [`Curve`]. For tests and for
-//! the thesis's experiments (chapter 4; DESIGN §5, scenarios E1 and E2).
-//!
-//! Each period k (t = k/rate): the pilot reads the newest pose the motion capture has
-//! delivered by t (noisy, `latency` old) and the robot's twist (its encoders: the
-//! simulator's truth), evaluates the reference at t and at t + the law's lookahead, runs
-//! [`law::step`] and holds the command for 1/rate while the simulator integrates. The
-//! tracking error recorded is the true pose's against the reference at t.
+//! The closed loop in process: a law run at `rate_hz` against rumbo-robot's simulator
+//! ([`RobotSim`]), measured by an optional motion-capture model, tracking a [`Curve`]; and
+//! the thesis's experiments E1 and E2 on the epicycle (4.1)-(4.2) ([`scenario`]). For
+//! tests and experiments; the loop's timing is described in `docs/pilot.md`.
 
 use rumbo_curve::{Curve, Epicycle, Sample};
 use rumbo_math::{Point2, Pose2, Real};
@@ -260,7 +254,7 @@ pub fn simulate(curve: &dyn Curve, cfg: &LoopConfig) -> Result<Run, LoopError> {
     })
 }
 
-/// The thesis's experiments as rumbo fixes them (DESIGN §5).
+/// The thesis's experiments (chapter 4) as rumbo fixes them (`docs/pilot.md`).
 pub mod scenario {
     use super::*;
 

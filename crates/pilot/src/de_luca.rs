@@ -1,23 +1,7 @@
 //! De Luca's dynamic feedback linearization, thesis section 2.6, equations (2.30)-(2.32)
-//! (De Luca, Oriolo & Vendittelli, "Control of wheeled mobile robots", 2001).
-//!
-//! An internal state ξ (the thesis's η) turns the kinematic model (2.17) into two double
-//! integrators, ẍ = u1, ÿ = u2:
-//!
-//! * ξ̇ = u1 cos ψ + u2 sin ψ                              (2.30)
-//! * v = ξ                                                (2.31)
-//! * Ω = (u2 cos ψ − u1 sin ψ) / ξ                        (2.32)
-//!
-//! with u1 = ẍ_r + k1 (x_r − x) + k2 (ẋ_r − ẋ), u2 = ÿ_r + k3 (y_r − y) + k4 (ẏ_r − ẏ) and
-//! ẋ = ξ cos ψ, ẏ = ξ sin ψ. The thesis writes u = K(x − x_r) + u_r, which with the
-//! positive gains of table 2.2 is unstable; the error enters with the sign above
-//! (DESIGN §4). Each axis' error then obeys ë + k2 ė + k1 e = 0 (k4, k3 for y): with table
-//! 2.2 (k1 = k3 = 3, k2 = k4 = 1.5) the poles are −0.75 ± 1.56i, a decay rate of 0.75/s.
-//!
-//! Singularity: (2.32) divides by ξ. ξ starts at the reference speed v_r and is kept at
-//! |ξ| ≥ `min_speed` with its sign preserved (a ξ that would cross zero is held at
-//! ±min_speed on its side), so Ω stays finite — at the cost of exactness while the
-//! reference is slower than `min_speed` (e.g. where a trajectory comes to rest).
+//! (De Luca, Oriolo & Vendittelli): ξ̇ = u1 cos ψ + u2 sin ψ, v = ξ,
+//! Ω = (u2 cos ψ − u1 sin ψ) / ξ, with the feedback's sign corrected to K (x_r − x) and ξ
+//! kept away from 0 (`docs/pilot.md`).
 
 use rumbo_curve::Sample;
 use rumbo_math::Real;

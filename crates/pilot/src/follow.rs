@@ -1,17 +1,7 @@
 //! One `Follow` as pure logic: the pilot's cycle (thesis figure 2.5's pilot level, chapter
-//! 3.3's 10 Hz loop) without the transport. [`Tracker::cycle`] takes the control time and
-//! the latest robot observation and answers the command to hold for one period (or how
-//! the run ended) with the feedback of that step; it accumulates the run's metrics
-//! (DESIGN §3: max and RMS position error, max heading error, mean distance to the
-//! reference, max wheel torque). The gRPC side ([`crate::fleet`]) clocks it — by the
-//! robot's replies in lock-step, by a timer in real time — and talks to the gateway.
-//!
-//! Times. τ is trajectory time: 0 at the Follow's first observation, whose robot time is
-//! `t0`. The law is given the reference at the control time τ (and at τ + its
-//! lookahead); the tracking error reported and measured is the observed pose's against
-//! the reference at the pose's own time (`t − t0`), so that the observation's latency
-//! does not show as tracking error. After the trajectory's end the reference rests at its
-//! end point.
+//! 3.3's 10 Hz loop) without the transport. [`Tracker::cycle`] answers the command for one
+//! period, or how the run ended, and accumulates the run's metrics; the controller service
+//! clocks it and talks to the gateway. Times and endings: `docs/pilot.md`.
 
 use std::sync::Arc;
 
@@ -453,8 +443,9 @@ mod tests {
         }
     }
 
-    /// Runs a tracker against the in-process simulator, exact observations, lock-step.
-    fn run(plan: FollowPlan, start: Pose2) -> (Outcome, FollowMetrics, u32) {
+    /// Runs a tracker against the in-process simulator, exact observations, lock-step;
+    /// answers the ending, the metrics, the steps and every cycle's (t, position error).
+    fn run(plan: FollowPlan, start: Pose2) -> (Outcome, FollowMetrics, u32, Vec<(Real, Real)>) {
         let dt = plan.period();
         let mut sim = RobotSim::new(SimConfig {
             params: RobotParams::amigobot(),
@@ -465,6 +456,7 @@ mod tests {
         })
         .unwrap();
         let mut tracker = Tracker::new(plan, 0.0);
+        let mut errors = Vec::new();
         for k in 0..10_000u32 {
             let tau = Real::from(k) * dt;
             let s = sim.state();
@@ -480,12 +472,14 @@ mod tests {
             };
             match tracker.cycle(tau, &obs).unwrap() {
                 Cycle::Command(c, fb) => {
+                    errors.push((fb.t, fb.error.position));
                     assert!((0.0..=1.0).contains(&fb.progress));
                     sim.advance(c, dt).unwrap();
                 }
                 Cycle::Done(outcome, fb) => {
+                    errors.push((fb.t, fb.error.position));
                     assert_eq!(fb.command, Actuation::STOP);
-                    return (outcome, tracker.metrics(), k);
+                    return (outcome, tracker.metrics(), k, errors);
                 }
             }
         }
@@ -498,18 +492,28 @@ mod tests {
             Law::Potential(PotentialParams::rumbo()),
             Law::DeLuca(DeLucaParams::thesis()),
         ] {
-            let (outcome, m, k) = run(plan(law, 5.0), Pose2::new(0.0, 0.0, 0.0));
+            let (outcome, m, k, errors) = run(plan(law, 5.0), Pose2::new(0.0, 0.0, 0.0));
             assert_eq!(outcome, Outcome::Arrived, "{law:?} {m:?}");
             assert!(k >= 50, "arrived only after the end: {k}");
             assert!(m.max_position_error < 0.05, "{law:?} {m:?}");
             assert_eq!(m.steps, k);
-            assert!(m.rms_position_error <= m.max_position_error);
+            // RMS and mean over the metrics window [0, 5 s] of the errors fed back.
+            let window: Vec<Real> = errors
+                .iter()
+                .filter(|(t, _)| *t <= 5.0 + 1e-9)
+                .map(|(_, e)| *e)
+                .collect();
+            let n = window.len() as Real;
+            let rms = (window.iter().map(|e| e * e).sum::<Real>() / n).sqrt();
+            let mean = window.iter().sum::<Real>() / n;
+            approx::assert_relative_eq!(m.rms_position_error, rms, max_relative = 1e-12);
+            approx::assert_relative_eq!(m.mean_distance, mean, max_relative = 1e-12);
         }
     }
 
     #[test]
     fn a_robot_far_off_aborts_with_the_tracking_error_prefix() {
-        let (outcome, _, k) = run(
+        let (outcome, _, k, _) = run(
             plan(Law::Potential(PotentialParams::rumbo()), 5.0),
             Pose2::new(0.0, 0.8, 0.0),
         );
@@ -524,7 +528,7 @@ mod tests {
     fn open_loop_from_off_the_curve_does_not_arrive() {
         let mut p = plan(Law::OpenLoop, 3.0);
         p.settle_time = 1.0;
-        let (outcome, _, _) = run(p, Pose2::new(0.0, 0.3, 0.0));
+        let (outcome, _, _, _) = run(p, Pose2::new(0.0, 0.3, 0.0));
         match outcome {
             Outcome::Aborted(reason) => assert!(reason.starts_with("not arrived"), "{reason}"),
             other => panic!("{other:?}"),

@@ -1,15 +1,6 @@
 //! Kanayama, Kimura, Miyazaki & Noguchi, "A stable tracking control method for an
-//! autonomous mobile robot" (ICRA 1990): a widely used kinematic tracking baseline.
-//!
-//! With the errors in the robot frame, e_x = cos ψ (x_r − x) + sin ψ (y_r − y),
-//! e_y = −sin ψ (x_r − x) + cos ψ (y_r − y), e_θ = θ_r − ψ (wrapped):
-//!
-//! * v = v_r cos e_θ + kx e_x
-//! * Ω = Ω_r + v_r (ky e_y + kθ sin e_θ)
-//!
-//! Lyapunov-stable for v_r > 0 and positive gains; linearised about the reference the
-//! lateral error obeys ë_y + v_r kθ ė_y + v_r² ky e_y = 0, so it converges more slowly as
-//! the reference slows and not at all at rest (v_r = 0: only e_x is corrected).
+//! autonomous mobile robot" (ICRA 1990), a kinematic baseline: v = v_r cos e_θ + kx e_x,
+//! Ω = Ω_r + v_r (ky e_y + kθ sin e_θ), the errors in the robot's frame (`docs/pilot.md`).
 
 use rumbo_curve::Sample;
 use rumbo_math::{Real, wrap_angle};

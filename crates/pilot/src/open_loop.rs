@@ -1,12 +1,6 @@
-//! Open loop, thesis equation (2.21): the reference's own inputs, no feedback.
-//!
-//! With (2.19)-(2.20) substituted into rows 1-2 of (2.15), the torques that make the model
-//! follow the reference exactly are the inverse dynamics (2.21) at the reference's twist
-//! (v_r, Ω_r) and twist rate (v̇_r, Ω̇_r) — rumbo-robot's [`dynamics::inverse_dynamics`]
-//! (which has the m on a Ω² that the printed (2.21) lacks). For speed-commanded robots
-//! the open loop sends (v_r, Ω_r) themselves (the kinematic open loop of section 2.4).
-//! Exact only from the reference's initial state (section 2.4) and on the model: any
-//! initial error, noise or model mismatch stays or grows.
+//! Open loop, thesis equation (2.21): the reference's own inputs, no feedback — the
+//! inverse dynamics at the reference's twist and twist rate (with the m on Ω² that the
+//! printed (2.21) lacks), or the reference's (v_r, Ω_r) for speed-commanded robots.
 
 use rumbo_curve::Sample;
 use rumbo_robot::dynamics::{self, TwistRate};

@@ -1,29 +1,8 @@
 //! The artificial-potential pilot, thesis section 2.5, equations (2.22)-(2.29) and code
-//! E.2, with rumbo's improvements as options of the same law.
-//!
-//! The thesis's law. A potential V = k1p r³/3 (2.22) pulls the robot towards the reference
-//! point, r = |e|, e = (x_r − x, y_r − y) (2.27). Its force, projected on the body axes
-//! x̂′ = (cos ψ, sin ψ) and ŷ′ = (−sin ψ, cos ψ), drives the speed and the turn rate as
-//! accelerations (2.28):
-//!
-//! * F = k1p r (e·x̂′) − k1d v                       (2.25)
-//! * τ = k1p k2p r (e·ŷ′) − k2d Ω                   (2.26, with the sign of code E.2's
-//!   `dot(F,vecy)`; the printed (2.26) has the lateral term's sign flipped, DESIGN §4)
-//! * v̇ = −a Ω² + F,  Ω̇ = (m a/I_T) v Ω + τ          (2.28 rows 1-2; the printed row 1
-//!   carries a spurious 1/m, DESIGN §4)
-//!
-//! plus the reference's v̇_r, Ω̇_r as feedforward (E.2's `Acc2mTorque`), the reference point
-//! taken `lookahead` seconds ahead (E.2's `i+10`: 1 s at 10 Hz), and |F| ≤ `max_force`,
-//! |τ| ≤ `max_torque` — E.2 calls `limit(Flin,1.4)` and `limit(Torque,4)` and discards
-//! the results, so its limits never acted; here they act on the total F and τ.
-//! F and τ become wheel torques through the inverse of the input matrix (2.29), or, for a
-//! robot that takes only wheel speeds (the AmigoBot), the pilot integrates rows 1-2 of
-//! (2.28) itself and sends the resulting v, Ω, as the thesis did.
-//!
-//! Why it lags. On a reference moving at speed v_r the force must balance the damping,
-//! k1p r² = k1d v_r, so the robot trails the point it is attracted to by
-//! r ≈ √(k1d v_r / k1p) (≈ 0.49 m at 0.3 m/s with table 2.1): the lag the thesis
-//! describes in 4.3. The options below remove it (see [`PotentialParams`]).
+//! E.2, with rumbo's improvements (damping on the speed error, a linear term, a control
+//! point, a lag-derived lookahead) as options of the same law. The equations, the
+//! misprints corrected ((2.26)'s sign, (2.28)'s 1/m, E.2's discarded limits) and why the
+//! thesis's law lags are in `docs/pilot.md`.
 
 use rumbo_curve::Sample;
 use rumbo_math::{Pose2, Real};

@@ -1,5 +1,5 @@
 //! Closed-loop tests of the laws against rumbo-robot's simulator, and the thesis's
-//! experiments E1/E2 (DESIGN §5) in process.
+//! experiments E1/E2 (`docs/pilot.md`) in process.
 
 use rumbo_curve::{Circle, Curve, Duplicates, EndCondition, Line, Spacing, Timing, fit_timed};
 use rumbo_math::{Point2, Pose2, Real};

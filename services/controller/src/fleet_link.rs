@@ -1,17 +1,7 @@
 //! The controller's one `ControlFleet` stream to the gateway, shared by every real-time
 //! Follow: each robot's states arrive on it and its commands leave on it, many robots per
-//! HTTP/2 message (at 500 robots one stream per robot cost more than the control laws).
-//!
-//! [`FleetLink::attach`] registers a robot (opening the stream on first use, or again
-//! after it broke) and answers an [`Attached`]: the robot's latest observation (a watch)
-//! and a one-shot failure (its subscription or a command refused, collided, or the stream
-//! lost). Dropping the `Attached` ends the robot's control on the stream (the gateway
-//! stops it) and its subscription.
-//!
-//! Writing: one queue of operations per stream, sent by [`rumbo_kit::batch::requests`]
-//! (whatever is queued when HTTP/2 can send; split where the gateway's field order —
-//! subscribe, unsubscribe, commands, end_control — would reorder two operations).
-//! Reading: one task routes each update to its robot.
+//! HTTP/2 message. [`FleetLink::attach`] registers a robot; dropping the [`Attached`] ends
+//! its control. The design: `docs/pilot.md`.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, Weak};

@@ -1,30 +1,8 @@
 //! The beat of the real-time Follows: one thread (`rumbo-pacer`) that steps every
-//! real-time loop of a rate in one pass per period, instead of one timer and one task
-//! wake-up per loop (chapter 3.3's 10 Hz pilot, many robots at once).
-//!
-//! Why a thread of its own: at 500 robots, 500 tokio intervals woke 5 000 tasks a second;
-//! the controller's CPU went to waking and switching them, and each tick waited for a
-//! worker thread that was busy with the gRPC streams. Here one thread sleeps on a
-//! high-resolution timeout to the next deadline (tokio's timer rounds to 1 ms), wakes
-//! once per period for all loops of that period, and never waits behind network work. It
-//! is spawned from the runtime, so it inherits `server.realtime_priority`'s SCHED_FIFO.
-//!
-//! The schedule is absolute (the k-th beat at start + k·period) while beats wake on time;
-//! a beat late by more than [`LATE`] restarts it one period after the late beat (tokio's
-//! `MissedTickBehavior::Delay`), so a stall makes one long period, never a short one
-//! after it nor a burst of catch-up steps.
-//!
-//! Each beat has two passes: every loop [`Paced::step`]s (reads its state, computes),
-//! then every loop [`Paced::publish`]es what its step produced. The sends of the second
-//! pass wake other threads (the gRPC tasks of the Follow streams, the fleet stream's
-//! writer); in one pass they would preempt the sampling of the loops after them on a
-//! busy machine, and the loops late in the beat would see their period stretched by
-//! every wake-up before them.
-//!
-//! A loop is a [`Paced`] value. [`Pacer::join`] hands it over and answers a
-//! [`Membership`]: the loop's owner waits on [`Membership::ended`] (the loop's own ending)
-//! and [`Membership::take`]s it back then — or at any time before, which removes it from
-//! the beat (a cancel, a lost link). Dropping the membership takes it back too.
+//! real-time loop of a rate in one pass per period (chapter 3.3's 10 Hz pilot, many robots
+//! at once), on an absolute schedule that a late beat delays but never bursts, each beat
+//! in two passes (every loop's [`Paced::step`], then every loop's [`Paced::publish`]).
+//! Why a thread, the schedule and the two passes: `docs/pilot.md`.
 
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
 use std::time::{Duration, Instant};
