@@ -1,27 +1,9 @@
 //! Benchmarks of the closed loop through the processes (ignored by default; they print a
-//! table and assert nothing about time — DESIGN §6). Run them with release binaries:
-//!
-//! ```text
-//! bash scripts/bench-follow.sh
-//! # = cargo build --release --bins -p rumbo-controller -p rumbo-gateway -p rumbo-simulator
-//! #   cargo test --release -p rumbo-contract-tests --test e2e_fleet -- --ignored --nocapture --test-threads 1
-//! ```
-//!
-//! - `e1_lockstep_wall_time`: E1 (scenarios/e1.toml constants, rumbo's De Luca) through
-//!   simulator + gateway + controller in lock-step, `BENCH_E1_RUNS` (default 5) times.
-//! - `fleet_realtime`: for each size of `FLEET_SIZES` (default 100,250,500,750), that many
-//!   real-time robots each tracked by its own Follow at 10 Hz for `FLEET_SECONDS` (default
-//!   20) s; reports the loop-period error (per-robot p99, worst and mean, and the largest)
-//!   and how the Follows ended, for each controller scheduling of `FLEET_PRIORITIES`
-//!   (default 0,50: time-sharing, then SCHED_FIFO 50). A size is sustained when every
-//!   Follow arrived and the worst per-robot p99 is under 5 ms; each sweep stops at the
-//!   first size that is not. Beside the numbers: the CPU of each process (the Follow
-//!   clients are this test process), the whole machine's busy cores and the cores the
-//!   hypervisor stole (/proc/stat), and a bare 100 ms sleep loop's p99 lateness: a run
-//!   on a machine that is busy with other work, or whose VM is descheduled, shows it
-//!   there. From the controller's metrics: the share of all its loop periods off by more
-//!   than 5 ms, beside the share of the bare loop's wake-ups late by more than 5 ms (the
-//!   machine's floor), and a bound on the 99th percentile of one beat's work.
+//! table and assert nothing about time): `e1_lockstep_wall_time` (E1 in lock-step,
+//! `BENCH_E1_RUNS` times) and `fleet_realtime` (`FLEET_SIZES` real-time robots at 10 Hz for
+//! `FLEET_SECONDS` s, per `FLEET_PRIORITIES`; sustained while every Follow arrives and the
+//! worst per-robot p99 loop-period error is under 5 ms). Run with release binaries:
+//! `bash scripts/bench-follow.sh`. What each reports: docs/testing.md, "e2e_fleet".
 
 #[path = "e2e_stack.rs"]
 mod stack;

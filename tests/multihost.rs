@@ -1,30 +1,12 @@
-//! The stack across hosts, with faults (issue #9): one network namespace per service
-//! (simulator, gateway, controller, trajectory, planner) plus one for the test's clients,
-//! all on a lab switch (`10.231.0.0/24`), and a dedicated cable between the controller and
-//! the gateway (the robot's link). Mutual TLS between every pair of hosts (a CA and one
-//! certificate per host, made here, naming the host's addresses) and the gateway's
-//! bearer tokens.
-//!
-//! 1. E3 (the thesis's mission, lock-step) across the hosts: ARRIVED, every expectation met.
-//! 2. 20 cuts of the controller-gateway cable during short real-time Follows: the robot
-//!    stands still in the simulator's ground truth within the watchdog time (plus the
-//!    braking), the gateway reports its watchdog stop; after each restore the next Follow
-//!    is accepted, and after the last the next E3 mission ARRIVES.
-//! 3. 5 kills (SIGKILL) and restarts of the simulator on the same address: the gateway
-//!    reports the link UNAVAILABLE and refuses commands with UNAVAILABLE while it is down,
-//!    and reconnects within 2 s of the restart.
-//! 4. The planner killed during a real-time `Navigate`: the client gets an error naming the
-//!    broken connection (not a hang or a silent end) and the robot stops (ground truth); a
-//!    restarted planner runs E3 to ARRIVED.
-//!
-//! Also, without namespaces: E3 twice on one local lab (a regression test of a stale start
-//! pose after a Reset, found here).
-//!
-//! Needs root and iproute2 (CI runs it as root). Without them the test fails when `CI` is
-//! set and is skipped with a message otherwise.
+//! The stack across hosts, with faults (issue #9): one network namespace per service plus one
+//! for the clients, a cable between controller and gateway, mutual TLS and tokens. E3 across
+//! the hosts; 20 cable cuts (the watchdog stops the robot); 5 simulator kills (UNAVAILABLE,
+//! reconnect within 2 s); the planner killed mid-Navigate (an error, the robot stops); E3
+//! twice on one local lab. Needs root and iproute2 (fails under `CI`, skipped otherwise).
 //!
 //! `cargo test -p rumbo-contract-tests --test multihost -- --nocapture`
-//! (after `cargo build --workspace --bins`); prints a table of every timing.
+//! (after `cargo build --workspace --bins`); prints a table of every timing. The scenarios in
+//! full: docs/testing.md, "multihost".
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

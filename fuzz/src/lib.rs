@@ -1,21 +1,9 @@
 //! rumbo's fuzz targets (issue #9). Each `fuzz_targets/<name>.rs` calls one `run` here:
-//!
-//! - [`map`] (`map_plan`): a `PlanRequest` through the planner's service edge
-//!   (`rumbo_edge` map, footprint and point checks), polygon validation, convex
-//!   decomposition, Minkowski growth, the visibility graph, A*/Dijkstra and the response,
-//!   exactly as the planner's `Plan` and `PutMap` handlers run them.
-//! - [`arcos`] (`arcos_decode`): a byte stream from a robot through the gateway's ARCOS
-//!   packet decoder (framing, checksum, resynchronisation), SIP parsing and conversion,
-//!   command parsing and the SYNC2 identity.
-//! - [`trajectory`] (`trajectory_request`): `GenerateRequest` and `ReferenceRequest`
-//!   through the trajectory service's checks, spline fit, timing, clearance check and
-//!   repair, sampling and the response.
-//!
-//! Every target takes its input two ways, chosen by the first byte: the bytes as an encoded
-//! protobuf message (what a client can send), or a compact structure built with
-//! `arbitrary` and turned into the same message (coordinates on a coarse grid, so that
-//! collinear, touching and repeated vertices are common and the fuzzer gets deep into
-//! planning). Sizes are bounded so one execution stays fast.
+//! [`map`] (`map_plan`: a `PlanRequest` as the planner's `Plan` and `PutMap` run it),
+//! [`arcos`] (`arcos_decode`: bytes through the gateway's ARCOS decoder and SIP parsing),
+//! [`trajectory`] (`trajectory_request`: `GenerateRequest`/`ReferenceRequest` as the trajectory
+//! service runs them). Each takes its input as encoded protobuf or as an `arbitrary` structure
+//! on a coarse grid (first byte chooses); sizes are bounded. More: docs/testing.md, "Fuzzing".
 
 pub mod arcos;
 pub mod map;

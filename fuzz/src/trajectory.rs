@@ -1,19 +1,10 @@
 //! `trajectory_request`: `GenerateRequest`s and `ReferenceRequest`s through the trajectory
 //! service exactly as its handlers run them (`rumbo_trajectory::grpc::generate` and
-//! `::reference`: the field checks, map/footprint conversion and growth, the spline fit,
-//! limit timing, the certified clearance check and repair, sampling and the response).
+//! `::reference`), with `max_samples` set to 20 000 so one execution stays fast.
 //!
-//! The service's own `max_samples` bound is set to 20 000 here (it is a setting, default
-//! 1 000 000) so that one execution stays fast; a request that needs more samples must be
-//! refused by that bound, whatever its duration and period.
-//!
-//! Checks, besides "never panics":
-//! - at most `max_samples` samples, every number finite, times increasing from 0 to the
-//!   summary's duration;
-//! - the response's segments read back as a curve (what the controller does with them),
-//!   whose ends are the first and last waypoint;
-//! - a limit-timed trajectory respects its limits (certified peaks, 1e-6 relative);
-//! - a repaired trajectory has the required clearance.
+//! Checks, besides "never panics": the sample bound, finite numbers and increasing times; the
+//! segments read back as a curve from the first to the last waypoint; limit timing respected
+//! (1e-6 relative); repaired clearance. In full: docs/testing.md, "trajectory_request".
 
 use arbitrary::{Arbitrary, Unstructured};
 use prost::Message;

@@ -1,19 +1,10 @@
 //! Hosts as Linux network namespaces, for multi-host tests (root only).
 //!
-//! A [`Net`] is a small private lab network: one namespace per host, each with one
-//! interface `lan0` on a bridge (the lab's switch, itself in a namespace of its own) and
-//! an address `10.231.0.N/24`; [`Net::cable`] adds a dedicated link between two hosts,
-//! through its own bridge, that [`Cable::cut`] pulls (frames are silently dropped, both
-//! hosts keep their carrier, as when a cable between two switches is pulled) and
-//! [`Cable::restore`] plugs back. Every interface and address lives inside namespaces
-//! created here, with no route out of them, so no traffic reaches the machine's own
-//! network. Services run in a host with [`Net::command`] (the child enters the host's
-//! namespace before it executes); test clients run in a host with [`Net::block_on`] (a
-//! thread that enters the namespace runs a Tokio runtime whose threads all do).
-//!
-//! Dropping the `Net` (also when a test panics) deletes its namespaces and with them every
-//! interface; namespaces left by a test process that no longer exists (killed) are
-//! deleted by the next [`Net::new`].
+//! A [`Net`] is a private lab network: one namespace per host on a bridge, addresses
+//! `10.231.0.N/24`, no route out; [`Net::cable`] adds a dedicated link that [`Cable::cut`]
+//! pulls and [`Cable::restore`] plugs back. [`Net::command`] runs a service in a host,
+//! [`Net::block_on`] a test client. Dropping the `Net` deletes its namespaces (stale ones are
+//! deleted by the next [`Net::new`]). More: docs/testing.md, "Network namespaces".
 
 use std::fs::File;
 use std::os::fd::{AsRawFd, RawFd};

@@ -1,17 +1,8 @@
-//! Time-parametrised reference curves for rumbo: the navigator of thesis section 2.7
-//! (annex C, code E.3) and the test curves of chapter 4.
-//!
-//! * [`spline`]: cubic splines per coordinate through waypoints at knot times (natural,
-//!   not-a-knot, clamped ends), O(n) by the Thomas algorithm;
-//! * [`piecewise`]: the segment representation (`t0`, `t1`, `cx`, `cy`) and its analytic
-//!   evaluation; [`sample`]: v, ω, v̇, ω̇ by (2.19)-(2.20) with rest-point limits;
-//! * [`timing`]: waypoints → knot times, for a duration or for kinematic limits checked
-//!   on the continuous curve with the certified maxima of [`mod@peaks`];
-//! * [`mod@reference`]: the epicycle (4.1)-(4.2), circle and line with exact derivatives;
-//! * [`clearance`]: certified minimum clearance against a distance field, and repair;
-//! * [`Curve`]: what the controller tracks, implemented by all of them.
-//!
-//! Units SI; positions in the caller's frame (the `map` frame in rumbo); times in s.
+//! Time-parametrised reference curves: the navigator of thesis section 2.7 (annex C, code E.3)
+//! and the test curves of chapter 4 — [`spline`], [`piecewise`], [`sample`] ((2.19)-(2.20)),
+//! [`timing`], [`mod@peaks`], [`mod@reference`] ((4.1)-(4.2)), [`clearance`], and the [`Curve`]
+//! the controller tracks. Units SI; positions in the caller's frame (`map` in rumbo); times in
+//! s. The mathematics: docs/curve.md.
 //!
 //! ```
 //! use rumbo_curve::{Curve, Duplicates, EndCondition, Limits, Spacing, Timing, fit_timed};

@@ -1,27 +1,10 @@
-//! Certified maxima over the whole continuous curve (not just at samples) of the speed v,
-//! the acceleration |p̈|, the turn rate |ω| and the wheel rim speed |v ± b ω|.
+//! Certified maxima over the whole continuous curve (not just at samples) of the speed v, the
+//! acceleration |p̈|, the turn rate |ω| and the wheel rim speed |v ± b ω|.
 //!
-//! * v: per segment `v²(τ)` is a quartic; its maximum is at an end or at a real root of
-//!   its cubic derivative, found by sign-change isolation (`poly.rs`). Exact up to
-//!   rounding.
-//! * |p̈|: `ẍ, ÿ` are linear in τ, so `|p̈|²` is a convex quadratic: its maximum is at a
-//!   segment end. Exact.
-//! * ω = Ĉ/Ŝ and v ± bω = R√Ŝ ± b Ĉ/Ŝ are not polynomials. They are bounded by branch and
-//!   bound over all segments at once: each time interval `I = [a, b]` gets the upper bound
-//!   `min(F(I).hi, f(m) + |F′(I)|·(b − a)/2)`, where `F`, `F′` are interval extensions of f
-//!   and its derivative (the mean-value form, whose overestimate shrinks quadratically with
-//!   the width) and m the midpoint. The interval with the largest bound is bisected until
-//!   that bound exceeds the best value seen at a point by at most
-//!   `PEAK_TOLERANCE · |best| + 1e-12`. The reported `bound` is then ≥ the true maximum
-//!   (up to rounding: no directed rounding is used) and `attained` ≤ it.
-//! * Rest points (v = 0 at a clamped end): there `ω` is 0/0. The factor is divided out
-//!   exactly: with `ẋ = r(τ) P̂(τ)`, `ẏ = r(τ) Q̂(τ)` (r = τ, τ − h or both, when the segment
-//!   starts or ends at rest), `Ŝ = P̂² + Q̂²`, `Ĉ = P̂ Q̂′ − Q̂ P̂′`, so that
-//!   `v = |r| √Ŝ` and `ω = Ĉ/Ŝ` have no singularity (their values at the end are the
-//!   limits [`crate::sample::kinematics`] reports). An interior point where Ŝ vanishes
-//!   (the curve stops mid-way, a cusp) cannot be enclosed; it is bisected down to 1e-12 of
-//!   its segment and then only its point value is used, and the result says
-//!   `certified: false`.
+//! v and |p̈| exactly per segment (roots of a cubic; ends of a convex quadratic); ω and v ± bω
+//! by branch and bound with mean-value interval bounds, to `PEAK_TOLERANCE`, with rest points
+//! divided out exactly and interior cusps reported `certified: false`. The method in full:
+//! docs/curve.md, "Certified peaks".
 
 use crate::interval::Interval;
 use crate::piecewise::{PiecewiseCubic, Segment};

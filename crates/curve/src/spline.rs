@@ -1,26 +1,10 @@
 //! Cubic interpolating splines, one per coordinate, parametrised by time: the navigator of
-//! thesis section 2.7 (annex C, code E.3).
+//! thesis section 2.7 (annex C (C.7)-(C.8), code E.3).
 //!
-//! Each coordinate is interpolated separately through `(t_i, x_i)` and `(t_i, y_i)`. The
-//! unknowns are the knot slopes `m_i`; C² continuity at the interior knots gives the
-//! tridiagonal rows (annex C's (C.7)-(C.8) in slope form)
-//!
-//! `h_i m_{i−1} + 2(h_{i−1} + h_i) m_i + h_{i−1} m_{i+1} = 3(h_i δ_{i−1} + h_{i−1} δ_i)`,
-//!
-//! with `h_i = t_{i+1} − t_i` and `δ_i = (y_{i+1} − y_i)/h_i`, closed by two end rows:
-//! * [`EndCondition::Natural`]: zero second derivative at both ends (annex C);
-//! * [`EndCondition::NotAKnot`]: third derivative continuous at `t_1` and `t_{n−2}`
-//!   (MATLAB's `spline`, what the thesis ran; rows as in SciPy's `CubicSpline`, with the
-//!   first and last unknowns eliminated so the system stays diagonally dominant);
-//! * [`EndCondition::Clamped`]: given end velocities (zero: the robot starts and ends at rest).
-//!
-//! The system is solved by the Thomas algorithm in O(n) time and memory; every system
-//! solved is strictly diagonally dominant, so no pivoting is needed.
-//!
-//! Few knots: two knots give the straight line (natural and not-a-knot; MATLAB and SciPy
-//! do the same) or the cubic Hermite segment (clamped); three knots with not-a-knot give the
-//! single parabola through them (as MATLAB and SciPy); natural and clamped use their
-//! rows as for any n.
+//! Natural (annex C), not-a-knot (MATLAB's `spline`, what the thesis ran) or clamped ends
+//! ([`EndCondition`]); the knot slopes solve a strictly diagonally dominant tridiagonal system
+//! by the Thomas algorithm, O(n). The rows, the end conditions and the few-knot cases:
+//! docs/curve.md, "Splines".
 
 use crate::error::CurveError;
 use crate::piecewise::{PiecewiseCubic, Segment};

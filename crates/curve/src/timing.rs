@@ -1,21 +1,10 @@
 //! From waypoints to knot times: the thesis's uniform spacing (code E.3 line 1), spacing
 //! proportional to chord length, and the shortest uniformly scaled duration that respects
-//! kinematic limits on the whole continuous curve.
-//!
-//! Time scaling. If `p̃(t) = p(t/k)` then ṽ = v/k, ω̃ = ω/k, |p̃̈| = |p̈|/k², and the wheel
-//! rim speeds |v ± bω| scale by 1/k. Natural, not-a-knot and rest-to-rest clamped splines
-//! commute with scaling the knot times (their end rows are scale-free), so the spline fit
-//! once at unit duration, with its certified peaks ([`mod@crate::peaks`]), gives the smallest
-//! admissible k in closed form:
-//!
-//! `k = max(v̂/v_max, ω̂/ω_max, √(â/a_max), r̂/(r · wheel_speed_max))`
-//!
-//! where `â` is the peak of the acceleration vector's norm √(ẍ² + ÿ²) (tangential and
-//! centripetal together, which is what a wheel's grip has to supply) and `r̂` the peak of
-//! `|v ± bω|`. Clamped splines with non-zero end velocities do not commute with scaling
-//! (the velocities are in m/s); for them the duration is found by bisection on feasibility,
-//! each candidate checked with the same certified peaks, assuming (as holds in practice,
-//! and is checked at the answer) that longer durations stay feasible.
+//! kinematic limits on the whole continuous curve:
+//! `k = max(v̂/v_max, ω̂/ω_max, √(â/a_max), r̂/(r · wheel_speed_max))` from the certified peaks
+//! ([`mod@crate::peaks`]) of the fit at unit duration, or bisection for clamped splines with
+//! non-zero end velocities. Why scaling commutes and the bisection's assumption:
+//! docs/curve.md, "Timing".
 
 use crate::error::{CurveError, positive};
 use crate::peaks::{Peaks, peaks};

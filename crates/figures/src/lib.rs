@@ -1,21 +1,7 @@
 //! The thesis's figures as SVG (chapter 4, figures 4.1-4.10, and figure 2.6), drawn with
-//! `plotters`' SVG backend: text stays SVG `<text>`, so no system fonts or libraries are
-//! needed.
-//!
-//! Pure functions from plain data ([`Workspace`], [`Run`], [`TimeSeries`]) to an SVG
-//! document as a `String`; [`save`] writes one to a file. Plane plots keep an equal aspect
-//! ratio (a metre is as long across as up); every axis names its quantity and unit; every
-//! figure with more than one line has a legend.
-//!
-//! | function | thesis figure | draws |
-//! |---|---|---|
-//! | [`workspace_svg`] | 2.6, 4.8, 4.9 | bounds, obstacles, grown obstacles, visibility graph, path, start/goal, optional trajectories |
-//! | [`trajectory_svg`] | 4.1, 4.4 | reference (dashed) and actual (solid) path in the plane |
-//! | [`speeds_svg`] | 4.2, 4.5 | v and ω over time, reference and actual |
-//! | [`wheels_svg`] | 4.6 | wheel torques or wheel speeds over time, left and right |
-//! | [`errors_svg`] | 4.3, 4.7 | position errors x, y and heading error over time |
-//! | [`summary_svg`] | 4.10 | the four panels: path, v/ω, torques, errors |
-//! | [`time_series_svg`] | — | any named series over time |
+//! `plotters`' SVG backend (text stays SVG `<text>`: no system fonts or libraries). Pure
+//! functions from plain data ([`Workspace`], [`Run`], [`TimeSeries`]) to an SVG `String`;
+//! [`save`] writes one. Which function draws which figure: docs/tools.md, "Figures".
 //!
 //! ```
 //! use rumbo_figures::{Workspace, FigureOptions, workspace_svg};

@@ -1,21 +1,9 @@
-//! Convex decomposition of a simple polygon: ear-clipping triangulation followed by
-//! Hertel–Mehlhorn merging.
-//!
-//! The thesis grows only convex obstacles (section 2.7, Algorithm 3 needs convex input),
-//! so a non-convex obstacle is first cut into convex parts whose union is the polygon;
-//! then 𝒫 ⊕ (−ℛ) = ⋃ᵢ (𝒫ᵢ ⊕ (−ℛ)).
-//!
-//! * Triangulation: ear clipping (Meisters' two-ears theorem), O(n²) with the reflex-vertex
-//!   filter. A vertex is an ear when it turns strictly left and no other remaining vertex
-//!   lies in the *closed* triangle — so a vertex lying exactly on a would-be diagonal blocks
-//!   it. All decisions use exact orientation ([`crate::predicates::orient_sign`]).
-//! * Hertel–Mehlhorn: remove each diagonal whose removal leaves both of its endpoints
-//!   convex (turn ≥ 0, exactly). The result has at most 4× the minimum number of convex
-//!   parts. O(n²) here (simple scans; obstacles have few vertices).
-//!
-//! Degenerate cases: a convex input returns itself; parts never have straight-through
-//! vertices (those are removed after merging); adjacent parts share diagonal edges exactly
-//! (same coordinates), which the visibility test relies on to block a path along a diagonal.
+//! Convex decomposition of a simple polygon: ear-clipping triangulation (O(n²), exact
+//! orientation) followed by Hertel–Mehlhorn merging (at most 4× the minimum number of parts),
+//! so that a non-convex obstacle grows as 𝒫 ⊕ (−ℛ) = ⋃ᵢ (𝒫ᵢ ⊕ (−ℛ)) (thesis section 2.7,
+//! Algorithm 3 needs convex input). Adjacent parts share diagonals exactly, which the
+//! visibility test relies on. Details and degenerate cases: docs/geometry.md, "Convex
+//! decomposition".
 
 use crate::polygon::Polygon;
 use crate::predicates::orient_sign;

@@ -1,11 +1,8 @@
-//! Geometry of rumbo's mission planner (thesis section 2.7): polygons, convex
-//! decomposition, Minkowski sums (eq. 2.33, Algorithm 3), the visibility graph of the grown
-//! obstacles (figure 2.6), Dijkstra and A* (Algorithms 1 and 2), and clearance.
-//!
-//! Pure domain code: all positions are in the map frame (metres) except footprints, which
-//! are in the robot frame. Every combinatorial decision uses exact orientation predicates
-//! ([`predicates`]), so degenerate maps (collinear walls, paths through vertices, touching
-//! obstacles) are handled exactly.
+//! Geometry of rumbo's mission planner (thesis section 2.7): polygons, convex decomposition,
+//! Minkowski sums (eq. 2.33, Algorithm 3), the visibility graph of the grown obstacles (figure
+//! 2.6), Dijkstra and A* (Algorithms 1 and 2), and clearance. Pure domain code: positions in
+//! the map frame (m), footprints in the robot frame; every combinatorial decision uses exact
+//! orientation predicates ([`predicates`]). The mathematics: docs/geometry.md.
 //!
 //! ```
 //! use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome, Polygon, WorkspaceMap};

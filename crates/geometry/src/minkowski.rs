@@ -1,35 +1,11 @@
-//! Minkowski sums of convex polygons (thesis eq. 2.33, Algorithm 3), the robot footprint,
-//! and the bounds eroded by the footprint.
+//! Minkowski sums of convex polygons (thesis eq. 2.33, Algorithm 3), the robot footprint, and
+//! the bounds eroded by the footprint.
 //!
-//! # Growing an obstacle (section 2.7)
-//! The robot's reference point C at `x` collides with obstacle 𝒫 iff `(x + ℛ) ∩ 𝒫 ≠ ∅`,
-//! i.e. iff `x ∈ 𝒫 ⊕ (−ℛ)` with `−ℛ = {−q : q ∈ ℛ}` (ℛ in the robot frame, reflected
-//! through the reference point). [`minkowski_sum`] computes `A ⊕ B` for convex A, B by
-//! Algorithm 3: start both at their lowest vertex and merge the two edge sequences by edge
-//! angle, O(n + m). Algorithm 3 as printed has two slips: its loop runs `while i ≠ n+1 and
-//! j ≠ n+1` — with a single `n` for both polygons, and `and` stopping as soon as *one*
-//! polygon is exhausted (its last edges are lost); the loop must continue until *both*
-//! sequences are consumed. Angles are compared by the sign of the cross product of the two
-//! current edges, which is valid because both sequences are sorted by angle in [0, 2π).
-//! The merged vertices are rounded sums, so the output goes through an exact monotone-chain
-//! hull ([`convex_hull_exact`]) that guarantees a strictly convex counter-clockwise result
-//! (it only drops vertices that rounding made straight or reflex).
-//!
-//! # Circular footprints
-//! A disc of radius ρ is replaced by the circumscribed regular n-gon (edges tangent to the
-//! circle, one edge midpoint on each axis when 4 | n), which contains the disc, so the
-//! configuration space stays conservative. Its worst over-approximation (at a vertex) is
-//! `ε(n) = ρ (1/cos(π/n) − 1)`. [`Footprint::circle_sides`] picks the smallest multiple of 4
-//! (≥ 8) with `ε(n) ≤ min(max_circle_error, 1 % of ρ)`, i.e.
-//! `n ≥ π / arccos(ρ / (ρ + ε_max))`; with the default 1 mm, ρ = 0.3 m needs n = 40
-//! (ε = 0.93 mm) and ρ = 1 m needs n = 72 (ε = 0.95 mm). A margin is a disc of radius
-//! `margin` added to the footprint (`ℛ ⊕ D(margin)`, approximated the same way).
-//!
-//! # Shrunk bounds
-//! For convex bounds B the reference positions with `x + ℛ ⊂ B` are the erosion
-//! `B ⊖ ℛ = ⋂ₑ {x : nₑ·x ≤ cₑ − h_ℛ(nₑ)}` over B's edges e with outward unit normal nₑ and
-//! support `h_ℛ(n) = max_{q∈ℛ} q·n`: each edge moves inward by the support of ℛ along its
-//! normal, then the half-planes are intersected (Sutherland–Hodgman clipping of B, O(k²)).
+//! An obstacle 𝒫 is grown to 𝒫 ⊕ (−ℛ) by [`minkowski_sum`] (Algorithm 3's merge of edge angles,
+//! O(n + m), with its loop condition corrected, then an exact hull, [`convex_hull_exact`]); a
+//! circular footprint becomes its circumscribed n-gon ([`Footprint::circle_sides`]); the bounds
+//! shrink to B ⊖ ℛ (Sutherland–Hodgman, O(k²)). The reasoning and the error bound:
+//! docs/geometry.md, "Minkowski sums, footprints and shrunk bounds".
 
 use crate::polygon::Polygon;
 use crate::predicates::orient_sign;

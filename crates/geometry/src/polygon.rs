@@ -1,22 +1,10 @@
-//! Simple polygons in counter-clockwise order, validated exactly.
+//! Simple polygons in counter-clockwise order, validated exactly (the obstacles and footprints
+//! of thesis section 2.7; Algorithm 3 expects counter-clockwise input).
 //!
-//! The thesis (section 2.7) models each obstacle 𝒫 as an open polygonal set and the
-//! robot's footprint ℛ as a polygon; Algorithm 3 expects both counter-clockwise. This
-//! module turns untrusted vertex lists into such polygons, and says precisely what is
-//! wrong otherwise ([`PolygonError`] carries the offending indices, so the service layer
-//! can prefix the field or obstacle id).
-//!
-//! Validation ([`Polygon::new_validated`]), for n input vertices:
-//! 1. every coordinate finite;
-//! 2. repeated consecutive vertices (also last = first, a closed ring) merged;
-//! 3. at least 3 distinct vertices, not all collinear;
-//! 4. simple: no two non-adjacent edges meet and no two adjacent edges overlap, decided
-//!    with exact predicates ([`crate::predicates`]) — O(n²);
-//! 5. vertices where the boundary runs straight on (exactly collinear) removed;
-//! 6. clockwise input reversed to counter-clockwise (the orientation is read exactly at the
-//!    lexicographically lowest vertex, which is always convex).
-//!
-//! Indices in errors are positions in the caller's input list.
+//! [`Polygon::new_validated`] checks finiteness, merges repeats, needs 3 non-collinear
+//! vertices, checks simplicity with exact predicates (O(n²)), drops straight-through vertices
+//! and reverses clockwise input; [`PolygonError`] names input indices. The six steps:
+//! docs/geometry.md, "Polygons".
 
 use crate::predicates::{
     SegmentRelation, approximate_intersection, lex_less, orient_sign, segment_relation,

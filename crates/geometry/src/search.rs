@@ -1,21 +1,9 @@
-//! Shortest paths on a weighted graph: Dijkstra (thesis Algorithm 1) and A* with an
-//! admissible heuristic (Algorithm 2), on a binary heap.
+//! Shortest paths on a weighted graph: Dijkstra (thesis Algorithm 1) and A* with an admissible
+//! heuristic (Algorithm 2), on a binary heap, O((V + E) log V); Dijkstra is A* with h ≡ 0.
 //!
-//! The thesis's sets ABIERTOS (open) and CERRADOS (closed) are the heap and the `closed`
-//! flags; g is the best known cost from S₀ and `predecesor` the parent. Unlike code E.1
-//! there is no iteration cap and no "1000 as infinity": unreached nodes are `None`, and the
-//! loop ends when the goal is closed or the heap is empty.
-//!
-//! Edges may be *lazy*: their cost is known but their existence is checked only when the
-//! search is about to close a node through them (`SearchSpace::edge_exists`). Because the
-//! cost is exact and the check happens before closing, the result is the same as on the
-//! graph with only the existing edges (lazy evaluation as in Lazy-PRM / LWA*). The planner
-//! uses this for the start and goal connections, whose visibility tests are the
-//! expensive part of a query.
-//!
-//! With a consistent heuristic (Euclidean distance to the goal on a Euclidean graph) A*
-//! closes each node once with its optimal cost. Complexity O((V + E) log V).
-//! Dijkstra is A* with h ≡ 0.
+//! Unlike code E.1 there is no iteration cap and no "1000 as infinity". Edges may be lazy
+//! (existence checked before closing a node through them: `SearchSpace::edge_exists`), with
+//! the same result as on the graph of existing edges. More: docs/geometry.md, "Search".
 
 use rumbo_math::Real;
 use std::cmp::Ordering;

@@ -1,48 +1,12 @@
 //! The visibility graph of the grown obstacles (thesis section 2.7, figure 2.6), exact.
 //!
-//! # Free space
-//! The grown obstacles are closed convex *parts* (several per obstacle when it was not
-//! convex, and parts may overlap or touch). The forbidden set is the interior of their
-//! union, `int(⋃ Pᵢ)`, so a path may touch a vertex or run along an edge but may not cross
-//! an interior, nor slip between two parts that share an edge (the diagonal between two
-//! pieces of a decomposed non-convex obstacle, two obstacles that touch along a side). A
-//! path may pass through a single point where two parts touch corner to corner.
-//!
-//! # Visibility of a segment (exact)
-//! The open segment `(p, q)` meets `int(⋃ Pᵢ)` iff it meets some `int(Pᵢ)`, or it runs along
-//! an edge with a part on its left and along an edge with a part on its right over a
-//! common sub-segment of positive length. For one convex part with vertices `cₖ`
-//! (`segment_vs_part`), with `o(·)` the exact orientation:
-//! * if no two vertices are strictly on opposite sides of the line `pq`, the open segment
-//!   cannot reach the interior; if it is collinear with an edge, the overlap is recorded
-//!   as an *along* contact (which side, which sub-segment);
-//! * otherwise it meets the interior iff (i) an endpoint lies in the closed part and the
-//!   segment leaves it inwards (every edge line the endpoint is on has the other endpoint
-//!   strictly to its left), or (ii) it properly crosses an edge, or (iii) it passes through
-//!   a vertex strictly between `p` and `q` and one of its halves lies in that vertex's open
-//!   interior cone. (Entry-point argument: the first point where the segment enters the
-//!   part is an endpoint, an edge's relative interior or a vertex.)
-//!
-//! Every decision is a sign of [`orient_sign`] or a comparison of coordinates of
-//! collinear points, so collinear chains, segments through vertices and touching parts
-//! (the maze maps) are decided exactly. Candidate parts come from the uniform grid
-//! ([`crate::index::Grid`]) walked from `p` to `q`, with a bounding-box test first.
-//!
-//! # Nodes and the tangent rule (edge pruning)
-//! Nodes are the distinct grown vertices (coincident vertices merged exactly) that lie in
-//! the closed shrunk bounds and not in `int(⋃ Pᵢ)`. At a node u, each part whose boundary
-//! contains u contributes its interior *cone* (two boundary rays). A shortest path that
-//! bends at u wraps around those cones, so the line through each of its segments at u has
-//! all of them in one closed half-plane. An edge `(u, v)` is therefore kept only if, at
-//! both ends, no two cone rays lie strictly on opposite sides of the line `uv` (bitangent
-//! edges: this drops edges into the obstacle, edges "behind" a vertex and every edge at a
-//! reflex vertex of a non-convex obstacle). When the cones at u form more than one
-//! angular group (parts that meet only at u, a pinch point, where a path may bend while
-//! touching both) the rule is not applied at u: all visible edges are kept there.
-//! Segments stay within the shrunk bounds because they are convex.
-//!
-//! Build cost: O(n²) candidate pairs (n nodes), each O(1) for the tangent test, and a grid
-//! walk for the survivors; parallel over the available cores with `std::thread::scope`.
+//! The forbidden set is the interior of the union of the grown convex parts: a path may touch
+//! a vertex or run along an edge, never cross an interior or slip between two parts that share
+//! an edge. Every decision is an exact orientation sign ([`orient_sign`]) or a comparison of
+//! collinear coordinates; candidate parts come from the grid ([`crate::index::Grid`]). Edges are
+//! kept by the tangent rule (bitangent edges only, except at pinch points). Build O(n²) pairs,
+//! parallel over the cores. The segment test, the tangent rule and their proofs:
+//! docs/geometry.md, "The visibility graph".
 
 use crate::index::Grid;
 use crate::predicates::{cmp_along, orient_sign, same_point};

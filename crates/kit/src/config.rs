@@ -1,23 +1,11 @@
-//! Configuration: defaults, then a TOML file, then environment variables, then flags;
-//! parsed once at start and validated before anything is served.
+//! Configuration: defaults, then a TOML file, then environment variables, then flags; parsed
+//! once at start and validated before anything is served.
 //!
-//! A file has up to four tables: `[server]` ([`ServerConfig`]), `[log]` ([`LogConfig`]),
-//! `[telemetry]` ([`TelemetryConfig`]) and one named after the service (for example
-//! `[planner]`) holding the service's own settings. Environment variables `RUMBO_<SERVICE>_<KEY>` override it, with `__` between
-//! nested keys: `RUMBO_PLANNER_SERVER__LISTEN=0.0.0.0:50051`,
-//! `RUMBO_PLANNER_LOG__FORMAT=json`; keys that are not under `SERVER__`, `LOG__` or
-//! `TELEMETRY__` belong to
-//! the service's table (`RUMBO_PLANNER_DATA_DIR` is `planner.data_dir`).
-//!
-//! TLS is off unless `[server]` names a certificate and key (PEM files, read and checked
-//! at start):
-//!
-//! ```toml
-//! [server]
-//! tls_cert = "/etc/rumbo/gateway.pem"     # certificate chain, leaf first
-//! tls_key = "/etc/rumbo/gateway.key"      # its private key (PKCS#8, PKCS#1 or SEC1)
-//! tls_client_ca = "/etc/rumbo/ca.pem"     # optional: mutual TLS, clients need a cert by this CA
-//! ```
+//! Tables `[server]` ([`ServerConfig`]), `[log]` ([`LogConfig`]), `[telemetry]`
+//! ([`TelemetryConfig`]) and the service's own (`[planner]`, …); environment
+//! `RUMBO_<SERVICE>_<KEY>` with `__` between nested keys (`RUMBO_PLANNER_SERVER__LISTEN`). TLS
+//! is on when `[server]` names `tls_cert` and `tls_key` (`tls_client_ca`: mutual TLS). The
+//! rules and an example: docs/kit.md, "Configuration".
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};

@@ -1,28 +1,11 @@
 //! The global tower layer in front of every rumbo server.
 //!
-//! [`RpcLayer`] does, for every RPC, in one place:
-//! - **deadline**: the caller's `grpc-timeout`, capped by `server.max_deadline`, bounds the
-//!   whole call — the handler's future *and* the response stream. A unary call past it is
-//!   answered DEADLINE_EXCEEDED; a stream past it is ended with DEADLINE_EXCEEDED trailers
-//!   (dropping the handler's stream, which cancels its work). The deadline is also put in
-//!   the request's extensions as [`Deadline`] for handlers that want to plan around it.
-//! - **load shedding**: at most `server.max_concurrent_requests` RPCs at once, counting a
-//!   stream until it ends; one more is answered RESOURCE_EXHAUSTED at once rather than
-//!   queued. Health checks are exempt, so a busy server still answers its probes.
-//! - **shutdown**: once the [`Shutdown`] signal fires, new RPCs are answered UNAVAILABLE
-//!   and every open response stream is ended with UNAVAILABLE trailers, so a draining
-//!   server never waits on a stream that would run forever.
-//! - **tracing**: one `rpc` span per call, with the method, open until the call's status
-//!   is sent (for streams: until the stream ends). When traces are on ([`crate::trace`])
-//!   it is an OpenTelemetry server span named `package.Service/Method`, a child of the
-//!   caller's span named in the request's `traceparent`, with the final status code.
-//! - **metrics**: the call's duration, from the request until its status is sent (for a
-//!   stream: until it ends, or until the client cancels it), into
-//!   `rumbo_rpc_duration_seconds{method,code}` ([`crate::metrics::rpc_duration`]); calls
-//!   answered here (shed, shutting down, deadline) are counted too.
-//!
-//! tower's own `timeout` and `load_shed` layers would surface as INTERNAL/UNKNOWN and
-//! count streams only until their headers, which is why this layer exists (DESIGN.md §8).
+//! [`RpcLayer`] does, for every RPC, in one place: the **deadline** (the caller's, capped by
+//! `server.max_deadline`, over the whole call and stream; [`Deadline`] in the extensions),
+//! **load shedding** (`server.max_concurrent_requests`, health exempt), **shutdown** (new RPCs
+//! and open streams answered UNAVAILABLE), **tracing** (one `rpc` span, an OpenTelemetry server
+//! span when traces are on) and **metrics** (`rumbo_rpc_duration_seconds{method,code}`). Each in
+//! detail, and why tower's own layers would not do: docs/kit.md, "The global layer".
 
 use std::future::Future;
 use std::pin::Pin;

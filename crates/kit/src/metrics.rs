@@ -1,23 +1,10 @@
-//! Prometheus metrics of a rumbo server, served as OpenMetrics text on `/metrics`.
+//! Prometheus metrics of a rumbo server, served as OpenMetrics text on `/metrics`
+//! (`[server] metrics_address`, off when unset).
 //!
-//! One process-wide [`Registry`] holds every metric. The kit registers what every server
-//! has ([`rpc_duration`], recorded by the global [`RpcLayer`](crate::layer::RpcLayer) for
-//! every RPC) and the controller's real-time loops, listed from the start after
-//! [`init_control_loop`]: each loop's period and jitter ([`control_loop_tick`]), and the
-//! work of each beat that steps them and their number ([`control_beat`],
-//! [`control_loops`]);
-//! services register their own with [`LabeledCounter`] or [`counter_family`]
-//! (the gateway's watchdog stops and lease changes, the planner's cache hits).
-//!
-//! Recording is cheap (atomics behind a read lock per label set) and happens whether or
-//! not the endpoint is on; the endpoint is a plain HTTP/1.1 server on its own port,
-//! `[server] metrics_address = "127.0.0.1:9464"` (off when unset), started by
-//! [`app::run`](crate::app::run), which prints `metrics on ADDR` on stderr.
-//!
-//! Names: `rumbo_rpc_duration_seconds{method,code}` (histogram),
-//! `rumbo_control_loop_period_seconds`, `rumbo_control_loop_period_error_seconds` and
-//! `rumbo_control_beat_duration_seconds` (histograms), `rumbo_control_loops` (gauge),
-//! and the services' counters (`..._total`).
+//! One process-wide [`Registry`]: [`rpc_duration`] for every RPC, the controller's real-time
+//! loops ([`init_control_loop`], [`control_loop_tick`], [`control_beat`], [`control_loops`]),
+//! and the services' own counters ([`LabeledCounter`], [`counter_family`]). Names and costs:
+//! docs/kit.md, "Metrics".
 
 use std::convert::Infallible;
 use std::sync::{LazyLock, Mutex};

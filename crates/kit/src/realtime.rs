@@ -1,19 +1,8 @@
-//! Real-time scheduling of a service's threads (`server.realtime_priority`).
-//!
-//! A control loop at 10 Hz on a shared machine is woken late whenever other programs keep
-//! the cores busy: under Linux's default time-sharing policy a sleep of 100 ms on this
-//! project's 2-core machine, with a compiler running at nice 19 beside it, overslept by
-//! 16–26 ms at the 99th percentile, and by 0.22 ms under `SCHED_FIFO`. So, as real-time
-//! control loops are deployed (the ROS 2 real-time guide; `cyclictest`), a service can run
-//! every thread of its runtime under `SCHED_FIFO` at a fixed priority: the kernel then
-//! runs a woken loop before any time-shared program. Linux's real-time throttling
-//! (`/proc/sys/kernel/sched_rt_runtime_us`, 95 % by default) keeps the rest of the machine
-//! alive should a real-time thread spin.
-//!
-//! The priority is set on the thread that builds the runtime, before it spawns the
-//! workers, which inherit it (`PTHREAD_INHERIT_SCHED`, the Linux default). It needs root,
-//! `CAP_SYS_NICE` or an `RLIMIT_RTPRIO` of at least the priority (systemd:
-//! `LimitRTPRIO=`; Kubernetes: the `SYS_NICE` capability).
+//! Real-time scheduling of a service's threads (`server.realtime_priority`): every thread of
+//! the runtime under `SCHED_FIFO` at a fixed priority, set on the thread that builds the
+//! runtime so its workers inherit it. Needs root, `CAP_SYS_NICE` or `RLIMIT_RTPRIO` (systemd
+//! `LimitRTPRIO=`, Kubernetes `SYS_NICE`). Why (a 10 Hz loop's lateness, measured) and the
+//! kernel's throttling: docs/kit.md, "Real-time scheduling".
 
 use std::io;
 

@@ -1,18 +1,12 @@
 //! Distributed traces: OpenTelemetry spans over OTLP/gRPC, with the W3C trace context
 //! (`traceparent`, `tracestate`) carried in gRPC metadata.
 //!
-//! Off unless configured: `[telemetry] otlp_endpoint = "http://collector:4317"` or the
-//! standard `OTEL_EXPORTER_OTLP_TRACES_ENDPOINT` / `OTEL_EXPORTER_OTLP_ENDPOINT`. When off
-//! no exporter exists, no OpenTelemetry layer is installed and [`inject`] / [`extract`]
-//! return at once.
-//!
-//! When on, [`app::run`](crate::app::run) installs a `tracing-opentelemetry` layer (spans
-//! at INFO and above become OpenTelemetry spans, named by their `otel.name` field), the
-//! W3C propagator, and a batch exporter that [`Tracing::shutdown`] flushes when the
-//! server stops. The global [`RpcLayer`](crate::layer::RpcLayer) makes every RPC's server
-//! span a child of the caller's span found in the request's `traceparent`; clients carry
-//! the current span's context on every call through a [`TracedChannel`] ([`traced`]) or
-//! by calling [`inject`] on a request's metadata.
+//! Off unless configured (`[telemetry] otlp_endpoint` or `OTEL_EXPORTER_OTLP_TRACES_ENDPOINT` /
+//! `OTEL_EXPORTER_OTLP_ENDPOINT`); then [`inject`] / [`extract`] do nothing. When on,
+//! [`app::run`](crate::app::run) installs a `tracing-opentelemetry` layer (INFO and above,
+//! named by `otel.name`), the W3C propagator and a batch exporter that [`Tracing::shutdown`]
+//! flushes. Server spans are children of the caller's `traceparent`
+//! ([`RpcLayer`](crate::layer::RpcLayer)); clients carry it through [`traced`] channels or [`inject`].
 
 use std::sync::atomic::{AtomicBool, Ordering};
 

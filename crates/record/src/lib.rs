@@ -1,40 +1,11 @@
 //! MCAP recordings and live views of a rumbo run, for Foxglove (issue #8).
 //!
-//! A [`Recorder`] targets one sink: an MCAP file ([`Recorder::create`]) or a live Foxglove
-//! WebSocket server ([`Recorder::serve`], for `rumbo navigate --foxglove`); the channels,
-//! schemas and messages are the same either way. A file recorder writes one MCAP file through the Foxglove SDK (`foxglove` crate, its own
-//! [`foxglove::Context`] per recording so that concurrent runs never share channels),
-//! uncompressed (no bundled C). Every message is stamped with the robot's time: the
-//! robot clock's `t` (s) as nanoseconds, both as the MCAP log/publish time and as the
-//! message's own `timestamp` where the schema has one.
-//!
-//! Channels (frame `map`, REP-103/105):
-//!
-//! | topic | schema (encoding) | what |
-//! |---|---|---|
-//! | `/robot/pose` | `foxglove.PoseInFrame` (protobuf) | the observed pose |
-//! | `/tf` | `foxglove.FrameTransform` (protobuf) | `map` → `base_link`, the same pose |
-//! | `/reference/pose` | `foxglove.PoseInFrame` (protobuf) | the reference at the pose's time |
-//! | `/command` | `rumbo.MotionCommand` (jsonschema) | the command held for the next period |
-//! | `/robot/state` | `rumbo.RobotState` (jsonschema) | v, ω, wheel speeds and torques |
-//! | `/path` | `foxglove.SceneUpdate` (protobuf) | the planned path, a line strip |
-//! | `/obstacles` | `foxglove.SceneUpdate` (protobuf) | map bounds and obstacles |
-//! | `/grown_obstacles` | `foxglove.SceneUpdate` (protobuf) | the obstacles grown by the footprint |
-//!
-//! Channels are written to the file when their first message is, so a recording holds
-//! only the channels it used.
-//!
-//! Endings. [`Recorder::finish`] writes the summary and footer and closes the file; a
-//! dropped recorder does the same (the SDK's writer handle finishes on drop), so every
-//! ending path — a cancelled run, an error, a task dropped at runtime shutdown — leaves
-//! a complete, indexed file. Only a process killed without unwinding (SIGKILL, abort)
-//! leaves a truncated one.
-//!
-//! Live. [`Recorder::serve`] starts the Foxglove SDK's WebSocket server (subprotocol
-//! `foxglove.sdk.v1` or `foxglove.sdk.v1.1`) on its own context: every channel is advertised to a client as
-//! it connects, and each message goes to the clients subscribed to its topic at the time
-//! (none is kept for later subscribers, so a caller re-sends what must stay visible, like
-//! `/obstacles`). Finishing or dropping the recorder stops the server.
+//! A [`Recorder`] writes one MCAP file ([`Recorder::create`], through the Foxglove SDK,
+//! uncompressed) or serves a live Foxglove WebSocket ([`Recorder::serve`]), with the same
+//! channels either way (`/robot/pose`, `/tf`, `/reference/pose`, `/command`, `/robot/state`,
+//! `/path`, `/obstacles`, `/grown_obstacles`; frame `map`), every message stamped with robot
+//! time. [`Recorder::finish`] or a drop completes the file. The channel table, endings and
+//! live behaviour: docs/tools.md, "Recordings".
 
 pub mod proto;
 

@@ -1,11 +1,5 @@
-//! The dynamic model of the differential drive, (2.11)-(2.13) and its level-floor form
-//! (2.15), written consistently, and its inverse (2.21)/(2.29).
-//!
-//! # The model
-//!
-//! With v the forward speed of the axle centre C (m/s), Ω the turn rate (rad/s), ψ the
-//! heading, τ_L, τ_R the wheel torques (N·m) and the parameters of [`RobotParams`]
-//! (m, I33, a, r, b; I_T = I33 + m a²):
+//! The dynamic model of the differential drive, (2.11)-(2.13) and its level-floor form (2.15),
+//! written consistently, and its inverse (2.21)/(2.29).
 //!
 //! ```text
 //! v̇ = g_x' − a Ω² + (τ_L + τ_R) / (m r)                       (2.13) row 1
@@ -13,34 +7,9 @@
 //! ẋ = v cos ψ,  ẏ = v sin ψ,  ψ̇ = Ω                           (2.13) rows 3-5
 //! ```
 //!
-//! On a level floor g_x' = g_y' = 0 and this is (2.15). The thesis prints row 1 of (2.13)
-//! and (2.15) with a spurious 1/m on the a Ω² term: (2.11), from which the rows are
-//! derived, has m v̇ = … − m a Ω², so the term is an acceleration a Ω² (m/s²) and carries
-//! no 1/m. The same factor is missing in the first line of (2.21).
-//!
-//! # The slope terms
-//!
-//! The floor is a plane tilted by `angle` α; x, y are coordinates in that plane (the
-//! thesis's ''' frame). Gravity's component in the plane is the acceleration
-//! g_p = g sin α · (cos δ, sin δ), δ the downhill direction in the plane frame, and acts on
-//! the centre of mass G = C − a x̂'. Its body components are
-//!
-//! ```text
-//! g_x' = g_p · x̂' =  g_px cos ψ + g_py sin ψ
-//! g_y' = g_p · ŷ' = −g_px sin ψ + g_py cos ψ
-//! ```
-//!
-//! Newton for the body, projected on x̂' (2.10)-(2.11): m(v̇ + a Ω²) = F_R + F_L + m g_x',
-//! the rolling forces F = τ/r, which gives row 1. Projected on ŷ': m(v Ω − a Ω̇) = F_d + m g_y',
-//! F_d the lateral (no-slip) force at the axle. Euler about G (2.9), ẑ' component:
-//! I33 Ω̇ = a F_d + b (F_R − F_L); eliminating F_d gives
-//! I_T Ω̇ = m a v Ω − m a g_y' + (b/r)(τ_R − τ_L), row 2. This is (2.13) with the thesis's
-//! force components g_x''' = m g_px, g_y''' = m g_py: a (g_x''' sin ψ − g_y''' cos ψ) = −m a g_y'.
-//!
-//! Consequences the tests check: with no torque a robot facing downhill accelerates at
-//! g sin α, one facing uphill rolls back at the same rate, one facing across the slope
-//! does not start moving (v̇ = 0) but, for a > 0 (G behind the axle), turns its nose uphill
-//! with Ω̇ = m a g sin α / I_T, like a pendulum hanging from the axle.
+//! SI units, parameters of [`RobotParams`]; g_x' = g_y' = 0 on a level floor. The printed rows
+//! carry a spurious 1/m on a Ω² (and (2.21) lacks its m): docs/design.md, "Misprints and
+//! corrections"; the derivation with the slope terms and its checks: docs/robot.md.
 
 use crate::kinematics::Twist;
 use crate::params::{GRAVITY, RobotParams};

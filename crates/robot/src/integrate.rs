@@ -1,19 +1,10 @@
-//! Dormand–Prince 5(4) with adaptive steps, error control and dense output — the method
-//! of MATLAB's `ode45`, which the thesis used for its simulations (chapters 3-4).
+//! Dormand–Prince 5(4) with adaptive steps, error control and dense output — the method of
+//! MATLAB's `ode45`, which the thesis used for its simulations (chapters 3-4).
 //!
-//! Written here rather than taken from `ode_solvers` 0.6: that crate builds on nalgebra
-//! 0.34 (the workspace is on 0.35), allocates its output vectors on every call and does
-//! not keep the step size from one call to the next, while a simulator calls the
-//! integrator once per command hold (10-100 ms), millions of times. This one works on
-//! stack arrays `[Real; N]`, carries the step size across calls, and stops exactly at the
-//! requested end time (the last step is shortened to land on it, as `ode45` does at the
-//! end of its span), so that piecewise-constant inputs switch exactly at their boundaries.
-//!
-//! Method: the coefficients of Dormand & Prince (1980); error estimate from the embedded
-//! 4th-order solution; the step-size controller and the dense output of order 4 are those
-//! of Hairer, Nørsett & Wanner's DOPRI5 (Solving ODEs I, section II.4-II.6), with the
-//! error norm ‖e_i / (atol + rtol·max(|y_i|, |y_new_i|))‖ (root mean square). Six function
-//! evaluations per accepted step (first-same-as-last within one call).
+//! On stack arrays `[Real; N]`, carrying the step size across calls and landing exactly on the
+//! requested end time, so piecewise-constant inputs switch exactly at their boundaries. The
+//! controller and dense output of Hairer, Nørsett & Wanner's DOPRI5; six evaluations per
+//! accepted step. Why not `ode_solvers`, and the error norm: docs/robot.md, "The integrator".
 
 use rumbo_math::Real;
 use thiserror::Error;

@@ -1,45 +1,9 @@
-//! The gateway's own settings (the `[gateway]` table).
-//!
-//! ```toml
-//! [gateway]
-//! # "tokens" (the default when tokens are configured) or "off". With no tokens and no
-//! # `auth` setting the gateway runs with auth off and logs a warning (for `rumbo up` and
-//! # local tests); `auth = "tokens"` with no tokens is a configuration error.
-//! auth = "tokens"
-//!
-//! [[gateway.tokens]]
-//! name = "alice"
-//! role = "pilot"              # or "observer"
-//! token = "s3cret"            # or token_env = "VAR", or token_file = "/path"
-//!
-//! [[gateway.robots]]
-//! id = "amigo-1"
-//! backend = "simulator"       # or "arcos"
-//! watchdog = 0.3              # s, in (0, 10]
-//! stop_hold = 0.5             # s: hold of the zero-speed command that stops the robot
-//! params = { mass = 3.6 }     # RobotParams overrides of the AmigoBot defaults
-//! [gateway.robots.simulator]
-//! address = "127.0.0.1:50055"
-//! robot_id = "amigo-1"        # default: the gateway's id
-//! include_truth = false
-//! pose_source = "mocap"       # mocap | odometry | truth (truth implies include_truth)
-//! tls = { ca = "ca.pem", cert = "gateway.pem", key = "gateway.key" }  # optional; plaintext without
-//! [gateway.robots.simulator.spawn]   # optional: SpawnRobot (ALREADY_EXISTS tolerated)
-//! clock = "lockstep"          # or "realtime"
-//! model = "dynamic"           # or "kinematic"
-//! input_mode = "wheel_speed"  # or "torque"
-//! x = 0.0
-//! y = 0.0
-//! theta = 0.0
-//! seed = 0
-//!
-//! [[gateway.robots]]
-//! id = "amigo-2"
-//! backend = "arcos"
-//! [gateway.robots.arcos]
-//! address = "127.0.0.1:8101"
-//! units = "amigo-sh"          # or "amigo"
-//! ```
+//! The gateway's own settings (the `[gateway]` table): `auth` ("tokens" or "off"; no tokens
+//! and no `auth` means off with a warning), `[[gateway.tokens]]` (name, role pilot|observer,
+//! token | token_env | token_file) and `[[gateway.robots]]` (id, backend simulator|arcos,
+//! watchdog in (0, 10] s, stop_hold, AmigoBot `params` overrides, and the backend's table:
+//! simulator address, robot_id, pose_source, tls, optional spawn; arcos address, units).
+//! A full annotated example: docs/gateway.md, "Settings".
 
 use rumbo_kit::client::ClientTls;
 use rumbo_kit::config::{ConfigError, ServiceConfig};

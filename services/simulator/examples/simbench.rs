@@ -1,20 +1,12 @@
-//! Simulator benchmarks, printed as a table (DESIGN.md section 6: a documented command
-//! that prints a table, not timed assertions).
+//! Simulator benchmarks, printed as a table (a documented command, not timed assertions):
+//! the real-time factor of a lock-step robot in process and over gRPC `Connect` (ping-pong and
+//! pipelined), and the real-time ticker's cost per robot. See docs/simulator.md, "simbench".
 //!
 //! ```text
 //! cargo build --release -p rumbo-simulator --bins --examples
 //! target/release/examples/simbench            # all sections
 //! target/release/examples/simbench --quick    # fewer repetitions
 //! ```
-//!
-//! 1. Real-time factor of one lock-step robot with 0.1 s holds, in process (the domain
-//!    [`World`]), for exact 120 Hz observations and for 10 Hz noisy ones.
-//! 2. The same over gRPC `Connect` against the release binary on 127.0.0.1
-//!    (`target/release/rumbo-simulator`, started by this program): ping-pong (one
-//!    actuation in flight, as a closed-loop pilot) and pipelined (actuations streamed
-//!    ahead, answers read as they come).
-//! 3. The real-time ticker: time per tick for N moving robots stepped at 100 Hz on one
-//!    thread, and the robots one core can step at 100 Hz (10 ms / time per tick × N).
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};

@@ -1,41 +1,11 @@
 //! The simulated world: many independent robots, each a [`RobotSim`] (the dynamic model
 //! (2.13)/(2.15) or the kinematic model (2.17), integrated by Dormand–Prince 5(4) like the
 //! thesis's `ode45`), with a motion-capture sensor, wheel odometry, an optional map to
-//! collide with, and a lock-step or real-time clock.
+//! collide with, and a lock-step or real-time clock ([`World::tick`] advances the real-time
+//! ones). A lock-step robot is deterministic: same spawn and actuations, same bits.
 //!
-//! # Observations
-//! - MOCAP frames are taken at k / `rate_hz` on the robot's clock (k = 1, 2, …), each
-//!   delivered `latency` seconds of robot time later; dropped frames never appear. They
-//!   carry the pose only.
-//! - ODOMETRY (the robot's own dead reckoning, with the twist and wheel speeds it measures
-//!   and the torques it applies) is taken at the end of every lock-step actuation and, in
-//!   real time, every 1 / `odometry_hz` s (at the first tick at or after each multiple).
-//! - TRUTH (the exact state) is taken at the same instants as ODOMETRY.
-//!
-//! A batch is ordered by source: the MOCAP frames delivered during the step (in capture
-//! order), then ODOMETRY, then TRUTH. So in lock-step mode the answer to an actuation of
-//! hold h, moving the clock from t0 to t0 + h, is: the frames delivered in (t0, t0 + h],
-//! then ODOMETRY and TRUTH at t0 + h — at least one observation, the last taken at the end
-//! of the hold. Latency is robot time in both modes: in lock-step a frame taken at t
-//! arrives in the answer to the actuation whose hold contains t + latency.
-//!
-//! # Collisions
-//! A robot with a map collides when its reference point (the axle centre) leaves the free
-//! configuration space of its footprint (obstacles grown by the footprint, bounds shrunk by
-//! it: [`ConfigSpace`]). The footprint is taken as bounding the robot at every heading.
-//! The check runs at every motion-capture frame time, at least every 10 ms of robot time,
-//! and at the end of every step; at the first sample found in collision the robot freezes
-//! there (speeds zero) and stays collided until a reset: later actuations are accepted
-//! but not applied (its clock still advances by their holds in lock-step).
-//!
-//! # Real time
-//! A real-time robot's clock is the wall time since its spawn or reset. [`World::tick`]
-//! (called by one ticker task for all robots) advances every real-time robot to now. An
-//! actuation first brings its robot to now under the previous command, then applies from
-//! now for its hold; after the hold the wheels are commanded to zero speed.
-//!
-//! Determinism: a lock-step robot's observations depend only on its spawn request (seed
-//! included) and its sequence of actuations and resets: same inputs, same bits.
+//! When MOCAP, ODOMETRY and TRUTH observations are taken and in what order, latency, the
+//! collision check against the [`ConfigSpace`], and real-time actuation: docs/simulator.md.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -1,18 +1,11 @@
-//! An async ARCOS client (DESIGN.md section 7; ARIA's `ArRobot.cpp` connection
-//! handler) and a reconnecting supervisor.
+//! An async ARCOS client (ARIA's `ArRobot.cpp` connection handler) and a reconnecting
+//! supervisor.
 //!
-//! Connection sequence: SYNC0, SYNC1, SYNC2, each echoed by the robot (SYNC2's echo
-//! carries the robot's name, class and subclass as NUL-terminated strings); an
-//! out-of-sequence reply restarts at SYNC0; a SIP during the handshake means the robot
-//! is still open from an earlier client, so the client sends CLOSE, lets the robot
-//! settle and restarts. Then OPEN (SIPs stream every ~100 ms), ENABLE 1 (motors are off
-//! after every connection), and while the link lives a command or PULSE at least every
-//! [`ArcosConfig::pulse_interval`] so the firmware watchdog never halts the robot on its
-//! own. Closing sends STOP and CLOSE.
-//!
-//! Nothing waits on the network without a deadline: TCP connect, every SYNC reply, the
-//! first SIP, every write, and the SIP stream itself (no SIP for
-//! [`ArcosConfig::sip_timeout`] ends the link).
+//! Handshake SYNC0-SYNC2 (restart on an out-of-sequence reply; CLOSE and retry when SIPs
+//! arrive, the robot still open), then OPEN, ENABLE 1 and a command or PULSE at least every
+//! [`ArcosConfig::pulse_interval`]; closing sends STOP and CLOSE. Nothing waits on the network
+//! without a deadline (no SIP for [`ArcosConfig::sip_timeout`] ends the link). The sequence in
+//! full: docs/gateway.md, "The connection".
 
 use std::sync::Arc;
 use std::time::Duration;

@@ -1,19 +1,13 @@
-//! ARCOS packet framing and client commands (DESIGN.md section 7; ARIA's
-//! `ArRobotPacket.cpp`, `ArCommands.h`; the p2os driver's `packet.cpp`).
-//!
-//! A packet on the wire is
+//! ARCOS packet framing and client commands (ARIA's `ArRobotPacket.cpp`, `ArCommands.h`; the
+//! p2os driver's `packet.cpp`).
 //!
 //! ```text
 //! FA FB | N | ID | args… | CKhi CKlo
 //! ```
 //!
-//! where `N` counts `ID`, the arguments and the two checksum bytes (so `3 ≤ N ≤ 200`), and
-//! the checksum over `ID…args` adds big-endian 16-bit words modulo 2¹⁶ and XORs a last odd
-//! byte into the low byte; it is sent high byte first.
-//!
-//! An integer argument is a type byte, `0x3B` for a value ≥ 0 or `0x1B` for a value < 0,
-//! then |value| as a little-endian `u16`; a string argument is `0x2B`, a length byte and
-//! the characters.
+//! `N` counts `ID`, the arguments and the checksum (`3 ≤ N ≤ 200`); the checksum adds
+//! big-endian 16-bit words and XORs a last odd byte. Argument encodings, worked packets and
+//! the command ids: docs/gateway.md, "Packets".
 
 use bytes::{Buf, BufMut, BytesMut};
 

@@ -1,20 +1,10 @@
-//! The ARCOS server information packet (SIP) and its conversion to SI (DESIGN.md
-//! section 7; ARIA's `ArRobot::processMotorPacket`, p2os's `sip.cpp`).
+//! The ARCOS server information packet (SIP) and its conversion to SI (ARIA's
+//! `ArRobot::processMotorPacket`, p2os's `sip.cpp`).
 //!
-//! A SIP (id 0x32 stopped, 0x33 moving) is little-endian:
-//!
-//! | field | type | unit |
-//! |---|---|---|
-//! | X, Y | u16, 15 bits wrapping (AMRISim: signed 16-bit, wrapping) | × DistConv → mm |
-//! | TH | i16 | × AngleConv (0.001534) → rad |
-//! | left, right velocity | i16 | × VelConv → mm/s |
-//! | battery | u8 | × 0.1 V |
-//! | stall and bumpers | u16 | bit 0 left stall, bit 8 right stall, others bumpers |
-//! | control | i16 | server's heading setpoint |
-//! | flags | u16 | bit 0 motors enabled |
-//! | compass | u8 | 2° units |
-//! | sonar count, then count × (number u8, range u16) | | |
-//! | optional, newer firmware: gripper state, analog port, analog, digital in, digital out (u8 each), battery ×10 (u16), … | | read only while bytes remain |
+//! A SIP (id 0x32 stopped, 0x33 moving) is little-endian: X, Y (wrapping), TH, wheel
+//! velocities, battery, stall and bumpers, control, flags, compass, sonars, then optional
+//! fields read only while bytes remain. The field table with types and units: docs/gateway.md,
+//! "The server information packet".
 
 use rumbo_math::{Pose2, wrap_angle};
 
