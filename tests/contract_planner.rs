@@ -11,7 +11,7 @@ use tonic::Code;
 use tonic::transport::Channel;
 
 const BIN: &str = "rumbo-planner";
-/// The thesis map's shortest start→goal length (../shared/bench/README.md).
+/// The thesis map's shortest start→goal length (the peer baseline, docs/benchmarks.md).
 const THESIS_LENGTH: f64 = 2.2994373774267745;
 
 type Client = pb::planner_service_client::PlannerServiceClient<Channel>;

@@ -359,7 +359,7 @@ async fn every_generate_error_names_its_field() {
 async fn references_are_exact() {
     let server = Server::start(BIN).await;
     let mut c = client(server.channel());
-    // The thesis's E1/E2 epicycle (DESIGN.md section 5).
+    // The thesis's E1/E2 epicycle (docs/design.md, "The thesis's experiments").
     let epicycle = common::Epicycle {
         a1: 1.0,
         a2: 0.25,

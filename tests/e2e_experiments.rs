@@ -1,9 +1,10 @@
-//! E1 and E2 (DESIGN.md section 5; thesis sections 4.2-4.3) through the real processes,
-//! in lock-step: the simulator (robot spawned with the scenario's motion-capture noise),
-//! the gateway, and the controller's `Follow` tracking the epicycle (4.1)-(4.2) given as
-//! its analytic curve. The scenario files `scenarios/e1.toml` and `scenarios/e2.toml` fix
-//! every constant; each is run with rumbo's defaults and with the thesis's law, and the
-//! steady-state metrics (after `loop.steady_after`) are printed beside the thesis's.
+//! E1 and E2 (docs/design.md, "The thesis's experiments"; thesis sections 4.2-4.3) through the
+//! real processes, in lock-step: the simulator (robot spawned with the scenario's
+//! motion-capture noise), the gateway, and the controller's `Follow` tracking the epicycle
+//! (4.1)-(4.2) given as its analytic curve. The scenario files `scenarios/e1.toml` and
+//! `scenarios/e2.toml` fix every constant; each is run with rumbo's defaults and with the
+//! thesis's law, and the steady-state metrics (after `loop.steady_after`) are printed beside
+//! the thesis's.
 //!
 //! `cargo test -p rumbo-contract-tests --test e2e_experiments -- --nocapture`
 //! (after `cargo build --workspace --bins`).

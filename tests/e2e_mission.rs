@@ -1,6 +1,7 @@
-//! E3, the thesis's full mission (section 4.4; DESIGN.md section 5), end to end through
-//! all five processes in lock-step: `rumbo experiment e3 --json` and `PlannerService.
-//! Navigate` directly (events in order, cancel stops the robot, re-plan on deviation).
+//! E3, the thesis's full mission (section 4.4; docs/design.md, "The thesis's experiments"), end
+//! to end through all five processes in lock-step: `rumbo experiment e3 --json` and
+//! `PlannerService. Navigate` directly (events in order, cancel stops the robot, re-plan on
+//! deviation).
 //!
 //! `cargo test -p rumbo-contract-tests --test e2e_mission -- --nocapture`
 //! (after `cargo build --workspace --bins`).

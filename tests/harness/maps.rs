@@ -1,5 +1,5 @@
-//! The benchmark maps of `scenarios/maps/` (copied from ../shared/bench/maps), as contract
-//! messages.
+//! The benchmark maps of `scenarios/maps/` (from the peer baseline: docs/benchmarks.md), as
+//! contract messages.
 
 use rumbo_proto::common::v1 as common;
 

@@ -5,7 +5,8 @@ Python visibility-graph library on one map, printed as a `RESULT {json}` line.
     python -B peer_plan.py --lib extremitypathfinder --map scenarios/maps/random_200.json \
         --warmup scenarios/maps/thesis.json --cap 60
 
-Measured exactly as ../shared/bench/bench_peers.py measures its "build s" and
+Measured exactly as the peer baseline's bench_peers.py (clients/bench/baseline/, numbers
+and method in docs/benchmarks.md) measures its "build s" and
 "first query ms" columns, with the build and the first query timed together:
 
 * pyvisgraph 0.2.1: `VisGraph().build(polys, workers=1, status=False)` on fresh

@@ -1,4 +1,4 @@
-//! The benchmark maps (`scenarios/maps/*.json`, copied from ../shared/bench/maps):
+//! The benchmark maps (`scenarios/maps/*.json`, from the peer baseline: docs/benchmarks.md):
 //! `{"bounds":[xmin,ymin,xmax,ymax], "obstacles":[[[x,y],...],...], "start":[x,y], "goal":[x,y]}`,
 //! every obstacle convex and counter-clockwise, in the `map` frame (m).
 

@@ -1,6 +1,6 @@
 //! The peers measured in the same run (pyvisgraph 0.2.1 and extremitypathfinder 2.7.2, pure
 //! Python), one Python process per (map, library) running `peers/peer_plan.py`, and the
-//! numbers published in ../shared/bench/README.md.
+//! numbers published by the peer baseline (docs/benchmarks.md, with their source).
 
 use std::path::PathBuf;
 use std::process::Stdio;
@@ -154,7 +154,7 @@ impl PeerRunner {
     }
 }
 
-/// A peer's numbers as published in ../shared/bench/README.md (main run, pure Python, and
+/// A peer's numbers as published in docs/benchmarks.md (main run, pure Python, and
 /// for random_1000 the supplementary run without the cap): build s and first query ms.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Published {
@@ -195,7 +195,7 @@ pub fn published(lib: &str, map: &str) -> Option<Published> {
     }
 }
 
-/// The full-precision start→goal lengths published in ../shared/bench/README.md, which every
+/// The full-precision start→goal lengths published in docs/benchmarks.md, which every
 /// peer library and the brute-force reference matched to 4e-16.
 pub fn published_length(map: &str) -> Option<f64> {
     match map {

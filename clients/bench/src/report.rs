@@ -18,7 +18,7 @@ pub struct MapResult {
     pub in_process: InProcess,
     pub grpc: OverGrpc,
     pub peers: Vec<PeerResult>,
-    /// Published numbers of ../shared/bench/README.md (not measured in this run).
+    /// Published numbers of docs/benchmarks.md (not measured in this run).
     pub published: Vec<(String, Published)>,
     pub published_length: Option<f64>,
 }

@@ -80,7 +80,8 @@ def test_generate_needs_exactly_one_timing(trajectory: rumbo.Trajectory) -> None
 
 
 def test_reference_epicycle_is_exact(trajectory: rumbo.Trajectory) -> None:
-    # The scenario's epicycle (DESIGN.md section 5): A1 = 1, A2 = 0.25, w1 = 0.2, w2 = 0.6.
+    # The scenario's epicycle (docs/design.md, "The thesis's experiments"): A1 = 1, A2 = 0.25,
+    # w1 = 0.2, w2 = 0.6.
     curve = rumbo.Epicycle(a1=1.0, a2=0.25, w1=0.2, w2=0.6, center=(0.1, -0.2))
     traj = trajectory.reference(curve, duration=60.0, sample_period=0.1)
     assert len(traj.samples) == 601

@@ -101,7 +101,7 @@ fn check_obstacle_id(id: &str) -> Result<(), String> {
     Ok(())
 }
 
-/// Validates and normalises a map (DESIGN.md section 3): every polygon has at least 3
+/// Validates and normalises a map (docs/design.md, "Conventions"): every polygon has at least 3
 /// distinct finite vertices and is simple; clockwise input is turned counter-clockwise and
 /// repeated and collinear vertices are removed ([`Polygon::new_validated`]); the bounds
 /// are convex; obstacle ids are unique (empty ids become `obstacle-<index>`). `field` is

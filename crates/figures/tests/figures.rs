@@ -39,7 +39,8 @@ fn thesis_workspace() -> Workspace {
     }
 }
 
-/// The E1 epicycle (DESIGN.md section 5) and a robot that lags behind it.
+/// The E1 epicycle (docs/design.md, "The thesis's experiments") and a robot that lags behind
+/// it.
 fn epicycle_run() -> Run {
     let (a1, a2, w1, w2) = (1.0, 0.25, 0.2, 0.6);
     let reference_at = |t: f64| {

@@ -1,6 +1,6 @@
-//! The thesis's experiments through a [`Lab`] (DESIGN.md section 5): E1 (De Luca) and E2
-//! (potential) track the epicycle (4.1)-(4.2) with `ControllerService.Follow`; E3 runs
-//! the whole mission with `PlannerService.Navigate`. Every result carries the metrics,
+//! The thesis's experiments through a [`Lab`] (docs/design.md, "The thesis's experiments"): E1
+//! (De Luca) and E2 (potential) track the epicycle (4.1)-(4.2) with `ControllerService.Follow`;
+//! E3 runs the whole mission with `PlannerService.Navigate`. Every result carries the metrics,
 //! the thesis's figures, the constants used and the time series for the figures.
 
 use std::path::Path;

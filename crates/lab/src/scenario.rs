@@ -1,6 +1,6 @@
-//! The thesis's experiments as data (`scenarios/*.toml`, DESIGN.md section 5). The thesis
-//! does not give the curve's constants, the triangles or the robot's parameters; these
-//! files fix them, and every report prints them.
+//! The thesis's experiments as data (`scenarios/*.toml`, docs/design.md, "The thesis's
+//! experiments"). The thesis does not give the curve's constants, the triangles or the robot's
+//! parameters; these files fix them, and every report prints them.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -27,7 +27,7 @@ pub struct CurveSpec {
     pub epicycle: EpicycleSpec,
 }
 
-/// The robot (DESIGN.md section 5's AmigoBot).
+/// The robot (the AmigoBot of docs/design.md, "Robot defaults").
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {

@@ -1,5 +1,5 @@
 //! Physical parameters of a differential-drive robot (thesis section 2.2, figure 2.3) and
-//! the AmigoBot defaults of DESIGN section 5.
+//! the AmigoBot defaults (docs/design.md, "Robot defaults: the AmigoBot").
 
 use rumbo_math::Real;
 use serde::{Deserialize, Serialize};
@@ -41,7 +41,7 @@ pub struct RobotParams {
 }
 
 impl RobotParams {
-    /// The AmigoBot defaults of DESIGN section 5.
+    /// The AmigoBot defaults (docs/design.md, "Robot defaults: the AmigoBot").
     ///
     /// - mass 3.6 kg, I33 0.04 kg·m² (uniform disc of 0.15 m radius), a = 0,
     ///   r = 0.05 m, b = 0.09 m;

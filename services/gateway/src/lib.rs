@@ -1,4 +1,5 @@
-//! The robot gateway service (DESIGN.md section 2): the one door to every robot.
+//! The robot gateway service (docs/design.md, "Services and how a mission flows";
+//! docs/gateway.md): the one door to every robot.
 //!
 //! Top-down: `main.rs` (config, serve), [`grpc`] (the adapter) and [`convert`], then the
 //! domain: [`hub`] (the robots), [`robot`] (one robot's link supervisor, lease, watchdog
@@ -19,5 +20,5 @@ pub mod settings;
 pub mod state;
 pub mod watchdog;
 
-/// Default port (DESIGN.md section 3).
+/// Default port (docs/design.md, "Conventions").
 pub const DEFAULT_PORT: u16 = 50054;

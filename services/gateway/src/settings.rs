@@ -91,7 +91,7 @@ pub enum BackendSetting {
     Arcos,
 }
 
-/// Overrides of the AmigoBot parameters (DESIGN.md section 5).
+/// Overrides of the AmigoBot parameters (docs/design.md, "Robot defaults").
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ParamsSettings {

@@ -1,7 +1,8 @@
 """Errors of rumbo's services, one class per gRPC status code.
 
 Every failed call raises a :class:`RumboError` subclass chosen by the status code, with
-the server's message (which names the offending field and value, DESIGN.md section 3)::
+the server's message (which names the offending field and value; docs/design.md,
+"Contract decisions")::
 
     try:
         planner.plan(m, start=(9, 9), goal=(0, 0))

@@ -1,8 +1,8 @@
 """Plain, typed values of the rumbo client, and their conversion to and from protobuf.
 
 Points are ``(x, y)`` tuples in metres in the ``map`` frame; angles are radians,
-counter-clockwise positive; times are seconds (DESIGN.md section 3). Every result keeps
-the protobuf message it came from in ``raw`` for fields this wrapper does not surface.
+counter-clockwise positive; times are seconds (docs/design.md, "Conventions"). Every result
+keeps the protobuf message it came from in ``raw`` for fields this wrapper does not surface.
 """
 
 from __future__ import annotations

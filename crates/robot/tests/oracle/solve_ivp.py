@@ -6,7 +6,7 @@ Written independently of the Rust code, in the thesis's own symbols: state
 (v_c, Omega', x_c, y_c, psi), input u = (tau_m1, tau_m2) with wheel 1 = left and wheel
 2 = right, a3z = -r (axle to contact point, downwards), a2y = b, gravity force components
 in the floor plane G = m g sin(alpha) (cos delta, sin delta). Row 1 is written without the
-spurious 1/m on a'1x Omega'^2 (DESIGN section 4).
+spurious 1/m on a'1x Omega'^2 (docs/design.md, "Misprints and corrections").
 
 stdin: {"params": {mass, inertia, com_offset, wheel_radius, half_track}, "gravity": g,
         "slope": {angle, downhill_heading}, "initial": [x, y, psi, v, omega],

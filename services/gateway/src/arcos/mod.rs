@@ -1,5 +1,5 @@
 //! ARCOS: the AmigoBot/Pioneer firmware protocol, also spoken by MobileSim/AMRISim over
-//! TCP (DESIGN.md section 7). A self-contained backend that the gateway wraps; nothing
+//! TCP (docs/gateway.md, "ARCOS"). A self-contained backend that the gateway wraps; nothing
 //! here names tonic or prost types.
 //!
 //! - [`codec`]: packet framing (`FA FB | N | ID | args… | CKhi CKlo`), the checksum, the

@@ -62,7 +62,7 @@ impl ArcosUnits {
 }
 
 impl Default for ArcosUnits {
-    /// `amigo-sh`, the preferred model (DESIGN.md section 7).
+    /// `amigo-sh`, the preferred model (docs/gateway.md, "Seen against AMRISim").
     fn default() -> Self {
         Self::amigo_sh()
     }
