@@ -7,6 +7,7 @@
 //! indices, e.g. `map.obstacles[2].polygon`) and what is wrong with which value.
 
 pub mod robot;
+mod service_error;
 pub mod trajectory;
 
 use std::collections::HashSet;

@@ -2,11 +2,12 @@
 
 use std::sync::Arc;
 
-use rumbo_kit::rpc::BoxStream;
+use rumbo_kit::rpc::{BoxStream, joined};
 use rumbo_proto::planner::v1 as pb;
 use tonic::{Request, Response, Status};
 use tracing::Instrument;
 
+use crate::compute::ComputeStage;
 use crate::convert;
 use crate::error::PlannerError;
 use crate::mission::{self, MissionClients};
@@ -39,99 +40,8 @@ impl Handler {
     }
 }
 
-/// A job of the compute stage.
-type Job = Box<dyn FnOnce() + Send>;
-
-/// The compute stage: CPU-bound planner work runs on a few dedicated threads (by default
-/// one per core), at most one job per thread at once; further callers wait in one queue,
-/// served in arrival order. Unbounded (tokio's `spawn_blocking` alone), 64 concurrent plans
-/// start 64 threads that the kernel time-slices against each other and against the async
-/// I/O threads, which stretches every plan into a long latency tail; and handing each job
-/// to a pool thread that has gone to sleep costs a wake-up, which threads that take the
-/// next job off a busy queue do not pay.
-///
-/// A caller that goes away while its job is queued (its deadline, a cancelled call, a
-/// closed connection) leaves a job that is dropped, not run, when its turn comes. A job
-/// that has started runs to the end, even if the caller no longer waits (for a stored map,
-/// it then fills the cache for the next call). The threads end when the last handle to the
-/// stage is dropped.
-#[derive(Clone)]
-pub struct ComputeStage {
-    queue: std::sync::mpsc::Sender<Job>,
-}
-
-/// The job panicked (its thread carries on with the next one).
-#[derive(Debug, thiserror::Error)]
-#[error("the planner job panicked")]
-pub struct JobPanicked;
-
-impl ComputeStage {
-    /// `threads` dedicated threads (at least one).
-    pub fn new(threads: usize) -> Self {
-        let (queue, jobs) = std::sync::mpsc::channel::<Job>();
-        let jobs = Arc::new(std::sync::Mutex::new(jobs));
-        for k in 0..threads.max(1) {
-            let jobs = jobs.clone();
-            std::thread::Builder::new()
-                .name(format!("planner-compute-{k}"))
-                .spawn(move || {
-                    loop {
-                        // One thread at a time waits for the next job, so the queue is
-                        // served in order; the lock is released before the job runs.
-                        let next = jobs.lock().expect("compute queue lock").recv();
-                        let Ok(job) = next else {
-                            return; // every handle is gone
-                        };
-                        job();
-                    }
-                })
-                .expect("cannot start a planner compute thread");
-        }
-        Self { queue }
-    }
-
-    /// One thread per core (`std::thread::available_parallelism`).
-    pub fn per_core() -> Self {
-        Self::new(std::thread::available_parallelism().map_or(1, |n| n.get()))
-    }
-
-    /// Runs `f` on a compute thread when its turn comes, unless the caller has gone away.
-    pub async fn run<T: Send + 'static>(
-        &self,
-        f: impl FnOnce() -> T + Send + 'static,
-    ) -> Result<T, JobPanicked> {
-        let (answer, answered) = tokio::sync::oneshot::channel();
-        let job: Job = Box::new(move || {
-            if answer.is_closed() {
-                return; // the caller went away while the job was queued
-            }
-            // A panic drops `answer`, which tells the caller; the thread lives on.
-            if let Ok(value) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
-                let _ = answer.send(value);
-            }
-        });
-        self.queue
-            .send(job)
-            .expect("the compute threads outlive the stage's handles");
-        answered.await.map_err(|_| JobPanicked)
-    }
-}
-
-/// Runs CPU-bound planner work in the compute stage. The global layer's deadline still
-/// answers the caller on time, whether the work is queued (it is then dropped) or running
-/// (it then finishes in the background).
-async fn blocking<T: Send + 'static>(
-    stage: &ComputeStage,
-    f: impl FnOnce() -> Result<T, PlannerError> + Send + 'static,
-) -> Result<T, Status> {
-    match stage.run(f).await {
-        Ok(result) => result.map_err(Status::from),
-        Err(err) => {
-            tracing::error!(error = %err, "planner task failed");
-            Err(Status::internal("planner task failed; see its log"))
-        }
-    }
-}
+/// The service's name in a failed task's INTERNAL status ([`rumbo_kit::rpc::joined`]).
+const SERVICE: &str = "planner";
 
 #[tonic::async_trait]
 impl server::planner_service_server::PlannerService for Handler {
@@ -143,7 +53,7 @@ impl server::planner_service_server::PlannerService for Handler {
         let map = map.ok_or_else(|| Status::from(PlannerError::invalid("map", "is required")))?;
         let raw = rumbo_edge::RawMap::from(&map);
         let planner = self.planner.clone();
-        let stored = blocking(&self.compute, move || planner.put_map(&raw)).await?;
+        let stored = joined(SERVICE, self.compute.run(move || planner.put_map(&raw))).await?;
         Ok(Response::new(pb::PutMapResponse {
             info: Some(convert::map_info(&stored)),
         }))
@@ -181,7 +91,11 @@ impl server::planner_service_server::PlannerService for Handler {
     ) -> Result<Response<pb::DeleteMapResponse>, Status> {
         let pb::DeleteMapRequest { map_id } = req.into_inner();
         let planner = self.planner.clone();
-        blocking(&self.compute, move || planner.delete_map(&map_id)).await?;
+        joined(
+            SERVICE,
+            self.compute.run(move || planner.delete_map(&map_id)),
+        )
+        .await?;
         Ok(Response::new(pb::DeleteMapResponse {}))
     }
 
@@ -191,12 +105,14 @@ impl server::planner_service_server::PlannerService for Handler {
     ) -> Result<Response<wire::PlanResponse>, Status> {
         let req = req.into_inner();
         let (planner, obstacles) = (self.planner.clone(), self.obstacles.clone());
-        let response = blocking(&self.compute, move || {
+        // The global layer's deadline still answers the caller on time, whether the work is
+        // queued (it is then dropped) or running (it then finishes in the background).
+        let work = self.compute.run(move || {
             let (query, output) = convert::plan_query(&req)?;
             let report = planner.plan(&query)?;
-            Ok(wire::plan_response(&report, &query, output, &obstacles))
-        })
-        .await?;
+            Ok::<_, PlannerError>(wire::plan_response(&report, &query, output, &obstacles))
+        });
+        let response = joined(SERVICE, work).await?;
         Ok(Response::new(response))
     }
 
@@ -205,119 +121,23 @@ impl server::planner_service_server::PlannerService for Handler {
         &self,
         req: Request<pb::NavigateRequest>,
     ) -> Result<Response<Self::NavigateStream>, Status> {
-        let mission = mission::mission(req.into_inner(), &self.planner, self.max_replans)
-            .map_err(mission::refuse)?;
+        let mission = mission::request::check(req.into_inner(), &self.planner, self.max_replans)?;
         let (events, stream) = tokio::sync::mpsc::channel(64);
         tracing::info!(robot = %mission.robot_id, goal = ?(mission.goal.x, mission.goal.y), "mission started");
         // The mission runs in the Navigate call's span: its calls to the navigator, the
         // pilot and the gateway are that span's children in a trace.
         tokio::spawn(
-            mission::run(self.planner.clone(), self.clients.clone(), mission, events)
-                .instrument(tracing::Span::current()),
+            mission::run(
+                self.planner.clone(),
+                self.compute.clone(),
+                self.clients.clone(),
+                mission,
+                events,
+            )
+            .instrument(tracing::Span::current()),
         );
         Ok(Response::new(Box::pin(
             tokio_stream::wrappers::ReceiverStream::new(stream),
         )))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    use std::sync::{Barrier, Mutex, mpsc};
-
-    use super::*;
-
-    /// A job that blocks its turn until `release` is sent to.
-    fn holder(stage: &ComputeStage) -> (mpsc::Sender<()>, impl Future<Output = ()>) {
-        let (release, wait) = mpsc::channel::<()>();
-        let stage = stage.clone();
-        let job = async move {
-            stage
-                .run(move || wait.recv().expect("released"))
-                .await
-                .unwrap()
-        };
-        (release, job)
-    }
-
-    #[tokio::test]
-    async fn at_most_the_limit_runs_at_once() {
-        let stage = ComputeStage::new(2);
-        let running = Arc::new(AtomicUsize::new(0));
-        let most = Arc::new(AtomicUsize::new(0));
-        // Two jobs at a time meet at the barrier: the limit is reached (a limit of one
-        // would never get past it), and never exceeded.
-        let barrier = Arc::new(Barrier::new(2));
-        let jobs = (0..8).map(|_| {
-            let (running, most, barrier) = (running.clone(), most.clone(), barrier.clone());
-            stage.run(move || {
-                let now = running.fetch_add(1, Ordering::SeqCst) + 1;
-                most.fetch_max(now, Ordering::SeqCst);
-                barrier.wait();
-                running.fetch_sub(1, Ordering::SeqCst);
-            })
-        });
-        for done in futures::future::join_all(jobs).await {
-            done.unwrap();
-        }
-        assert_eq!(most.load(Ordering::SeqCst), 2);
-    }
-
-    #[tokio::test]
-    async fn waiting_callers_are_served_in_arrival_order() {
-        let stage = ComputeStage::new(1);
-        let (release, held) = holder(&stage);
-        let mut held = std::pin::pin!(held);
-        assert!(futures::poll!(&mut held).is_pending());
-        let order = Arc::new(Mutex::new(Vec::new()));
-        let mut waiters: Vec<_> = (0..6)
-            .map(|k| {
-                let (order, stage) = (order.clone(), stage.clone());
-                Box::pin(async move { stage.run(move || order.lock().unwrap().push(k)).await })
-            })
-            .collect();
-        // Each caller joins the queue in turn (0 first), while the holder runs.
-        for waiter in &mut waiters {
-            assert!(futures::poll!(waiter).is_pending());
-        }
-        release.send(()).unwrap();
-        held.await;
-        // Driven as tasks started in reverse order, they still run in arrival order.
-        let tasks: Vec<_> = waiters.into_iter().rev().map(tokio::spawn).collect();
-        for task in tasks {
-            task.await.unwrap().unwrap();
-        }
-        assert_eq!(*order.lock().unwrap(), vec![0, 1, 2, 3, 4, 5]);
-    }
-
-    #[tokio::test]
-    async fn a_caller_that_goes_away_while_queued_never_runs() {
-        let stage = ComputeStage::new(1);
-        let (release, held) = holder(&stage);
-        let mut held = std::pin::pin!(held);
-        assert!(futures::poll!(&mut held).is_pending());
-        let ran = Arc::new(AtomicUsize::new(0));
-        let mut gone = Box::pin({
-            let ran = ran.clone();
-            stage.run(move || ran.fetch_add(1, Ordering::SeqCst))
-        });
-        assert!(futures::poll!(&mut gone).is_pending());
-        drop(gone);
-        release.send(()).unwrap();
-        held.await;
-        // The turn passes to the next caller; the job of the one that left was dropped.
-        let next = stage.run(|| 7).await.unwrap();
-        assert_eq!(next, 7);
-        assert_eq!(Arc::strong_count(&ran), 1, "the queued job was dropped");
-        assert_eq!(ran.load(Ordering::SeqCst), 0);
-    }
-
-    #[tokio::test]
-    async fn a_panicking_job_is_an_error_and_the_stage_carries_on() {
-        let stage = ComputeStage::new(1);
-        let panicked = stage.run(|| -> u32 { panic!("a bug") }).await;
-        assert!(matches!(panicked, Err(JobPanicked)));
-        assert_eq!(stage.run(|| 3).await.unwrap(), 3);
     }
 }

@@ -2,6 +2,7 @@
 //! configuration spaces cached per (map version, footprint), and shortest paths.
 
 pub mod cache;
+pub mod compute;
 pub mod convert;
 pub mod error;
 pub mod grpc;

@@ -17,23 +17,7 @@ pub enum NavigatorError {
     NotClear(String),
 }
 
-impl NavigatorError {
-    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self::InvalidArgument {
-            field: field.into(),
-            message: message.into(),
-        }
-    }
-}
-
-impl From<rumbo_edge::FieldError> for NavigatorError {
-    fn from(err: rumbo_edge::FieldError) -> Self {
-        Self::InvalidArgument {
-            field: err.field,
-            message: err.message,
-        }
-    }
-}
+rumbo_edge::invalid_argument!(NavigatorError);
 
 impl From<CurveError> for NavigatorError {
     fn from(err: CurveError) -> Self {

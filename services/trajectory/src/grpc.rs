@@ -1,5 +1,6 @@
 //! The gRPC adapter of the navigator: convert, call, map the error.
 
+use rumbo_kit::rpc::blocking;
 use rumbo_proto::trajectory::v1 as pb;
 use tonic::{Request, Response, Status};
 
@@ -20,19 +21,8 @@ impl Handler {
     }
 }
 
-/// Runs CPU-bound work off the async threads (the global layer's deadline still answers
-/// the caller on time).
-async fn blocking<T: Send + 'static>(
-    f: impl FnOnce() -> Result<T, NavigatorError> + Send + 'static,
-) -> Result<T, Status> {
-    match tokio::task::spawn_blocking(f).await {
-        Ok(result) => result.map_err(Status::from),
-        Err(err) => {
-            tracing::error!(error = %err, "navigator task failed");
-            Err(Status::internal("navigator task failed; see its log"))
-        }
-    }
-}
+/// The service's name in a failed task's INTERNAL status ([`rumbo_kit::rpc::blocking`]).
+const SERVICE: &str = "navigator";
 
 /// A `Generate` call: the request checked, the trajectory generated with the configured
 /// `settings`, the response built. What the handler runs (and the fuzz target drives).
@@ -87,7 +77,7 @@ impl pb::trajectory_service_server::TrajectoryService for Handler {
     ) -> Result<Response<pb::GenerateResponse>, Status> {
         let req = req.into_inner();
         let settings = self.settings.clone();
-        let response = blocking(move || generate(&req, &settings)).await?;
+        let response = blocking(SERVICE, move || generate(&req, &settings)).await?;
         Ok(Response::new(response))
     }
 
@@ -97,7 +87,7 @@ impl pb::trajectory_service_server::TrajectoryService for Handler {
     ) -> Result<Response<pb::ReferenceResponse>, Status> {
         let req = req.into_inner();
         let max_samples = self.settings.max_samples;
-        let response = blocking(move || reference(req, max_samples)).await?;
+        let response = blocking(SERVICE, move || reference(req, max_samples)).await?;
         Ok(Response::new(response))
     }
 }
