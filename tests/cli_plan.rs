@@ -49,6 +49,30 @@ async fn rumbo(args: &[&str]) -> Out {
     }
 }
 
+/// Runs `rumbo` with its standard output a pipe whose reading end is closed before the
+/// command can write (what `rumbo ... | head -1` does to the rest of the output): every
+/// write then fails with EPIPE.
+async fn rumbo_into_a_closed_pipe(args: &[&str]) -> Out {
+    let mut child = Command::new(binary("rumbo"))
+        .args(args)
+        .env_remove("RUMBO_PLANNER")
+        .env_remove("RUMBO_GATEWAY")
+        .env_remove("RUMBO_TOKEN")
+        .env("RUST_BACKTRACE", "1")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take().expect("piped"));
+    let out = child.wait_with_output().await.unwrap();
+    Out {
+        ok: out.status.success(),
+        code: out.status.code(),
+        stdout: String::new(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
 /// A loopback address that nothing listens on (bound, then released).
 fn dead_address() -> String {
     let probe = TcpListener::bind("127.0.0.1:0").unwrap();
@@ -411,4 +435,31 @@ async fn robots_lists_the_gateways_robots() {
         "{}",
         out.stderr
     );
+}
+
+#[tokio::test]
+async fn a_closed_output_pipe_ends_every_printing_command_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = planner(dir.path()).await;
+    let addr = server.address();
+    let map = thesis_map();
+    let map = map.to_str().unwrap();
+    let put = rumbo(&["maps", "put", map, "--id", "lab", "--planner", addr]).await;
+    assert!(put.ok, "{}", put.stderr);
+    let commands: [&[&str]; 5] = [
+        &["plan", "--map", map, "--planner", addr, "--json"],
+        &["plan", "--map", map, "--planner", addr],
+        &["maps", "list", "--planner", addr],
+        &["maps", "list", "--json", "--planner", addr],
+        &["maps", "get", "lab", "--planner", addr],
+    ];
+    for args in commands {
+        let out = rumbo_into_a_closed_pipe(args).await;
+        assert_eq!(out.code, Some(0), "rumbo {args:?}: {}", out.stderr);
+        assert!(
+            !out.stderr.contains("panicked"),
+            "rumbo {args:?}: {}",
+            out.stderr
+        );
+    }
 }

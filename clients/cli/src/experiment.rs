@@ -1,10 +1,11 @@
-//! `rumbo experiment e1|e2|e3|all`: the thesis's experiments (DESIGN.md section 5) through
-//! the five services, started here in lock-step mode, with the metrics printed beside the
-//! thesis's and the figures written to `--out`.
+//! `rumbo experiment e1|e2|e3|all`: the thesis's experiments (chapter 4; their scenario
+//! files are in `scenarios/`) through the five services, started here in lock-step mode,
+//! with the metrics printed beside the thesis's and the figures written to `--out`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use crate::output::{out, outln};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use rumbo_lab::experiment::{self, ExperimentResult, Settings};
@@ -155,10 +156,10 @@ pub async fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     )?;
     crate::experiment_figures::write(&results, &args.out)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+        outln!("{}", serde_json::to_string_pretty(&doc)?)?;
     } else {
-        print!("{}", table(&results));
-        println!("figures and results.json in {}", args.out.display());
+        out!("{}", table(&results))?;
+        outln!("figures and results.json in {}", args.out.display())?;
     }
     let all_ok = results
         .iter()

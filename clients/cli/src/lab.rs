@@ -9,7 +9,7 @@ pub struct ServiceInfo {
     pub binary: &'static str,
     /// Fully qualified gRPC service name.
     pub grpc: &'static str,
-    /// Offset from the base port (DESIGN.md section 3: 50051 + offset).
+    /// Offset from the base port (docs/design.md, "Contract decisions": 50051 + offset).
     pub offset: u16,
 }
 

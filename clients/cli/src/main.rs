@@ -7,6 +7,7 @@ mod lab;
 mod map_file;
 mod maps;
 mod navigate;
+mod output;
 mod plan;
 mod robots;
 mod status;
@@ -78,6 +79,8 @@ fn main() -> ExitCode {
     });
     match result {
         Ok(code) => code,
+        // The reader of our output has gone (`rumbo plan --json | head -1`): not a failure.
+        Err(err) if output::is_closed(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("rumbo: {err:#}");
             ExitCode::FAILURE

@@ -12,6 +12,7 @@ use tonic::transport::Channel;
 
 use crate::connect;
 use crate::map_file::MapFile;
+use crate::output::outln;
 use crate::plan::DEFAULT_PLANNER;
 
 const MAPS_EXAMPLES: &str = "\
@@ -102,10 +103,13 @@ pub async fn run(args: MapsArgs) -> anyhow::Result<ExitCode> {
                 .into_inner()
                 .info
                 .unwrap_or_default();
-            println!(
+            outln!(
                 "stored map {}: version {}, {} obstacles, {} vertices",
-                info.id, info.version, info.obstacle_count, info.vertex_count
-            );
+                info.id,
+                info.version,
+                info.obstacle_count,
+                info.vertex_count
+            )?;
         }
         MapsCommand::List { json } => list(&mut client, json).await?,
         MapsCommand::Get { id, json } => get(&mut client, id, json).await?,
@@ -114,7 +118,7 @@ pub async fn run(args: MapsArgs) -> anyhow::Result<ExitCode> {
                 .delete_map(pb::DeleteMapRequest { map_id: id.clone() })
                 .await
                 .map_err(|s| connect::status("planner", s))?;
-            println!("deleted map {id}");
+            outln!("deleted map {id}")?;
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -129,22 +133,28 @@ async fn list(client: &mut PlannerServiceClient<Channel>, as_json: bool) -> anyh
         .maps;
     if as_json {
         let list: Vec<_> = maps.iter().map(info_json).collect();
-        println!("{:#}", json!({ "maps": list }));
+        outln!("{:#}", json!({ "maps": list }))?;
         return Ok(());
     }
     if maps.is_empty() {
-        println!("no maps stored (add one with `rumbo maps put FILE`)");
+        outln!("no maps stored (add one with `rumbo maps put FILE`)")?;
         return Ok(());
     }
-    println!(
+    outln!(
         "{:<32} {:>8} {:>10} {:>9}",
-        "ID", "VERSION", "OBSTACLES", "VERTICES"
-    );
+        "ID",
+        "VERSION",
+        "OBSTACLES",
+        "VERTICES"
+    )?;
     for m in &maps {
-        println!(
+        outln!(
             "{:<32} {:>8} {:>10} {:>9}",
-            m.id, m.version, m.obstacle_count, m.vertex_count
-        );
+            m.id,
+            m.version,
+            m.obstacle_count,
+            m.vertex_count
+        )?;
     }
     Ok(())
 }
@@ -162,16 +172,19 @@ async fn get(
     let map = MapFile::from_proto(&reply.map.unwrap_or_default());
     let info = reply.info.unwrap_or_default();
     if as_json {
-        println!("{:#}", map.to_json());
+        outln!("{:#}", map.to_json())?;
         return Ok(());
     }
-    println!(
+    outln!(
         "map {}: version {}, {} obstacles, {} vertices",
-        info.id, info.version, info.obstacle_count, info.vertex_count
-    );
-    println!("bounds: {}", outline(&map.bounds));
+        info.id,
+        info.version,
+        info.obstacle_count,
+        info.vertex_count
+    )?;
+    outln!("bounds: {}", outline(&map.bounds))?;
     for (oid, points) in &map.obstacles {
-        println!("  {oid}: {}", outline(points));
+        outln!("  {oid}: {}", outline(points))?;
     }
     Ok(())
 }

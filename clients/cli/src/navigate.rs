@@ -15,6 +15,7 @@ use crate::connect;
 #[path = "live.rs"]
 mod live;
 use crate::map_file::{MapFile, Shape, Xy, parse_footprint, parse_point};
+use crate::output::outln;
 
 const EXAMPLES: &str = "Examples:
   rumbo up &                     # a local lab with the simulated robot amigo-1
@@ -94,7 +95,7 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
                 pb::navigate_request::MapSource::MapId(_) => None,
             };
             let view = live::LiveView::start(addr, map).await?;
-            println!("{}", view.banner());
+            outln!("{}", view.banner())?;
             Some(view)
         }
         None => None,
@@ -173,15 +174,18 @@ pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
             Some(Event::Arrived(a)) => {
                 bar.finish_and_clear();
                 let m = a.result.and_then(|r| r.metrics).unwrap_or_default();
-                println!(
+                outln!(
                     "arrived in {:.1} s: max error {:.3} m, mean distance to the reference {:.3} m, max heading error {:.3} rad",
-                    m.duration, m.max_position_error, m.mean_distance, m.max_heading_error
-                );
+                    m.duration,
+                    m.max_position_error,
+                    m.mean_distance,
+                    m.max_heading_error
+                )?;
                 outcome = ExitCode::SUCCESS;
             }
             Some(Event::Failed(f)) => {
                 bar.finish_and_clear();
-                println!("mission failed: {}", f.reason);
+                outln!("mission failed: {}", f.reason)?;
             }
             None => {}
         }

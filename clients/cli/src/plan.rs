@@ -14,6 +14,7 @@ use serde_json::json;
 
 use crate::connect;
 use crate::map_file::{MapFile, Shape, Xy, parse_footprint, parse_point, xys};
+use crate::output::outln;
 
 /// The default planner address.
 pub const DEFAULT_PLANNER: &str = "127.0.0.1:50051";
@@ -197,9 +198,9 @@ pub async fn run(args: PlanArgs) -> anyhow::Result<ExitCode> {
     }
 
     if args.json {
-        println!("{:#}", document(&args, &map_name, start, goal, &response));
+        outln!("{:#}", document(&args, &map_name, start, goal, &response))?;
     } else {
-        print_text(&args, &map_name, start, goal, &response);
+        print_text(&args, &map_name, start, goal, &response)?;
     }
     Ok(if found {
         ExitCode::SUCCESS
@@ -291,23 +292,29 @@ fn document(
     })
 }
 
-fn print_text(args: &PlanArgs, map_name: &str, start: Xy, goal: Xy, r: &pb::PlanResponse) {
+fn print_text(
+    args: &PlanArgs,
+    map_name: &str,
+    start: Xy,
+    goal: Xy,
+    r: &pb::PlanResponse,
+) -> anyhow::Result<()> {
     let stats = r.stats.unwrap_or_default();
-    println!(
+    outln!(
         "map {map_name}, from ({}, {}) to ({}, {}), {}",
         start.0,
         start.1,
         goal.0,
         goal.1,
         args.algorithm.name()
-    );
+    )?;
     if r.outcome == pb::PlanOutcome::Found as i32 {
         let path = r.path.clone().unwrap_or_default();
-        println!(
+        outln!(
             "path: {:.6} m through {} waypoints",
             path.length,
             path.waypoints.len()
-        );
+        )?;
         let last = path.waypoints.len().saturating_sub(1);
         for (i, w) in path.waypoints.iter().enumerate() {
             let note = match i {
@@ -315,12 +322,12 @@ fn print_text(args: &PlanArgs, map_name: &str, start: Xy, goal: Xy, r: &pb::Plan
                 i if i == last => "goal",
                 _ => "",
             };
-            println!("  {i:>3}  ({:>10.6}, {:>10.6})  {note}", w.x, w.y);
+            outln!("  {i:>3}  ({:>10.6}, {:>10.6})  {note}", w.x, w.y)?;
         }
     } else {
-        println!("no path: {}", r.reason);
+        outln!("no path: {}", r.reason)?;
     }
-    println!(
+    outln!(
         "graph: {} nodes, {} edges; {} expanded; build {:.3} ms{}, search {:.3} ms",
         stats.nodes,
         stats.edges,
@@ -328,8 +335,9 @@ fn print_text(args: &PlanArgs, map_name: &str, start: Xy, goal: Xy, r: &pb::Plan
         stats.build_time * 1e3,
         if stats.cache_hit { " (cached)" } else { "" },
         stats.search_time * 1e3
-    );
+    )?;
     if let Some(svg) = &args.svg {
-        println!("figure: {}", svg.display());
+        outln!("figure: {}", svg.display())?;
     }
+    Ok(())
 }

@@ -9,6 +9,7 @@ use rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceC
 use serde_json::json;
 
 use crate::connect;
+use crate::output::outln;
 
 /// The default gateway address.
 pub const DEFAULT_GATEWAY: &str = "127.0.0.1:50054";
@@ -107,17 +108,22 @@ pub async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
                 })
             })
             .collect();
-        println!("{:#}", json!({ "robots": list }));
+        outln!("{:#}", json!({ "robots": list }))?;
         return Ok(ExitCode::SUCCESS);
     }
     if robots.is_empty() {
-        println!("the gateway at {} serves no robots", args.gateway);
+        outln!("the gateway at {} serves no robots", args.gateway)?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!(
+    outln!(
         "{:<20} {:<10} {:<12} {:<11} {:<16} {:>8}  COMMANDS",
-        "ID", "BACKEND", "LINK", "CLOCK", "LEASE", "WATCHDOG"
-    );
+        "ID",
+        "BACKEND",
+        "LINK",
+        "CLOCK",
+        "LEASE",
+        "WATCHDOG"
+    )?;
     for r in &robots {
         let holder = if r.lease_holder.is_empty() {
             "-"
@@ -125,7 +131,7 @@ pub async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
             &r.lease_holder
         };
         let modes: Vec<&str> = r.capabilities.iter().map(|&m| mode(m)).collect();
-        println!(
+        outln!(
             "{:<20} {:<10} {:<12} {:<11} {:<16} {:>7}s  {}",
             r.robot_id,
             backend(r.backend),
@@ -134,7 +140,7 @@ pub async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
             holder,
             r.watchdog,
             modes.join(",")
-        );
+        )?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -7,6 +7,7 @@ use clap::Args;
 use rumbo_kit::client::{ConnectOptions, wait_serving};
 
 use crate::lab::{DEFAULT_BASE_PORT, SERVICES, address};
+use crate::output::outln;
 
 #[derive(Debug, Args)]
 pub struct StatusArgs {
@@ -50,7 +51,7 @@ pub async fn run(args: StatusArgs) -> anyhow::Result<ExitCode> {
     for result in futures::future::join_all(checks).await {
         let (name, addr, state) = result?;
         all_up &= state == "SERVING";
-        println!("{name:<11} {addr:<22} {state}");
+        outln!("{name:<11} {addr:<22} {state}")?;
     }
     Ok(if all_up {
         ExitCode::SUCCESS

@@ -12,6 +12,7 @@ use tokio::process::{Child, Command};
 use tokio::sync::mpsc;
 
 use crate::lab::{DEFAULT_BASE_PORT, SERVICES, ServiceInfo, address};
+use crate::output::outln;
 
 /// The simulated robot every `rumbo up` lab has.
 pub const ROBOT: &str = "amigo-1";
@@ -102,9 +103,18 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
     let mut signal =
         rumbo_kit::shutdown::TerminationSignal::install().context("cannot watch SIGTERM/SIGINT")?;
     let (log_tx, mut log_rx) = mpsc::unbounded_channel::<String>();
+    // The printer ends early if our output fails or is closed (`rumbo up | head`): the lab
+    // then stops as on Ctrl-C.
+    let (closed_tx, mut output_closed) = tokio::sync::oneshot::channel::<()>();
     let printer = tokio::spawn(async move {
         while let Some(line) = log_rx.recv().await {
-            println!("{line}");
+            if let Err(err) = outln!("{line}") {
+                if !crate::output::is_closed(&err) {
+                    eprintln!("rumbo: {err:#}");
+                }
+                let _ = closed_tx.send(());
+                return;
+            }
         }
     });
 
@@ -262,6 +272,7 @@ pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
         });
         tokio::select! {
             _ = signal.wait() => None,
+            Ok(()) = &mut output_closed => None,
             ((name, status), _, _) = futures::future::select_all(waits) => Some((name, status)),
         }
     };

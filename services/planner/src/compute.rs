@@ -9,17 +9,10 @@ type Job = Box<dyn FnOnce() + Send>;
 
 /// The compute stage: CPU-bound planner work runs on a few dedicated threads (by default
 /// one per core), at most one job per thread at once; further callers wait in one queue,
-/// served in arrival order. Unbounded (tokio's `spawn_blocking` alone), 64 concurrent plans
-/// start 64 threads that the kernel time-slices against each other and against the async
-/// I/O threads, which stretches every plan into a long latency tail; and handing each job
-/// to a pool thread that has gone to sleep costs a wake-up, which threads that take the
-/// next job off a busy queue do not pay.
-///
-/// A caller that goes away while its job is queued (its deadline, a cancelled call, a
-/// closed connection) leaves a job that is dropped, not run, when its turn comes. A job
-/// that has started runs to the end, even if the caller no longer waits (for a stored map,
-/// it then fills the cache for the next call). The threads end when the last handle to the
-/// stage is dropped.
+/// served in arrival order. A job whose caller went away while it was queued is dropped,
+/// not run; a job that has started runs to the end. The threads end when the last handle
+/// to the stage is dropped. Why a stage and not `spawn_blocking`: docs/planner.md, "The
+/// compute stage".
 #[derive(Clone)]
 pub struct ComputeStage {
     queue: std::sync::mpsc::Sender<Job>,

@@ -1,5 +1,6 @@
-//! The mission planner service (thesis section 2.7; DESIGN.md section 2): stored maps,
-//! configuration spaces cached per (map version, footprint), and shortest paths.
+//! The mission planner service (thesis section 2.7): stored maps, configuration spaces
+//! cached per (map version, footprint), shortest paths, and missions. Its design:
+//! docs/planner.md.
 
 pub mod cache;
 pub mod compute;
@@ -13,5 +14,5 @@ pub mod settings;
 pub mod store;
 pub mod wire;
 
-/// Default port (DESIGN.md section 3).
+/// Default port (docs/design.md, "Contract decisions").
 pub const DEFAULT_PORT: u16 = 50051;

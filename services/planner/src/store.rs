@@ -1,12 +1,6 @@
-//! The planner's map store: maps by id, each with a version that changes on every put,
-//! persisted in a data directory so that they survive a restart.
-//!
-//! Each map is one JSON file `<data_dir>/<id>.json`, written atomically: the bytes go to a
-//! temporary file in the same directory, which is synced and then renamed over the old
-//! file, and the directory is synced. A crash mid-write leaves either the old map or the new
-//! one, never a torn file; leftover temporary files are removed at start. Versions come
-//! from one counter for the whole store (the largest stored version + 1 at start), so a
-//! version is never reused, not even after a delete and a new put under the same id.
+//! The planner's map store: maps by id, each with a version that changes on every put
+//! (never reused), one JSON file `<data_dir>/<id>.json` each, written atomically (temporary
+//! file, sync, rename, directory sync). See docs/planner.md, "Maps".
 
 use std::collections::BTreeMap;
 use std::io::Write;

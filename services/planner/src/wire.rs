@@ -1,15 +1,7 @@
 //! The planner's `Plan` answer on the wire, with the grown obstacles encoded once per
-//! configuration space.
-//!
-//! A stored map's grown obstacles are the same in every plan on it (they depend on the map's
-//! version and the footprint only), and on a large map they are most of the answer: about
-//! 4000 vertices on the 200-obstacle benchmark map. Building and encoding them for every
-//! reply cost the planner more CPU than the search. [`PlanResponse`] is
-//! `rumbo.planner.v1.PlanResponse` as the planner sends it: the message without its
-//! `inflated_obstacles`, followed by those field entries already encoded. Protobuf parsers
-//! take fields in any order and merge repeated entries wherever they appear, so the bytes
-//! decode to exactly the message `convert::plan_response` builds (tested below).
-//! [`EncodedObstacles`] keeps those bytes per cached configuration space.
+//! configuration space: [`PlanResponse`] is the message without its `inflated_obstacles`,
+//! followed by those entries already encoded ([`EncodedObstacles`] keeps them). Why and
+//! why it decodes the same: docs/planner.md, "The wire splice".
 
 use std::num::NonZeroUsize;
 use std::sync::{Arc, Mutex, Weak};

@@ -1,4 +1,5 @@
-//! The navigator service (thesis section 2.7, annex C; DESIGN.md section 2):
+//! The navigator service (thesis section 2.7, annex C; docs/design.md, "Services and how a
+//! mission flows"):
 //! time-parametrised, limit-respecting, collision-checked references.
 
 pub mod convert;
@@ -7,5 +8,5 @@ pub mod grpc;
 pub mod navigator;
 pub mod settings;
 
-/// Default port (DESIGN.md section 3).
+/// Default port (docs/design.md, "Contract decisions").
 pub const DEFAULT_PORT: u16 = 50052;

@@ -1,9 +1,9 @@
 //! The navigator (thesis section 2.7, annex C, code E.3) as a domain service: waypoints →
 //! a timed cubic spline with exact derivatives, checked (and repaired) against the grown
-//! obstacles, and sampled. It fixes what code E.3 got wrong (DESIGN.md section 4): knot
-//! times follow the chord length unless uniform spacing is asked for, v and ω come from
-//! the spline's analytic derivatives with ω = (ÿẋ − ẏẍ)/v² (2.20), and the continuous
-//! curve is checked against the obstacles the planner avoided.
+//! obstacles, and sampled. It fixes what code E.3 got wrong: knot times follow the chord
+//! length unless uniform spacing is asked for, v and ω come from the spline's analytic
+//! derivatives with ω = (ÿẋ − ẏẍ)/v² (2.20), and the continuous curve is checked against
+//! the obstacles the planner avoided (docs/design.md, "Equations and corrections").
 
 use rumbo_curve::{
     Curve, Duplicates, EndCondition, PiecewiseCubic, RepairOptions, Sample, Timing, fit_timed,
@@ -272,13 +272,13 @@ mod tests {
         Point2::new(x, y)
     }
 
-    /// The AmigoBot's planning footprint (DESIGN.md section 5): the square of half-side
+    /// The AmigoBot's planning footprint (docs/design.md, "Conventions"): the square of half-side
     /// 0.18 m that bounds it at every heading, plus a 5 cm margin.
     fn amigo_footprint() -> Footprint {
         Footprint::polygon(Polygon::rectangle(-0.18, -0.18, 0.18, 0.18).unwrap()).with_margin(0.05)
     }
 
-    /// The thesis's E3 map (DESIGN.md section 5) grown by the AmigoBot's footprint.
+    /// The thesis's E3 map (docs/design.md, "Conventions") grown by the AmigoBot's footprint.
     fn e3_space() -> FreeSpace {
         let tri = |v: [(f64, f64); 3]| {
             Polygon::new_validated(v.iter().map(|&(x, y)| p(x, y)).collect()).unwrap()
