@@ -1,6 +1,7 @@
-//! Live oracle: random free start/goal queries on the small benchmark maps, answered by
-//! pyvisgraph and extremitypathfinder (tests/oracle/visgraph_oracle.py) and by the crate;
-//! lengths must agree to 1e-9 relative.
+//! Live oracle: random free start/goal queries on the small benchmark maps and on
+//! `tests/maps/nonconvex_25.json` (non-convex obstacles: L-, U-, T-shapes and stars, made
+//! by `tests/maps/make_nonconvex.py`), answered by pyvisgraph and extremitypathfinder
+//! (tests/oracle/visgraph_oracle.py) and by the crate; lengths must agree to 1e-9 relative.
 //!
 //! The interpreter is `$RUMBO_PYTHON`, else `target/oracle-venv/bin/python` (created by
 //! `scripts/oracle-venv.sh`). If neither runs the script, the test FAILS with a message —
@@ -34,7 +35,13 @@ impl Rng {
 
 #[test]
 fn random_queries_match_pyvisgraph_and_extremitypathfinder() {
-    let names = ["thesis", "random_10", "random_50", "maze_50"];
+    let names = [
+        "thesis",
+        "random_10",
+        "random_50",
+        "maze_50",
+        "nonconvex_25",
+    ];
     let mut maps = Vec::new();
     let mut ours = Vec::new();
     for (mi, name) in names.iter().enumerate() {
@@ -60,8 +67,14 @@ fn random_queries_match_pyvisgraph_and_extremitypathfinder() {
                 other => panic!("{name}: {other:?}"),
             })
             .collect();
-        let text =
-            std::fs::read_to_string(common::maps_dir().join(format!("{name}.json"))).unwrap();
+        if *name == "nonconvex_25" {
+            let non_convex = map.obstacles.iter().filter(|(_, p)| !p.is_convex()).count();
+            assert!(
+                non_convex >= 15,
+                "{name}: {non_convex} non-convex obstacles"
+            );
+        }
+        let text = std::fs::read_to_string(common::map_path(name)).unwrap();
         let file: common::MapFile = serde_json::from_str(&text).unwrap();
         maps.push(serde_json::json!({
             "name": name,

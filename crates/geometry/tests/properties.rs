@@ -9,7 +9,13 @@
 //!   force, whose tolerance admits grazing segments.
 //! * The Minkowski sum equals the convex hull of all pairwise vertex sums (parry's
 //!   `transformation::convex_hull`) and contains every pairwise sum.
-//! * Signed distance is 1-Lipschitz and agrees in sign with `is_free`.
+//! * Signed distance is 1-Lipschitz and agrees in sign with `is_free`, and outside every
+//!   part equals the parry distance to the nearest part or bounds boundary (to 1e-9 m).
+//!
+//! Nothing passes silently: a map whose configuration space does not build fails the
+//! case, and the plan tests count what they skipped (queries with an endpoint not free;
+//! on lattice maps, queries where the brute force, whose tolerance admits grazing
+//! segments, finds a path the crate does not) and bound it.
 
 mod strategies;
 
@@ -18,9 +24,11 @@ use parry2d_f64::math::Vector;
 use parry2d_f64::query::PointQuery;
 use parry2d_f64::shape::{ConvexPolygon, Segment};
 use proptest::prelude::*;
+use proptest::test_runner::TestRunner;
 use rumbo_geometry::minkowski::minkowski_sum;
 use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome, Polygon, WorkspaceMap};
 use rumbo_math::Point2;
+use std::cell::RefCell;
 use strategies::*;
 
 fn v(p: Point2) -> Vector {
@@ -172,20 +180,43 @@ fn len(o: &PlanOutcome) -> Option<f64> {
     }
 }
 
+/// What [`check_map`] looked at.
+#[derive(Debug, Default, Clone, Copy)]
+struct Counts {
+    /// Queries planned and compared with the brute force.
+    checked: usize,
+    /// Queries skipped because the start or the goal is not free.
+    skipped: usize,
+    /// Queries (lattice maps only) where the brute force found a path and the crate none.
+    brute_only: usize,
+}
+
+impl Counts {
+    fn add(&mut self, o: Counts) {
+        self.checked += o.checked;
+        self.skipped += o.skipped;
+        self.brute_only += o.brute_only;
+    }
+}
+
 fn check_map(
     map: &WorkspaceMap,
     fp: &Footprint,
     queries: &[(Point2, Point2)],
     exact_brute: bool,
-) -> Result<(), TestCaseError> {
-    let Ok(cs) = ConfigSpace::build(map, fp) else {
-        return Ok(());
+) -> Result<Counts, TestCaseError> {
+    let cs = match ConfigSpace::build(map, fp) {
+        Ok(cs) => cs,
+        Err(e) => return Err(TestCaseError::fail(format!("the map does not build: {e}"))),
     };
     let parts = parry_parts(&cs);
+    let mut counts = Counts::default();
     for &(s, g) in queries {
         if !cs.is_free(s) || !cs.is_free(g) {
+            counts.skipped += 1;
             continue;
         }
+        counts.checked += 1;
         let (a, d) = plan_both(&cs, s, g);
         match (&a, &d) {
             (
@@ -212,33 +243,85 @@ fn check_map(
                 "length {l} shorter than brute force {b}"
             ),
             (None, None) => {}
-            (None, Some(_)) if !exact_brute => {}
+            (None, Some(_)) if !exact_brute => counts.brute_only += 1,
             (l, b) => prop_assert!(false, "crate {l:?} vs brute force {b:?}"),
         }
     }
-    Ok(())
+    Ok(counts)
+}
+
+/// Runs [`check_map`] on 48 cases of `strategy` (and the committed regressions) and sums
+/// the counts of the cases.
+fn run_plans(
+    strategy: impl Strategy<Value = (WorkspaceMap, Footprint, Vec<(Point2, Point2)>)>,
+    exact_brute: bool,
+) -> Counts {
+    let totals = RefCell::new(Counts::default());
+    let mut runner = TestRunner::new(ProptestConfig {
+        cases: 48,
+        source_file: Some(file!()),
+        ..ProptestConfig::default()
+    });
+    runner
+        .run(&strategy, |(map, fp, queries)| {
+            let c = check_map(&map, &fp, &queries, exact_brute)?;
+            totals.borrow_mut().add(c);
+            Ok(())
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+    totals.into_inner()
+}
+
+#[test]
+fn plans_are_clear_optimal_and_agree() {
+    let c = run_plans(
+        (
+            map(None),
+            footprint(),
+            prop::collection::vec((point(None), point(None)), 1..4),
+        ),
+        true,
+    );
+    eprintln!("{c:?}");
+    // About 2 queries a case, most with free endpoints.
+    assert!(
+        c.checked >= 40 && c.checked >= c.skipped,
+        "too few queries checked: {c:?}"
+    );
+}
+
+#[test]
+fn degenerate_lattice_maps_are_safe() {
+    let c = run_plans(
+        (
+            map(Some(0.25)),
+            prop_oneof![
+                Just(Footprint::point()),
+                Just(Footprint::polygon(
+                    Polygon::rectangle(-0.25, -0.25, 0.25, 0.25).unwrap()
+                ))
+            ],
+            prop::collection::vec((point(Some(0.25)), point(Some(0.25))), 1..4),
+        ),
+        false,
+    );
+    eprintln!("{c:?}");
+    assert!(
+        c.checked >= 40 && c.checked >= c.skipped,
+        "too few queries checked: {c:?}"
+    );
+    // A grazing brute-force path the crate rightly refuses is rare; more would hide a
+    // crate that misses paths.
+    assert!(
+        c.brute_only * 10 <= c.checked,
+        "the brute force found paths the crate did not in {} of {} queries",
+        c.brute_only,
+        c.checked
+    );
 }
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
-
-    #[test]
-    fn plans_are_clear_optimal_and_agree(
-        map in map(None),
-        fp in footprint(),
-        queries in prop::collection::vec((point(None), point(None)), 1..4),
-    ) {
-        check_map(&map, &fp, &queries, true)?;
-    }
-
-    #[test]
-    fn degenerate_lattice_maps_are_safe(
-        map in map(Some(0.25)),
-        fp in prop_oneof![Just(Footprint::point()), Just(Footprint::polygon(Polygon::rectangle(-0.25, -0.25, 0.25, 0.25).unwrap()))],
-        queries in prop::collection::vec((point(Some(0.25)), point(Some(0.25))), 1..4),
-    ) {
-        check_map(&map, &fp, &queries, false)?;
-    }
 
     #[test]
     fn minkowski_sum_is_the_hull_of_pairwise_sums(
@@ -276,18 +359,27 @@ proptest! {
         fp in footprint(),
         pts in prop::collection::vec((point(None), -0.5f64..0.5, -0.5f64..0.5), 1..20),
     ) {
-        let Ok(cs) = ConfigSpace::build(&map, &fp) else { return Ok(()); };
+        let cs = match ConfigSpace::build(&map, &fp) {
+            Ok(cs) => cs,
+            Err(e) => return Err(TestCaseError::fail(format!("the map does not build: {e}"))),
+        };
         let parts = parry_parts(&cs);
+        let bounds = ConvexPolygon::from_convex_hull(
+            &cs.shrunk_bounds().vertices().iter().map(|&q| v(q)).collect::<Vec<_>>(),
+        ).unwrap();
         for (p, dx, dy) in pts {
             let q = Point2::new(p.x + dx, p.y + dy);
             let (sp, sq) = (cs.signed_distance(p), cs.signed_distance(q));
             prop_assert!((sp - sq).abs() <= (q - p).norm() * (1.0 + 1e-9) + 1e-12);
             if sp > 1e-12 { prop_assert!(cs.is_free(p)); }
             if sp < -1e-12 { prop_assert!(!cs.is_free(p)); }
-            // Outside every part and inside the bounds: equals the parry distance.
+            // Outside every part and inside the bounds: equals the parry distance to the
+            // nearest part or to the bounds' boundary, to 1e-9 m.
             let d_parts = parts.iter().map(|c| c.distance_to_local_point(v(p), true)).fold(f64::INFINITY, f64::min);
+            let d_bounds = bounds.distance_to_local_point(v(p), false).abs();
             if sp > 0.0 {
-                prop_assert!(sp <= d_parts + 1e-9);
+                let parry = d_parts.min(d_bounds);
+                prop_assert!((sp - parry).abs() <= 1e-9, "signed distance {sp} vs parry {parry} at {p:?}");
             }
         }
     }

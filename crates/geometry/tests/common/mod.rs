@@ -17,10 +17,42 @@ pub fn maps_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/maps")
 }
 
-/// Loads `scenarios/maps/<name>.json` as (map, start, goal).
+/// Loads `scenarios/maps/<name>.json`, or `tests/maps/<name>.json` when the scenarios
+/// have no such map, as (map, start, goal).
 pub fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
-    let path = maps_dir().join(format!("{name}.json"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    load_path(&map_path(name))
+}
+
+/// The file of map `name`: `scenarios/maps/<name>.json`, else `tests/maps/<name>.json`.
+pub fn map_path(name: &str) -> PathBuf {
+    let shipped = maps_dir().join(format!("{name}.json"));
+    if shipped.exists() {
+        shipped
+    } else {
+        test_maps_dir().join(format!("{name}.json"))
+    }
+}
+
+/// The published start→goal lengths (pyvisgraph, extremitypathfinder and a shapely
+/// reference agree to 4e-16).
+pub const PUBLISHED: &[(&str, f64)] = &[
+    ("thesis", 2.2994373774267745),
+    ("random_10", 40.03386075656788),
+    ("random_50", 89.78225471378695),
+    ("random_200", 179.75924499860946),
+    ("random_1000", 402.26851806287885),
+    ("maze_50", 63.835495967739355),
+    ("maze_200", 135.04139091112899),
+];
+
+/// `crates/geometry/tests/maps`: maps made for the tests (each with its generator).
+pub fn test_maps_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/maps")
+}
+
+/// Loads a map file as (map, start, goal).
+pub fn load_path(path: &std::path::Path) -> (WorkspaceMap, Point2, Point2) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let f: MapFile = serde_json::from_str(&text).expect("map json");
     let [x0, y0, x1, y1] = f.bounds;
     let map = WorkspaceMap {
@@ -45,14 +77,44 @@ pub fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
     )
 }
 
-/// The published start→goal lengths (pyvisgraph, extremitypathfinder and a shapely
-/// reference agree to 4e-16).
-pub const PUBLISHED: &[(&str, f64)] = &[
-    ("thesis", 2.2994373774267745),
-    ("random_10", 40.03386075656788),
-    ("random_50", 89.78225471378695),
-    ("random_200", 179.75924499860946),
-    ("random_1000", 402.26851806287885),
-    ("maze_50", 63.835495967739355),
-    ("maze_200", 135.04139091112899),
-];
+/// The Python interpreter of the oracles: `$RUMBO_PYTHON`, else
+/// `target/oracle-venv/bin/python` (created by `scripts/oracle-venv.sh`).
+pub fn python() -> PathBuf {
+    if let Ok(p) = std::env::var("RUMBO_PYTHON") {
+        return PathBuf::from(p);
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/oracle-venv/bin/python")
+}
+
+/// Runs `tests/oracle/<script>` on `input` (written to a temporary file) and returns its
+/// JSON output. FAILS with a message when the interpreter or the script does not run —
+/// an oracle test never passes silently.
+pub fn run_oracle(script: &str, tag: &str, input: &serde_json::Value) -> serde_json::Value {
+    let dir = std::env::temp_dir().join(format!("rumbo-geometry-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("input.json");
+    std::fs::write(&file, input.to_string()).unwrap();
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/oracle")
+        .join(script);
+    let py = python();
+    let out = std::process::Command::new(&py)
+        .arg("-B")
+        .arg(&script)
+        .arg(&file)
+        .output()
+        .unwrap_or_else(|e| {
+            panic!(
+                "cannot run the Python oracle {}: {e}. Set RUMBO_PYTHON or run scripts/oracle-venv.sh",
+                py.display()
+            )
+        });
+    assert!(
+        out.status.success(),
+        "the Python oracle failed ({}): {}. Set RUMBO_PYTHON or run scripts/oracle-venv.sh",
+        py.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    serde_json::from_slice(&out.stdout).expect("oracle output is JSON")
+}

@@ -3,7 +3,7 @@
 Reads a JSON file (argv[1]) of the form
   {"maps": [{"name": str, "bounds": [x0, y0, x1, y1], "obstacles": [[[x, y], ...], ...],
              "queries": [[[sx, sy], [gx, gy]], ...]}, ...]}
-(obstacles counter-clockwise, convex) and writes to stdout
+(obstacles simple and counter-clockwise, convex or not) and writes to stdout
   {"results": [{"name": str, "pyvisgraph": [len, ...], "extremitypathfinder": [len, ...]}, ...]}
 A length is null when the library found no path.
 """
