@@ -436,6 +436,45 @@ async fn plans_the_thesis_map_with_both_algorithms_and_the_graph() {
     }
 }
 
+/// Andrew's monotone chain: the counter-clockwise convex hull, collinear points dropped.
+fn convex_hull(mut pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    pts.dedup();
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    let mut hull: Vec<(f64, f64)> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let it: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in it {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// The signed area of a polygon (positive counter-clockwise).
+fn shoelace(p: &[(f64, f64)]) -> f64 {
+    (0..p.len())
+        .map(|k| {
+            let (a, b) = (p[k], p[(k + 1) % p.len()]);
+            a.0 * b.1 - a.1 * b.0
+        })
+        .sum::<f64>()
+        / 2.0
+}
+
 #[tokio::test]
 async fn a_footprint_grows_the_obstacles() {
     let dir = tempfile::tempdir().unwrap();
@@ -467,6 +506,36 @@ async fn a_footprint_grows_the_obstacles() {
     for grown in &reply.inflated_obstacles {
         let n = grown.parts[0].points.len();
         assert!((4..=7).contains(&n), "{n}");
+    }
+    // Each grown triangle is P ⊕ (−R), computed here independently as the convex hull of
+    // the pairwise vertex differences: the same vertices (to 1e-12 m) and area.
+    assert_eq!(reply.inflated_obstacles.len(), thesis.map.obstacles.len());
+    let r = [(-0.18, -0.18), (0.18, -0.18), (0.18, 0.18), (-0.18, 0.18)];
+    for (grown, obstacle) in reply.inflated_obstacles.iter().zip(&thesis.map.obstacles) {
+        assert_eq!(grown.obstacle_id, obstacle.id);
+        assert_eq!(grown.parts.len(), 1, "a convex obstacle stays one part");
+        let p = &obstacle.polygon.as_ref().unwrap().points;
+        let sums: Vec<(f64, f64)> = p
+            .iter()
+            .flat_map(|a| r.iter().map(move |&(x, y)| (a.x - x, a.y - y)))
+            .collect();
+        let hull = convex_hull(sums);
+        let ours: Vec<(f64, f64)> = grown.parts[0].points.iter().map(|q| (q.x, q.y)).collect();
+        assert_eq!(ours.len(), hull.len(), "{ours:?} vs hull {hull:?}");
+        for q in &ours {
+            assert!(
+                hull.iter()
+                    .any(|h| (h.0 - q.0).abs() <= 1e-12 && (h.1 - q.1).abs() <= 1e-12),
+                "{}: grown vertex {q:?} is not a vertex of the hull {hull:?}",
+                obstacle.id
+            );
+        }
+        let (a, b) = (shoelace(&ours), shoelace(&hull));
+        assert!(
+            (a - b).abs() <= 1e-12 * b,
+            "{}: area {a} vs {b}",
+            obstacle.id
+        );
     }
     let length = reply.path.unwrap().length;
     assert!(
@@ -798,19 +867,21 @@ async fn a_deadline_shorter_than_the_work_is_exceeded() {
         },
         "5m",
     );
-    // Without tonic's client-side timer: the answer must come from the server, on time.
+    // Without tonic's client-side timer: the DEADLINE_EXCEEDED can only come from the
+    // server, and not before the 5 ms (its timer starts when the request arrives). How
+    // soon after is a benchmark's question, not a wall-clock assert's.
     let (raw, origin) = raw_channel(server.address());
     let started = std::time::Instant::now();
     let status = pb::planner_service_client::PlannerServiceClient::with_origin(raw, origin)
         .plan(request)
         .await
         .unwrap_err();
+    assert_eq!(status.code(), Code::DeadlineExceeded, "{status}");
     assert!(
-        started.elapsed() < Duration::from_secs(1),
-        "answered after {:?}",
+        started.elapsed() >= Duration::from_millis(5),
+        "answered before the deadline, after {:?}",
         started.elapsed()
     );
-    assert_eq!(status.code(), Code::DeadlineExceeded, "{status}");
     // The server keeps answering.
     probe(server.channel()).await.unwrap();
 }

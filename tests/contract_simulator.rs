@@ -857,10 +857,15 @@ async fn a_robot_that_touches_an_obstacle_is_reported_collided_and_stops() {
     );
 }
 
+/// Counted on the robot's clock, not timed on the test's: MOCAP frames come at k/50 s of
+/// robot time, one for (nearly) every period over a second of it; and the robot's clock
+/// never runs ahead of the wall clock (a frame stamped t cannot arrive before t seconds
+/// have passed since the spawn).
 #[tokio::test]
 async fn realtime_observations_arrive_at_about_the_configured_rate() {
     let server = Server::start(BIN).await;
     let mut c = client(server.channel());
+    let before_spawn = tokio::time::Instant::now();
     let req = pb::SpawnRobotRequest {
         robot_id: "rt".into(),
         clock: pb::Clock::Realtime as i32,
@@ -875,34 +880,42 @@ async fn realtime_observations_arrive_at_about_the_configured_rate() {
     _tx.send(subscribe("rt", false)).await.unwrap();
     let first = next(&mut stream).await.unwrap();
     let t_first = first.observation.unwrap().t;
-    let started = tokio::time::Instant::now();
-    let mut frames = 0;
+    let mut frames = 0usize;
+    let mut first_mocap: Option<f64> = None;
     let mut last_t = t_first;
-    while started.elapsed() < Duration::from_secs(1) {
-        let o = next(&mut stream).await.unwrap();
-        let s = o.observation.unwrap();
-        assert_ne!(
-            s.source(),
-            common::PoseSource::Truth,
-            "truth only when asked for"
-        );
-        if s.source() == common::PoseSource::Mocap {
-            frames += 1;
-            assert!(s.t > last_t - 1e-9, "in order");
-            last_t = s.t;
+    let counted = tokio::time::timeout(Duration::from_secs(30), async {
+        while first_mocap.is_none_or(|t0| last_t - t0 < 1.0) {
+            let o = next(&mut stream).await.unwrap();
+            let s = o.observation.unwrap();
+            let wall = before_spawn.elapsed().as_secs_f64();
+            assert!(
+                s.t <= wall + 1e-3,
+                "robot time {} ahead of the wall clock {wall}",
+                s.t
+            );
+            assert_ne!(
+                s.source(),
+                common::PoseSource::Truth,
+                "truth only when asked for"
+            );
+            if s.source() == common::PoseSource::Mocap {
+                frames += 1;
+                assert!(s.t > last_t - 1e-9, "in order");
+                // On the 50 Hz schedule of the robot's clock.
+                let k = s.t * 50.0;
+                assert!((k - k.round()).abs() < 1e-6, "frame at {} s", s.t);
+                first_mocap.get_or_insert(s.t);
+                last_t = s.t;
+            }
         }
-    }
-    let wall = started.elapsed().as_secs_f64();
-    let rate = frames as f64 / wall;
+    })
+    .await;
+    assert!(counted.is_ok(), "not a second of robot time in 30 s");
+    let span = last_t - first_mocap.unwrap();
+    let expected = (span * 50.0).round() as usize + 1;
     assert!(
-        (35.0..=65.0).contains(&rate),
-        "{frames} frames in {wall} s: {rate} Hz, want about 50"
-    );
-    // The robot's clock follows the wall clock.
-    assert!(
-        (last_t - t_first - wall).abs() < 0.2,
-        "robot time {} vs wall {wall}",
-        last_t - t_first
+        frames <= expected && frames * 10 >= expected * 9,
+        "{frames} frames over {span} s of robot time, want {expected} at 50 Hz"
     );
 }
 

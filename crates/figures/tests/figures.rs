@@ -305,3 +305,228 @@ fn non_finite_values_are_skipped_not_fatal() {
         );
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// The plotted data: the SVG's polylines (integer pixels) are the data given, mapped
+// through one affine map per axis (checked to 1.5 px, the rounding of both ends of the
+// fit and of the point).
+
+/// Every `<polyline>` as (stroke, stroke width, points in pixels).
+fn polylines(svg: &str) -> Vec<(String, String, Vec<(f64, f64)>)> {
+    let doc = roxmltree::Document::parse(svg).unwrap();
+    doc.descendants()
+        .filter(|n| n.has_tag_name("polyline"))
+        .map(|n| {
+            let points = n
+                .attribute("points")
+                .unwrap_or("")
+                .split_whitespace()
+                .map(|p| {
+                    let (x, y) = p.split_once(',').unwrap();
+                    (x.parse().unwrap(), y.parse().unwrap())
+                })
+                .collect();
+            (
+                n.attribute("stroke").unwrap_or("").to_owned(),
+                n.attribute("stroke-width").unwrap_or("").to_owned(),
+                points,
+            )
+        })
+        .collect()
+}
+
+/// The affine map `pixel = a + b · value` through the smallest and largest values.
+fn fit(values: &[f64], pixels: &[f64]) -> (f64, f64) {
+    assert_eq!(values.len(), pixels.len());
+    let lo = (0..values.len())
+        .min_by(|&i, &j| values[i].total_cmp(&values[j]))
+        .unwrap();
+    let hi = (0..values.len())
+        .max_by(|&i, &j| values[i].total_cmp(&values[j]))
+        .unwrap();
+    let b = (pixels[hi] - pixels[lo]) / (values[hi] - values[lo]);
+    (pixels[lo] - b * values[lo], b)
+}
+
+fn assert_mapped(what: &str, (a, b): (f64, f64), values: &[f64], pixels: &[f64]) {
+    assert_eq!(values.len(), pixels.len(), "{what}: point count");
+    for (k, (&v, &p)) in values.iter().zip(pixels).enumerate() {
+        assert!(
+            (a + b * v - p).abs() <= 1.5,
+            "{what} point {k}: value {v} drawn at {p} px, the axis puts it at {} px",
+            a + b * v
+        );
+    }
+}
+
+#[test]
+fn time_series_lines_are_the_data_through_the_axes() {
+    let series = [
+        TimeSeries {
+            name: "battery".into(),
+            t: vec![0.0, 1.0, 2.0],
+            y: vec![12.0, 11.9, 11.7],
+        },
+        TimeSeries {
+            name: "limit".into(),
+            t: vec![0.0, 2.0],
+            y: vec![11.5, 11.5],
+        },
+    ];
+    let svg = time_series_svg(&series, "voltage (V)", &FigureOptions::default()).unwrap();
+    let lines = polylines(&svg);
+    let battery: Vec<_> = lines.iter().filter(|l| l.2.len() == 3).collect();
+    assert_eq!(battery.len(), 1, "one 3-point line: {lines:?}");
+    let (stroke, _, b) = battery[0];
+    let xs: Vec<f64> = b.iter().map(|p| p.0).collect();
+    let ys: Vec<f64> = b.iter().map(|p| p.1).collect();
+    let x_map = fit(&series[0].t, &xs);
+    let y_map = fit(&series[0].y, &ys);
+    assert_mapped("battery t", x_map, &series[0].t, &xs);
+    assert_mapped("battery y", y_map, &series[0].y, &ys);
+    assert!(x_map.1 > 0.0 && y_map.1 < 0.0, "t grows right, volts up");
+    // The limit: another colour, over the whole time axis, at 11.5 V on the same axes.
+    let limit: Vec<_> = lines
+        .iter()
+        .filter(|l| {
+            l.2.len() == 2 && &l.0 != stroke && l.1 == "2" && (l.2[1].0 - l.2[0].0).abs() > 100.0
+        })
+        .collect();
+    assert_eq!(limit.len(), 1, "{lines:?}");
+    let l = &limit[0].2;
+    assert_mapped("limit t", x_map, &series[1].t, &[l[0].0, l[1].0]);
+    assert_mapped("limit y", y_map, &series[1].y, &[l[0].1, l[1].1]);
+}
+
+#[test]
+fn trajectory_and_speed_lines_are_every_sample() {
+    let run = epicycle_run();
+    let n = run.actual.len();
+    // The actual path: one solid line of every sample, x and y each through its axis.
+    let svg = trajectory_svg(&run, &FigureOptions::default()).unwrap();
+    let lines = polylines(&svg);
+    let full: Vec<_> = lines.iter().filter(|l| l.2.len() == n).collect();
+    assert_eq!(full.len(), 1, "one line of {n} points");
+    let px: Vec<f64> = full[0].2.iter().map(|p| p.0).collect();
+    let py: Vec<f64> = full[0].2.iter().map(|p| p.1).collect();
+    let x: Vec<f64> = run.actual.iter().map(|s| s.x).collect();
+    let y: Vec<f64> = run.actual.iter().map(|s| s.y).collect();
+    let (xm, ym) = (fit(&x, &px), fit(&y, &py));
+    assert_mapped("actual x", xm, &x, &px);
+    assert_mapped("actual y", ym, &y, &py);
+    assert!(xm.1 > 0.0 && ym.1 < 0.0);
+    // Speeds: v actual and ω actual, every sample, over the same time axis.
+    let svg = speeds_svg(&run, &FigureOptions::default()).unwrap();
+    let lines = polylines(&svg);
+    let full: Vec<_> = lines.iter().filter(|l| l.2.len() == n).collect();
+    assert_eq!(full.len(), 2, "v actual and ω actual");
+    let t: Vec<f64> = run.actual.iter().map(|s| s.t).collect();
+    let v: Vec<f64> = run.actual.iter().map(|s| s.v).collect();
+    let w: Vec<f64> = run.actual.iter().map(|s| s.omega).collect();
+    let mut matched = [false, false];
+    for (_, _, pts) in &full {
+        let pt: Vec<f64> = pts.iter().map(|p| p.0).collect();
+        let pv: Vec<f64> = pts.iter().map(|p| p.1).collect();
+        assert_mapped("t", fit(&t, &pt), &t, &pt);
+        for (k, data) in [&v, &w].into_iter().enumerate() {
+            let m = fit(data, &pv);
+            if m.1 < 0.0
+                && data
+                    .iter()
+                    .zip(&pv)
+                    .all(|(d, p)| (m.0 + m.1 * d - p).abs() <= 1.5)
+            {
+                matched[k] = true;
+            }
+        }
+    }
+    assert_eq!(matched, [true, true], "v and ω each drawn as their samples");
+}
+
+#[test]
+fn workspace_layers_are_the_map_through_the_axes() {
+    let ws = thesis_workspace();
+    let svg = workspace_svg(&ws, &FigureOptions::default()).unwrap();
+    let lines = polylines(&svg);
+    // The bounds: the one closed 5-point line, corners (−2, −2) … (−2, 2).
+    let bounds: Vec<_> = lines
+        .iter()
+        .filter(|l| l.2.len() == ws.bounds.len() + 1)
+        .collect();
+    assert_eq!(bounds.len(), 1, "{lines:?}");
+    let b = &bounds[0].2;
+    let bx: Vec<f64> = ws
+        .bounds
+        .iter()
+        .chain(&ws.bounds[..1])
+        .map(|p| p.0)
+        .collect();
+    let by: Vec<f64> = ws
+        .bounds
+        .iter()
+        .chain(&ws.bounds[..1])
+        .map(|p| p.1)
+        .collect();
+    let xm = fit(&bx, &b.iter().map(|p| p.0).collect::<Vec<_>>());
+    let ym = fit(&by, &b.iter().map(|p| p.1).collect::<Vec<_>>());
+    assert!(xm.1 > 0.0 && ym.1 < 0.0);
+    let check = |what: &str, data: &[(f64, f64)], pixels: &[(f64, f64)]| {
+        let dx: Vec<f64> = data.iter().map(|p| p.0).collect();
+        let dy: Vec<f64> = data.iter().map(|p| p.1).collect();
+        assert_mapped(
+            what,
+            xm,
+            &dx,
+            &pixels.iter().map(|p| p.0).collect::<Vec<_>>(),
+        );
+        assert_mapped(
+            what,
+            ym,
+            &dy,
+            &pixels.iter().map(|p| p.1).collect::<Vec<_>>(),
+        );
+    };
+    // The path: the one line of width 3 (its legend swatch aside), every waypoint.
+    let path: Vec<_> = lines
+        .iter()
+        .filter(|l| l.1 == "3" && l.2.len() > 2)
+        .collect();
+    assert_eq!(path.len(), 1, "{lines:?}");
+    check("path", &ws.path, &path[0].2);
+    // Each grown obstacle: a closed outline of its vertices.
+    for (i, g) in ws.grown.iter().enumerate() {
+        let closed: Vec<(f64, f64)> = g.iter().chain(&g[..1]).copied().collect();
+        let found = lines.iter().filter(|l| l.2.len() == closed.len()).any(|l| {
+            closed.iter().zip(&l.2).all(|(d, p)| {
+                (xm.0 + xm.1 * d.0 - p.0).abs() <= 1.5 && (ym.0 + ym.1 * d.1 - p.1).abs() <= 1.5
+            })
+        });
+        assert!(found, "grown obstacle {i} not drawn at its vertices");
+    }
+    // Each obstacle: a filled polygon at its vertices.
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let polygons: Vec<Vec<(f64, f64)>> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("polygon"))
+        .map(|n| {
+            n.attribute("points")
+                .unwrap()
+                .split_whitespace()
+                .map(|p| {
+                    let (x, y) = p.split_once(',').unwrap();
+                    (x.parse().unwrap(), y.parse().unwrap())
+                })
+                .collect()
+        })
+        .collect();
+    for (i, o) in ws.obstacles.iter().enumerate() {
+        assert!(
+            polygons.iter().any(|p| p.len() == o.len()
+                && o.iter()
+                    .zip(p)
+                    .all(|(d, q)| (xm.0 + xm.1 * d.0 - q.0).abs() <= 1.5
+                        && (ym.0 + ym.1 * d.1 - q.1).abs() <= 1.5)),
+            "obstacle {i} not filled at its vertices: {polygons:?}"
+        );
+    }
+}
