@@ -388,8 +388,19 @@ mod tests {
         let t = fit_timed(&w, &timing, &EndCondition::at_rest(), Duplicates::Reject).unwrap();
         let p = peak_turn_rate(&t.curve);
         assert!(!p.certified, "{p:?}");
-        assert!(p.bound >= p.attained && p.attained >= 0.0, "{p:?}");
+        assert!(p.bound >= p.attained, "{p:?}");
+        // `attained` is |ω| at `at_t`, evaluated here independently of the search.
+        let there = t.curve.eval(p.at_t).omega.abs();
+        assert!(
+            (p.attained - there).abs() <= 1e-15,
+            "attained {} vs |ω({})| = {there}",
+            p.attained,
+            p.at_t
+        );
         assert!(p.attained < 1e-6, "ω is 0 away from the cusp: {p:?}");
+        // The honest bound covers every sample of |ω| (the cusp's own 0/0 aside).
+        let dense = dense_max(&t.curve, |s| if s.v > 1e-6 { s.omega.abs() } else { 0.0 });
+        assert!(p.bound >= dense, "bound {} below a sample {dense}", p.bound);
         // Each sign's search ran out of budget, and stopped there.
         let turns = prepare(&t.curve);
         for beta in [1.0, -1.0] {
