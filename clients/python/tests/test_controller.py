@@ -42,10 +42,29 @@ def test_step_gives_a_finite_command(
 
 
 def test_step_carries_state(controller: rumbo.Controller) -> None:
-    first = controller.step(ROBOT, REFERENCE, controller="de_luca")
-    second = controller.step(ROBOT, REFERENCE, controller="de_luca", state=first.state)
+    # De Luca's ξ (2.30) is the law's state: a step starts from the ξ it is given (the
+    # reference speed v_r = 0.3 on the first) and holds v = the mean of ξ at the period's
+    # start and end (ξ̇ is held over the period, forward Euler). So each step's speed ties
+    # the ξ it was given to the ξ it returns.
+    first = controller.step(ROBOT, REFERENCE, controller="de_luca", output="twist")
+    assert first.state.initialized
+    assert first.command.values[0] == pytest.approx((REFERENCE.v + first.state.xi) / 2, abs=1e-12)
+    second = controller.step(ROBOT, REFERENCE, controller="de_luca", output="twist", state=first.state)
     assert second.state.initialized
-    assert math.isfinite(second.state.xi)
+    assert second.command.values[0] == pytest.approx((first.state.xi + second.state.xi) / 2, abs=1e-12)
+    # ξ moved (the robot is off the reference), so a step that dropped the state would
+    # have started again from v_r: the second step's speed is not the first's.
+    assert abs(second.state.xi - first.state.xi) > 1e-3
+    assert abs(second.command.values[0] - first.command.values[0]) > 1e-4
+    # A state edited by hand is the one used.
+    edited = controller_pb2.ControllerState()
+    edited.CopyFrom(first.state)
+    edited.xi = 0.5
+    third = controller.step(ROBOT, REFERENCE, controller="de_luca", output="twist", state=edited)
+    assert third.command.values[0] == pytest.approx((0.5 + third.state.xi) / 2, abs=1e-12)
+    # The same step with the same state gives the same state.
+    again = controller.step(ROBOT, REFERENCE, controller="de_luca", output="twist", state=first.state)
+    assert again.state.xi == second.state.xi and again.state.v == second.state.v
 
 
 def test_open_loop_twist_is_the_reference(controller: rumbo.Controller) -> None:

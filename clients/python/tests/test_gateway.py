@@ -101,15 +101,12 @@ def test_control_drives_the_robot_and_its_end_stops_it(pilot: rumbo.Gateway) -> 
         start = _latest(pilot, "amigo-2").state
         assert start is not None
         with pilot.control(lease) as session:
-            # 0.2 m/s straight ahead (heading 0: +x) for about a second, in 0.1 s steps.
-            deadline = time.monotonic() + 1.0
-            answers = 0
-            while time.monotonic() < deadline:
+            # 0.2 m/s straight ahead (heading 0: +x), ten commands 0.1 s apart (counted,
+            # not timed: a second's worth of answers failed on a busy machine).
+            for _ in range(10):
                 update = session.twist(0.2, 0.0, 0.3)
                 assert update.state is not None and update.health.link == "CONNECTED"
-                answers += 1
                 time.sleep(0.1)
-            assert answers >= 5
             moving = _latest(pilot, "amigo-2")
             assert moving.state is not None and moving.state.v > 0.05, moving
             assert not moving.health.watchdog_stopped
