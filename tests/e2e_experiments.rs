@@ -262,6 +262,19 @@ async fn e1_and_e2_through_the_processes() {
         );
         assert!(r.feedback >= m.steps as usize);
     }
+    // E1 (thesis 4.2): the steady heading error stays below the thesis's 0.15 rad, with
+    // rumbo's gains and with the thesis's.
+    for r in rows.iter().filter(|r| r.id == "E1") {
+        let s = scenarios.iter().find(|s| text(s, "id") == r.id).unwrap();
+        let bound = num(s, "thesis.max_heading_error");
+        assert!(
+            r.metrics.max_heading_error < bound,
+            "{} {}: max heading error {} rad, not below the thesis's {bound} rad",
+            r.id,
+            r.preset,
+            r.metrics.max_heading_error
+        );
+    }
     for r in rows.iter().filter(|r| r.preset == "rumbo") {
         let s = scenarios.iter().find(|s| text(s, "id") == r.id).unwrap();
         let bound = num(s, "expect.max_position_error_below");
