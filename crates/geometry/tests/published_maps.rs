@@ -1,7 +1,6 @@
 //! Oracle test: start→goal lengths on the benchmark maps equal the lengths published by
 //! pyvisgraph, extremitypathfinder and an exact shapely reference (to 1e-9 relative).
-//! random_1000 runs only in release builds (`cargo test --release`); in debug it is
-//! covered by the benchmark (`cargo bench -p rumbo-geometry`).
+//! Every map runs on every `cargo test`, random_1000 (5460 vertices) included.
 
 mod common;
 
@@ -86,11 +85,9 @@ fn maze_200() {
     check("maze_200");
 }
 
+/// Every run: the geometry crate is optimised in dev builds too (`[profile.dev.package.
+/// rumbo-geometry]` in the workspace Cargo.toml), so this takes about 2 s, not 30.
 #[test]
-#[cfg_attr(
-    debug_assertions,
-    ignore = "slow in debug; run with --release or see the bench"
-)]
 fn random_1000() {
     check("random_1000");
 }
