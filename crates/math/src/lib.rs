@@ -2,6 +2,9 @@
 //!
 //! All quantities are SI (m, s, rad, kg, N, N·m). Positions are in the `map` frame of
 //! ROS REP-105 unless a function says otherwise; angles are counter-clockwise positive.
+//! [`check`] holds the numeric field checks (finite, positive, bounded, …) of every crate.
+
+pub mod check;
 
 /// The scalar type of every computation in rumbo.
 pub type Real = f64;
