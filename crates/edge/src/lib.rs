@@ -6,6 +6,7 @@
 //! Every error is a [`FieldError`] naming the request field (as the proto spells it, with
 //! indices, e.g. `map.obstacles[2].polygon`) and what is wrong with which value.
 
+pub mod check;
 pub mod robot;
 pub mod trajectory;
 
@@ -87,20 +88,6 @@ impl From<&common::Map> for RawMap {
     }
 }
 
-/// Checks an obstacle id: up to 128 characters of `[A-Za-z0-9._-]`.
-fn check_obstacle_id(id: &str) -> Result<(), String> {
-    if id.len() > 128
-        || !id
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-')
-    {
-        return Err(format!(
-            "id {id:?} must be up to 128 characters of letters, digits, '.', '_' and '-'"
-        ));
-    }
-    Ok(())
-}
-
 /// Validates and normalises a map (DESIGN.md section 3): every polygon has at least 3
 /// distinct finite vertices and is simple; clockwise input is turned counter-clockwise and
 /// repeated and collinear vertices are removed ([`Polygon::new_validated`]); the bounds
@@ -124,7 +111,7 @@ pub fn validate_map(raw: &RawMap, field: &str) -> Result<WorkspaceMap, FieldErro
             id.clone()
         };
         let at = format!("{field}.obstacles[{i}]");
-        check_obstacle_id(&id).map_err(|m| FieldError::new(format!("{at}.id"), m))?;
+        check::id(&format!("{at}.id"), &id)?;
         if !seen.insert(id.clone()) {
             return Err(FieldError::new(
                 format!("{at}.id"),
@@ -198,22 +185,22 @@ pub fn footprint(f: Option<&common::Footprint>, field: &str) -> Result<Footprint
     let Some(common::Footprint { shape, margin }) = f else {
         return Ok(Footprint::point());
     };
-    if !(margin.is_finite() && *margin >= 0.0 && *margin <= MAX_FOOTPRINT_RADIUS) {
-        return Err(FieldError::new(
-            format!("{field}.margin"),
-            format!("{margin} must be finite, >= 0 and at most {MAX_FOOTPRINT_RADIUS} m"),
-        ));
-    }
+    let margin = check::non_negative_at_most(
+        &format!("{field}.margin"),
+        *margin,
+        MAX_FOOTPRINT_RADIUS,
+        "m",
+    )?;
     let base = match shape {
         None => Footprint::point(),
         Some(common::footprint::Shape::Radius(r)) => {
-            if !(r.is_finite() && *r >= 0.0 && *r <= MAX_FOOTPRINT_RADIUS) {
-                return Err(FieldError::new(
-                    format!("{field}.radius"),
-                    format!("{r} must be finite, >= 0 and at most {MAX_FOOTPRINT_RADIUS} m"),
-                ));
-            }
-            Footprint::disc(*r)
+            let r = check::non_negative_at_most(
+                &format!("{field}.radius"),
+                *r,
+                MAX_FOOTPRINT_RADIUS,
+                "m",
+            )?;
+            Footprint::disc(r)
         }
         Some(common::footprint::Shape::Polygon(p)) => {
             let pts = points(Some(p));
@@ -228,7 +215,7 @@ pub fn footprint(f: Option<&common::Footprint>, field: &str) -> Result<Footprint
             Footprint::polygon(polygon)
         }
     };
-    Ok(base.with_margin(*margin))
+    Ok(base.with_margin(margin))
 }
 
 /// A geometry error of building a configuration space, as the field it is about.

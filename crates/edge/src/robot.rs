@@ -1,31 +1,11 @@
 //! `rumbo.common.v1.RobotParams` ⇄ the robot model's parameters, shared by the simulator,
 //! the gateway and the pilot so that all three read a robot the same way.
 
-use rumbo_math::Real;
 use rumbo_proto::common::v1 as common;
 use rumbo_robot::RobotParams;
 
 use crate::FieldError;
-
-fn positive(field: String, value: Real) -> Result<Real, FieldError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(FieldError::new(
-            field,
-            format!("{value} must be finite and > 0"),
-        ))
-    }
-}
-
-/// A limit: 0 means `default`, otherwise finite and positive.
-fn limit(field: String, value: Real, default: Real) -> Result<Real, FieldError> {
-    if value == 0.0 {
-        Ok(default)
-    } else {
-        positive(field, value)
-    }
-}
+use crate::check;
 
 /// Robot parameters; unset is the AmigoBot ([`RobotParams::amigobot`]). Mass, inertia,
 /// wheel radius and half track must be finite and positive, the CoM offset finite, and the
@@ -49,22 +29,21 @@ pub fn robot_params(
         return Ok(amigo);
     };
     let f = |name: &str| format!("{prefix}.{name}");
-    if !com_offset.is_finite() {
-        return Err(FieldError::new(
-            f("com_offset"),
-            format!("{com_offset} is not finite"),
-        ));
-    }
-    let wheel_radius = positive(f("wheel_radius"), wheel_radius)?;
+    let com_offset = check::finite(&f("com_offset"), com_offset)?;
+    let wheel_radius = check::positive(&f("wheel_radius"), wheel_radius)?;
     Ok(RobotParams {
-        mass: positive(f("mass"), mass)?,
-        inertia: positive(f("inertia"), inertia)?,
+        mass: check::positive(&f("mass"), mass)?,
+        inertia: check::positive(&f("inertia"), inertia)?,
         com_offset,
         wheel_radius,
-        half_track: positive(f("half_track"), half_track)?,
-        max_wheel_speed: limit(f("max_wheel_speed"), max_wheel_speed, 0.5 / wheel_radius)?,
-        max_wheel_torque: limit(
-            f("max_wheel_torque"),
+        half_track: check::positive(&f("half_track"), half_track)?,
+        max_wheel_speed: check::positive_or(
+            &f("max_wheel_speed"),
+            max_wheel_speed,
+            0.5 / wheel_radius,
+        )?,
+        max_wheel_torque: check::positive_or(
+            &f("max_wheel_torque"),
             max_wheel_torque,
             amigo.max_wheel_torque,
         )?,

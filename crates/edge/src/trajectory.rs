@@ -159,15 +159,8 @@ pub fn sample(s: &common::TrajectorySample, field: &str) -> Result<Sample, Field
         dv,
         domega,
     } = *s;
-    let f = |name: &str, value: Real| {
-        if value.is_finite() {
-            Ok(value)
-        } else {
-            Err(FieldError::new(
-                format!("{field}.{name}"),
-                format!("{value} is not finite"),
-            ))
-        }
+    let f = |name: &str, value: Real| -> Result<Real, FieldError> {
+        Ok(crate::check::finite(&format!("{field}.{name}"), value)?)
     };
     Ok(Sample {
         t: f("t", t)?,
