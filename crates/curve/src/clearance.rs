@@ -11,13 +11,14 @@
 //! `[lower_bound, min_clearance]` with `min_clearance − lower_bound ≤ tolerance`.
 
 use crate::curve::Curve;
-use crate::error::{CurveError, positive};
+use crate::error::CurveError;
 use crate::piecewise::PiecewiseCubic;
 use crate::poly;
 use crate::spline::EndCondition;
 use crate::timing::{
     Duplicates, MIN_SEPARATION, TimedSpline, Timing, fit_timed, prepare_waypoints,
 };
+use rumbo_math::check;
 use rumbo_math::{Point2, Real};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -86,7 +87,7 @@ pub fn min_clearance<F: DistanceField + ?Sized>(
     field: &F,
     tolerance: Real,
 ) -> Result<ClearanceReport, CurveError> {
-    positive("clearance_tolerance", tolerance, 1e9)?;
+    check::positive_at_most("clearance_tolerance", tolerance, 1e9, "m")?;
     let segs = curve.segments();
     let speed2: Vec<Vec<Real>> = segs.iter().map(|s| s.speed_squared_poly()).collect();
     let mut best = ClearanceReport {

@@ -79,13 +79,7 @@ pub fn sample_times(
     period: Real,
     max_samples: usize,
 ) -> Result<Vec<Real>, CurveError> {
-    if !(period.is_finite() && period > 0.0) {
-        return Err(CurveError::OutOfRange {
-            field: "sample_period",
-            value: period,
-            expected: "finite and > 0",
-        });
-    }
+    rumbo_math::check::positive("sample_period", period)?;
     let duration = t1 - t0;
     let steps = (duration / period).floor();
     let exact_end = duration - steps * period <= END_SLACK * period;

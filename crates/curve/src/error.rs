@@ -6,6 +6,7 @@
 //! `INVALID_ARGUMENT` message that names the field and the value without parsing text.
 
 use rumbo_math::Real;
+use rumbo_math::check::{Invalid, Rule};
 
 /// What can go wrong when building, timing, sampling or checking a curve.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -119,15 +120,26 @@ impl CurveError {
     }
 }
 
-/// Checks that `value` is finite and strictly positive and at most `max`.
-pub(crate) fn positive(field: &'static str, value: Real, max: Real) -> Result<Real, CurveError> {
-    if value.is_finite() && value > 0.0 && value <= max {
-        Ok(value)
-    } else {
-        Err(CurveError::OutOfRange {
-            field,
-            value,
-            expected: "finite, > 0 and not absurdly large",
-        })
+/// A broken [`rumbo_math::check`] rule: a non-finite scalar is [`CurveError::NonFinite`]
+/// (index 0, no component), any other rule [`CurveError::OutOfRange`] with the rule's
+/// [summary](Rule::summary).
+impl From<Invalid<'static>> for CurveError {
+    fn from(e: Invalid<'static>) -> Self {
+        let Invalid {
+            field, value, rule, ..
+        } = e;
+        match rule {
+            Rule::Finite => CurveError::NonFinite {
+                field,
+                index: 0,
+                component: "",
+                value,
+            },
+            rule => CurveError::OutOfRange {
+                field,
+                value,
+                expected: rule.summary(),
+            },
+        }
     }
 }

@@ -282,7 +282,7 @@ impl PiecewiseCubic {
     /// The same curve run `k` times slower: `p̃(t_start + k τ) = p(t_start + τ)`, so
     /// `c̃_j = c_j / k^j` and the segment times stretch by k. v, ω scale by 1/k, p̈ by 1/k².
     pub fn time_scaled(&self, k: Real) -> Result<Self, CurveError> {
-        crate::error::positive("scale", k, 1e12)?;
+        rumbo_math::check::positive_at_most("scale", k, 1e12, "")?;
         let t0 = self.t_start();
         let scale = |c: &[Real; 4]| [c[0], c[1] / k, c[2] / (k * k), c[3] / (k * k * k)];
         let segments = self

@@ -15,35 +15,22 @@
 //! thesis's curves (A1 ω1 ≠ A2 ω2) never stop.
 
 use crate::curve::Curve;
-use crate::error::{CurveError, positive};
+use crate::error::CurveError;
 use crate::sample::{Derivatives, Sample, Side, kinematics};
 use crate::timing::MAX_DURATION;
+use rumbo_math::check::{self, finite, positive_at_most};
 use rumbo_math::{Point2, Real, Vec2};
 use std::f64::consts::FRAC_PI_2;
 
-fn finite(field: &'static str, value: Real) -> Result<Real, CurveError> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(CurveError::NonFinite {
-            field,
-            index: 0,
-            component: "",
-            value,
-        })
-    }
-}
-
+/// A point with finite coordinates; the error names the component.
 fn finite_point(field: &'static str, p: Point2) -> Result<Point2, CurveError> {
     for (component, value) in [("x", p.x), ("y", p.y)] {
-        if !value.is_finite() {
-            return Err(CurveError::NonFinite {
-                field,
-                index: 0,
-                component,
-                value,
-            });
-        }
+        check::finite(field, value).map_err(|e| CurveError::NonFinite {
+            field,
+            index: 0,
+            component,
+            value: e.value,
+        })?;
     }
     Ok(p)
 }
@@ -96,7 +83,7 @@ impl Epicycle {
             finite(field, v)?;
         }
         finite_point("epicycle.center", self.center)?;
-        positive("duration", self.duration, MAX_DURATION)?;
+        positive_at_most("duration", self.duration, MAX_DURATION, "s")?;
         Ok(self)
     }
 }
@@ -135,16 +122,20 @@ impl Circle {
     /// Checks finiteness, radius > 0, angular speed ≠ 0, duration > 0.
     pub fn validated(self) -> Result<Self, CurveError> {
         finite_point("circle.center", self.center)?;
-        positive("circle.radius", self.radius, 1e9)?;
+        positive_at_most("circle.radius", self.radius, 1e9, "m")?;
         finite("circle.phase", self.phase)?;
-        positive("circle.angular_rate", self.angular_speed.abs(), 1e9).map_err(|_| {
-            CurveError::OutOfRange {
-                field: "circle.angular_rate",
-                value: self.angular_speed,
-                expected: "finite and non-zero",
-            }
+        positive_at_most(
+            "circle.angular_rate",
+            self.angular_speed.abs(),
+            1e9,
+            "rad/s",
+        )
+        .map_err(|_| CurveError::OutOfRange {
+            field: "circle.angular_rate",
+            value: self.angular_speed,
+            expected: "finite and non-zero",
         })?;
-        positive("duration", self.duration, MAX_DURATION)?;
+        positive_at_most("duration", self.duration, MAX_DURATION, "s")?;
         Ok(self)
     }
 }
@@ -182,8 +173,8 @@ impl Line {
     pub fn validated(self) -> Result<Self, CurveError> {
         finite_point("line.start", self.start)?;
         finite("line.heading", self.heading)?;
-        positive("line.speed", self.speed, 1e9)?;
-        positive("duration", self.duration, MAX_DURATION)?;
+        positive_at_most("line.speed", self.speed, 1e9, "m/s")?;
+        positive_at_most("duration", self.duration, MAX_DURATION, "s")?;
         Ok(self)
     }
 }

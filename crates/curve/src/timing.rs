@@ -17,10 +17,11 @@
 //! each candidate checked with the same certified peaks, assuming (as holds in practice,
 //! and is checked at the answer) that longer durations stay feasible.
 
-use crate::error::{CurveError, positive};
+use crate::error::CurveError;
 use crate::peaks::{Peaks, peaks};
 use crate::piecewise::PiecewiseCubic;
 use crate::spline::{EndCondition, fit};
+use rumbo_math::check;
 use rumbo_math::{Point2, Real};
 
 /// Consecutive waypoints closer than this (m) are repeats.
@@ -76,7 +77,7 @@ impl Limits {
         ];
         for (field, value) in fields {
             if let Some(value) = value {
-                positive(field, value, 1e9)?;
+                check::positive_at_most(field, value, 1e9, "")?;
             }
         }
         if self.wheel_speed_max.is_some() {
@@ -203,7 +204,7 @@ pub fn knot_times(
     duration: Real,
     spacing: Spacing,
 ) -> Result<Vec<Real>, CurveError> {
-    positive("duration", duration, MAX_DURATION)?;
+    check::positive_at_most("duration", duration, MAX_DURATION, "s")?;
     let n = waypoints.len();
     if n < 2 {
         return Err(CurveError::TooFewPoints {
