@@ -13,6 +13,8 @@ use rumbo_robot::{
     Source, Tolerances,
 };
 
+use rumbo_edge::check;
+
 use crate::error::Error;
 use crate::world::{ClockMode, Report, RobotInfo, RobotSpec};
 
@@ -21,40 +23,11 @@ pub const DEFAULT_FOOTPRINT_RADIUS: Real = 0.18;
 /// The default motion-capture rate, Hz (the thesis's OptiTrack).
 pub const DEFAULT_RATE_HZ: Real = 120.0;
 
-fn finite(field: &str, value: Real) -> Result<Real, Error> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(Error::invalid(field, format!("{value} is not finite")))
-    }
-}
-
-fn positive(field: &str, value: Real) -> Result<Real, Error> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(Error::invalid(
-            field,
-            format!("{value} must be finite and > 0"),
-        ))
-    }
-}
-
-/// A limit: 0 means the default, otherwise finite and positive.
-fn limit(field: &str, value: Real, default: Real) -> Result<Real, Error> {
-    if value == 0.0 {
-        Ok(default)
-    } else {
-        positive(field, value)
-    }
-}
-
 /// Robot parameters (unset: the AmigoBot; read by the shared edge) and the velocity-loop
 /// bandwidth (0: default).
 pub fn params(p: Option<&common::RobotParams>, bandwidth: Real) -> Result<RobotParams, Error> {
-    let mut out = rumbo_edge::robot::robot_params(p, "params")
-        .map_err(|e| Error::invalid(e.field, e.message))?;
-    out.wheel_loop_bandwidth = limit(
+    let mut out = rumbo_edge::robot::robot_params(p, "params")?;
+    out.wheel_loop_bandwidth = check::positive_or(
         "velocity_loop_bandwidth",
         bandwidth,
         RobotParams::amigobot().wheel_loop_bandwidth,
@@ -68,9 +41,9 @@ pub fn pose(p: Option<&common::Pose2>, field: &str) -> Result<Option<Pose2>, Err
         return Ok(None);
     };
     Ok(Some(Pose2::new(
-        finite(&format!("{field}.x"), x)?,
-        finite(&format!("{field}.y"), y)?,
-        finite(&format!("{field}.theta"), theta)?,
+        check::finite(&format!("{field}.x"), x)?,
+        check::finite(&format!("{field}.y"), y)?,
+        check::finite(&format!("{field}.theta"), theta)?,
     )))
 }
 
@@ -93,67 +66,40 @@ pub fn noise(n: Option<&pb::PoseNoise>, seed: u64) -> Result<(MocapConfig, Odome
             OdometryConfig::exact(),
         ));
     };
-    let non_negative = |field: &str, v: Real| {
-        if v.is_finite() && v >= 0.0 {
-            Ok(v)
-        } else {
-            Err(Error::invalid(
-                field,
-                format!("{v} must be finite and >= 0"),
-            ))
-        }
-    };
-    let rate_hz = if rate_hz == 0.0 {
-        DEFAULT_RATE_HZ
-    } else {
-        rate_hz
-    };
-    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1000.0) {
-        return Err(Error::invalid(
-            "noise.rate_hz",
-            format!("{rate_hz} must be > 0 and <= 1000"),
-        ));
-    }
-    if !(0.0..1.0).contains(&dropout_probability) {
-        return Err(Error::invalid(
-            "noise.dropout_probability",
-            format!("{dropout_probability} must be >= 0 and < 1"),
-        ));
-    }
-    let latency = non_negative("noise.latency", latency)?;
-    if latency > 10.0 {
-        return Err(Error::invalid(
-            "noise.latency",
-            format!("{latency} s must be <= 10"),
-        ));
-    }
     let mocap = MocapConfig {
-        rate_hz,
-        position_sigma: non_negative("noise.position_stddev", position_stddev)?,
-        heading_sigma: non_negative("noise.heading_stddev", heading_stddev)?,
-        latency,
-        dropout: dropout_probability,
-        resolution: non_negative("noise.resolution", resolution)?,
+        rate_hz: check::positive_at_most_or(
+            "noise.rate_hz",
+            rate_hz,
+            DEFAULT_RATE_HZ,
+            1000.0,
+            "Hz",
+        )?,
+        position_sigma: check::non_negative("noise.position_stddev", position_stddev)?,
+        heading_sigma: check::non_negative("noise.heading_stddev", heading_stddev)?,
+        latency: check::non_negative_at_most("noise.latency", latency, 10.0, "s")?,
+        dropout: check::half_open(
+            "noise.dropout_probability",
+            dropout_probability,
+            0.0,
+            1.0,
+            "",
+        )?,
+        resolution: check::non_negative("noise.resolution", resolution)?,
         seed,
     };
     Ok((mocap, OdometryConfig::default()))
 }
 
-/// The contract's field errors as the simulator's.
-fn field(e: rumbo_edge::FieldError) -> Error {
-    Error::invalid(e.field, e.message)
-}
-
 /// A map, validated as the planner does (convex bounds, simple obstacles).
 pub fn map(m: &common::Map) -> Result<WorkspaceMap, Error> {
-    rumbo_edge::map(m, "map").map_err(field)
+    Ok(rumbo_edge::map(m, "map")?)
 }
 
 /// The collision footprint (unset: a disc of 0.18 m), checked as the planner checks it.
 pub fn footprint(f: Option<&common::Footprint>) -> Result<Footprint, Error> {
     match f {
         None => Ok(Footprint::disc(DEFAULT_FOOTPRINT_RADIUS)),
-        Some(f) => rumbo_edge::footprint(Some(f), "footprint").map_err(field),
+        Some(f) => Ok(rumbo_edge::footprint(Some(f), "footprint")?),
     }
 }
 
@@ -213,13 +159,14 @@ pub fn spawn(req: pb::SpawnRobotRequest) -> Result<(String, RobotSpec), Error> {
     let slope = match slope {
         None => Slope::LEVEL,
         Some(pb::Slope { angle, downhill }) => {
-            if !(angle.is_finite() && (0.0..std::f64::consts::FRAC_PI_2).contains(&angle)) {
-                return Err(Error::invalid(
-                    "slope.angle",
-                    format!("{angle} rad must be >= 0 and < pi/2"),
-                ));
-            }
-            Slope::new(angle, finite("slope.downhill", downhill)?)
+            let angle = check::half_open(
+                "slope.angle",
+                angle,
+                0.0,
+                std::f64::consts::FRAC_PI_2,
+                "rad",
+            )?;
+            Slope::new(angle, check::finite("slope.downhill", downhill)?)
         }
     };
     let (mocap, odometry) = noise(n.as_ref(), seed)?;

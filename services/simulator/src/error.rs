@@ -82,6 +82,20 @@ impl Error {
     }
 }
 
+/// A field the shared edge refused (a map, a footprint, robot params, an id).
+impl From<rumbo_edge::FieldError> for Error {
+    fn from(e: rumbo_edge::FieldError) -> Self {
+        Self::invalid(e.field, e.message)
+    }
+}
+
+/// A number that broke a [`rumbo_edge::check`] rule.
+impl From<rumbo_edge::check::Invalid<'_>> for Error {
+    fn from(e: rumbo_edge::check::Invalid<'_>) -> Self {
+        Self::invalid(e.field, e.message())
+    }
+}
+
 impl From<Error> for Status {
     fn from(err: Error) -> Status {
         match &err {

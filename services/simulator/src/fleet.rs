@@ -144,7 +144,7 @@ impl Session {
         robot_id: &str,
         field: &str,
     ) -> Result<(Subscription, mpsc::Receiver<Batch>), Error> {
-        world::check_robot_id(robot_id, field)?;
+        rumbo_edge::check::id(field, robot_id)?;
         let (sub, rx) = self.world.subscribe(robot_id)?;
         if sub.clock == ClockMode::Lockstep {
             self.world.unsubscribe(&sub);
@@ -158,7 +158,7 @@ impl Session {
     fn actuate(&self, request: pb::ConnectRequest) -> Result<(), Error> {
         let (robot_id, message) = convert::connect(request)?;
         let Some(sub) = self.subscriptions.get(&robot_id) else {
-            world::check_robot_id(&robot_id, "robot_id")?;
+            rumbo_edge::check::id("robot_id", &robot_id)?;
             return Err(Error::Precondition(format!(
                 "robot {robot_id:?} is not subscribed on this stream: subscribe first"
             )));

@@ -135,7 +135,8 @@ async fn session(world: Arc<World>, mut inbound: Streaming<pb::ConnectRequest>, 
         }
         Err(_) => return,
     };
-    let (sub, rx) = match world::check_robot_id(&robot_id, "robot_id")
+    let (sub, rx) = match rumbo_edge::check::id("robot_id", &robot_id)
+        .map_err(Error::from)
         .and_then(|()| world.subscribe(&robot_id))
     {
         Ok(v) => v,

@@ -478,22 +478,6 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Checks a robot id: 1-128 characters of `[A-Za-z0-9._-]`.
-pub fn check_robot_id(id: &str, field: &str) -> Result<(), Error> {
-    if id.is_empty()
-        || id.len() > 128
-        || !id
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-')
-    {
-        return Err(Error::invalid(
-            field,
-            format!("{id:?} must be 1-128 characters of letters, digits, '.', '_' and '-'"),
-        ));
-    }
-    Ok(())
-}
-
 impl World {
     pub fn new(config: WorldConfig) -> Self {
         Self {
@@ -513,7 +497,7 @@ impl World {
     /// Creates a robot; an empty `id` picks `robot-<n>`.
     pub fn spawn(&self, id: &str, spec: RobotSpec) -> Result<String, Error> {
         if !id.is_empty() {
-            check_robot_id(id, "robot_id")?;
+            rumbo_edge::check::id("robot_id", id)?;
         }
         let clock = spec.clock;
         let now = Instant::now();
@@ -626,12 +610,7 @@ impl World {
         act: Actuation,
         hold: Real,
     ) -> Result<Vec<Report>, Error> {
-        if !(hold.is_finite() && hold > 0.0 && hold <= MAX_HOLD) {
-            return Err(Error::invalid(
-                "command.hold",
-                format!("{hold} s must be > 0 and <= {MAX_HOLD}"),
-            ));
-        }
+        rumbo_edge::check::positive_at_most("command.hold", hold, MAX_HOLD, "s")?;
         let mut robot = lock(&sub.robot);
         if robot.deleted {
             return Err(Error::RobotNotFound(robot.id.clone()));
