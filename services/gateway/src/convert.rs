@@ -3,6 +3,7 @@
 
 use std::time::Duration;
 
+use rumbo_edge::check;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::gateway::v1 as pb;
 use rumbo_robot::Actuation;
@@ -17,14 +18,6 @@ use crate::state::{
 
 /// Default lease time to live (s).
 pub const DEFAULT_TTL: f64 = 5.0;
-
-/// A required robot id.
-pub fn robot_id(id: &str, field: &str) -> Result<(), GatewayError> {
-    if id.is_empty() {
-        return Err(GatewayError::invalid(field, "is required"));
-    }
-    Ok(())
-}
 
 /// AcquireLease's holder and ttl.
 pub fn lease_request(holder: &str, ttl: f64) -> Result<Duration, GatewayError> {
@@ -41,13 +34,7 @@ pub fn lease_request(holder: &str, ttl: f64) -> Result<Duration, GatewayError> {
             format!("{holder:?}: no control characters"),
         ));
     }
-    let ttl = if ttl == 0.0 { DEFAULT_TTL } else { ttl };
-    if !(ttl.is_finite() && ttl > 0.0 && ttl <= 3600.0) {
-        return Err(GatewayError::invalid(
-            "ttl",
-            format!("{ttl}: must be > 0 and <= 3600 s"),
-        ));
-    }
+    let ttl = check::positive_at_most_or("ttl", ttl, DEFAULT_TTL, 3600.0, "s")?;
     Ok(Duration::from_secs_f64(ttl))
 }
 
@@ -83,16 +70,8 @@ pub fn command(c: Option<&common::MotionCommand>, field: &str) -> Result<Command
             format!("{value} is not finite"),
         ));
     }
-    if !(hold.is_finite() && *hold > 0.0 && *hold <= 10.0) {
-        return Err(GatewayError::invalid(
-            format!("{field}.hold"),
-            format!("{hold}: must be > 0 and <= 10 s"),
-        ));
-    }
-    Ok(Command {
-        actuation,
-        hold: *hold,
-    })
+    let hold = check::positive_at_most(&format!("{field}.hold"), *hold, 10.0, "s")?;
+    Ok(Command { actuation, hold })
 }
 
 fn wheels(w: Option<Wheels>) -> Option<common::WheelPair> {

@@ -41,6 +41,20 @@ impl GatewayError {
     }
 }
 
+/// A field the shared edge refused (an id).
+impl From<rumbo_edge::FieldError> for GatewayError {
+    fn from(e: rumbo_edge::FieldError) -> Self {
+        Self::invalid(e.field, e.message)
+    }
+}
+
+/// A number that broke a [`rumbo_edge::check`] rule.
+impl From<rumbo_edge::check::Invalid<'_>> for GatewayError {
+    fn from(e: rumbo_edge::check::Invalid<'_>) -> Self {
+        Self::invalid(e.field, e.message())
+    }
+}
+
 impl From<GatewayError> for Status {
     fn from(err: GatewayError) -> Status {
         match &err {

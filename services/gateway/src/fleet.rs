@@ -147,7 +147,7 @@ impl Session {
     }
 
     fn robot(&self, id: &str, field: &str) -> Result<Arc<Robot>, GatewayError> {
-        convert::robot_id(id, field)?;
+        rumbo_edge::check::id(field, id)?;
         self.gateway.get(id)
     }
 

@@ -43,7 +43,7 @@ impl Handler {
     }
 
     fn robot(&self, id: &str) -> Result<Arc<Robot>, GatewayError> {
-        convert::robot_id(id, "robot_id")?;
+        rumbo_edge::check::id("robot_id", id)?;
         self.gateway.get(id)
     }
 }

@@ -41,6 +41,7 @@
 //! units = "amigo-sh"          # or "amigo"
 //! ```
 
+use rumbo_edge::{FieldError, check};
 use rumbo_kit::client::ClientTls;
 use rumbo_kit::config::{ConfigError, ServiceConfig};
 use serde::{Deserialize, Serialize};
@@ -189,22 +190,12 @@ impl ParamsSettings {
             ("max_wheel_torque", max_wheel_torque),
         ];
         for (name, value) in positive {
-            if let Some(v) = value
-                && !(v.is_finite() && *v > 0.0)
-            {
-                return Err(ConfigError::new(
-                    format!("{field}.{name}"),
-                    format!("{v}: must be finite and > 0"),
-                ));
+            if let Some(v) = value {
+                check::positive(&format!("{field}.{name}"), *v).map_err(setting)?;
             }
         }
-        if let Some(v) = com_offset
-            && !v.is_finite()
-        {
-            return Err(ConfigError::new(
-                format!("{field}.com_offset"),
-                format!("{v}: must be finite"),
-            ));
+        if let Some(v) = com_offset {
+            check::finite(&format!("{field}.com_offset"), *v).map_err(setting)?;
         }
         Ok(())
     }
@@ -304,17 +295,50 @@ fn default_arcos_pose() -> PoseSourceSetting {
     PoseSourceSetting::Odometry
 }
 
-fn valid_id(id: &str) -> bool {
-    (1..=128).contains(&id.len())
-        && id
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
+/// A refused setting (a field check of [`rumbo_edge::check`]) as a configuration error.
+fn setting(e: impl Into<FieldError>) -> ConfigError {
+    let FieldError { field, message } = e.into();
+    ConfigError::new(field, message)
 }
 
-fn valid_address(address: &str) -> bool {
-    address
+/// Checks `address` (the setting `field`): `host:port`.
+fn check_address(field: String, address: &str) -> Result<(), ConfigError> {
+    let valid = address
         .rsplit_once(':')
-        .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok())
+        .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
+    if valid {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            field,
+            format!("{address:?} is not host:port"),
+        ))
+    }
+}
+
+/// The table of the backend `name` that robot `field` names (`[gateway.robots.<name>]`),
+/// which must be given, while the table of the other backend (`other`, `other_given`)
+/// must not.
+fn backend_table<'a, T>(
+    field: &str,
+    name: &str,
+    table: Option<&'a T>,
+    other: &str,
+    other_given: bool,
+) -> Result<&'a T, ConfigError> {
+    let Some(table) = table else {
+        return Err(ConfigError::new(
+            format!("{field}.{name}"),
+            format!("backend {name:?} needs a [gateway.robots.{name}] table"),
+        ));
+    };
+    if other_given {
+        return Err(ConfigError::new(
+            format!("{field}.{other}"),
+            format!("given for backend {name:?}"),
+        ));
+    }
+    Ok(table)
 }
 
 impl GatewaySettings {
@@ -412,95 +436,53 @@ impl ServiceConfig for GatewaySettings {
         let mut seen = std::collections::BTreeSet::new();
         for (i, r) in self.robots.iter().enumerate() {
             let field = format!("robots[{i}]");
-            if !valid_id(&r.id) {
-                return Err(ConfigError::new(
-                    format!("{field}.id"),
-                    format!("{:?}: 1-128 characters of [A-Za-z0-9._-]", r.id),
-                ));
-            }
+            check::id(&format!("{field}.id"), &r.id).map_err(setting)?;
             if !seen.insert(r.id.as_str()) {
                 return Err(ConfigError::new(
                     format!("{field}.id"),
                     format!("{:?} is configured twice", r.id),
                 ));
             }
-            if !(r.watchdog.is_finite() && r.watchdog > 0.0 && r.watchdog <= 10.0) {
-                return Err(ConfigError::new(
-                    format!("{field}.watchdog"),
-                    format!("{}: must be in (0, 10] s", r.watchdog),
-                ));
-            }
-            if !(r.stop_hold.is_finite() && r.stop_hold > 0.0 && r.stop_hold <= 10.0) {
-                return Err(ConfigError::new(
-                    format!("{field}.stop_hold"),
-                    format!("{}: must be in (0, 10] s", r.stop_hold),
-                ));
+            for (name, value) in [("watchdog", r.watchdog), ("stop_hold", r.stop_hold)] {
+                check::positive_at_most(&format!("{field}.{name}"), value, 10.0, "s")
+                    .map_err(setting)?;
             }
             r.params.validate(&format!("{field}.params"))?;
             match r.backend {
                 BackendSetting::Simulator => {
-                    let Some(sim) = &r.simulator else {
-                        return Err(ConfigError::new(
-                            format!("{field}.simulator"),
-                            "backend \"simulator\" needs a [gateway.robots.simulator] table",
-                        ));
-                    };
-                    if r.arcos.is_some() {
-                        return Err(ConfigError::new(
-                            format!("{field}.arcos"),
-                            "given for backend \"simulator\"",
-                        ));
-                    }
-                    if !valid_address(&sim.address) {
-                        return Err(ConfigError::new(
-                            format!("{field}.simulator.address"),
-                            format!("{:?} is not host:port", sim.address),
-                        ));
-                    }
+                    let sim = backend_table(
+                        &field,
+                        "simulator",
+                        r.simulator.as_ref(),
+                        "arcos",
+                        r.arcos.is_some(),
+                    )?;
+                    check_address(format!("{field}.simulator.address"), &sim.address)?;
                     rumbo_kit::client::validate_peer(
                         &sim.address,
                         &format!("{field}.simulator.address"),
                         &sim.tls,
                         &format!("{field}.simulator.tls"),
                     )?;
-                    if let Some(id) = &sim.robot_id
-                        && !valid_id(id)
-                    {
-                        return Err(ConfigError::new(
-                            format!("{field}.simulator.robot_id"),
-                            format!("{id:?}: 1-128 characters of [A-Za-z0-9._-]"),
-                        ));
+                    if let Some(id) = &sim.robot_id {
+                        check::id(&format!("{field}.simulator.robot_id"), id).map_err(setting)?;
                     }
                     if let Some(spawn) = &sim.spawn {
                         for (name, v) in [("x", spawn.x), ("y", spawn.y), ("theta", spawn.theta)] {
-                            if !v.is_finite() {
-                                return Err(ConfigError::new(
-                                    format!("{field}.simulator.spawn.{name}"),
-                                    format!("{v}: must be finite"),
-                                ));
-                            }
+                            check::finite(&format!("{field}.simulator.spawn.{name}"), v)
+                                .map_err(setting)?;
                         }
                     }
                 }
                 BackendSetting::Arcos => {
-                    let Some(arcos) = &r.arcos else {
-                        return Err(ConfigError::new(
-                            format!("{field}.arcos"),
-                            "backend \"arcos\" needs a [gateway.robots.arcos] table",
-                        ));
-                    };
-                    if r.simulator.is_some() {
-                        return Err(ConfigError::new(
-                            format!("{field}.simulator"),
-                            "given for backend \"arcos\"",
-                        ));
-                    }
-                    if !valid_address(&arcos.address) {
-                        return Err(ConfigError::new(
-                            format!("{field}.arcos.address"),
-                            format!("{:?} is not host:port", arcos.address),
-                        ));
-                    }
+                    let arcos = backend_table(
+                        &field,
+                        "arcos",
+                        r.arcos.as_ref(),
+                        "simulator",
+                        r.simulator.is_some(),
+                    )?;
+                    check_address(format!("{field}.arcos.address"), &arcos.address)?;
                     if crate::arcos::ArcosUnits::preset(&arcos.units).is_none() {
                         return Err(ConfigError::new(
                             format!("{field}.arcos.units"),
@@ -578,6 +560,45 @@ mod tests {
         for (text, field) in cases {
             assert_eq!(parse(&text).unwrap_err(), field, "{text}");
         }
+    }
+
+    #[test]
+    fn each_backend_needs_its_own_table_only() {
+        let cases = [
+            (
+                r#"{"robots": [{"id": "a", "backend": "arcos"}]}"#,
+                "robots[0].arcos",
+            ),
+            (
+                r#"{"robots": [{"id": "a", "backend": "simulator", "simulator": {"address": "h:1"}, "arcos": {"address": "h:8101"}}]}"#,
+                "robots[0].arcos",
+            ),
+            (
+                r#"{"robots": [{"id": "a", "backend": "arcos", "arcos": {"address": "h:8101"}, "simulator": {"address": "h:1"}}]}"#,
+                "robots[0].simulator",
+            ),
+            (
+                r#"{"robots": [{"id": "a", "backend": "arcos", "arcos": {"address": "h"}}]}"#,
+                "robots[0].arcos.address",
+            ),
+            (
+                r#"{"robots": [{"id": "a", "backend": "simulator", "stop_hold": 11, "simulator": {"address": "h:1"}}]}"#,
+                "robots[0].stop_hold",
+            ),
+            (
+                r#"{"robots": [{"id": "a", "backend": "simulator", "simulator": {"address": "h:1", "robot_id": "x y"}}]}"#,
+                "robots[0].simulator.robot_id",
+            ),
+        ];
+        for (text, field) in cases {
+            assert_eq!(parse(text).unwrap_err(), field, "{text}");
+        }
+        assert!(
+            parse(
+                r#"{"robots": [{"id": "a", "backend": "arcos", "arcos": {"address": "h:8101"}}]}"#
+            )
+            .is_ok()
+        );
     }
 
     #[test]
