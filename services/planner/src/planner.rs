@@ -86,7 +86,7 @@ impl Planner {
 
     /// Validates and stores a map under a new version.
     pub fn put_map(&self, raw: &RawMap) -> Result<MapRecord, PlannerError> {
-        check_id(&raw.id).map_err(|m| PlannerError::invalid("map.id", m))?;
+        check_id(&raw.id)?;
         let map = rumbo_edge::validate_map(raw, "map")?;
         let record = maps::to_record(&raw.id, &map);
         let stored = {

@@ -61,22 +61,10 @@ fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
     }
 }
 
-/// Checks a map id: 1-128 characters of `[A-Za-z0-9._-]`, not starting with a dot (it
-/// names a file).
-pub fn check_id(id: &str) -> Result<(), String> {
-    if id.is_empty() || id.len() > 128 {
-        return Err(format!("{id:?} must have 1 to 128 characters"));
-    }
-    if id.starts_with('.')
-        || !id
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-')
-    {
-        return Err(format!(
-            "{id:?} may only hold letters, digits, '.', '_' and '-', and may not start with '.'"
-        ));
-    }
-    Ok(())
+/// Checks a map id, the request field `map.id` ([`rumbo_edge::check::map_id`]: 1-128
+/// characters of `[A-Za-z0-9._-]`, not starting with a dot, as it names a file).
+pub fn check_id(id: &str) -> Result<(), rumbo_edge::FieldError> {
+    rumbo_edge::check::map_id("map.id", id)
 }
 
 struct Inner {
