@@ -2,6 +2,7 @@
 //! the service edge.
 
 use rumbo_curve::{Duplicates, EndCondition, Limits, Spacing, Timing};
+use rumbo_edge::check;
 use rumbo_edge::trajectory::{sample_pb, segments_pb};
 use rumbo_geometry::FreeSpace;
 use rumbo_math::Real;
@@ -11,21 +12,21 @@ use rumbo_proto::trajectory::v1 as pb;
 use crate::error::NavigatorError;
 use crate::navigator::{ClearanceCheck, ClearancePolicy, GenerateQuery, Generated, Summary};
 
+/// The longest duration (s) a request may ask for: a day.
+pub const MAX_DURATION: Real = 86_400.0;
+
 /// Default sampling period (s): the thesis's 10 Hz.
 pub const DEFAULT_SAMPLE_PERIOD: Real = 0.1;
 
 /// `sample_period`, 0 meaning the default.
 pub fn sample_period(value: Real) -> Result<Real, NavigatorError> {
-    if value == 0.0 {
-        return Ok(DEFAULT_SAMPLE_PERIOD);
-    }
-    if !(value.is_finite() && value > 0.0 && value <= 3600.0) {
-        return Err(NavigatorError::invalid(
-            "sample_period",
-            format!("{value} must be > 0 s and at most 3600 s (0 = 0.1 s)"),
-        ));
-    }
-    Ok(value)
+    Ok(check::positive_at_most_or(
+        "sample_period",
+        value,
+        DEFAULT_SAMPLE_PERIOD,
+        3600.0,
+        "s",
+    )?)
 }
 
 /// The smallest limit (and wheel radius, half track) a request may set. Below it a limit
@@ -34,17 +35,11 @@ pub fn sample_period(value: Real) -> Result<Real, NavigatorError> {
 /// fuzz target) was accepted and then exceeded.
 pub const MIN_LIMIT: Real = 1e-6;
 
+/// A limit: 0 is not limited (`None`), otherwise finite and at least [`MIN_LIMIT`].
 fn limit(value: Real, field: &str) -> Result<Option<Real>, NavigatorError> {
-    if value == 0.0 {
-        return Ok(None);
-    }
-    if !(value.is_finite() && value >= MIN_LIMIT) {
-        return Err(NavigatorError::invalid(
-            field,
-            format!("{value} must be finite and at least {MIN_LIMIT} (0 = not limited)"),
-        ));
-    }
-    Ok(Some(value))
+    Ok(check::unless_zero(value, |v| {
+        check::at_least(field, v, MIN_LIMIT, "")
+    })?)
 }
 
 /// Motion limits (0 = not limited; at least one must be set).
@@ -110,18 +105,10 @@ pub fn generate_query(req: &pb::GenerateRequest) -> Result<GenerateQuery, Naviga
                 "one of duration or limits is required",
             ));
         }
-        Some(pb::generate_request::Timing::Duration(d)) => {
-            if !(d.is_finite() && *d > 0.0 && *d <= 86_400.0) {
-                return Err(NavigatorError::invalid(
-                    "duration",
-                    format!("{d} s must be > 0 and at most 86400"),
-                ));
-            }
-            Timing::Duration {
-                duration: *d,
-                spacing,
-            }
-        }
+        Some(pb::generate_request::Timing::Duration(d)) => Timing::Duration {
+            duration: check::positive_at_most("duration", *d, MAX_DURATION, "s")?,
+            spacing,
+        },
         Some(pb::generate_request::Timing::Limits(l)) => Timing::Limits {
             limits: limits(l)?,
             spacing,

@@ -57,12 +57,8 @@ pub fn reference(
         duration,
         sample_period,
     } = req;
-    if !(duration.is_finite() && duration > 0.0 && duration <= 86_400.0) {
-        return Err(NavigatorError::invalid(
-            "duration",
-            format!("{duration} s must be > 0 and at most 86400"),
-        ));
-    }
+    let duration =
+        rumbo_edge::check::positive_at_most("duration", duration, convert::MAX_DURATION, "s")?;
     let period = convert::sample_period(sample_period)?;
     let analytic = rumbo_edge::trajectory::reference_curve(curve.as_ref(), duration, "curve")?;
     let (samples, summary) = navigator::reference(analytic.as_ref(), period, max_samples)?;
