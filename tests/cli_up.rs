@@ -47,6 +47,7 @@ fn serving(table: &str) -> usize {
 }
 
 #[tokio::test]
+#[allow(unsafe_code)]
 async fn up_starts_all_five_and_stops_them_on_sigterm() {
     let base = free_base_port();
     let (up_before, _) = status(base).await;

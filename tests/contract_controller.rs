@@ -31,6 +31,7 @@ async fn health_and_reflection() {
 /// /proc, policy field 41 and rt_priority field 40 of each thread's stat); elsewhere the
 /// service refuses to start, exit 64 naming the setting.
 #[tokio::test]
+#[allow(unsafe_code)]
 async fn realtime_priority_puts_every_thread_under_fifo() {
     let toml = "[server]\nrealtime_priority = 11\n";
     // SAFETY: geteuid has no preconditions.

@@ -110,6 +110,7 @@ fn hex(bytes: &[u8]) -> String {
 }
 
 #[test]
+#[allow(unsafe_code)]
 fn metrics_per_service_and_one_trace_per_navigate() {
     // The collector's port and the variables are fixed before any thread starts.
     let collector_socket = std::net::TcpListener::bind("127.0.0.1:0").unwrap();

@@ -470,6 +470,7 @@ fn child_pid(name: &str) -> i32 {
 }
 
 #[tokio::test]
+#[allow(unsafe_code)]
 async fn a_sigtermed_controller_finishes_its_recording() {
     let _one = ONE_LAB.lock().await;
     let (lab, s) = e3_lab_logging("info").await;

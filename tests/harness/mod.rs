@@ -197,6 +197,7 @@ impl Server {
     }
 
     /// Sends SIGTERM.
+    #[allow(unsafe_code)]
     pub fn terminate(&self) {
         let pid = self.child.id().expect("running child") as i32;
         // SAFETY: kill(2) on our own child with a valid signal number.
@@ -285,6 +286,7 @@ pub fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
 }
 
 /// CPU time (user + system, s) a process has used so far, from /proc.
+#[allow(unsafe_code)]
 pub fn cpu_seconds_of(pid: u32) -> Option<f64> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     // Fields after the parenthesised command name; utime and stime are the 14th and
@@ -299,6 +301,7 @@ pub fn cpu_seconds_of(pid: u32) -> Option<f64> {
 
 /// The machine's CPU time so far (s, all cores): (busy, steal). Steal is the time the
 /// hypervisor ran something else while this VM's CPUs wanted to run.
+#[allow(unsafe_code)]
 pub fn machine_cpu_seconds() -> Option<(f64, f64)> {
     let stat = std::fs::read_to_string("/proc/stat").ok()?;
     let line = stat.lines().find(|l| l.starts_with("cpu "))?;

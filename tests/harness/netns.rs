@@ -28,6 +28,7 @@ const PREFIX: &str = "rumbo-net-";
 
 /// Whether network namespaces can be made here: root, and `ip netns` works. `Err` says
 /// why not.
+#[allow(unsafe_code)]
 pub fn available() -> Result<(), String> {
     // SAFETY: geteuid(2) has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
@@ -78,6 +79,7 @@ fn must(args: &[&str]) {
 }
 
 /// Enters the network namespace open at `fd` (the calling thread only).
+#[allow(unsafe_code)]
 fn enter(fd: RawFd) -> std::io::Result<()> {
     // SAFETY: setns(2) on a namespace file descriptor we hold open.
     if unsafe { libc::setns(fd, libc::CLONE_NEWNET) } == 0 {
@@ -224,6 +226,7 @@ impl Net {
 
     /// `program` as a child that runs in `host` (it enters the host's namespace between
     /// fork and exec).
+    #[allow(unsafe_code)]
     pub fn command(
         &self,
         host: &str,
@@ -291,6 +294,7 @@ fn add_namespace(ns: &str) {
 }
 
 /// Deletes the namespaces of test processes that are gone (killed before their Drop).
+#[allow(unsafe_code)]
 fn remove_orphans() {
     let Ok(entries) = std::fs::read_dir("/run/netns") else {
         return;

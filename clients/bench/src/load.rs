@@ -19,7 +19,7 @@ use crate::stats::Summary;
 
 /// What one level of load is.
 #[derive(Debug, Clone, Copy)]
-pub struct Level {
+pub(crate) struct Level {
     /// Concurrent clients (one connection each).
     pub clients: usize,
     /// How long the clients keep asking.
@@ -33,7 +33,7 @@ pub struct Level {
 /// What a load level's replies carry.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Reply {
+pub(crate) enum Reply {
     /// The path and every grown obstacle, in every reply.
     Full,
     /// The grown obstacles once per client, then the path only while the map's version is
@@ -45,7 +45,7 @@ pub enum Reply {
 
 impl Reply {
     /// The words of the report.
-    pub fn describe(self) -> &'static str {
+    pub(crate) fn describe(self) -> &'static str {
         match self {
             Reply::Full => "full (path and grown obstacles in every reply)",
             Reply::Cached => {
@@ -58,7 +58,7 @@ impl Reply {
 
 /// The outcome of one level.
 #[derive(Debug, Clone, Serialize)]
-pub struct LevelResult {
+pub(crate) struct LevelResult {
     pub clients: usize,
     pub seconds: f64,
     /// Answered plans (OK, outcome FOUND).
@@ -79,12 +79,12 @@ pub struct LevelResult {
 
 impl LevelResult {
     /// Answered plans per second.
-    pub fn throughput(&self) -> f64 {
+    pub(crate) fn throughput(&self) -> f64 {
         self.ok as f64 / self.seconds
     }
 
     /// Errors other than load shedding.
-    pub fn unexpected_errors(&self) -> usize {
+    pub(crate) fn unexpected_errors(&self) -> usize {
         self.errors
             .iter()
             .filter(|(code, _)| code.as_str() != "RESOURCE_EXHAUSTED")
@@ -92,7 +92,7 @@ impl LevelResult {
             .sum()
     }
 
-    pub fn shed(&self) -> usize {
+    pub(crate) fn shed(&self) -> usize {
         self.errors.get("RESOURCE_EXHAUSTED").copied().unwrap_or(0)
     }
 }
@@ -141,7 +141,10 @@ struct ClientTally {
 
 /// Stores `map` in the planner and plans on it once; returns the path length every reply
 /// must then have.
-pub async fn prepare(client: &mut PlannerServiceClient<Channel>, map: &BenchMap) -> Result<f64> {
+pub(crate) async fn prepare(
+    client: &mut PlannerServiceClient<Channel>,
+    map: &BenchMap,
+) -> Result<f64> {
     client
         .put_map(pb::PutMapRequest {
             map: Some(map.proto()),
@@ -170,7 +173,12 @@ pub async fn prepare(client: &mut PlannerServiceClient<Channel>, map: &BenchMap)
 /// client programs would use every core: on the caller's single-threaded runtime, one
 /// thread decodes every reply of every client, and a reply that waits for that thread
 /// counts as planner latency.
-pub async fn run(address: &str, map: &BenchMap, length: f64, level: Level) -> Result<LevelResult> {
+pub(crate) async fn run(
+    address: &str,
+    map: &BenchMap,
+    length: f64,
+    level: Level,
+) -> Result<LevelResult> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(std::thread::available_parallelism().map_or(1, |n| n.get()))
         .thread_name("bench-client")
@@ -323,7 +331,7 @@ fn ms(s: f64) -> String {
 }
 
 /// The markdown table of the levels.
-pub fn table(map: &BenchMap, limit: Option<usize>, results: &[LevelResult]) -> String {
+pub(crate) fn table(map: &BenchMap, limit: Option<usize>, results: &[LevelResult]) -> String {
     let mut out = format!(
         "Plan load on the stored map {} ({} obstacles), one connection per client{}\n\n",
         map.name,

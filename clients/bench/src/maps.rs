@@ -11,7 +11,7 @@ use rumbo_proto::common::v1 as common;
 use serde::Deserialize;
 
 /// The order of the table; other maps found in the folder follow by name.
-pub const MAP_ORDER: [&str; 7] = [
+pub(crate) const MAP_ORDER: [&str; 7] = [
     "thesis",
     "random_10",
     "random_50",
@@ -32,7 +32,7 @@ struct MapFile {
 
 /// One benchmark map with its start and goal.
 #[derive(Debug, Clone)]
-pub struct BenchMap {
+pub(crate) struct BenchMap {
     pub name: String,
     pub path: PathBuf,
     pub bounds: [f64; 4],
@@ -43,7 +43,7 @@ pub struct BenchMap {
 
 impl BenchMap {
     /// Reads `path`; the map is named after the file stem.
-    pub fn load(path: &Path) -> Result<BenchMap> {
+    pub(crate) fn load(path: &Path) -> Result<BenchMap> {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         let file: MapFile =
@@ -64,20 +64,20 @@ impl BenchMap {
     }
 
     /// Number of obstacle vertices.
-    pub fn vertices(&self) -> usize {
+    pub(crate) fn vertices(&self) -> usize {
         self.obstacles.iter().map(Vec::len).sum()
     }
 
-    pub fn start(&self) -> Point2 {
+    pub(crate) fn start(&self) -> Point2 {
         Point2::new(self.start[0], self.start[1])
     }
 
-    pub fn goal(&self) -> Point2 {
+    pub(crate) fn goal(&self) -> Point2 {
         Point2::new(self.goal[0], self.goal[1])
     }
 
     /// The map as the geometry crate takes it: validated polygons, obstacles named `o0`, `o1`, ….
-    pub fn workspace(&self) -> Result<WorkspaceMap> {
+    pub(crate) fn workspace(&self) -> Result<WorkspaceMap> {
         let [xmin, ymin, xmax, ymax] = self.bounds;
         let bounds = Polygon::rectangle(xmin, ymin, xmax, ymax)
             .map_err(|e| anyhow::anyhow!("{}: bounds: {e}", self.name))?;
@@ -97,7 +97,7 @@ impl BenchMap {
 
     /// The map as a contract message (bounds rectangle counter-clockwise, obstacles `o0`, `o1`, …),
     /// as `tests/harness/maps.rs` builds it.
-    pub fn proto(&self) -> common::Map {
+    pub(crate) fn proto(&self) -> common::Map {
         let [xmin, ymin, xmax, ymax] = self.bounds;
         let v = |x, y| common::Vec2 { x, y };
         common::Map {
@@ -119,14 +119,14 @@ impl BenchMap {
         }
     }
 
-    pub fn proto_start(&self) -> common::Vec2 {
+    pub(crate) fn proto_start(&self) -> common::Vec2 {
         common::Vec2 {
             x: self.start[0],
             y: self.start[1],
         }
     }
 
-    pub fn proto_goal(&self) -> common::Vec2 {
+    pub(crate) fn proto_goal(&self) -> common::Vec2 {
         common::Vec2 {
             x: self.goal[0],
             y: self.goal[1],
@@ -136,7 +136,7 @@ impl BenchMap {
 
 /// The maps of `dir` (every `*.json` but `manifest.json`), in [`MAP_ORDER`] and then by
 /// name; only those named in `only` when it is not empty.
-pub fn discover(dir: &Path, only: &[String]) -> Result<Vec<BenchMap>> {
+pub(crate) fn discover(dir: &Path, only: &[String]) -> Result<Vec<BenchMap>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("listing {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))

@@ -12,11 +12,11 @@ use tokio::process::Command;
 
 use crate::maps::BenchMap;
 
-pub const LIBS: [&str; 2] = ["extremitypathfinder", "pyvisgraph"];
+pub(crate) const LIBS: [&str; 2] = ["extremitypathfinder", "pyvisgraph"];
 
 /// How to run the peers.
 #[derive(Debug, Clone)]
-pub struct PeerRunner {
+pub(crate) struct PeerRunner {
     pub python: PathBuf,
     pub script: PathBuf,
     /// A small map built and queried before timing (imports and first calls).
@@ -29,7 +29,7 @@ pub struct PeerRunner {
 
 /// One peer's measurement on one map.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PeerResult {
+pub(crate) struct PeerResult {
     pub lib: String,
     /// `ok`, `timeout` (past the cap), `error` or `skipped`.
     pub status: String,
@@ -58,7 +58,7 @@ pub struct PeerResult {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PeerSample {
+pub(crate) struct PeerSample {
     pub build_s: f64,
     pub query_s: f64,
     pub total_s: f64,
@@ -82,7 +82,7 @@ impl PeerResult {
         }
     }
 
-    pub fn skipped(lib: &str, why: &str) -> PeerResult {
+    pub(crate) fn skipped(lib: &str, why: &str) -> PeerResult {
         PeerResult::failed(lib, "skipped", why.to_owned())
     }
 }
@@ -91,7 +91,7 @@ impl PeerRunner {
     /// Runs `lib` on `map` in a fresh single-threaded Python process. The worker stops its
     /// own sample at the cap (SIGALRM); the process is killed (by its handle) if it
     /// overruns that by far.
-    pub async fn run(&self, lib: &str, map: &BenchMap) -> Result<PeerResult> {
+    pub(crate) async fn run(&self, lib: &str, map: &BenchMap) -> Result<PeerResult> {
         let started = Instant::now();
         let child = Command::new(&self.python)
             .arg("-B")
@@ -157,19 +157,19 @@ impl PeerRunner {
 /// A peer's numbers as published in ../shared/bench/README.md (main run, pure Python, and
 /// for random_1000 the supplementary run without the cap): build s and first query ms.
 #[derive(Debug, Clone, Copy, Serialize)]
-pub struct Published {
+pub(crate) struct Published {
     pub build_s: f64,
     pub first_query_s: f64,
 }
 
 impl Published {
-    pub fn total_s(&self) -> f64 {
+    pub(crate) fn total_s(&self) -> f64 {
         self.build_s + self.first_query_s
     }
 }
 
 /// The published (not measured here) numbers of `lib` on `map`.
-pub fn published(lib: &str, map: &str) -> Option<Published> {
+pub(crate) fn published(lib: &str, map: &str) -> Option<Published> {
     let p = |build_s: f64, first_query_ms: f64| {
         Some(Published {
             build_s,
@@ -197,7 +197,7 @@ pub fn published(lib: &str, map: &str) -> Option<Published> {
 
 /// The full-precision start→goal lengths published in ../shared/bench/README.md, which every
 /// peer library and the brute-force reference matched to 4e-16.
-pub fn published_length(map: &str) -> Option<f64> {
+pub(crate) fn published_length(map: &str) -> Option<f64> {
     match map {
         "thesis" => Some(2.2994373774267745),
         "random_10" => Some(40.03386075656788),

@@ -7,11 +7,11 @@ use crate::rumbo::{InProcess, OverGrpc};
 use crate::stats::rel_diff;
 
 /// Path lengths must agree to this relative difference.
-pub const LENGTH_TOL: f64 = 1e-9;
+pub(crate) const LENGTH_TOL: f64 = 1e-9;
 
 /// Everything measured on one map.
 #[derive(Debug, Clone, Serialize)]
-pub struct MapResult {
+pub(crate) struct MapResult {
     pub map: String,
     pub obstacles: usize,
     pub vertices: usize,
@@ -24,7 +24,7 @@ pub struct MapResult {
 }
 
 impl MapResult {
-    pub fn peer(&self, lib: &str) -> Option<&PeerResult> {
+    pub(crate) fn peer(&self, lib: &str) -> Option<&PeerResult> {
         self.peers.iter().find(|p| p.lib == lib)
     }
 
@@ -41,7 +41,7 @@ impl MapResult {
     }
 
     /// Every length comparison of this map: (what, relative difference).
-    pub fn length_checks(&self) -> Vec<(String, f64)> {
+    pub(crate) fn length_checks(&self) -> Vec<(String, f64)> {
         let mut out = vec![
             (
                 "gRPC vs in-process".to_owned(),
@@ -65,7 +65,7 @@ impl MapResult {
 
     /// extremitypathfinder's measured prepare+query over rumbo's gRPC first plan; `(ratio,
     /// is_lower_bound)`, a lower bound when the peer ran past its cap.
-    pub fn speedup_measured(&self) -> Option<(f64, bool)> {
+    pub(crate) fn speedup_measured(&self) -> Option<(f64, bool)> {
         let p = self.peer("extremitypathfinder")?;
         let rumbo = self.grpc.first_plan_s.median;
         match (p.status.as_str(), p.total_s, p.cap_s) {
@@ -75,14 +75,14 @@ impl MapResult {
         }
     }
 
-    pub fn speedup_published(&self) -> Option<f64> {
+    pub(crate) fn speedup_published(&self) -> Option<f64> {
         self.published_of("extremitypathfinder")
             .map(|p| p.total_s() / self.grpc.first_plan_s.median)
     }
 }
 
 /// `v` seconds with three significant digits in µs, ms or s.
-pub fn secs(v: f64) -> String {
+pub(crate) fn secs(v: f64) -> String {
     let (x, unit) = if v < 1e-3 {
         (v * 1e6, "µs")
     } else if v < 1.0 {
@@ -129,7 +129,7 @@ fn peer_cell(p: Option<&PeerResult>) -> String {
 }
 
 /// The issue's table, one row per map.
-pub fn table(results: &[MapResult]) -> String {
+pub(crate) fn table(results: &[MapResult]) -> String {
     let mut out = String::new();
     out.push_str(
         "| map | vertices | nodes | edges | rumbo first plan, in-process | rumbo first plan, gRPC | \
@@ -173,7 +173,7 @@ pub fn table(results: &[MapResult]) -> String {
 }
 
 /// Where the time goes: the server's own build and search times and the sample counts.
-pub fn details(results: &[MapResult]) -> String {
+pub(crate) fn details(results: &[MapResult]) -> String {
     let mut out = String::new();
     out.push_str(
         "| map | in-process build | in-process repeated plan | gRPC first: server build / search | \
@@ -212,7 +212,7 @@ fn verdict(ok: bool) -> &'static str {
 }
 
 /// The issue's targets, checked against this run.
-pub fn targets(results: &[MapResult]) -> String {
+pub(crate) fn targets(results: &[MapResult]) -> String {
     let mut out = String::from("Targets (issue #3):\n");
     for r in results
         .iter()

@@ -21,7 +21,7 @@ use crate::stats::Summary;
 
 /// How many samples to take.
 #[derive(Debug, Clone, Copy)]
-pub struct Sampling {
+pub(crate) struct Sampling {
     /// First plans (fresh build each): at least 3, at most `first_max`, and no more once
     /// `first_budget` has been spent.
     pub first_max: usize,
@@ -49,7 +49,7 @@ fn sample_first<F: FnMut() -> Result<f64>>(
 
 /// In-process numbers of one map.
 #[derive(Debug, Clone, Serialize)]
-pub struct InProcess {
+pub(crate) struct InProcess {
     /// Threads `ConfigSpace::build` uses (all available cores).
     pub threads: usize,
     pub nodes: usize,
@@ -77,7 +77,7 @@ fn found(outcome: PlanOutcome, map: &str) -> Result<(f64, usize, usize)> {
 }
 
 /// Measures `map` in this process.
-pub fn in_process(map: &BenchMap, sampling: &Sampling) -> Result<InProcess> {
+pub(crate) fn in_process(map: &BenchMap, sampling: &Sampling) -> Result<InProcess> {
     let footprint = Footprint::point();
     let (start, goal) = (map.start(), map.goal());
     let mut builds = Vec::new();
@@ -130,7 +130,7 @@ pub fn in_process(map: &BenchMap, sampling: &Sampling) -> Result<InProcess> {
 /// Numbers of one map over gRPC. Times are measured by the client, from the call to the
 /// decoded reply (encoding, loopback transport and decoding included).
 #[derive(Debug, Clone, Serialize)]
-pub struct OverGrpc {
+pub(crate) struct OverGrpc {
     pub nodes: u32,
     pub edges: u32,
     /// Plan with the inline map (not stored, not cached: validate, build, search) (s).
@@ -159,7 +159,7 @@ pub struct OverGrpc {
 }
 
 /// A planner process started by the benchmark; killed (by its own handle) on drop.
-pub struct PlannerProcess {
+pub(crate) struct PlannerProcess {
     child: Child,
     pub address: String,
     pub stderr_path: PathBuf,
@@ -170,7 +170,7 @@ impl PlannerProcess {
     /// Starts `binary --listen 127.0.0.1:0 --config <tmp>` with `[planner] data_dir` in a
     /// fresh temporary folder and `server_toml` as the `[server]` table, and reads the
     /// address from its `listening on ADDR` line.
-    pub async fn start(binary: &Path, server_toml: &str) -> Result<PlannerProcess> {
+    pub(crate) async fn start(binary: &Path, server_toml: &str) -> Result<PlannerProcess> {
         let dir = tempfile::tempdir().context("temporary folder for the planner")?;
         let data = dir.path().join("maps");
         let config = dir.path().join("planner.toml");
@@ -229,7 +229,7 @@ impl PlannerProcess {
     }
 
     /// Stops the planner (SIGKILL to our own child) and waits for it.
-    pub async fn stop(mut self) {
+    pub(crate) async fn stop(mut self) {
         let _ = self.child.kill().await;
     }
 }
@@ -239,7 +239,7 @@ fn toml_string(s: &str) -> String {
 }
 
 /// Connects to the planner at `address` once it reports SERVING.
-pub async fn connect(address: &str) -> Result<PlannerServiceClient<Channel>> {
+pub(crate) async fn connect(address: &str) -> Result<PlannerServiceClient<Channel>> {
     let options = ConnectOptions {
         deadline: Duration::from_secs(30),
         ..ConnectOptions::default()
@@ -253,7 +253,7 @@ pub async fn connect(address: &str) -> Result<PlannerServiceClient<Channel>> {
 }
 
 /// The A* Plan request of `map` from its start to its goal.
-pub fn request(map: &BenchMap, source: pb::plan_request::MapSource) -> pb::PlanRequest {
+pub(crate) fn request(map: &BenchMap, source: pb::plan_request::MapSource) -> pb::PlanRequest {
     pb::PlanRequest {
         map_source: Some(source),
         start: Some(map.proto_start()),
@@ -298,7 +298,7 @@ async fn timed_plan(
 }
 
 /// Measures `map` over gRPC.
-pub async fn over_grpc(
+pub(crate) async fn over_grpc(
     client: &mut PlannerServiceClient<Channel>,
     map: &BenchMap,
     sampling: &Sampling,

@@ -4,7 +4,7 @@ use serde::Serialize;
 
 /// A set of timing samples (s) and their order statistics.
 #[derive(Debug, Clone, Serialize)]
-pub struct Summary {
+pub(crate) struct Summary {
     pub n: usize,
     pub median: f64,
     pub p99: f64,
@@ -17,7 +17,7 @@ impl Summary {
     /// Summarises `samples` (s). The median of an even count is the mean of the two middle
     /// samples; p99 is the nearest-rank percentile (the ⌈0.99 n⌉-th smallest sample).
     /// Panics on an empty set: every caller takes at least one sample.
-    pub fn of(samples: Vec<f64>) -> Summary {
+    pub(crate) fn of(samples: Vec<f64>) -> Summary {
         assert!(!samples.is_empty(), "a summary needs at least one sample");
         let mut sorted = samples.clone();
         sorted.sort_by(f64::total_cmp);
@@ -40,7 +40,7 @@ impl Summary {
 }
 
 /// |a − b| / max(|a|, |b|), the relative difference of two path lengths.
-pub fn rel_diff(a: f64, b: f64) -> f64 {
+pub(crate) fn rel_diff(a: f64, b: f64) -> f64 {
     let scale = a.abs().max(b.abs());
     if scale == 0.0 {
         0.0

@@ -67,6 +67,7 @@ fn forward(
     });
 }
 
+#[allow(unsafe_code)]
 fn terminate(child: &Child) {
     if let Some(pid) = child.id() {
         // SAFETY: kill(2) on our own child with a valid signal number.

@@ -12,23 +12,23 @@ pub(crate) struct Interval {
 }
 
 impl Interval {
-    pub fn new(lo: Real, hi: Real) -> Self {
+    pub(crate) fn new(lo: Real, hi: Real) -> Self {
         Self { lo, hi }
     }
 
-    pub fn point(x: Real) -> Self {
+    pub(crate) fn point(x: Real) -> Self {
         Self { lo: x, hi: x }
     }
 
-    pub fn add(self, o: Self) -> Self {
+    pub(crate) fn add(self, o: Self) -> Self {
         Self::new(self.lo + o.lo, self.hi + o.hi)
     }
 
-    pub fn sub(self, o: Self) -> Self {
+    pub(crate) fn sub(self, o: Self) -> Self {
         Self::new(self.lo - o.hi, self.hi - o.lo)
     }
 
-    pub fn mul(self, o: Self) -> Self {
+    pub(crate) fn mul(self, o: Self) -> Self {
         let p = [
             self.lo * o.lo,
             self.lo * o.hi,
@@ -41,7 +41,7 @@ impl Interval {
         )
     }
 
-    pub fn scale(self, k: Real) -> Self {
+    pub(crate) fn scale(self, k: Real) -> Self {
         if k >= 0.0 {
             Self::new(self.lo * k, self.hi * k)
         } else {
@@ -50,22 +50,22 @@ impl Interval {
     }
 
     /// `self / o` for an `o` of positive lower bound; `None` otherwise.
-    pub fn div_pos(self, o: Self) -> Option<Self> {
+    pub(crate) fn div_pos(self, o: Self) -> Option<Self> {
         (o.lo > 0.0).then(|| self.mul(Self::new(1.0 / o.hi, 1.0 / o.lo)))
     }
 
     /// √ of the non-negative part.
-    pub fn sqrt(self) -> Self {
+    pub(crate) fn sqrt(self) -> Self {
         Self::new(self.lo.max(0.0).sqrt(), self.hi.max(0.0).sqrt())
     }
 
     /// The largest absolute value in the interval.
-    pub fn mag(self) -> Real {
+    pub(crate) fn mag(self) -> Real {
         self.lo.abs().max(self.hi.abs())
     }
 
     /// An enclosure of the polynomial `c` (ascending powers) over `x`, by Horner's rule.
-    pub fn poly(c: &[Real], x: Self) -> Self {
+    pub(crate) fn poly(c: &[Real], x: Self) -> Self {
         c.iter()
             .rev()
             .fold(Self::point(0.0), |acc, &ck| acc.mul(x).add(Self::point(ck)))

@@ -9,7 +9,7 @@ use crate::data::{Point, PoseError, Run, Workspace};
 use crate::{FigureError, WheelQuantity};
 
 /// A drawing area of the SVG backend.
-pub type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+pub(crate) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
 const FONT: &str = "sans-serif";
 
@@ -30,11 +30,11 @@ const INK: RGBColor = RGBColor(30, 30, 30);
 const OBSTACLE: RGBColor = RGBColor(120, 120, 120);
 const GRAPH: RGBColor = RGBColor(150, 150, 150);
 
-pub fn title_font() -> TextStyle<'static> {
+pub(crate) fn title_font() -> TextStyle<'static> {
     (FONT, 22).into_font().color(&INK)
 }
 
-pub fn panel_font() -> TextStyle<'static> {
+pub(crate) fn panel_font() -> TextStyle<'static> {
     (FONT, 18).into_font().color(&INK)
 }
 
@@ -47,12 +47,12 @@ fn tick_font() -> TextStyle<'static> {
 }
 
 /// The i-th colour of the line palette.
-pub fn palette(i: usize) -> RGBColor {
+pub(crate) fn palette(i: usize) -> RGBColor {
     [BLUE, VERMILION, GREEN, ORANGE, PURPLE, SKY][i % 6]
 }
 
 /// One line of a time panel.
-pub struct Line {
+pub(crate) struct Line {
     pub label: String,
     pub points: Vec<(f64, f64)>,
     pub color: RGBColor,
@@ -60,7 +60,7 @@ pub struct Line {
 }
 
 /// A tick label: at most 3 decimals, no trailing zeros, no "-0".
-pub fn tick(v: &f64) -> String {
+pub(crate) fn tick(v: &f64) -> String {
     let text = format!("{v:.3}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
     match text {
@@ -71,18 +71,18 @@ pub fn tick(v: &f64) -> String {
 
 /// A closed `[lo, hi]` range that grows to hold finite values.
 #[derive(Debug, Clone, Copy)]
-pub struct Span {
+pub(crate) struct Span {
     lo: f64,
     hi: f64,
 }
 
 impl Span {
-    pub const EMPTY: Span = Span {
+    pub(crate) const EMPTY: Span = Span {
         lo: f64::INFINITY,
         hi: f64::NEG_INFINITY,
     };
 
-    pub fn add(&mut self, v: f64) {
+    pub(crate) fn add(&mut self, v: f64) {
         if v.is_finite() {
             self.lo = self.lo.min(v);
             self.hi = self.hi.max(v);
@@ -95,7 +95,7 @@ impl Span {
 
     /// Padded by `fraction` of its width on each side; an empty span is [0, 1], a single
     /// value v is [v − 1, v + 1] scaled to its magnitude.
-    pub fn padded(&self, fraction: f64) -> (f64, f64) {
+    pub(crate) fn padded(&self, fraction: f64) -> (f64, f64) {
         if self.is_empty() {
             return (0.0, 1.0);
         }
@@ -110,7 +110,11 @@ impl Span {
 
 /// Grows `(x, y)` ranges so that one metre spans as many pixels across as up in a plot of
 /// `pixels` (w, h). Keeps each range centred.
-pub fn equal_aspect(x: (f64, f64), y: (f64, f64), pixels: (u32, u32)) -> ((f64, f64), (f64, f64)) {
+pub(crate) fn equal_aspect(
+    x: (f64, f64),
+    y: (f64, f64),
+    pixels: (u32, u32),
+) -> ((f64, f64), (f64, f64)) {
     let (w, h) = (f64::from(pixels.0.max(1)), f64::from(pixels.1.max(1)));
     let scale = ((x.1 - x.0) / w).max((y.1 - y.0) / h);
     let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
@@ -119,7 +123,7 @@ pub fn equal_aspect(x: (f64, f64), y: (f64, f64), pixels: (u32, u32)) -> ((f64, 
 }
 
 /// A [`Workspace`] holding a run's reference and actual paths, over `base` when given.
-pub fn run_plane(run: &Run, base: Option<&Workspace>) -> Workspace {
+pub(crate) fn run_plane(run: &Run, base: Option<&Workspace>) -> Workspace {
     let mut ws = base.cloned().unwrap_or_default();
     if !run.reference.is_empty() {
         ws.reference = run.reference.iter().map(|s| (s.x, s.y)).collect();
@@ -232,7 +236,7 @@ fn legend(area: &Area<'_>, entries: &[(&str, Swatch)]) -> Result<(), FigureError
 
 /// The plane panel: everything of `ws` that is there, equal aspect ratio, axes in metres,
 /// the legend in a strip right of the plot.
-pub fn plane(area: &Area<'_>, title: &str, ws: &Workspace) -> Result<(), FigureError> {
+pub(crate) fn plane(area: &Area<'_>, title: &str, ws: &Workspace) -> Result<(), FigureError> {
     let area = area.titled(title, panel_font())?;
     let mut xs = Span::EMPTY;
     let mut ys = Span::EMPTY;
@@ -405,7 +409,7 @@ pub fn plane(area: &Area<'_>, title: &str, ws: &Workspace) -> Result<(), FigureE
 
 /// One time panel: lines over t (s), `y_label` on the vertical axis, a legend when more
 /// than one line has a label.
-pub fn time_panel(
+pub(crate) fn time_panel(
     area: &Area<'_>,
     y_label: &str,
     lines: &[Line],
@@ -487,7 +491,7 @@ pub fn time_panel(
 }
 
 /// v over ω, reference dashed and actual solid (figures 4.2, 4.5).
-pub fn speeds(area: &Area<'_>, run: &Run) -> Result<(), FigureError> {
+pub(crate) fn speeds(area: &Area<'_>, run: &Run) -> Result<(), FigureError> {
     let panels = area.split_evenly((2, 1));
     let line = |label: &str, points: Vec<(f64, f64)>, color, dashed| Line {
         label: label.to_owned(),
@@ -528,7 +532,7 @@ pub fn speeds(area: &Area<'_>, run: &Run) -> Result<(), FigureError> {
 }
 
 /// Left and right wheel torques or speeds (figure 4.6), titled.
-pub fn wheels(
+pub(crate) fn wheels(
     area: &Area<'_>,
     title: &str,
     run: &Run,
@@ -558,7 +562,7 @@ pub fn wheels(
 }
 
 /// Position errors (top) and heading error (bottom) (figures 4.3, 4.7).
-pub fn errors(area: &Area<'_>, errors: &[PoseError]) -> Result<(), FigureError> {
+pub(crate) fn errors(area: &Area<'_>, errors: &[PoseError]) -> Result<(), FigureError> {
     let panels = area.split_evenly((2, 1));
     let position = [
         Line {

@@ -59,7 +59,7 @@ pub(crate) struct Part {
 }
 
 impl Part {
-    pub fn new(vertices: Vec<Point2>, obstacle: usize) -> Part {
+    pub(crate) fn new(vertices: Vec<Point2>, obstacle: usize) -> Part {
         let mut lo = vertices[0];
         let mut hi = lo;
         for p in &vertices {
@@ -170,7 +170,7 @@ pub(crate) struct Scratch {
 }
 
 impl Scratch {
-    pub fn new(parts: usize) -> Scratch {
+    pub(crate) fn new(parts: usize) -> Scratch {
         Scratch {
             stamp: vec![0; parts],
             epoch: 0,
@@ -214,14 +214,14 @@ pub(crate) struct Obstacles {
 }
 
 impl Obstacles {
-    pub fn new(parts: Vec<Part>, extent_lo: Point2, extent_hi: Point2) -> Obstacles {
+    pub(crate) fn new(parts: Vec<Part>, extent_lo: Point2, extent_hi: Point2) -> Obstacles {
         let boxes: Vec<_> = parts.iter().map(|p| (p.lo, p.hi)).collect();
         let grid = Grid::build(&boxes, extent_lo, extent_hi);
         Obstacles { parts, grid }
     }
 
     /// Whether the open segment `(p, q)` avoids `int(⋃ parts)` (exact; module doc).
-    pub fn segment_clear(&self, p: Point2, q: Point2, s: &mut Scratch) -> bool {
+    pub(crate) fn segment_clear(&self, p: Point2, q: Point2, s: &mut Scratch) -> bool {
         if same_point(p, q) {
             return true;
         }
@@ -281,7 +281,7 @@ impl Obstacles {
 
     /// The parts around `u`: one containing it in its interior, or the cones of those
     /// whose boundary it lies on. Exact.
-    pub fn local(&self, u: Point2) -> Local {
+    pub(crate) fn local(&self, u: Point2) -> Local {
         let mut out = Local::default();
         let mut seen: Vec<u32> = Vec::new();
         self.grid.for_box(u, u, |k| {
@@ -406,7 +406,7 @@ pub(crate) struct Node {
 
 impl Node {
     /// Builds the node for `u` from the cones around it; `None` if u ∈ int(⋃ parts).
-    pub fn classify(u: Point2, local: &Local) -> Option<Node> {
+    pub(crate) fn classify(u: Point2, local: &Local) -> Option<Node> {
         if local.inside.is_some() || cones_cover_plane(u, &local.cones) {
             return None;
         }
@@ -421,7 +421,7 @@ impl Node {
     /// The tangent rule at this node for a segment towards `v`: no two cone rays strictly
     /// on opposite sides of the line. O(cones).
     #[inline]
-    pub fn tangent_towards(&self, v: Point2) -> bool {
+    pub(crate) fn tangent_towards(&self, v: Point2) -> bool {
         let (mut pos, mut neg) = (false, false);
         for &w in &self.witnesses {
             let s = orient_sign(self.pos, v, w);

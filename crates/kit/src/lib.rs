@@ -27,6 +27,8 @@ pub mod client;
 pub mod config;
 pub mod layer;
 pub mod metrics;
+// Calls pthread_setschedparam(3) and pthread_getschedparam(3) (each call says why it is sound).
+#[allow(unsafe_code)]
 pub mod realtime;
 pub mod rpc;
 pub mod serve;

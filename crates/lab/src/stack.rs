@@ -352,6 +352,7 @@ impl Lab {
     }
 
     /// Stops every process with SIGTERM (then SIGKILL after 3 s).
+    #[allow(unsafe_code)]
     pub async fn stop(mut self) {
         let all = [
             &mut self.planner,

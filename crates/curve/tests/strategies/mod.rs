@@ -5,7 +5,7 @@ use rumbo_curve::EndCondition;
 use rumbo_math::{Point2, Real, Vec2};
 
 /// Knot times (start in [−10, 10], gaps in [0.1, 3] s) and points in [−20, 20]², n knots.
-pub fn knots(
+pub(crate) fn knots(
     n: std::ops::RangeInclusive<usize>,
 ) -> impl Strategy<Value = (Vec<Real>, Vec<Point2>)> {
     n.prop_flat_map(|n| {
@@ -28,7 +28,7 @@ pub fn knots(
 }
 
 /// One of the three end conditions, clamped with velocities in [−3, 3]² or at rest.
-pub fn end_condition() -> impl Strategy<Value = EndCondition> {
+pub(crate) fn end_condition() -> impl Strategy<Value = EndCondition> {
     prop_oneof![
         Just(EndCondition::Natural),
         Just(EndCondition::NotAKnot),
@@ -43,6 +43,6 @@ pub fn end_condition() -> impl Strategy<Value = EndCondition> {
 }
 
 /// A time-scale factor in [0.2, 5].
-pub fn scale() -> impl Strategy<Value = Real> {
+pub(crate) fn scale() -> impl Strategy<Value = Real> {
     0.2..5.0f64
 }

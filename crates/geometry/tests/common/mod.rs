@@ -6,19 +6,19 @@ use rumbo_math::Point2;
 use std::path::PathBuf;
 
 #[derive(serde::Deserialize)]
-pub struct MapFile {
+pub(crate) struct MapFile {
     pub bounds: [f64; 4],
     pub obstacles: Vec<Vec<[f64; 2]>>,
     pub start: [f64; 2],
     pub goal: [f64; 2],
 }
 
-pub fn maps_dir() -> PathBuf {
+pub(crate) fn maps_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/maps")
 }
 
 /// Loads `scenarios/maps/<name>.json` as (map, start, goal).
-pub fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
+pub(crate) fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
     let path = maps_dir().join(format!("{name}.json"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let f: MapFile = serde_json::from_str(&text).expect("map json");
@@ -47,7 +47,7 @@ pub fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
 
 /// The published start→goal lengths (pyvisgraph, extremitypathfinder and a shapely
 /// reference agree to 4e-16).
-pub const PUBLISHED: &[(&str, f64)] = &[
+pub(crate) const PUBLISHED: &[(&str, f64)] = &[
     ("thesis", 2.2994373774267745),
     ("random_10", 40.03386075656788),
     ("random_50", 89.78225471378695),

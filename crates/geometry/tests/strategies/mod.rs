@@ -9,7 +9,7 @@ use rumbo_geometry::minkowski::convex_hull_exact;
 use rumbo_geometry::{Footprint, Polygon, WorkspaceMap};
 use rumbo_math::Point2;
 
-pub const SIDE: f64 = 20.0;
+pub(crate) const SIDE: f64 = 20.0;
 
 fn snap(x: f64, step: Option<f64>) -> f64 {
     match step {
@@ -19,7 +19,7 @@ fn snap(x: f64, step: Option<f64>) -> f64 {
 }
 
 /// A convex polygon: the exact hull of 3-7 points on a jittered ellipse.
-pub fn convex_polygon(
+pub(crate) fn convex_polygon(
     center_range: (f64, f64),
     radius: (f64, f64),
     step: Option<f64>,
@@ -53,7 +53,7 @@ pub fn convex_polygon(
 }
 
 /// A map with 1-8 convex obstacles in [0, SIDE]².
-pub fn map(step: Option<f64>) -> impl Strategy<Value = WorkspaceMap> {
+pub(crate) fn map(step: Option<f64>) -> impl Strategy<Value = WorkspaceMap> {
     prop::collection::vec(convex_polygon((1.5, SIDE - 1.5), (0.4, 2.5), step), 1..9).prop_map(
         |obs| WorkspaceMap {
             bounds: Polygon::rectangle(0.0, 0.0, SIDE, SIDE).unwrap(),
@@ -67,13 +67,13 @@ pub fn map(step: Option<f64>) -> impl Strategy<Value = WorkspaceMap> {
 }
 
 /// A point in the map square.
-pub fn point(step: Option<f64>) -> impl Strategy<Value = Point2> {
+pub(crate) fn point(step: Option<f64>) -> impl Strategy<Value = Point2> {
     (0.3f64..SIDE - 0.3, 0.3f64..SIDE - 0.3)
         .prop_map(move |(x, y)| Point2::new(snap(x, step), snap(y, step)))
 }
 
 /// Footprints: a point, a small square (the thesis's choice), a triangle, a coarse disc.
-pub fn footprint() -> impl Strategy<Value = Footprint> {
+pub(crate) fn footprint() -> impl Strategy<Value = Footprint> {
     prop_oneof![
         Just(Footprint::point()),
         (0.05f64..0.4).prop_map(|h| Footprint::polygon(Polygon::rectangle(-h, -h, h, h).unwrap())),
