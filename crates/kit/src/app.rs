@@ -100,6 +100,7 @@ where
         descriptor.env_prefix,
         descriptor.server_defaults.clone(),
         flags.config.as_deref(),
+        config::process_env(),
         &overrides,
     ) {
         Ok(config) => config,

@@ -22,8 +22,9 @@
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
-use figment::Figment;
-use figment::providers::{Env, Format, Serialized, Toml};
+use figment::providers::{Format, Serialized, Toml};
+use figment::value::{Dict, Map, Value};
+use figment::{Figment, Metadata, Profile, Provider};
 use rustls_pki_types::pem::{self, PemObject};
 use rustls_pki_types::{CertificateDer, PrivateKeyDer};
 use serde::de::DeserializeOwned;
@@ -383,15 +384,30 @@ pub struct FlagOverrides {
     pub log_level: Option<String>,
 }
 
+/// The process's environment variables, read once (names and values that are not UTF-8
+/// are converted lossily), for [`load`].
+pub fn process_env() -> Vec<(String, String)> {
+    std::env::vars_os()
+        .map(|(key, value)| {
+            (
+                key.to_string_lossy().into_owned(),
+                value.to_string_lossy().into_owned(),
+            )
+        })
+        .collect()
+}
+
 /// Loads and validates a service's configuration.
 ///
 /// `section` names the service's table (`planner`), `env_prefix` its variables
-/// (`RUMBO_PLANNER_`), `server_defaults` its defaults (port, deadline cap).
+/// (`RUMBO_PLANNER_`), `server_defaults` its defaults (port, deadline cap); `env` is the
+/// environment (name, value) to read the variables from: [`process_env`] in a binary.
 pub fn load<S: ServiceConfig>(
     section: &str,
     env_prefix: &str,
     server_defaults: ServerConfig,
     file: Option<&Path>,
+    env: impl IntoIterator<Item = (String, String)>,
     flags: &FlagOverrides,
 ) -> Result<Config<S>, ConfigError> {
     let mut figment = Figment::new()
@@ -408,15 +424,7 @@ pub fn load<S: ServiceConfig>(
         }
         figment = figment.merge(Toml::file_exact(path));
     }
-    let owned_section = section.to_owned();
-    figment = figment.merge(Env::prefixed(env_prefix).map(move |key| {
-        let key = key.as_str().to_ascii_lowercase().replace("__", ".");
-        if key.starts_with("server.") || key.starts_with("log.") || key.starts_with("telemetry.") {
-            key.into()
-        } else {
-            format!("{owned_section}.{key}").into()
-        }
-    }));
+    figment = figment.merge(EnvVars::new(env_prefix, section, env));
     if let Some(listen) = &flags.listen {
         figment = figment.merge(Serialized::default("server.listen", listen));
     }
@@ -460,6 +468,90 @@ pub fn load<S: ServiceConfig>(
         telemetry,
         service,
     })
+}
+
+/// The variables `<prefix><KEY>` of an environment as a figment provider: what figment's
+/// `Env::prefixed(prefix)` gives for the process's environment, read from an explicit list.
+/// The prefix matches case-insensitively; the rest of the name, lowercased, is the key with
+/// `__` between nested keys; keys not under `server`, `log` or `telemetry` belong to the
+/// service's `section`. Values parse as figment's (numbers, booleans, arrays, strings).
+struct EnvVars {
+    /// The prefix, e.g. `RUMBO_PLANNER_`.
+    prefix: String,
+    /// (key, value) of each matching variable, in the environment's order, keys dotted.
+    vars: Vec<(String, String)>,
+}
+
+impl EnvVars {
+    fn new(prefix: &str, section: &str, env: impl IntoIterator<Item = (String, String)>) -> Self {
+        let vars = env
+            .into_iter()
+            .filter_map(|(name, value)| {
+                let name = name.trim();
+                if name.is_empty()
+                    || name.len() < prefix.len()
+                    || !name.as_bytes()[..prefix.len()].eq_ignore_ascii_case(prefix.as_bytes())
+                {
+                    return None;
+                }
+                let key = name[prefix.len()..].to_ascii_lowercase().replace("__", ".");
+                let key = if key.starts_with("server.")
+                    || key.starts_with("log.")
+                    || key.starts_with("telemetry.")
+                {
+                    key
+                } else {
+                    format!("{section}.{key}")
+                };
+                let key = key.trim();
+                if key.split('.').any(str::is_empty) {
+                    return None;
+                }
+                Some((key.to_owned(), value))
+            })
+            .collect();
+        Self {
+            prefix: prefix.to_owned(),
+            vars,
+        }
+    }
+}
+
+impl Provider for EnvVars {
+    fn metadata(&self) -> Metadata {
+        Metadata::named(format!(
+            "`{}` environment variable(s)",
+            self.prefix.to_ascii_uppercase()
+        ))
+        .interpolater(|_: &Profile, keys: &[&str]| {
+            let keys: Vec<_> = keys.iter().map(|k| k.to_ascii_uppercase()).collect();
+            keys.join(".")
+        })
+    }
+
+    fn data(&self) -> Result<Map<Profile, Dict>, figment::Error> {
+        let mut dict = Dict::new();
+        for (key, value) in &self.vars {
+            let value: Value = value.parse().unwrap_or_else(|never| match never {});
+            if let Some(nested) = figment::util::nest(key, value).into_dict() {
+                merge_dicts(&mut dict, nested);
+            }
+        }
+        Ok(Profile::Default.collect(dict))
+    }
+}
+
+/// Merges `later` into `dict` as figment merges providers: tables merge key by key, any
+/// other value of `later` replaces the one in `dict`.
+fn merge_dicts(dict: &mut Dict, later: Dict) {
+    for (key, value) in later {
+        match (dict.get_mut(&key), value) {
+            (Some(Value::Dict(_, inner)), Value::Dict(_, value)) => merge_dicts(inner, value),
+            (_, value) => {
+                dict.insert(key, value);
+            }
+        }
+    }
 }
 
 /// Names the setting of a figment error. `extract_inner(table)` appends the table's name
@@ -512,6 +604,19 @@ mod tests {
         }
     }
 
+    /// An environment holding exactly `pairs`.
+    fn vars(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
+        pairs
+            .iter()
+            .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+            .collect()
+    }
+
+    /// An empty environment.
+    fn no_env() -> Vec<(String, String)> {
+        Vec::new()
+    }
+
     fn write(text: &str) -> tempfile::NamedTempFile {
         let file = tempfile::NamedTempFile::new().unwrap();
         std::fs::write(file.path(), text).unwrap();
@@ -530,6 +635,7 @@ mod tests {
             "RUMBO_TEST_NOPE_",
             ServerConfig::with_port(5),
             Some(file.path()),
+            no_env(),
             &flags,
         )
         .unwrap();
@@ -541,15 +647,18 @@ mod tests {
 
     #[test]
     fn environment_overrides_file() {
-        // Unique prefix: tests run in parallel within one process.
-        unsafe { std::env::set_var("RUMBO_ENVTEST_SERVER__MAX_DEADLINE", "2.5") };
-        unsafe { std::env::set_var("RUMBO_ENVTEST_CACHE", "4") };
+        let env = vars(&[
+            ("RUMBO_ENVTEST_SERVER__MAX_DEADLINE", "2.5"),
+            ("RUMBO_ENVTEST_CACHE", "4"),
+            ("RUMBO_OTHER_CACHE", "11"),
+        ]);
         let file = write("[server]\nmax_deadline = 9.0\n");
         let cfg: Config<Demo> = load(
             "demo",
             "RUMBO_ENVTEST_",
             ServerConfig::with_port(5),
             Some(file.path()),
+            env,
             &FlagOverrides::default(),
         )
         .unwrap();
@@ -567,12 +676,10 @@ mod tests {
 
     #[test]
     fn metrics_and_telemetry_from_file_and_environment() {
-        unsafe {
-            std::env::set_var(
-                "RUMBO_OTELTEST_TELEMETRY__OTLP_ENDPOINT",
-                "http://10.0.0.9:4317",
-            )
-        };
+        let env = vars(&[(
+            "RUMBO_OTELTEST_TELEMETRY__OTLP_ENDPOINT",
+            "http://10.0.0.9:4317",
+        )]);
         let file = write(
             "[server]\nmetrics_address = \"127.0.0.1:0\"\n[telemetry]\notlp_endpoint = \"http://127.0.0.1:4317\"\n",
         );
@@ -581,6 +688,7 @@ mod tests {
             "RUMBO_OTELTEST_",
             ServerConfig::with_port(5),
             Some(file.path()),
+            env,
             &FlagOverrides::default(),
         )
         .unwrap();
@@ -593,6 +701,32 @@ mod tests {
             Some("http://10.0.0.9:4317"),
             "the environment wins over the file"
         );
+    }
+
+    /// On the process's own environment (every variable, empty prefix), the explicit
+    /// provider yields what figment's `Env` provider with the same key mapping yields.
+    #[test]
+    fn environment_map_reads_as_figment_env() {
+        let env = figment::providers::Env::prefixed("").map(|key| {
+            let key = key.as_str().to_ascii_lowercase().replace("__", ".");
+            if key.starts_with("server.")
+                || key.starts_with("log.")
+                || key.starts_with("telemetry.")
+            {
+                key.into()
+            } else {
+                format!("demo.{key}").into()
+            }
+        });
+        let expected: Dict = Figment::from(env).extract().unwrap();
+        assert!(
+            !expected.is_empty(),
+            "the test runs with some variables set"
+        );
+        let got: Dict = Figment::from(EnvVars::new("", "demo", process_env()))
+            .extract()
+            .unwrap();
+        assert_eq!(got, expected);
     }
 
     #[test]
@@ -628,6 +762,7 @@ mod tests {
                 "RUMBO_TEST_NOPE_",
                 ServerConfig::with_port(5),
                 Some(file.path()),
+                no_env(),
                 &FlagOverrides::default(),
             )
             .unwrap_err();
@@ -678,6 +813,7 @@ mod tests {
                 "RUMBO_TEST_NOPE_",
                 ServerConfig::with_port(5),
                 Some(file.path()),
+                no_env(),
                 &FlagOverrides::default(),
             )
             .unwrap_err();
@@ -695,6 +831,7 @@ mod tests {
             "RUMBO_TEST_NOPE_",
             ServerConfig::default(),
             Some(Path::new("/nonexistent/rumbo.toml")),
+            no_env(),
             &FlagOverrides::default(),
         )
         .unwrap_err();
