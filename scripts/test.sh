@@ -35,6 +35,9 @@ echo "== fuzz: smoke"
 bash scripts/fuzz.sh smoke
 # --- end of the fuzzing smoke
 
+echo "== lints: clippy"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
 echo "== test"
 # --no-fail-fast: one failing test binary does not hide what the others would say.
 cargo test --workspace --locked --no-fail-fast "$@"

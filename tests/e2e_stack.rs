@@ -16,14 +16,14 @@ use tonic::Request;
 use tonic::transport::Channel;
 
 /// The pilots' bearer token at the gateway.
-pub const PILOT_TOKEN: &str = "pilot-token-0123";
+pub(crate) const PILOT_TOKEN: &str = "pilot-token-0123";
 
-pub type Controller = ctl::controller_service_client::ControllerServiceClient<Channel>;
-pub type Gateway = gw::robot_gateway_service_client::RobotGatewayServiceClient<Channel>;
-pub type Simulator = sim::simulator_service_client::SimulatorServiceClient<Channel>;
+pub(crate) type Controller = ctl::controller_service_client::ControllerServiceClient<Channel>;
+pub(crate) type Gateway = gw::robot_gateway_service_client::RobotGatewayServiceClient<Channel>;
+pub(crate) type Simulator = sim::simulator_service_client::SimulatorServiceClient<Channel>;
 
 /// A request with the pilot token.
-pub fn authed<T>(message: T) -> Request<T> {
+pub(crate) fn authed<T>(message: T) -> Request<T> {
     let mut request = Request::new(message);
     request.metadata_mut().insert(
         "authorization",
@@ -33,7 +33,7 @@ pub fn authed<T>(message: T) -> Request<T> {
 }
 
 /// The three processes.
-pub struct Stack {
+pub(crate) struct Stack {
     pub simulator: Server,
     pub gateway: Option<Server>,
     pub controller: Server,
@@ -41,7 +41,7 @@ pub struct Stack {
 
 /// Extra settings of a stack start.
 #[derive(Debug, Clone, Default)]
-pub struct StackOptions {
+pub(crate) struct StackOptions {
     /// Extra `[server]` lines of the gateway and the controller (e.g. concurrency).
     pub server_toml: String,
     /// Extra `[server]` lines of the controller alone (e.g. `realtime_priority`).
@@ -55,11 +55,14 @@ pub struct StackOptions {
 impl Stack {
     /// Starts a simulator, spawns `robots` in it, starts a gateway serving them (pose
     /// from motion capture) and a controller; waits until every robot's link is up.
-    pub async fn start(robots: &[sim::SpawnRobotRequest]) -> Stack {
+    pub(crate) async fn start(robots: &[sim::SpawnRobotRequest]) -> Stack {
         Self::start_with(robots, StackOptions::default()).await
     }
 
-    pub async fn start_with(robots: &[sim::SpawnRobotRequest], options: StackOptions) -> Stack {
+    pub(crate) async fn start_with(
+        robots: &[sim::SpawnRobotRequest],
+        options: StackOptions,
+    ) -> Stack {
         let simulator = Server::start_with(
             "rumbo-simulator",
             StartOptions {
@@ -116,20 +119,20 @@ impl Stack {
         stack
     }
 
-    pub fn controller(&self) -> Controller {
+    pub(crate) fn controller(&self) -> Controller {
         Controller::new(self.controller.channel())
     }
 
-    pub fn gateway(&self) -> Gateway {
+    pub(crate) fn gateway(&self) -> Gateway {
         Gateway::new(self.gateway.as_ref().expect("the gateway runs").channel())
     }
 
-    pub fn simulator(&self) -> Simulator {
+    pub(crate) fn simulator(&self) -> Simulator {
         Simulator::new(self.simulator.channel())
     }
 
     /// Polls ListRobots until `n` robots are CONNECTED (20 s at most).
-    pub async fn wait_connected(&self, n: usize) {
+    pub(crate) async fn wait_connected(&self, n: usize) {
         let mut g = self.gateway();
         let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
         loop {
@@ -156,7 +159,7 @@ impl Stack {
     }
 
     /// The simulator's ground truth of a robot.
-    pub async fn truth(&self, robot_id: &str) -> common::RobotState {
+    pub(crate) async fn truth(&self, robot_id: &str) -> common::RobotState {
         self.simulator()
             .list_robots(sim::ListRobotsRequest::default())
             .await
@@ -171,7 +174,7 @@ impl Stack {
 }
 
 /// A spawn request: AmigoBot, dynamic model, wheel-speed input, at `pose`.
-pub fn robot(id: &str, clock: sim::Clock, pose: (f64, f64, f64)) -> sim::SpawnRobotRequest {
+pub(crate) fn robot(id: &str, clock: sim::Clock, pose: (f64, f64, f64)) -> sim::SpawnRobotRequest {
     sim::SpawnRobotRequest {
         robot_id: id.into(),
         initial_pose: Some(common::Pose2 {
@@ -187,7 +190,7 @@ pub fn robot(id: &str, clock: sim::Clock, pose: (f64, f64, f64)) -> sim::SpawnRo
 }
 
 /// An analytic trajectory: a straight line from the origin along +x.
-pub fn line(speed: f64, duration: f64) -> common::Trajectory {
+pub(crate) fn line(speed: f64, duration: f64) -> common::Trajectory {
     common::Trajectory {
         summary: Some(common::TrajectorySummary {
             duration,
@@ -205,7 +208,7 @@ pub fn line(speed: f64, duration: f64) -> common::Trajectory {
 }
 
 /// The epicycle (4.1)-(4.2) as an analytic trajectory.
-pub fn epicycle(e: common::Epicycle, duration: f64) -> common::Trajectory {
+pub(crate) fn epicycle(e: common::Epicycle, duration: f64) -> common::Trajectory {
     common::Trajectory {
         summary: Some(common::TrajectorySummary {
             duration,
@@ -219,7 +222,7 @@ pub fn epicycle(e: common::Epicycle, duration: f64) -> common::Trajectory {
 }
 
 /// Reads a Follow stream to its end: the feedback count and the result.
-pub async fn finish(
+pub(crate) async fn finish(
     stream: &mut tonic::Streaming<ctl::FollowResponse>,
 ) -> (usize, ctl::FollowResult) {
     let mut n = 0;

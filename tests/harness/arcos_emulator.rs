@@ -27,8 +27,11 @@ const ANGLE_CONV: f64 = 0.001534;
 /// How the emulated robot behaves.
 #[derive(Debug, Clone)]
 pub struct EmulatorOptions {
+    /// The robot's name in SYNC2's reply.
     pub name: String,
+    /// Its class in SYNC2's reply, e.g. `Pioneer`.
     pub class: String,
+    /// Its subclass in SYNC2's reply, e.g. `amigo`.
     pub subclass: String,
     /// The first connection finds the robot still open from an earlier client: it streams
     /// SIPs and treats ids 0/1/2 as PULSE/OPEN/CLOSE until it receives CLOSE.
@@ -39,6 +42,7 @@ pub struct EmulatorOptions {
     pub send_sips: bool,
     /// Firmware watchdog: motion halts when no command arrives for this long.
     pub watchdog: Duration,
+    /// Time between two SIPs.
     pub sip_period: Duration,
     /// mm per position unit in SIPs (1.0 like `amigo-sh`, 0.5083 like `amigo`).
     pub dist_conv_mm: f64,
@@ -83,6 +87,7 @@ pub struct ReceivedCommand {
     pub at: Instant,
     /// Which connection (1, 2, …).
     pub connection: u32,
+    /// The command id.
     pub id: u8,
     /// Its integer argument, sign applied.
     pub int_arg: Option<i32>,
@@ -236,6 +241,7 @@ impl ArcosEmulator {
         self.shared.lock().unwrap().last_vel2
     }
 
+    /// Whether the motors are enabled (ENABLE 1 received since the last disable).
     pub fn motors_enabled(&self) -> bool {
         self.shared.lock().unwrap().motors_enabled
     }
@@ -260,6 +266,7 @@ impl ArcosEmulator {
         self.shared.lock().unwrap().pose
     }
 
+    /// SIPs sent so far, on all connections.
     pub fn sips_sent(&self) -> u64 {
         self.shared.lock().unwrap().sips_sent
     }

@@ -5,8 +5,11 @@ use rumbo_proto::common::v1 as common;
 
 /// A benchmark map with its start and goal.
 pub struct BenchMap {
+    /// The map (m, map frame).
     pub map: common::Map,
+    /// Where the robot starts (m).
     pub start: common::Vec2,
+    /// Where it must go (m).
     pub goal: common::Vec2,
 }
 

@@ -1,6 +1,9 @@
 //! Fit + limits timing + 100 Hz sampling for 10, 100 and 1000 waypoints.
 //! Run: `cargo bench -p rumbo-curve --bench pipeline`.
 
+// criterion_group! defines an undocumented `pub fn benches`.
+#![allow(missing_docs)]
+
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use rumbo_curve::{Curve, Duplicates, EndCondition, Limits, Spacing, Timing, fit_timed};
 use rumbo_math::{Point2, Real};

@@ -12,6 +12,7 @@
 
 use crate::curve::Curve;
 use crate::error::{CurveError, positive};
+use crate::heap::Keyed;
 use crate::piecewise::PiecewiseCubic;
 use crate::poly;
 use crate::spline::EndCondition;
@@ -19,12 +20,13 @@ use crate::timing::{
     Duplicates, MIN_SEPARATION, TimedSpline, Timing, fit_timed, prepare_waypoints,
 };
 use rumbo_math::{Point2, Real};
-use std::cmp::Ordering;
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 /// A signed distance field over the plane (the frame of the curve): 1-Lipschitz, positive
 /// outside obstacles, negative inside (m).
 pub trait DistanceField {
+    /// The signed distance (m) from `p` to the nearest obstacle boundary: negative inside.
     fn signed_distance(&self, p: Point2) -> Real;
 }
 
@@ -41,6 +43,7 @@ pub struct ClearanceReport {
     pub min_clearance: Real,
     /// Where it is found (s) and the point there.
     pub at_t: Real,
+    /// The curve's point at `at_t` (m).
     pub point: Point2,
     /// A certified lower bound of the true minimum (≥ `min_clearance − tolerance`).
     pub lower_bound: Real,
@@ -48,31 +51,14 @@ pub struct ClearanceReport {
     pub evaluations: usize,
 }
 
-/// Nodes are ordered so that the heap pops the lowest lower bound first.
+/// An interval `[a, b]` (s) of segment `seg` with the field's values at its ends (m);
+/// queued by its lower bound, lowest first.
 struct Node {
-    lower: Real,
     seg: usize,
     a: Real,
     b: Real,
     da: Real,
     db: Real,
-}
-
-impl PartialEq for Node {
-    fn eq(&self, o: &Self) -> bool {
-        self.lower.total_cmp(&o.lower) == Ordering::Equal
-    }
-}
-impl Eq for Node {}
-impl PartialOrd for Node {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Node {
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.lower.total_cmp(&self.lower)
-    }
 }
 
 const MAX_EVALUATIONS: usize = 5_000_000;
@@ -124,19 +110,25 @@ pub fn min_clearance<F: DistanceField + ?Sized>(
     for (i, s) in segs.iter().enumerate() {
         let h = s.duration();
         let end = probe(i, h, &mut best);
-        heap.push(Node {
-            lower: lower(i, 0.0, h, start, end),
-            seg: i,
-            a: 0.0,
-            b: h,
-            da: start,
-            db: end,
-        });
+        heap.push(Reverse(Keyed {
+            key: lower(i, 0.0, h, start, end),
+            item: Node {
+                seg: i,
+                a: 0.0,
+                b: h,
+                da: start,
+                db: end,
+            },
+        }));
         start = end;
     }
-    while let Some(node) = heap.pop() {
-        if node.lower >= best.min_clearance - tolerance || best.evaluations >= MAX_EVALUATIONS {
-            best.lower_bound = node.lower.min(dropped).min(best.min_clearance);
+    while let Some(Reverse(Keyed {
+        key: node_lower,
+        item: node,
+    })) = heap.pop()
+    {
+        if node_lower >= best.min_clearance - tolerance || best.evaluations >= MAX_EVALUATIONS {
+            best.lower_bound = node_lower.min(dropped).min(best.min_clearance);
             return Ok(best);
         }
         let m = 0.5 * (node.a + node.b);
@@ -147,14 +139,16 @@ pub fn min_clearance<F: DistanceField + ?Sized>(
         for (a, b, da, db) in [(node.a, m, node.da, dm), (m, node.b, dm, node.db)] {
             let lower = lower(node.seg, a, b, da, db);
             if lower < best.min_clearance - tolerance {
-                heap.push(Node {
-                    lower,
-                    seg: node.seg,
-                    a,
-                    b,
-                    da,
-                    db,
-                });
+                heap.push(Reverse(Keyed {
+                    key: lower,
+                    item: Node {
+                        seg: node.seg,
+                        a,
+                        b,
+                        da,
+                        db,
+                    },
+                }));
             } else {
                 dropped = dropped.min(lower);
             }
@@ -188,8 +182,11 @@ impl Default for RepairOptions {
 /// A curve that keeps its clearance, and how it was obtained.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Repaired {
+    /// The repaired curve, re-timed.
     pub timed: TimedSpline,
+    /// Its certified clearance.
     pub clearance: ClearanceReport,
+    /// How many repair rounds it took (0 when the curve kept its clearance as given).
     pub rounds: usize,
     /// How many knots were added on the polyline.
     pub added_waypoints: usize,

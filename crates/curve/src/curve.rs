@@ -49,6 +49,7 @@ pub struct Cursor<'a, C: Curve + ?Sized> {
 }
 
 impl<'a, C: Curve + ?Sized> Cursor<'a, C> {
+    /// A cursor at the start of `curve`, with no lookup hint yet.
     pub fn new(curve: &'a C) -> Self {
         Self {
             curve,

@@ -29,6 +29,7 @@
 pub mod clearance;
 pub mod curve;
 pub mod error;
+mod heap;
 mod interval;
 pub mod peaks;
 pub mod piecewise;

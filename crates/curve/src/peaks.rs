@@ -23,11 +23,11 @@
 //!   its segment and then only its point value is used, and the result says
 //!   `certified: false`.
 
+use crate::heap::Keyed;
 use crate::interval::Interval;
 use crate::piecewise::{PiecewiseCubic, Segment};
 use crate::poly;
 use rumbo_math::Real;
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 /// Relative tolerance of the branch-and-bound maxima (ω and rim speed).
@@ -82,9 +82,13 @@ impl Peak {
 /// The four peaks of a curve. `rim_speed` (max |v ± bω|, m/s) only when a half track b is given.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Peaks {
+    /// Peak speed |v| (m/s).
     pub speed: Peak,
+    /// Peak acceleration norm √(ẍ² + ÿ²) (m/s²).
     pub acceleration: Peak,
+    /// Peak turn rate |ω| (rad/s).
     pub turn_rate: Peak,
+    /// Peak rim speed max |v ± bω| (m/s); `None` without a half track.
     pub rim_speed: Option<Peak>,
 }
 
@@ -218,29 +222,13 @@ fn upper_bound(
     Some(natural.hi.min(mean_value))
 }
 
+/// An interval `[lo, hi]` (s, from the segment's start) of segment `seg`; queued by the
+/// upper bound of the objective on it, highest first.
 #[derive(Debug)]
 struct Node {
-    upper: Real,
     seg: usize,
     lo: Real,
     hi: Real,
-}
-
-impl PartialEq for Node {
-    fn eq(&self, o: &Self) -> bool {
-        self.upper.total_cmp(&o.upper) == Ordering::Equal
-    }
-}
-impl Eq for Node {}
-impl PartialOrd for Node {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Node {
-    fn cmp(&self, o: &Self) -> Ordering {
-        self.upper.total_cmp(&o.upper)
-    }
 }
 
 /// Branch and bound for max of α v + β ω over the whole curve.
@@ -267,22 +255,28 @@ fn search(curve: &PiecewiseCubic, turns: &[Turn], alpha: Real, beta: Real) -> (P
         consider(i, turn.h, &mut best, &mut best_t);
         let f_mid = consider(i, 0.5 * turn.h, &mut best, &mut best_t);
         let upper = upper_bound(turn, 0.0, turn.h, f_mid, alpha, beta).unwrap_or(Real::INFINITY);
-        heap.push(Node {
-            upper,
-            seg: i,
-            lo: 0.0,
-            hi: turn.h,
+        heap.push(Keyed {
+            key: upper,
+            item: Node {
+                seg: i,
+                lo: 0.0,
+                hi: turn.h,
+            },
         });
     }
     let mut bound = best;
     let mut nodes = 0;
-    while let Some(node) = heap.pop() {
+    while let Some(Keyed {
+        key: node_upper,
+        item: node,
+    }) = heap.pop()
+    {
         nodes += 1;
         let tolerance = PEAK_TOLERANCE * best.abs() + ABS_TOLERANCE;
-        if node.upper <= best + tolerance || nodes > MAX_NODES {
+        if node_upper <= best + tolerance || nodes > MAX_NODES {
             // Out of budget with the bound still open: not certified to the tolerance.
-            certified &= node.upper <= best + tolerance;
-            bound = bound.max(node.upper);
+            certified &= node_upper <= best + tolerance;
+            bound = bound.max(node_upper);
             break;
         }
         let turn = &turns[node.seg];
@@ -296,11 +290,13 @@ fn search(curve: &PiecewiseCubic, turns: &[Turn], alpha: Real, beta: Real) -> (P
             let f_mid = consider(node.seg, 0.5 * (lo + hi), &mut best, &mut best_t);
             let upper = upper_bound(turn, lo, hi, f_mid, alpha, beta).unwrap_or(Real::INFINITY);
             if upper > best {
-                heap.push(Node {
-                    upper,
-                    seg: node.seg,
-                    lo,
-                    hi,
+                heap.push(Keyed {
+                    key: upper,
+                    item: Node {
+                        seg: node.seg,
+                        lo,
+                        hi,
+                    },
                 });
             }
         }

@@ -10,9 +10,13 @@ use rumbo_math::{Point2, Real, Vec2};
 /// One cubic piece on `[t0, t1]` (s); coefficients in ascending powers of `t − t0`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Segment {
+    /// Start of the piece (s).
     pub t0: Real,
+    /// End of the piece (s).
     pub t1: Real,
+    /// Coefficients of x (m, m/s, m/s², m/s³), ascending powers of `t − t0`.
     pub cx: [Real; 4],
+    /// Coefficients of y (m, m/s, m/s², m/s³), ascending powers of `t − t0`.
     pub cy: [Real; 4],
 }
 
@@ -190,10 +194,12 @@ impl PiecewiseCubic {
         Ok(Self { segments, deflated })
     }
 
+    /// The pieces, in time order.
     pub fn segments(&self) -> &[Segment] {
         &self.segments
     }
 
+    /// The pieces, in time order, by value.
     pub fn into_segments(self) -> Vec<Segment> {
         self.segments
     }

@@ -72,13 +72,21 @@ fn side(t: Real, duration: Real) -> Side {
 /// The thesis's epicycle (4.1)-(4.2) about `center`, on `[0, duration]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Epicycle {
+    /// Radius of the first rotating term (m).
     pub a1: Real,
+    /// Radius of the second rotating term (m).
     pub a2: Real,
+    /// Angular rate of the first term (rad/s).
     pub w1: Real,
+    /// Angular rate of the second term (rad/s).
     pub w2: Real,
+    /// Phase of the first term at t = 0 (rad).
     pub phi1: Real,
+    /// Phase of the second term at t = 0 (rad).
     pub phi2: Real,
+    /// Centre the epicycle turns about (m).
     pub center: Point2,
+    /// Length of the run (s).
     pub duration: Real,
 }
 
@@ -124,10 +132,15 @@ impl Curve for Epicycle {
 /// A circle: `center + radius·(cos(ωt + φ), sin(ωt + φ))`; ω < 0 runs clockwise.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Circle {
+    /// Centre (m).
     pub center: Point2,
+    /// Radius (m).
     pub radius: Real,
+    /// Angular speed ω (rad/s); negative runs clockwise.
     pub angular_speed: Real,
+    /// Phase φ at t = 0 (rad).
     pub phase: Real,
+    /// Length of the run (s).
     pub duration: Real,
 }
 
@@ -171,9 +184,13 @@ impl Curve for Circle {
 /// A straight line from `start` along `heading` (rad) at constant `speed` (m/s, > 0).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Line {
+    /// Position at t = 0 (m).
     pub start: Point2,
+    /// Direction of travel (rad, counter-clockwise from x).
     pub heading: Real,
+    /// Constant speed (m/s, > 0).
     pub speed: Real,
+    /// Length of the run (s).
     pub duration: Real,
 }
 

@@ -19,17 +19,29 @@ use rumbo_math::{Point2, Pose2, Real, Vec2, wrap_angle};
 /// Positions are in the frame the curve was given in (the `map` frame for rumbo).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
+    /// Time (s).
     pub t: Real,
+    /// Position x (m).
     pub x: Real,
+    /// Position y (m).
     pub y: Real,
+    /// Heading θ (rad).
     pub theta: Real,
+    /// Speed v (m/s).
     pub v: Real,
+    /// Turn rate ω (rad/s).
     pub omega: Real,
+    /// ẋ (m/s).
     pub dx: Real,
+    /// ẏ (m/s).
     pub dy: Real,
+    /// ẍ (m/s²).
     pub ddx: Real,
+    /// ÿ (m/s²).
     pub ddy: Real,
+    /// v̇ (m/s²).
     pub dv: Real,
+    /// ω̇ (rad/s²).
     pub domega: Real,
 }
 
@@ -58,9 +70,13 @@ impl Sample {
 /// Position and the first four time derivatives of a planar curve at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Derivatives {
+    /// Position p (m).
     pub position: Point2,
+    /// Velocity ṗ (m/s).
     pub d1: Vec2,
+    /// Acceleration p̈ (m/s²).
     pub d2: Vec2,
+    /// Jerk p⃛ (m/s³).
     pub d3: Vec2,
     /// Used only for ω̇ at a rest point; zero for a cubic.
     pub d4: Vec2,

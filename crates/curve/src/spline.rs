@@ -34,7 +34,12 @@ pub enum EndCondition {
     /// Third derivative continuous at the second and the penultimate knot (MATLAB `spline`).
     NotAKnot,
     /// Given velocities (m/s) at the first and the last knot.
-    Clamped { start: Vec2, end: Vec2 },
+    Clamped {
+        /// Velocity at the first knot (m/s).
+        start: Vec2,
+        /// Velocity at the last knot (m/s).
+        end: Vec2,
+    },
 }
 
 impl EndCondition {
@@ -62,9 +67,17 @@ impl EndCondition {
 /// The end condition of a scalar spline.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ScalarEnd {
+    /// Second derivative zero at both ends.
     Natural,
+    /// Third derivative continuous at the second and the penultimate knot.
     NotAKnot,
-    Clamped { start: Real, end: Real },
+    /// Given first derivatives at the first and the last knot.
+    Clamped {
+        /// First derivative at the first knot.
+        start: Real,
+        /// First derivative at the last knot.
+        end: Real,
+    },
 }
 
 /// Checks knot times: at least two, finite, strictly increasing (the error names the index).

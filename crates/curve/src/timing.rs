@@ -52,13 +52,17 @@ pub enum Duplicates {
 /// m/s², wheel speed in rad/s, wheel radius and half track in m.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Limits {
+    /// Speed limit |v| (m/s).
     pub v_max: Option<Real>,
+    /// Turn-rate limit |ω| (rad/s).
     pub omega_max: Option<Real>,
     /// Bound on the acceleration vector's norm √(ẍ² + ÿ²).
     pub a_max: Option<Real>,
     /// Bound on each wheel's speed |v ± bω|/r; needs `wheel_radius` and `half_track`.
     pub wheel_speed_max: Option<Real>,
+    /// Wheel radius r (m), for `wheel_speed_max`.
     pub wheel_radius: Option<Real>,
+    /// Half the distance between the wheels b (m), for `wheel_speed_max`.
     pub half_track: Option<Real>,
 }
 
@@ -139,16 +143,29 @@ impl Limits {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Timing {
     /// A given total duration (s).
-    Duration { duration: Real, spacing: Spacing },
+    Duration {
+        /// The total duration (s).
+        duration: Real,
+        /// How the knot times are spread over it.
+        spacing: Spacing,
+    },
     /// The shortest uniformly scaled duration that meets the limits.
-    Limits { limits: Limits, spacing: Spacing },
+    Limits {
+        /// The limits to meet.
+        limits: Limits,
+        /// How the knot times are spread before scaling.
+        spacing: Spacing,
+    },
 }
 
 /// A timed spline: the curve, and the waypoints and knot times it went through.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimedSpline {
+    /// The interpolating curve (m, over s).
     pub curve: PiecewiseCubic,
+    /// The waypoints it passes through (m).
     pub waypoints: Vec<Point2>,
+    /// The knot time of each waypoint (s).
     pub times: Vec<Real>,
 }
 

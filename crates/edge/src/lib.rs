@@ -6,6 +6,9 @@
 //! Every error is a [`FieldError`] naming the request field (as the proto spells it, with
 //! indices, e.g. `map.obstacles[2].polygon`) and what is wrong with which value.
 
+// TODO(#16 lints phase 2): document the public items (4 warnings), then drop this allow.
+#![allow(missing_docs)]
+
 pub mod robot;
 pub mod trajectory;
 

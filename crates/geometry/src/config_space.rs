@@ -24,7 +24,9 @@ use std::collections::HashMap;
 /// convex or not; they may overlap or touch).
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorkspaceMap {
+    /// The convex region the robot must stay in (m, map frame).
     pub bounds: Polygon,
+    /// The obstacles with their ids (m, map frame).
     pub obstacles: Vec<(String, Polygon)>,
 }
 
@@ -33,7 +35,11 @@ pub struct WorkspaceMap {
 pub enum GeometryError {
     /// The bounds must be convex (so straight segments between free points stay inside).
     #[error("bounds are not convex at vertex {vertex}")]
-    BoundsNotConvex { vertex: usize },
+    BoundsNotConvex {
+        /// The index of the first vertex where the boundary turns clockwise.
+        vertex: usize,
+    },
+    /// The footprint is unusable.
     #[error("footprint: {0}")]
     Footprint(#[from] FootprintError),
     /// No position keeps the whole footprint inside the bounds.
@@ -44,7 +50,9 @@ pub enum GeometryError {
 /// Which end of a query.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Endpoint {
+    /// The query's start.
     Start,
+    /// The query's goal.
     Goal,
 }
 
@@ -60,23 +68,36 @@ impl std::fmt::Display for Endpoint {
 /// Why a query's start or goal is not acceptable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum QueryError {
+    /// The endpoint has a NaN or infinite coordinate.
     #[error("{endpoint} ({x}, {y}) is not finite")]
     NotFinite {
+        /// Which end.
         endpoint: Endpoint,
+        /// Its x (m, map frame).
         x: Real,
+        /// Its y (m, map frame).
         y: Real,
     },
+    /// The footprint does not fit in the bounds at the endpoint.
     #[error("{endpoint} ({x}, {y}) is outside the bounds shrunk by the footprint")]
     OutsideBounds {
+        /// Which end.
         endpoint: Endpoint,
+        /// Its x (m, map frame).
         x: Real,
+        /// Its y (m, map frame).
         y: Real,
     },
+    /// The endpoint lies inside a grown obstacle.
     #[error("{endpoint} ({x}, {y}) is inside grown obstacle {obstacle:?}")]
     InsideObstacle {
+        /// Which end.
         endpoint: Endpoint,
+        /// Its x (m, map frame).
         x: Real,
+        /// Its y (m, map frame).
         y: Real,
+        /// The id of the obstacle.
         obstacle: String,
     },
 }
@@ -87,30 +108,43 @@ pub enum PlanOutcome {
     /// A shortest path: `waypoints[0]` is the start, the last is the goal; a straight
     /// visible segment gives two waypoints.
     Found {
+        /// The path's corners, start to goal (m, map frame).
         waypoints: Vec<Point2>,
+        /// Its length (m).
         length: Real,
         /// Nodes closed by the search (0 when the straight segment is free).
         expanded: usize,
     },
     /// Start and goal are in different connected components of the free space.
-    NoPath { reason: String },
+    NoPath {
+        /// Why, for the caller's message.
+        reason: String,
+    },
 }
 
 /// One original obstacle after growing: its id and convex parts (map frame).
 #[derive(Debug, Clone, PartialEq)]
 pub struct GrownObstacle {
+    /// The original obstacle's id.
     pub id: String,
+    /// The convex parts it grew into (m, map frame).
     pub parts: Vec<Polygon>,
 }
 
 /// Sizes of a built configuration space (no timings: callers time).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ConfigSpaceStats {
+    /// Obstacles in the map.
     pub obstacles: usize,
+    /// Convex parts after decomposition and growth.
     pub grown_parts: usize,
+    /// Vertices of all grown parts.
     pub grown_vertices: usize,
+    /// Nodes of the visibility graph (the grown vertices).
     pub nodes: usize,
+    /// Edges of the visibility graph.
     pub edges: usize,
+    /// Columns and rows of the grid that indexes the grown parts.
     pub grid_cells: (usize, usize),
 }
 

@@ -61,14 +61,21 @@ pub struct Footprint {
 /// Why a footprint cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FootprintError {
+    /// The circle's radius (m) is negative or not finite.
     #[error("footprint radius {0} must be finite and non-negative")]
     Radius(Real),
+    /// The safety margin (m) is negative or not finite.
     #[error("footprint margin {0} must be finite and non-negative")]
     Margin(Real),
+    /// The allowed error (m) of a circle's polygonal approximation is not positive or not finite.
     #[error("maximum circle error {0} must be finite and positive")]
     CircleError(Real),
     #[error("footprint polygon is not convex at vertex {vertex}")]
-    NotConvex { vertex: usize },
+    /// The footprint polygon turns clockwise at a vertex.
+    NotConvex {
+        /// The index of that vertex.
+        vertex: usize,
+    },
 }
 
 impl Footprint {

@@ -29,23 +29,39 @@ use rumbo_math::{Point2, Real};
 pub enum PolygonError {
     /// A coordinate is NaN or infinite.
     #[error("vertex {vertex} is not finite ({x}, {y})")]
-    NonFinite { vertex: usize, x: Real, y: Real },
+    NonFinite {
+        /// The index of the vertex.
+        vertex: usize,
+        /// Its x.
+        x: Real,
+        /// Its y.
+        y: Real,
+    },
     /// After merging repeated vertices fewer than three remain.
     #[error("fewer than 3 distinct vertices ({distinct} distinct)")]
-    TooFewVertices { distinct: usize },
+    TooFewVertices {
+        /// How many distinct vertices remain.
+        distinct: usize,
+    },
     /// All vertices lie on one line: the polygon has no interior.
     #[error("all vertices are collinear (zero area)")]
     Collinear,
     /// Two edges cross, touch or overlap: the boundary is not a simple closed curve.
     #[error("edges {first} and {second} cross at ({}, {})", at.x, at.y)]
     EdgesIntersect {
+        /// The index of the first edge (from vertex `first`).
         first: usize,
+        /// The index of the second edge.
         second: usize,
+        /// A point the two share.
         at: Point2,
     },
     /// A convex polygon was required and the boundary turns clockwise at this vertex.
     #[error("not convex at vertex {vertex}")]
-    NotConvex { vertex: usize },
+    NotConvex {
+        /// The index of that vertex.
+        vertex: usize,
+    },
 }
 
 /// A simple polygon: counter-clockwise, at least 3 vertices, no repeated vertex and no

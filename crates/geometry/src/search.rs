@@ -24,7 +24,9 @@ use std::collections::BinaryHeap;
 /// An edge out of a node, as reported by [`SearchSpace::successors`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Successor {
+    /// The node the edge leads to.
     pub node: usize,
+    /// The edge's cost (its length, m, for the visibility graph).
     pub cost: Real,
     /// Whether existence must be confirmed by [`SearchSpace::edge_exists`] first.
     pub lazy: bool,

@@ -152,26 +152,45 @@ pub fn validate_peer(
 #[derive(Debug, thiserror::Error)]
 pub enum ConnectError {
     #[error("{address:?} is not a valid address: {reason}")]
-    BadAddress { address: String, reason: String },
+    /// The address is neither `host:port` nor a URI.
+    BadAddress {
+        /// The address as given.
+        address: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A [`ClientTls`] setting is wrong; `field` is relative to the settings (`ca`, `key`).
     #[error("TLS for {address}: {field}: {message}")]
     Tls {
+        /// The server's address.
         address: String,
+        /// The setting at fault.
         field: String,
+        /// What is wrong with it.
         message: String,
     },
+    /// No connection could be made before the deadline.
     #[error("could not reach {address} within {deadline:?} ({attempts} attempts): {last}")]
     Unreachable {
+        /// The server's address.
         address: String,
+        /// How long connecting was tried.
         deadline: Duration,
+        /// How many connection attempts were made.
         attempts: u32,
+        /// The last attempt's error.
         last: String,
     },
+    /// The server was reached but its health service did not say SERVING before the deadline.
     #[error("{address} did not report {service:?} SERVING within {deadline:?}: {last}")]
     NotServing {
+        /// The server's address.
         address: String,
+        /// The service whose health was asked.
         service: String,
+        /// How long it was polled.
         deadline: Duration,
+        /// The last health answer or error.
         last: String,
     },
 }

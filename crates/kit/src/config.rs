@@ -41,6 +41,7 @@ pub struct ConfigError {
 }
 
 impl ConfigError {
+    /// An error naming `field` (dotted path) with `message`.
     pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             field: field.into(),
@@ -208,6 +209,7 @@ impl ServerConfig {
         })
     }
 
+    /// Checks every setting of the table once at start; the error names the first bad one.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.listen_addr()?;
         self.metrics_addr()?;
@@ -354,6 +356,7 @@ pub struct TelemetryConfig {
 }
 
 impl TelemetryConfig {
+    /// Checks the collector's endpoint is an `http://` or `https://` URI.
     pub fn validate(&self) -> Result<(), ConfigError> {
         if let Some(endpoint) = &self.otlp_endpoint
             && !(endpoint.starts_with("http://") || endpoint.starts_with("https://"))
@@ -370,17 +373,24 @@ impl TelemetryConfig {
 /// A service's whole configuration.
 #[derive(Debug, Clone)]
 pub struct Config<S> {
+    /// The `[server]` table.
     pub server: ServerConfig,
+    /// The `[log]` table.
     pub log: LogConfig,
+    /// The `[telemetry]` table.
     pub telemetry: TelemetryConfig,
+    /// The service's own table.
     pub service: S,
 }
 
 /// Overrides given as command-line flags (they win over file and environment).
 #[derive(Debug, Clone, Default)]
 pub struct FlagOverrides {
+    /// `--listen`: the address to bind, `host:port`.
     pub listen: Option<String>,
+    /// `--log-format`.
     pub log_format: Option<LogFormat>,
+    /// `--log-level`: a `tracing` filter.
     pub log_level: Option<String>,
 }
 

@@ -67,6 +67,7 @@ pub struct LabeledCounter {
 }
 
 impl LabeledCounter {
+    /// Registers a counter family `name` with `help`, labelled `label`, one counter per `values`.
     pub fn new(name: &str, help: &str, label: &'static str, values: &[&'static str]) -> Self {
         let family = counter_family(name, help);
         let known = values

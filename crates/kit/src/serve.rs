@@ -25,6 +25,7 @@ pub struct ServiceSet {
 }
 
 impl ServiceSet {
+    /// An empty set.
     pub fn new() -> Self {
         Self::default()
     }
@@ -55,8 +56,10 @@ impl ServiceSet {
 /// Errors of [`serve`].
 #[derive(Debug, thiserror::Error)]
 pub enum ServeError {
+    /// The reflection service could not be built from the descriptor set.
     #[error("reflection: {0}")]
     Reflection(#[from] tonic_reflection::server::Error),
+    /// The server failed to bind or serve.
     #[error("transport: {0}")]
     Transport(#[from] tonic::transport::Error),
     /// The TLS files could not be read or used (they are checked when the configuration

@@ -27,6 +27,7 @@ pub enum Settings {
 }
 
 impl Settings {
+    /// The settings' name in reports and scenario files (`rumbo`, `thesis`).
     pub fn key(self) -> &'static str {
         match self {
             Settings::Rumbo => "rumbo",
@@ -38,73 +39,114 @@ impl Settings {
 /// The figures of a run (errors in m and rad, torque in N·m).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Metrics {
+    /// Largest distance from the robot to its reference point (m).
     pub max_position_error: f64,
+    /// Root mean square of that distance (m).
     pub rms_position_error: f64,
+    /// Largest heading error (rad).
     pub max_heading_error: f64,
+    /// Mean distance from the robot to the reference (m).
     pub mean_distance: f64,
+    /// Largest wheel torque commanded or applied (N·m).
     pub max_wheel_torque: f64,
 }
 
 /// One control step, for the figures.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Step {
+    /// Robot time (s).
     pub t: f64,
+    /// The robot's x (m, map frame).
     pub x: f64,
+    /// The robot's y (m, map frame).
     pub y: f64,
+    /// The robot's heading (rad).
     pub theta: f64,
+    /// The reference's x (m, map frame).
     pub ref_x: f64,
+    /// The reference's y (m, map frame).
     pub ref_y: f64,
+    /// The reference's heading (rad).
     pub ref_theta: f64,
+    /// The reference's speed (m/s).
     pub ref_v: f64,
+    /// The reference's turn rate (rad/s).
     pub ref_omega: f64,
     /// The commanded twist (from the wheel speeds it sent).
     pub cmd_v: f64,
+    /// The commanded turn rate (rad/s), like `cmd_v`.
     pub cmd_omega: f64,
+    /// The left wheel's command: speed (rad/s) or torque (N·m), as the robot takes it.
     pub cmd_left: f64,
+    /// The right wheel's command: speed (rad/s) or torque (N·m), as the robot takes it.
     pub cmd_right: f64,
+    /// Distance from the robot to the reference point (m).
     pub position_error: f64,
+    /// Heading error (rad).
     pub heading_error: f64,
 }
 
 /// A mission's plan, for the workspace figure.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct PlanFigure {
+    /// The workspace bounds (m, map frame).
     pub bounds: Vec<[f64; 2]>,
+    /// The obstacles as given (m, map frame).
     pub obstacles: Vec<Vec<[f64; 2]>>,
+    /// The obstacles grown by the footprint (m, map frame).
     pub grown: Vec<Vec<[f64; 2]>>,
+    /// The visibility graph's edges, each as two end points (m, map frame).
     pub graph_edges: Vec<[[f64; 2]; 2]>,
+    /// The planned path's corners, start to goal (m, map frame).
     pub path: Vec<[f64; 2]>,
+    /// The planned path's length (m).
     pub length: f64,
 }
 
 /// A check of a result against what the issue asks.
 #[derive(Debug, Clone, Serialize)]
 pub struct Expectation {
+    /// What is checked, e.g. `max_position_error`.
     pub name: String,
+    /// The value the run produced.
     pub value: f64,
+    /// The bound it is checked against.
     pub bound: f64,
+    /// Whether the value meets the bound.
     pub ok: bool,
 }
 
 /// The result of one experiment.
 #[derive(Debug, Clone, Serialize)]
 pub struct ExperimentResult {
+    /// The scenario's id (`E1`, `E2`, `E3`).
     pub id: String,
+    /// The scenario's title.
     pub title: String,
+    /// Which settings ran.
     pub settings: Settings,
+    /// Whether the robot reached the end of its reference.
     pub arrived: bool,
+    /// How the Follow ended, as the contract's status name.
     pub status: String,
+    /// The Follow's reason for ending, in words.
     pub reason: String,
+    /// The run's figures.
     pub metrics: Metrics,
+    /// The thesis's figures for the same experiment, by metric name.
     pub thesis: std::collections::BTreeMap<String, f64>,
+    /// The scenario as run (every constant), as JSON.
     pub constants: serde_json::Value,
+    /// The checks of the run against the scenario's expectations.
     pub expectations: Vec<Expectation>,
     /// Wall time of the run through the services (s).
     pub wall_time: f64,
     /// Robot time of the run (s).
     pub duration: f64,
+    /// The plan, for the workspace figure (E3 only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub plan: Option<PlanFigure>,
+    /// Every control step, for the figures (not serialised).
     #[serde(skip)]
     pub steps: Vec<Step>,
 }
@@ -112,10 +154,18 @@ pub struct ExperimentResult {
 /// Errors of running an experiment.
 #[derive(Debug, thiserror::Error)]
 pub enum ExperimentError {
+    /// Starting or talking to the processes failed.
     #[error("{0}")]
     Lab(#[from] LabError),
     #[error("{what}: {status}")]
-    Rpc { what: String, status: tonic::Status },
+    /// An RPC failed.
+    Rpc {
+        /// Which call.
+        what: String,
+        /// The status it returned.
+        status: tonic::Status,
+    },
+    /// The scenario cannot be run as written.
     #[error("{0}")]
     Scenario(String),
 }

@@ -11,19 +11,29 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EpicycleSpec {
+    /// Radius of the first rotating term (m).
     pub a1: f64,
+    /// Radius of the second rotating term (m).
     pub a2: f64,
+    /// Angular rate of the first term (rad/s).
     pub w1: f64,
+    /// Angular rate of the second term (rad/s).
     pub w2: f64,
+    /// Phase of the first term at t = 0 (rad).
     pub phi1: f64,
+    /// Phase of the second term at t = 0 (rad).
     pub phi2: f64,
+    /// Centre (m, map frame).
     pub center: [f64; 2],
+    /// Length of the run (s).
     pub duration: f64,
 }
 
+/// The reference curve of E1 and E2 (`[curve]`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurveSpec {
+    /// The epicycle (`[curve.epicycle]`).
     pub epicycle: EpicycleSpec,
 }
 
@@ -31,12 +41,19 @@ pub struct CurveSpec {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {
+    /// Mass (kg).
     pub mass: f64,
+    /// Moment of inertia about the centre of mass (kg·m²).
     pub inertia: f64,
+    /// Distance from the wheel axle to the centre of mass (m).
     pub com_offset: f64,
+    /// Wheel radius (m).
     pub wheel_radius: f64,
+    /// Half the distance between the wheels (m).
     pub half_track: f64,
+    /// The simulator's model: `kinematic` or `dynamic` (2.15).
     pub model: String,
+    /// What the robot takes: `wheel_speed` or `torque`.
     pub input_mode: String,
 }
 
@@ -44,12 +61,19 @@ pub struct RobotSpec {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NoiseSpec {
+    /// Standard deviation of the measured position (m).
     pub position_stddev: f64,
+    /// Standard deviation of the measured heading (rad).
     pub heading_stddev: f64,
+    /// Delay from a pose to its measurement (s).
     pub latency: f64,
+    /// Probability that a measurement is lost.
     pub dropout_probability: f64,
+    /// Measurement rate (Hz).
     pub rate_hz: f64,
+    /// Resolution the positions are rounded to (m).
     pub resolution: f64,
+    /// Seed of the noise.
     pub seed: u64,
 }
 
@@ -57,9 +81,13 @@ pub struct NoiseSpec {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoopSpec {
+    /// Rate of the pilot loop (Hz).
     pub rate_hz: f64,
+    /// Time after which the metrics count (s): the steady state.
     pub steady_after: f64,
+    /// How time runs (`lockstep`: the simulator steps with the pilot).
     pub clock: String,
+    /// Distance to the goal at which the run counts as arrived (m); unset, the service's default.
     #[serde(default)]
     pub goal_tolerance: Option<f64>,
 }
@@ -68,19 +96,27 @@ pub struct LoopSpec {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerChoice {
+    /// The law: `de_luca`, `potential`, `kanayama` or `open_loop`.
     pub law: String,
+    /// The potential law's preset, `rumbo` or `thesis`; unset, `rumbo`.
     #[serde(default)]
     pub preset: Option<String>,
+    /// What the pilot commands: `wheel_speeds`, `wheel_torques` or `twist`.
     #[serde(default)]
     pub output: Option<String>,
+    /// Whether each pose is predicted forward over the capture's latency; unset, the default (on).
     #[serde(default)]
     pub latency_compensation: Option<bool>,
+    /// De Luca's gain k1 (table 2.2); unset, the service's default.
     #[serde(default)]
     pub k1: Option<f64>,
+    /// De Luca's gain k2 (table 2.2); unset, the service's default.
     #[serde(default)]
     pub k2: Option<f64>,
+    /// De Luca's gain k3 (table 2.2); unset, the service's default.
     #[serde(default)]
     pub k3: Option<f64>,
+    /// De Luca's gain k4 (table 2.2); unset, the service's default.
     #[serde(default)]
     pub k4: Option<f64>,
 }
@@ -89,6 +125,7 @@ pub struct ControllerChoice {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OffsetStart {
+    /// Distance to the right of the curve's start (m).
     pub offset: f64,
 }
 
@@ -96,16 +133,26 @@ pub struct OffsetStart {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackingScenario {
+    /// The experiment's id (`E1`, `E2`).
     pub id: String,
+    /// Its title.
     pub title: String,
+    /// The reference curve.
     pub curve: CurveSpec,
+    /// The robot.
     pub robot: RobotSpec,
+    /// Where it starts.
     pub start: OffsetStart,
+    /// The motion capture's noise.
     pub noise: NoiseSpec,
+    /// The pilot loop (`[loop]`).
     #[serde(rename = "loop")]
     pub loop_: LoopSpec,
+    /// The pilots to run, by settings name (`rumbo`, `thesis`).
     pub controllers: BTreeMap<String, ControllerChoice>,
+    /// The thesis's figures, by metric name.
     pub thesis: BTreeMap<String, f64>,
+    /// The bounds a run must meet, by `<metric>_below` name.
     pub expect: BTreeMap<String, f64>,
 }
 
@@ -113,8 +160,11 @@ pub struct TrackingScenario {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseStart {
+    /// x (m, map frame).
     pub x: f64,
+    /// y (m, map frame).
     pub y: f64,
+    /// Heading (rad).
     pub theta: f64,
 }
 
@@ -122,7 +172,9 @@ pub struct PoseStart {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FootprintSpec {
+    /// Half the side of the square footprint (m).
     pub square_half_side: f64,
+    /// Safety margin added around it (m).
     pub margin: f64,
 }
 
@@ -130,11 +182,17 @@ pub struct FootprintSpec {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LimitsSpec {
+    /// Speed limit (m/s).
     pub max_speed: f64,
+    /// Acceleration limit (m/s²).
     pub max_acceleration: f64,
+    /// Turn-rate limit (rad/s).
     pub max_turn_rate: f64,
+    /// Wheel-speed limit (rad/s).
     pub max_wheel_speed: f64,
+    /// Wheel radius for the wheel-speed limit (m).
     pub wheel_radius: f64,
+    /// Half track for the wheel-speed limit (m).
     pub half_track: f64,
 }
 
@@ -142,21 +200,34 @@ pub struct LimitsSpec {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MissionScenario {
+    /// The experiment's id (`E3`).
     pub id: String,
+    /// Its title.
     pub title: String,
     /// The map file, relative to the scenario's folder (benchmark JSON format).
     pub map: String,
+    /// The goal (m, map frame).
     pub goal: [f64; 2],
+    /// The planner's search algorithm, e.g. `dijkstra`.
     pub algorithm: String,
+    /// Where the robot starts.
     pub start: PoseStart,
+    /// The footprint the plan keeps clear.
     pub footprint: FootprintSpec,
+    /// The trajectory's limits.
     pub limits: LimitsSpec,
+    /// The robot.
     pub robot: RobotSpec,
+    /// The motion capture's noise.
     pub noise: NoiseSpec,
+    /// The pilot loop (`[loop]`).
     #[serde(rename = "loop")]
     pub loop_: LoopSpec,
+    /// The pilots to run, by settings name (`rumbo`, `thesis`).
     pub controllers: BTreeMap<String, ControllerChoice>,
+    /// The thesis's figures, by metric name.
     pub thesis: BTreeMap<String, f64>,
+    /// The bounds a run must meet, by `<metric>_below` name.
     pub expect: BTreeMap<String, f64>,
 }
 
@@ -164,7 +235,13 @@ pub struct MissionScenario {
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     #[error("{path}: {reason}")]
-    Load { path: String, reason: String },
+    /// A scenario file cannot be read or parsed.
+    Load {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
 }
 
 /// The folder of the scenario files: `$RUMBO_SCENARIOS`, else `scenarios/` found upwards

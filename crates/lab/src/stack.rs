@@ -19,27 +19,54 @@ pub const PILOT_TOKEN: &str = "rumbo-lab-pilot";
 #[derive(Debug, thiserror::Error)]
 pub enum LabError {
     #[error("{binary} not found in {dir} (build with `cargo build --workspace --bins`)")]
-    MissingBinary { binary: String, dir: String },
+    /// A service binary is not where the lab looks for it.
+    MissingBinary {
+        /// The binary's name.
+        binary: String,
+        /// The folder searched.
+        dir: String,
+    },
     #[error("cannot start {binary}: {reason}")]
-    Start { binary: String, reason: String },
+    /// A service process could not be spawned.
+    Start {
+        /// The binary's name.
+        binary: String,
+        /// Why.
+        reason: String,
+    },
+    /// A service process started but did not serve in time.
     #[error("{binary} did not come up: {reason}\n{stderr}")]
     NotUp {
+        /// The binary's name.
         binary: String,
+        /// Why it is not considered up.
         reason: String,
+        /// What it wrote on stderr.
         stderr: String,
     },
     #[error("{what}: {status}")]
-    Rpc { what: String, status: tonic::Status },
+    /// An RPC to a service failed.
+    Rpc {
+        /// Which call.
+        what: String,
+        /// The status it returned.
+        status: tonic::Status,
+    },
+    /// The robots' links did not come up; which robots, and their state.
     #[error("robots not connected to the gateway within 20 s: {0}")]
     Links(String),
+    /// Reading or writing the lab's files failed.
     #[error("{0}")]
     Io(#[from] std::io::Error),
 }
 
 /// One running service process.
 pub struct Process {
+    /// The service's name, e.g. `planner`.
     pub name: &'static str,
+    /// The address it listens on, `host:port`.
     pub address: String,
+    /// A channel to it.
     pub channel: Channel,
     child: Child,
     stderr: Arc<Mutex<String>>,
@@ -180,6 +207,7 @@ pub async fn start_command(
 /// A robot of the lab: spawned in its simulator and served by its gateway under the same id.
 #[derive(Debug, Clone)]
 pub struct LabRobot {
+    /// The robot to spawn in the simulator (its id, parameters and start pose).
     pub spawn: sim::SpawnRobotRequest,
     /// Where the gateway takes the pose from (`mocap`, `odometry` or `truth`).
     pub pose_source: &'static str,
@@ -188,10 +216,15 @@ pub struct LabRobot {
 /// A running lab: simulator, gateway, controller, trajectory and planner, in that order
 /// of start (each is configured with the addresses of those before it).
 pub struct Lab {
+    /// The simulator.
     pub simulator: Process,
+    /// The robot gateway.
     pub gateway: Process,
+    /// The controller (the pilot).
     pub controller: Process,
+    /// The trajectory service (the navigator).
     pub trajectory: Process,
+    /// The planner (the mission planner).
     pub planner: Process,
     _dir: Option<tempfile::TempDir>,
 }

@@ -3,6 +3,9 @@
 //! All quantities are SI (m, s, rad, kg, N, N·m). Positions are in the `map` frame of
 //! ROS REP-105 unless a function says otherwise; angles are counter-clockwise positive.
 
+// TODO(#16 lints phase 2): document the public items (4 warnings), then drop this allow.
+#![allow(missing_docs)]
+
 /// The scalar type of every computation in rumbo.
 pub type Real = f64;
 /// A free vector in the plane (a displacement, a velocity).

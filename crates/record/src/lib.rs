@@ -62,13 +62,21 @@ pub const ROBOT_FRAME: &str = "base_link";
 
 /// Topic names.
 pub mod topics {
+    /// The robot's pose in the map frame (`foxglove.PoseInFrame`).
     pub const POSE: &str = "/robot/pose";
+    /// The robot frame's transform from the map frame (`foxglove.FrameTransform`).
     pub const TF: &str = "/tf";
+    /// The pose the pilot tracks at each step (`foxglove.PoseInFrame`).
     pub const REFERENCE: &str = "/reference/pose";
+    /// Each motion command sent to the robot (JSON, or the contract's message).
     pub const COMMAND: &str = "/command";
+    /// The robot's measured state (JSON `rumbo.RobotState`).
     pub const STATE: &str = "/robot/state";
+    /// The planned path.
     pub const PATH: &str = "/path";
+    /// The map's obstacles as given.
     pub const OBSTACLES: &str = "/obstacles";
+    /// The obstacles grown by the footprint.
     pub const GROWN_OBSTACLES: &str = "/grown_obstacles";
 }
 
@@ -77,22 +85,40 @@ pub mod topics {
 pub enum RecordError {
     /// The path is unusable (empty, a directory, no parent directory, …).
     #[error("{path}: {message}")]
-    Path { path: String, message: String },
+    Path {
+        /// The path as given.
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
     /// Creating or writing the file failed.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: String,
+        /// The underlying error.
         #[source]
         source: std::io::Error,
     },
     /// The MCAP writer failed.
     #[error("{path}: {message}")]
-    Mcap { path: String, message: String },
+    Mcap {
+        /// The file.
+        path: String,
+        /// The writer's error.
+        message: String,
+    },
     /// The live WebSocket server could not start (a bad address, the port taken, …).
     #[error("Foxglove WebSocket server on {addr}: {message}")]
-    Live { addr: String, message: String },
+    Live {
+        /// The address to listen on.
+        addr: String,
+        /// Why it could not start.
+        message: String,
+    },
 }
 
+/// A result with a [`RecordError`].
 pub type Result<T, E = RecordError> = std::result::Result<T, E>;
 
 /// Checks a recording path without touching the file system beyond reading metadata: not
@@ -161,7 +187,9 @@ fn stamp(t: Real) -> Timestamp {
 /// A pair of wheel values (left, right).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct Wheels {
+    /// The left wheel's value.
     pub left: Real,
+    /// The right wheel's value.
     pub right: Real,
 }
 
@@ -169,6 +197,7 @@ pub struct Wheels {
 /// hold (s). Serialized as e.g. `{"wheel_speeds": {"left": 1.0, "right": 1.2}, "hold": 0.1}`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Command {
+    /// Which command, with its values.
     #[serde(flatten)]
     pub mode: CommandMode,
     /// How long the command is held (s).
@@ -184,7 +213,12 @@ pub enum CommandMode {
     /// Wheel speed set points (rad/s).
     WheelSpeeds(Wheels),
     /// Forward speed (m/s) and turn rate (rad/s).
-    Twist { v: Real, omega: Real },
+    Twist {
+        /// Forward speed (m/s).
+        v: Real,
+        /// Turn rate (rad/s).
+        omega: Real,
+    },
 }
 
 /// The robot's measured state on `/robot/state`.

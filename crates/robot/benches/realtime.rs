@@ -8,6 +8,9 @@
 //!   iteration (1000 robots at 100 Hz need 10⁵ per second).
 //! - `hold_100ms_torque`: the same with torque input (no speed loop).
 
+// criterion_group! defines an undocumented `pub fn benches`.
+#![allow(missing_docs)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use rumbo_robot::{Actuation, InputMode, RobotSim, SimConfig};
 use std::hint::black_box;

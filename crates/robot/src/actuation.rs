@@ -20,12 +20,27 @@ use rumbo_math::Real;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Actuation {
     /// Motor torques, N·m, positive driving forward.
-    WheelTorques { left: Real, right: Real },
+    WheelTorques {
+        /// Left motor torque (N·m).
+        left: Real,
+        /// Right motor torque (N·m).
+        right: Real,
+    },
     /// Wheel speed set points, rad/s, positive rolling forward.
-    WheelSpeeds { left: Real, right: Real },
+    WheelSpeeds {
+        /// Left wheel speed (rad/s).
+        left: Real,
+        /// Right wheel speed (rad/s).
+        right: Real,
+    },
     /// Forward speed v (m/s) and turn rate omega (rad/s, counter-clockwise) of the axle
     /// centre, turned into wheel speeds by inverse kinematics.
-    Twist { v: Real, omega: Real },
+    Twist {
+        /// Forward speed (m/s).
+        v: Real,
+        /// Turn rate (rad/s).
+        omega: Real,
+    },
 }
 
 impl Actuation {
@@ -126,6 +141,7 @@ pub struct WheelSpeedLoop {
 }
 
 impl WheelSpeedLoop {
+    /// The loop of the robot's wheel-speed controller, from its parameters.
     pub fn from_params(params: &RobotParams) -> Self {
         Self {
             bandwidth: params.wheel_loop_bandwidth,

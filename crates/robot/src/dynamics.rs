@@ -50,11 +50,14 @@ use serde::{Deserialize, Serialize};
 /// Torques of the two wheel motors, N·m, positive driving the robot forward.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WheelTorques {
+    /// Left motor torque (N·m).
     pub left: Real,
+    /// Right motor torque (N·m).
     pub right: Real,
 }
 
 impl WheelTorques {
+    /// The torques `left` and `right` (N·m).
     pub const fn new(left: Real, right: Real) -> Self {
         Self { left, right }
     }
@@ -77,11 +80,14 @@ impl WheelTorques {
 /// Time derivatives of the twist: v̇ (m/s²) and Ω̇ (rad/s²).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TwistRate {
+    /// v̇ (m/s²).
     pub dv: Real,
+    /// Ω̇ (rad/s²).
     pub domega: Real,
 }
 
 impl TwistRate {
+    /// The rates `dv` (m/s²) and `domega` (rad/s²).
     pub const fn new(dv: Real, domega: Real) -> Self {
         Self { dv, domega }
     }
@@ -92,7 +98,9 @@ impl TwistRate {
 /// like a heading. `Slope::default()` is a level floor.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Slope {
+    /// Inclination α (rad, 0 ≤ α < π/2).
     pub angle: Real,
+    /// Direction δ in which the floor descends (rad).
     pub downhill_heading: Real,
 }
 
@@ -103,6 +111,7 @@ impl Slope {
         downhill_heading: 0.0,
     };
 
+    /// A floor inclined by `angle` (rad), descending towards `downhill_heading` (rad).
     pub const fn new(angle: Real, downhill_heading: Real) -> Self {
         Self {
             angle,

@@ -22,11 +22,14 @@ use thiserror::Error;
 /// square of e_i / (atol + rtol·max(|y_i|, |y_new_i|)) is at most 1.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerances {
+    /// Relative tolerance.
     pub rtol: Real,
+    /// Absolute tolerance (in the states' units).
     pub atol: Real,
 }
 
 impl Tolerances {
+    /// Tolerances `rtol` (relative) and `atol` (absolute).
     pub const fn new(rtol: Real, atol: Real) -> Self {
         Self { rtol, atol }
     }
@@ -44,24 +47,47 @@ impl Default for Tolerances {
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum IntegrateError {
     #[error("step size underflow at t = {t} (h = {h}): the problem is stiff or singular")]
-    StepSizeUnderflow { t: Real, h: Real },
+    /// The step size became too small to advance (a stiff or singular problem).
+    StepSizeUnderflow {
+        /// Where (s).
+        t: Real,
+        /// The step size (s).
+        h: Real,
+    },
+    /// The call needed more steps than allowed.
     #[error("more than {max_steps} steps between t = {t0} and t = {t_end}")]
     TooManySteps {
+        /// The most steps allowed.
         max_steps: usize,
+        /// Start of the span (s).
         t0: Real,
+        /// End of the span (s).
         t_end: Real,
     },
     #[error("the derivative is not finite at t = {t}")]
-    NotFinite { t: Real },
+    /// The right-hand side returned NaN or an infinity.
+    NotFinite {
+        /// Where (s).
+        t: Real,
+    },
     #[error("invalid span: t0 = {t0}, t_end = {t_end} (need finite t_end >= t0)")]
-    InvalidSpan { t0: Real, t_end: Real },
+    /// The span is not finite or runs backwards.
+    InvalidSpan {
+        /// Start (s).
+        t0: Real,
+        /// End (s).
+        t_end: Real,
+    },
 }
 
 /// Counters of one or more integrations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Stats {
+    /// Steps accepted.
     pub accepted: usize,
+    /// Steps rejected by the error control.
     pub rejected: usize,
+    /// Evaluations of the right-hand side.
     pub evaluations: usize,
 }
 
@@ -116,8 +142,11 @@ const EXPO1: Real = 0.2 - BETA * 0.75;
 /// One accepted step with its dense output: `eval(t)` for t in [t0, t1] is the 4th-order
 /// continuous extension of DOPRI5; at t1 it returns the step's end state.
 pub struct DenseStep<const N: usize> {
+    /// Start of the step (s).
     pub t0: Real,
+    /// End of the step (s).
     pub t1: Real,
+    /// The state at `t1`.
     pub y1: [Real; N],
     h: Real,
     rcont: [[Real; N]; 5],
@@ -145,6 +174,7 @@ impl<const N: usize> DenseStep<N> {
 /// calls. Deterministic: the same calls give bit-identical results.
 #[derive(Debug, Clone)]
 pub struct Dopri5<const N: usize> {
+    /// The error tolerances of the step-size control.
     pub tol: Tolerances,
     /// Upper bound on the step size, s (+∞ by default: only the span bounds it).
     pub h_max: Real,
@@ -156,6 +186,7 @@ pub struct Dopri5<const N: usize> {
 }
 
 impl<const N: usize> Dopri5<N> {
+    /// An integrator with tolerances `tol`, no step-size bound and no step taken yet.
     pub fn new(tol: Tolerances) -> Self {
         Self {
             tol,

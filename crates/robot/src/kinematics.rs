@@ -13,11 +13,14 @@ use rumbo_math::{Pose2, Real};
 /// Angular speeds of the two wheels, rad/s, positive rolling forward.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WheelSpeeds {
+    /// Left wheel (rad/s).
     pub left: Real,
+    /// Right wheel (rad/s).
     pub right: Real,
 }
 
 impl WheelSpeeds {
+    /// The speeds `left` and `right` (rad/s).
     pub const fn new(left: Real, right: Real) -> Self {
         Self { left, right }
     }
@@ -46,7 +49,9 @@ impl WheelSpeeds {
 /// Angles the two wheels have turned, rad (what the encoders count), positive forward.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WheelAngles {
+    /// Left wheel (rad).
     pub left: Real,
+    /// Right wheel (rad).
     pub right: Real,
 }
 
@@ -54,11 +59,14 @@ pub struct WheelAngles {
 /// turn rate `omega` (rad/s, counter-clockwise positive).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Twist {
+    /// Forward speed (m/s).
     pub v: Real,
+    /// Turn rate (rad/s, counter-clockwise positive).
     pub omega: Real,
 }
 
 impl Twist {
+    /// The twist `v` (m/s), `omega` (rad/s).
     pub const fn new(v: Real, omega: Real) -> Self {
         Self { v, omega }
     }

@@ -131,10 +131,14 @@ impl Default for RobotParams {
 /// A robot parameter out of its domain.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ParamError {
+    /// A parameter is not finite or outside its range.
     #[error("robot parameter `{field}` = {value} must be {requirement}")]
     Invalid {
+        /// The parameter's name.
         field: &'static str,
+        /// Its value (SI).
         value: Real,
+        /// What it must be, in words.
         requirement: &'static str,
     },
 }

@@ -28,6 +28,7 @@ pub enum Source {
 /// One measurement of the robot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
+    /// Which sensor took it.
     pub source: Source,
     /// When the measurement was taken (robot clock), s.
     pub t: Real,
@@ -58,10 +59,14 @@ impl Observation {
 /// A sensor parameter out of its domain.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SensorError {
+    /// A parameter is not finite or outside its range.
     #[error("sensor parameter `{field}` = {value} must be {requirement}")]
     Invalid {
+        /// The parameter's name.
         field: &'static str,
+        /// Its value (SI).
         value: Real,
+        /// What it must be, in words.
         requirement: &'static str,
     },
 }
@@ -118,6 +123,7 @@ impl MocapConfig {
         }
     }
 
+    /// Checks every parameter is finite and in its range.
     pub fn validate(&self) -> Result<(), SensorError> {
         require(
             self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0,
@@ -173,6 +179,7 @@ pub struct Mocap {
 }
 
 impl Mocap {
+    /// A motion-capture model of `cfg`, its noise seeded by `cfg.seed`.
     pub fn new(cfg: MocapConfig) -> Result<Self, SensorError> {
         cfg.validate()?;
         Ok(Self {
@@ -181,6 +188,7 @@ impl Mocap {
         })
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &MocapConfig {
         &self.cfg
     }
@@ -245,6 +253,7 @@ pub struct DelayLine {
 }
 
 impl DelayLine {
+    /// Queues an observation (after those already queued).
     pub fn push(&mut self, obs: Observation) {
         self.queue.push_back(obs);
     }
@@ -261,10 +270,12 @@ impl DelayLine {
         out
     }
 
+    /// How many observations are waiting.
     pub fn len(&self) -> usize {
         self.queue.len()
     }
 
+    /// Whether none is waiting.
     pub fn is_empty(&self) -> bool {
         self.queue.is_empty()
     }
@@ -277,6 +288,7 @@ pub struct OdometryConfig {
     /// Relative scale error of the left and right encoder (wheel radius error), e.g.
     /// 0.01 for 1 %.
     pub scale_left: Real,
+    /// Relative scale error of the right encoder.
     pub scale_right: Real,
     /// Relative error of the half track the odometry assumes.
     pub track_scale: Real,
@@ -307,6 +319,7 @@ impl OdometryConfig {
         }
     }
 
+    /// Checks every parameter is finite and in its range.
     pub fn validate(&self) -> Result<(), SensorError> {
         for (field, value) in [
             ("scale_left", self.scale_left),

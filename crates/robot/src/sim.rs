@@ -38,11 +38,17 @@ pub enum Model {
 /// How to build a [`RobotSim`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimConfig {
+    /// The robot's physical parameters.
     pub params: RobotParams,
+    /// Kinematic or dynamic model.
     pub model: Model,
+    /// What the robot takes: wheel speeds or torques.
     pub input_mode: InputMode,
+    /// The floor's tilt.
     pub slope: Slope,
+    /// Error tolerances of the integrator.
     pub tolerances: Tolerances,
+    /// Where the robot starts (m, rad, floor frame).
     pub initial_pose: Pose2,
 }
 
@@ -85,24 +91,65 @@ pub struct RobotState {
 /// Why a simulation call was refused or failed. The state is unchanged on error.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SimError {
+    /// The robot parameters are invalid.
     #[error(transparent)]
     Params(#[from] ParamError),
     #[error("slope `{field}` = {value} is invalid (angle in [0, pi/2), finite heading)")]
-    Slope { field: &'static str, value: Real },
+    /// The slope is out of range.
+    Slope {
+        /// `angle` or `downhill_heading`.
+        field: &'static str,
+        /// Its value (rad).
+        value: Real,
+    },
     #[error("initial pose `{field}` = {value} is not finite")]
-    Pose { field: &'static str, value: Real },
+    /// The initial pose is not finite.
+    Pose {
+        /// `x`, `y` or `theta`.
+        field: &'static str,
+        /// Its value (m or rad).
+        value: Real,
+    },
     #[error("tolerance `{field}` = {value} must be finite and positive")]
-    Tolerance { field: &'static str, value: Real },
+    /// An integrator tolerance is not finite and positive.
+    Tolerance {
+        /// `rtol` or `atol`.
+        field: &'static str,
+        /// Its value.
+        value: Real,
+    },
+    /// The kinematic model has no torques to take.
     #[error("the kinematic model takes wheel speeds, not torques: input mode must be WHEEL_SPEED")]
     KinematicTorque,
     #[error("actuation `{field}` = {value} is not finite")]
-    Actuation { field: &'static str, value: Real },
+    /// A command value is not finite.
+    Actuation {
+        /// The command's field, e.g. `left`.
+        field: &'static str,
+        /// Its value (SI).
+        value: Real,
+    },
     #[error("a robot in {mode:?} input mode does not take `{kind}` commands")]
-    NotAccepted { kind: &'static str, mode: InputMode },
+    /// The command's kind does not suit the robot's input mode.
+    NotAccepted {
+        /// The command's kind, e.g. `wheel_torques`.
+        kind: &'static str,
+        /// The robot's input mode.
+        mode: InputMode,
+    },
     #[error("hold = {value} s must be finite and non-negative")]
-    Hold { value: Real },
+    /// The hold time is negative or not finite.
+    Hold {
+        /// The hold (s).
+        value: Real,
+    },
     #[error("observation period = {value} s must be finite and positive")]
-    Period { value: Real },
+    /// The observation period is not positive or not finite.
+    Period {
+        /// The period (s).
+        value: Real,
+    },
+    /// The integrator failed.
     #[error("integration failed: {0}")]
     Integrate(#[from] IntegrateError),
 }
@@ -543,18 +590,22 @@ impl RobotSim {
         self.actuation
     }
 
+    /// The robot's physical parameters.
     pub fn params(&self) -> &RobotParams {
         &self.params
     }
 
+    /// Kinematic or dynamic model.
     pub fn model(&self) -> Model {
         self.model
     }
 
+    /// What the robot takes: wheel speeds or torques.
     pub fn input_mode(&self) -> InputMode {
         self.input_mode
     }
 
+    /// The floor's tilt.
     pub fn slope(&self) -> Slope {
         self.slope
     }

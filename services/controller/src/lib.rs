@@ -10,6 +10,9 @@
 //! pass per period on one thread, by [`pacer`]). The gRPC adapter
 //! is [`grpc`] with [`convert`] and [`error`]; the `[controller]` settings are [`settings`].
 
+// TODO(#16 lints phase 2): document the public items (54 warnings), then drop this allow.
+#![allow(missing_docs)]
+
 pub mod closed_loop;
 pub mod convert;
 pub mod de_luca;

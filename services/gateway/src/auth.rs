@@ -16,6 +16,7 @@ pub enum Role {
 }
 
 impl Role {
+    /// The role's name in errors and configuration (`observer`, `pilot`).
     pub fn name(self) -> &'static str {
         match self {
             Role::Observer => "observer",
@@ -27,21 +28,29 @@ impl Role {
 /// An authenticated caller.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Principal {
+    /// The caller's name (from the token table).
     pub name: String,
+    /// What the caller may do.
     pub role: Role,
 }
 
 /// Why a call was refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum AuthError {
+    /// No `authorization` header.
     #[error("missing credentials: send `authorization: Bearer <token>`")]
     Missing,
+    /// The header is malformed or its token is unknown; what is wrong.
     #[error("invalid credentials: {0}")]
     Invalid(&'static str),
+    /// The caller's role does not allow the call.
     #[error("{name:?} has role {role}, and this call needs role {needed}", role = .role.name(), needed = .needed.name())]
     Forbidden {
+        /// The caller's name.
         name: String,
+        /// The caller's role.
         role: Role,
+        /// The role the call needs.
         needed: Role,
     },
 }
@@ -66,6 +75,7 @@ impl Authenticator {
         }
     }
 
+    /// Whether auth is off (every caller allowed everything).
     pub fn is_off(&self) -> bool {
         self.tokens.is_none()
     }

@@ -10,29 +10,53 @@ use crate::lease::LeaseError;
 pub enum GatewayError {
     /// Malformed input: `field` names the request field, `message` the value's fault.
     #[error("{field}: {message}")]
-    InvalidArgument { field: String, message: String },
+    InvalidArgument {
+        /// The request field.
+        field: String,
+        /// What is wrong with its value.
+        message: String,
+    },
+    /// No robot has this id.
     #[error("robot {0:?} not found")]
     RobotNotFound(String),
     /// The lease rules refused the call.
     #[error("robot {robot:?}: {source}")]
-    Lease { robot: String, source: LeaseError },
+    Lease {
+        /// The robot's id.
+        robot: String,
+        /// Which rule refused it.
+        source: LeaseError,
+    },
     /// The robot cannot take this command now (e.g. a mode it does not accept).
     #[error("robot {robot:?}: {message}")]
-    Precondition { robot: String, message: String },
+    Precondition {
+        /// The robot's id.
+        robot: String,
+        /// Why not now.
+        message: String,
+    },
     /// The link to the robot is down, or the robot did not answer in time.
     #[error("robot {robot:?} is unavailable: {message}")]
-    Unavailable { robot: String, message: String },
+    Unavailable {
+        /// The robot's id.
+        robot: String,
+        /// What happened to the link.
+        message: String,
+    },
+    /// The caller is not authenticated or not allowed.
     #[error("{0}")]
     Auth(#[from] AuthError),
 }
 
 impl GatewayError {
+    /// A [`GatewayError::InvalidArgument`] naming `field`.
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self::InvalidArgument {
             field: field.into(),
             message: message.into(),
         }
     }
+    /// An [`GatewayError::Unavailable`] for `robot`.
     pub fn unavailable(robot: &str, message: impl Into<String>) -> Self {
         Self::Unavailable {
             robot: robot.to_owned(),

@@ -26,6 +26,7 @@ pub struct Handler {
 }
 
 impl Handler {
+    /// The `RobotGatewayService` over `gateway`, checking callers with `auth`, ending streams on `shutdown`.
     pub fn new(gateway: Arc<Gateway>, auth: Authenticator, shutdown: Shutdown) -> Self {
         Self {
             gateway,

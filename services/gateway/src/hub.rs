@@ -38,6 +38,7 @@ impl Gateway {
         Self { robots: map }
     }
 
+    /// The robot with id `id`; [`GatewayError::RobotNotFound`] when there is none.
     pub fn get(&self, id: &str) -> Result<Arc<Robot>, GatewayError> {
         self.robots
             .get(id)

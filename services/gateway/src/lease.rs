@@ -28,8 +28,11 @@ pub fn init_metrics() {
 /// A granted lease.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Lease {
+    /// Who holds it (the name the acquirer gave).
     pub holder: String,
+    /// The token that proves it.
     pub token: String,
+    /// How long it lasts unless renewed.
     pub ttl: Duration,
     /// When it lapses unless renewed.
     pub expires: Instant,
@@ -40,13 +43,19 @@ pub struct Lease {
 pub enum LeaseError {
     /// Someone else holds the robot.
     #[error("the robot is leased by {holder:?}")]
-    Held { holder: String },
+    Held {
+        /// Who holds it.
+        holder: String,
+    },
     /// No lease is held (never taken, released, or expired).
     #[error("the robot has no lease: acquire one with AcquireLease")]
     Free,
     /// The token is not the current lease's.
     #[error("the lease token is not the current one; the robot is leased by {holder:?}")]
-    WrongToken { holder: String },
+    WrongToken {
+        /// Who holds the robot.
+        holder: String,
+    },
 }
 
 /// The lease of one robot.

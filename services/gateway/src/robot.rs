@@ -26,6 +26,7 @@ use crate::watchdog::Watchdog;
 
 /// First wait before reconnecting; doubles up to [`MAX_BACKOFF`].
 pub const INITIAL_BACKOFF: Duration = Duration::from_millis(50);
+/// Longest wait before reconnecting.
 pub const MAX_BACKOFF: Duration = Duration::from_secs(1);
 /// Longest wait for a backend to open a link.
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(15);
@@ -38,9 +39,13 @@ pub const BROADCAST_CAPACITY: usize = 1024;
 /// What the configuration says about a robot.
 #[derive(Debug, Clone)]
 pub struct RobotSpec {
+    /// The robot's id.
     pub id: String,
+    /// Which kind of backend drives it.
     pub backend: BackendKind,
+    /// Its physical parameters.
     pub params: RobotParams,
+    /// How long without a command before the robot is stopped.
     pub watchdog: Duration,
     /// Hold of the zero-speed command that stops the robot (s).
     pub stop_hold: f64,
@@ -49,13 +54,21 @@ pub struct RobotSpec {
 /// A robot as ListRobots shows it.
 #[derive(Debug, Clone)]
 pub struct RobotInfo {
+    /// The robot's id.
     pub id: String,
+    /// Which kind of backend drives it.
     pub backend: BackendKind,
+    /// The command modes it accepts (empty while no link is up).
     pub capabilities: Vec<CommandMode>,
+    /// Its physical parameters.
     pub params: RobotParams,
+    /// The state of its link.
     pub link: Link,
+    /// How its time advances (`None` while no link is up).
     pub clock: Option<ClockMode>,
+    /// Who holds its lease (empty when free).
     pub lease_holder: String,
+    /// How long without a command before the robot is stopped.
     pub watchdog: Duration,
 }
 
@@ -88,6 +101,7 @@ impl std::fmt::Debug for Robot {
 }
 
 impl Robot {
+    /// A robot of `spec`, not yet linked to a backend.
     pub fn new(spec: RobotSpec) -> Arc<Self> {
         let watchdog = Watchdog::new(spec.watchdog, true);
         let (updates, _) = broadcast::channel(BROADCAST_CAPACITY);
@@ -115,6 +129,7 @@ impl Robot {
         tokio::spawn(self.clone().guard(shutdown));
     }
 
+    /// The robot's id.
     pub fn id(&self) -> &str {
         &self.spec.id
     }

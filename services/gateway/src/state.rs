@@ -20,7 +20,9 @@ pub enum PoseSource {
 /// A pair of per-wheel values (rad/s or N·m).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Wheels {
+    /// Left wheel (rad/s or N·m).
     pub left: Real,
+    /// Right wheel (rad/s or N·m).
     pub right: Real,
 }
 
@@ -56,8 +58,11 @@ pub enum ClockMode {
 /// What a robot can be commanded with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CommandMode {
+    /// Wheel torques (N·m).
     WheelTorques,
+    /// Wheel speeds (rad/s).
     WheelSpeeds,
+    /// Forward speed and turn rate (m/s, rad/s).
     Twist,
 }
 
@@ -75,7 +80,9 @@ impl CommandMode {
 /// One command: an actuation held for `hold` seconds (in (0, 10]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Command {
+    /// What to apply.
     pub actuation: Actuation,
+    /// How long to apply it (s).
     pub hold: Real,
 }
 
@@ -92,25 +99,32 @@ impl Command {
 /// Kinds of backends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BackendKind {
+    /// The rumbo simulator.
     Simulator,
+    /// A robot speaking ARCOS (AmigoBot, Pioneer) over TCP.
     Arcos,
 }
 
 /// The state of the link to a robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Link {
+    /// Opening the link.
     Connecting,
+    /// The link is up.
     Connected,
+    /// The link is down; retrying.
     Unavailable,
 }
 
 /// Conditions beside each state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Health {
+    /// The state of the link.
     pub link: Link,
     /// Stopped by the watchdog (no command for the watchdog time) or because its pilot's
     /// Control stream ended; cleared by the next command.
     pub watchdog_stopped: bool,
+    /// Whether the robot has collided.
     pub collided: bool,
     /// Empty when free.
     pub lease_holder: String,
@@ -122,6 +136,8 @@ pub struct Health {
 /// and the health beside it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Update {
+    /// The latest state (none before the first observation).
     pub state: Option<RobotState>,
+    /// The conditions beside it.
     pub health: Health,
 }

@@ -55,6 +55,7 @@ impl Watchdog {
         }
     }
 
+    /// How long without a command before the robot is stopped.
     pub fn timeout(&self) -> Duration {
         self.timeout
     }

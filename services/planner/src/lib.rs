@@ -1,6 +1,9 @@
 //! The mission planner service (thesis section 2.7; DESIGN.md section 2): stored maps,
 //! configuration spaces cached per (map version, footprint), and shortest paths.
 
+// TODO(#16 lints phase 2): document the public items (51 warnings), then drop this allow.
+#![allow(missing_docs)]
+
 pub mod cache;
 pub mod convert;
 pub mod error;

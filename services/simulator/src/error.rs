@@ -9,11 +9,19 @@ pub enum Error {
     /// Malformed input: `field` is the request field's path (e.g. `params.mass`),
     /// `message` says what is wrong with which value.
     #[error("{field}: {message}")]
-    InvalidArgument { field: String, message: String },
+    InvalidArgument {
+        /// The request field's path.
+        field: String,
+        /// What is wrong with which value.
+        message: String,
+    },
+    /// No robot has this id.
     #[error("robot {0:?} not found")]
     RobotNotFound(String),
+    /// A robot with this id exists already.
     #[error("robot {0:?} already exists")]
     AlreadyExists(String),
+    /// The simulator holds its limit of robots (the limit).
     #[error("the simulator already holds its limit of {0} robots")]
     TooManyRobots(usize),
     /// A request the robot's state does not allow (e.g. a lock-step robot on the fleet
@@ -26,6 +34,7 @@ pub enum Error {
 }
 
 impl Error {
+    /// A [`Error::InvalidArgument`] naming `field`.
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self::InvalidArgument {
             field: field.into(),

@@ -19,6 +19,7 @@ pub struct Handler {
 }
 
 impl Handler {
+    /// The `SimulatorService` over `world`.
     pub fn new(world: Arc<World>) -> Self {
         Self { world }
     }

@@ -33,6 +33,7 @@ impl Default for SimulatorSettings {
 }
 
 impl SimulatorSettings {
+    /// The world's configuration from these settings.
     pub fn world(&self) -> WorldConfig {
         WorldConfig {
             odometry_hz: self.odometry_hz,

@@ -1,6 +1,9 @@
 //! The navigator service (thesis section 2.7, annex C; DESIGN.md section 2):
 //! time-parametrised, limit-respecting, collision-checked references.
 
+// TODO(#16 lints phase 2): document the public items (20 warnings), then drop this allow.
+#![allow(missing_docs)]
+
 pub mod convert;
 pub mod error;
 pub mod grpc;

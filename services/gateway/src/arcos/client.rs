@@ -31,22 +31,38 @@ use super::sip::{ArcosUnits, PositionWrap, Sip, SipState, Unwrapper, compose};
 /// A step of the SYNC handshake.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SyncStep {
+    /// SYNC0: the first request.
     Sync0 = 0,
+    /// SYNC1: the second request.
     Sync1 = 1,
+    /// SYNC2: the third request, answered with the robot's identity.
     Sync2 = 2,
 }
 
 /// Errors of the ARCOS link.
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum ArcosError {
+    /// Reading or writing the socket failed.
     #[error("i/o error: {0}")]
     Io(Arc<std::io::Error>),
     #[error("timed out {what} after {after:?}")]
-    Timeout { what: &'static str, after: Duration },
+    /// No answer in time.
+    Timeout {
+        /// What was awaited.
+        what: &'static str,
+        /// How long it was awaited.
+        after: Duration,
+    },
     /// The handshake failed at `step`; `got` is the id of the packet received instead of
     /// the echo (`None`: no reply in time).
     #[error("handshake failed at {step:?}: got {got:?}")]
-    Handshake { step: SyncStep, got: Option<u8> },
+    Handshake {
+        /// The step that failed.
+        step: SyncStep,
+        /// The id of the packet received instead of the echo.
+        got: Option<u8>,
+    },
+    /// The robot sent something the protocol does not allow.
     #[error("protocol error: {0}")]
     Protocol(String),
     /// The link has ended (closed by either side).
@@ -69,8 +85,11 @@ impl From<std::io::Error> for ArcosError {
 /// Who the robot says it is (SYNC2's reply).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct RobotIdentity {
+    /// The robot's name.
     pub name: String,
+    /// Its class, e.g. `Pioneer`.
     pub class: String,
+    /// Its subclass, e.g. `AmigoBot`.
     pub subclass: String,
 }
 
@@ -641,16 +660,25 @@ pub enum LinkStatus {
     /// Connecting or running the handshake.
     Connecting,
     /// Connected; commands reach the robot.
-    Connected { identity: RobotIdentity },
+    Connected {
+        /// Who the robot said it is.
+        identity: RobotIdentity,
+    },
     /// No link; the supervisor retries after a backoff.
-    Unavailable { reason: String },
+    Unavailable {
+        /// Why the last attempt failed.
+        reason: String,
+    },
 }
 
 /// Exponential backoff between connection attempts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Backoff {
+    /// The first wait.
     pub initial: Duration,
+    /// The longest wait.
     pub max: Duration,
+    /// What each failure multiplies the wait by.
     pub factor: f64,
 }
 
@@ -737,16 +765,19 @@ impl ArcosSupervisor {
         })
     }
 
+    /// Sets the wheel speeds (m/s) over the current connection (VEL2).
     pub async fn set_wheel_speeds(&self, left_m_s: f64, right_m_s: f64) -> Result<(), ArcosError> {
         self.commander()?
             .set_wheel_speeds(left_m_s, right_m_s)
             .await
     }
 
+    /// Sets the forward speed (m/s) and turn rate (rad/s) over the current connection (VEL, RVEL).
     pub async fn set_twist(&self, v_m_s: f64, omega_rad_s: f64) -> Result<(), ArcosError> {
         self.commander()?.set_twist(v_m_s, omega_rad_s).await
     }
 
+    /// Stops the robot over the current connection (STOP).
     pub async fn stop(&self) -> Result<(), ArcosError> {
         self.commander()?.stop().await
     }

@@ -38,12 +38,19 @@ pub const ARG_STRING: u8 = 0x2B;
 /// Command ids (ARIA's `ArCommands.h`). `SYNC0..SYNC2` share ids 0..2 with PULSE, OPEN and
 /// CLOSE; they mean SYNC only during the handshake.
 pub mod id {
+    /// First handshake request.
     pub const SYNC0: u8 = 0;
+    /// Second handshake request.
     pub const SYNC1: u8 = 1;
+    /// Third handshake request (the reply carries the robot's identity).
     pub const SYNC2: u8 = 2;
+    /// Keeps the connection alive.
     pub const PULSE: u8 = 0;
+    /// Starts the robot's server.
     pub const OPEN: u8 = 1;
+    /// Closes the connection.
     pub const CLOSE: u8 = 2;
+    /// Enables (1) or disables (0) the motors.
     pub const ENABLE: u8 = 4;
     /// Translational acceleration, mm/s².
     pub const SETA: u8 = 5;
@@ -61,10 +68,12 @@ pub mod id {
     pub const RVEL: u8 = 21;
     /// Rotational acceleration, °/s².
     pub const SETRA: u8 = 23;
+    /// Stops the robot, decelerating.
     pub const STOP: u8 = 29;
     /// Independent wheel velocities: high byte left, low byte right, signed, in units of
     /// the robot's Vel2Divisor.
     pub const VEL2: u8 = 32;
+    /// Emergency stop: stops at once.
     pub const ESTOP: u8 = 55;
     /// Server information packet: robot stopped.
     pub const SIP_STOPPED: u8 = 0x32;
@@ -79,19 +88,38 @@ pub mod id {
 pub enum CodecError {
     /// A header declared an `N` outside `3..=200`.
     #[error("bad packet length byte {n} (must be {MIN_COUNT}..={MAX_COUNT})")]
-    BadLength { n: u8 },
+    BadLength {
+        /// The length byte received.
+        n: u8,
+    },
     /// The checksum sent does not match the one computed over the payload.
     #[error("bad checksum: computed {computed:#06x}, received {received:#06x}")]
-    BadChecksum { computed: u16, received: u16 },
+    BadChecksum {
+        /// The checksum computed over the payload.
+        computed: u16,
+        /// The checksum the packet carries.
+        received: u16,
+    },
     /// A payload longer than a packet can carry.
     #[error("payload of {len} bytes exceeds {MAX_PAYLOAD}")]
-    PayloadTooLong { len: usize },
+    PayloadTooLong {
+        /// The payload's length (bytes).
+        len: usize,
+    },
     /// An integer argument whose magnitude does not fit 16 bits.
     #[error("integer argument {value} out of range ±65535")]
-    IntOutOfRange { value: i32 },
+    IntOutOfRange {
+        /// The argument.
+        value: i32,
+    },
     /// Argument bytes that do not form an ARCOS argument.
     #[error("malformed argument of command {id}: {reason}")]
-    MalformedArgument { id: u8, reason: &'static str },
+    MalformedArgument {
+        /// The command's id.
+        id: u8,
+        /// What is wrong with the bytes.
+        reason: &'static str,
+    },
 }
 
 /// The ARCOS checksum of a payload (ID and arguments): the sum of big-endian 16-bit
@@ -172,7 +200,9 @@ pub enum Arg {
 /// A client-to-robot command: an id and one argument.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Command {
+    /// The command id ([`id`]).
     pub id: u8,
+    /// Its argument.
     pub arg: Arg,
 }
 
@@ -195,18 +225,23 @@ impl Command {
     pub const fn sync(step: u8) -> Self {
         Self::bare(step)
     }
+    /// PULSE (keeps the connection alive).
     pub const fn pulse() -> Self {
         Self::bare(id::PULSE)
     }
+    /// OPEN (starts the robot's server).
     pub const fn open() -> Self {
         Self::bare(id::OPEN)
     }
+    /// CLOSE (ends the connection).
     pub const fn close() -> Self {
         Self::bare(id::CLOSE)
     }
+    /// STOP (decelerates to rest).
     pub const fn stop() -> Self {
         Self::bare(id::STOP)
     }
+    /// ESTOP (stops at once).
     pub const fn estop() -> Self {
         Self::bare(id::ESTOP)
     }
@@ -336,6 +371,7 @@ pub struct PacketDecoder {
 }
 
 impl PacketDecoder {
+    /// A decoder with an empty buffer.
     pub fn new() -> Self {
         Self::default()
     }

@@ -81,10 +81,17 @@ impl Default for ArcosUnits {
 /// Errors parsing a SIP.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SipError {
+    /// The packet's id is not 0x32 or 0x33.
     #[error("packet id {0:#04x} is not a SIP")]
     NotASip(u8),
     #[error("SIP truncated: {len} bytes, needed {needed}")]
-    Truncated { len: usize, needed: usize },
+    /// The packet is shorter than its fields need.
+    Truncated {
+        /// Its length (bytes).
+        len: usize,
+        /// The length the fields need (bytes).
+        needed: usize,
+    },
 }
 
 /// One SIP as received: every field in robot units.
@@ -94,22 +101,35 @@ pub struct Sip {
     pub id: u8,
     /// X and Y as sent (15- or 16-bit wrapping counters).
     pub x: u16,
+    /// Y as sent.
     pub y: u16,
+    /// Heading, in robot units (× AngleConv → rad).
     pub th: i16,
+    /// Left wheel velocity, in robot units (× VelConv → mm/s).
     pub left_vel: i16,
+    /// Right wheel velocity, in robot units (× VelConv → mm/s).
     pub right_vel: i16,
     /// Battery, 0.1 V units.
     pub battery: u8,
+    /// Stall bits (bit 0 left, bit 8 right) and bumper bits.
     pub stall_bumpers: u16,
+    /// The server's heading set point, in angle units.
     pub control: i16,
+    /// Status flags (bit 0: motors enabled).
     pub flags: u16,
+    /// Compass heading, 2° units.
     pub compass: u8,
     /// `(sonar number, range)` pairs; only the sonars that changed are sent.
     pub sonars: Vec<(u8, u16)>,
+    /// Gripper state (when sent).
     pub grip_state: Option<u8>,
+    /// Selected analog port number (when sent).
     pub analog_port: Option<u8>,
+    /// Its reading (when sent).
     pub analog: Option<u8>,
+    /// Digital inputs, one bit each (when sent).
     pub digital_in: Option<u8>,
+    /// Digital outputs, one bit each (when sent).
     pub digital_out: Option<u8>,
     /// Battery, 0.1 V units, 16-bit (newer firmware).
     pub battery_x10: Option<u16>,
@@ -290,6 +310,7 @@ pub struct Unwrapper {
 }
 
 impl Unwrapper {
+    /// An unwrapper of `wrap`-bit counters, starting at the origin.
     pub fn new(wrap: PositionWrap) -> Self {
         Self {
             wrap,
@@ -337,6 +358,7 @@ pub struct SipState {
     pub odometry: Pose2,
     /// Wheel speeds, m/s.
     pub left_m_s: f64,
+    /// Right wheel speed, m/s.
     pub right_m_s: f64,
     /// Forward speed (left + right) / 2, m/s.
     pub v: f64,
@@ -344,10 +366,13 @@ pub struct SipState {
     pub omega: f64,
     /// Battery, V (the 16-bit field when present).
     pub battery_v: f64,
+    /// Whether the motors are enabled (flags bit 0).
     pub motors_enabled: bool,
     /// The robot reports itself moving (SIP id 0x33).
     pub moving: bool,
+    /// The left wheel is stalled.
     pub left_stalled: bool,
+    /// The right wheel is stalled.
     pub right_stalled: bool,
     /// The bumper bits of the stall/bumper word (bits 1-7 front, 9-15 rear).
     pub bumpers: u16,

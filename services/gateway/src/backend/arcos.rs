@@ -24,14 +24,18 @@ use crate::state::{BackendKind, ClockMode, Command, CommandMode, PoseSource, Rob
 /// An ARCOS robot.
 #[derive(Debug, Clone)]
 pub struct ArcosBackend {
+    /// The robot's address, `host:port`.
     pub address: String,
+    /// The robot's unit conversions (its ARCOS parameters).
     pub units: ArcosUnits,
     /// Wheel radius (m), to turn rad/s into the robot's m/s.
     pub wheel_radius: f64,
+    /// Time zero of the robot's clock in the published states.
     pub epoch: std::time::Instant,
 }
 
 impl ArcosBackend {
+    /// A backend for the robot at `address`, its clock starting now.
     pub fn new(address: String, units: ArcosUnits, wheel_radius: f64) -> Self {
         Self {
             address,

@@ -36,6 +36,7 @@ pub type CommandReply = Result<RobotState, BackendError>;
 /// One command for the link task.
 #[derive(Debug)]
 pub struct LinkRequest {
+    /// The command to send.
     pub command: Command,
     /// `None`: fire and forget (stops from the watchdog).
     pub reply: Option<oneshot::Sender<CommandReply>>,
@@ -46,7 +47,12 @@ pub struct LinkRequest {
 pub enum LinkEvent {
     /// A new state (merged per the configured pose source) and whether the robot has
     /// collided.
-    State { state: RobotState, collided: bool },
+    State {
+        /// The merged state.
+        state: RobotState,
+        /// Whether the robot has collided.
+        collided: bool,
+    },
     /// The link has ended; the reason is for people.
     Down(String),
 }
@@ -54,10 +60,13 @@ pub enum LinkEvent {
 /// What a connected link offers.
 #[derive(Debug)]
 pub struct Link {
+    /// How the robot's time advances on this link.
     pub clock: ClockMode,
     /// The command modes this robot accepts.
     pub capabilities: Vec<CommandMode>,
+    /// Where to send commands.
     pub commands: mpsc::Sender<LinkRequest>,
+    /// Where states and the link's end arrive.
     pub events: mpsc::Receiver<LinkEvent>,
     /// A line for the log (who is at the other end).
     pub peer: String,
@@ -65,6 +74,7 @@ pub struct Link {
 
 /// A source of links to one robot.
 pub trait Backend: Send + Sync + 'static {
+    /// Which kind of backend this is.
     fn kind(&self) -> BackendKind;
     /// Opens one link. Must finish (or fail) within a bounded time.
     fn connect(&self) -> BoxFuture<'_, Result<Link, BackendError>>;

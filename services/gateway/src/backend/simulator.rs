@@ -41,10 +41,15 @@ pub const SILENCE: Duration = Duration::from_secs(2);
 /// How to spawn the robot on each (re)connect.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpawnSpec {
+    /// How the spawned robot's time advances.
     pub clock: ClockMode,
+    /// The kinematic model instead of the dynamic one.
     pub kinematic: bool,
+    /// The robot takes wheel torques instead of wheel speeds.
     pub torque_input: bool,
+    /// Where it starts (m, rad, map frame).
     pub initial_pose: Pose2,
+    /// Seed of its sensor noise.
     pub seed: u64,
 }
 
@@ -99,13 +104,19 @@ impl Channels {
 pub struct SimulatorBackend {
     /// The connections it shares with the gateway's other simulator robots.
     pub channels: Channels,
+    /// The simulator's address.
     pub address: String,
     /// TLS towards the simulator (empty: plaintext).
     pub tls: ClientTls,
+    /// The robot's id in the simulator.
     pub robot_id: String,
+    /// Whether to ask the simulator for ground truth too.
     pub include_truth: bool,
+    /// Which pose the published state carries.
     pub pose_source: PoseSource,
+    /// How to spawn the robot on each (re)connect; `None`: it already exists.
     pub spawn: Option<SpawnSpec>,
+    /// The robot's parameters, as the gateway reports them.
     pub params: RobotParams,
 }
 
@@ -310,6 +321,7 @@ pub struct Merger {
 }
 
 impl Merger {
+    /// A merger that publishes poses from `source`.
     pub fn new(source: PoseSource) -> Self {
         Self {
             source,
