@@ -20,6 +20,7 @@
 pub mod clearance;
 pub mod curve;
 pub mod error;
+mod heap;
 mod interval;
 pub mod peaks;
 pub mod piecewise;

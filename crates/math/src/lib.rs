@@ -6,6 +6,9 @@
 
 pub mod check;
 
+// TODO(#16 lints phase 2): document the public items (4 warnings), then drop this allow.
+#![allow(missing_docs)]
+
 /// The scalar type of every computation in rumbo.
 pub type Real = f64;
 /// A free vector in the plane (a displacement, a velocity).

@@ -2,6 +2,9 @@
 //! cached per (map version, footprint), shortest paths, and missions. Its design:
 //! docs/planner.md.
 
+// TODO(#16 lints phase 2): document the public items (51 warnings), then drop this allow.
+#![allow(missing_docs)]
+
 pub mod cache;
 pub mod compute;
 pub mod convert;

@@ -2,6 +2,9 @@
 //! mission flows"):
 //! time-parametrised, limit-respecting, collision-checked references.
 
+// TODO(#16 lints phase 2): document the public items (20 warnings), then drop this allow.
+#![allow(missing_docs)]
+
 pub mod convert;
 pub mod error;
 pub mod grpc;

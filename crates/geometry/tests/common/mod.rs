@@ -6,25 +6,25 @@ use rumbo_math::Point2;
 use std::path::PathBuf;
 
 #[derive(serde::Deserialize)]
-pub struct MapFile {
+pub(crate) struct MapFile {
     pub bounds: [f64; 4],
     pub obstacles: Vec<Vec<[f64; 2]>>,
     pub start: [f64; 2],
     pub goal: [f64; 2],
 }
 
-pub fn maps_dir() -> PathBuf {
+pub(crate) fn maps_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/maps")
 }
 
 /// Loads `scenarios/maps/<name>.json`, or `tests/maps/<name>.json` when the scenarios
 /// have no such map, as (map, start, goal).
-pub fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
+pub(crate) fn load(name: &str) -> (WorkspaceMap, Point2, Point2) {
     load_path(&map_path(name))
 }
 
 /// The file of map `name`: `scenarios/maps/<name>.json`, else `tests/maps/<name>.json`.
-pub fn map_path(name: &str) -> PathBuf {
+pub(crate) fn map_path(name: &str) -> PathBuf {
     let shipped = maps_dir().join(format!("{name}.json"));
     if shipped.exists() {
         shipped
@@ -35,7 +35,7 @@ pub fn map_path(name: &str) -> PathBuf {
 
 /// The published start→goal lengths (pyvisgraph, extremitypathfinder and a shapely
 /// reference agree to 4e-16).
-pub const PUBLISHED: &[(&str, f64)] = &[
+pub(crate) const PUBLISHED: &[(&str, f64)] = &[
     ("thesis", 2.2994373774267745),
     ("random_10", 40.03386075656788),
     ("random_50", 89.78225471378695),
@@ -46,12 +46,12 @@ pub const PUBLISHED: &[(&str, f64)] = &[
 ];
 
 /// `crates/geometry/tests/maps`: maps made for the tests (each with its generator).
-pub fn test_maps_dir() -> PathBuf {
+pub(crate) fn test_maps_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/maps")
 }
 
 /// Loads a map file as (map, start, goal).
-pub fn load_path(path: &std::path::Path) -> (WorkspaceMap, Point2, Point2) {
+pub(crate) fn load_path(path: &std::path::Path) -> (WorkspaceMap, Point2, Point2) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let f: MapFile = serde_json::from_str(&text).expect("map json");
     let [x0, y0, x1, y1] = f.bounds;
@@ -79,7 +79,7 @@ pub fn load_path(path: &std::path::Path) -> (WorkspaceMap, Point2, Point2) {
 
 /// The Python interpreter of the oracles: `$RUMBO_PYTHON`, else
 /// `target/oracle-venv/bin/python` (created by `scripts/oracle-venv.sh`).
-pub fn python() -> PathBuf {
+pub(crate) fn python() -> PathBuf {
     if let Ok(p) = std::env::var("RUMBO_PYTHON") {
         return PathBuf::from(p);
     }
@@ -89,7 +89,7 @@ pub fn python() -> PathBuf {
 /// Runs `tests/oracle/<script>` on `input` (written to a temporary file) and returns its
 /// JSON output. FAILS with a message when the interpreter or the script does not run —
 /// an oracle test never passes silently.
-pub fn run_oracle(script: &str, tag: &str, input: &serde_json::Value) -> serde_json::Value {
+pub(crate) fn run_oracle(script: &str, tag: &str, input: &serde_json::Value) -> serde_json::Value {
     let dir = std::env::temp_dir().join(format!("rumbo-geometry-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("input.json");
