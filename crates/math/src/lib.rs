@@ -4,10 +4,10 @@
 //! ROS REP-105 unless a function says otherwise; angles are counter-clockwise positive.
 //! [`check`] holds the numeric field checks (finite, positive, bounded, …) of every crate.
 
-pub mod check;
-
 // TODO(#16 lints phase 2): document the public items (4 warnings), then drop this allow.
 #![allow(missing_docs)]
+
+pub mod check;
 
 /// The scalar type of every computation in rumbo.
 pub type Real = f64;
