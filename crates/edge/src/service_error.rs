@@ -1,9 +1,12 @@
 //! What every service's error enum says about a malformed field, written once: the
-//! `invalid(field, message)` constructor and the conversion from [`crate::FieldError`].
+//! `invalid(field, message)` constructor and the conversions from [`crate::FieldError`]
+//! and from a numeric check's [`crate::check::Invalid`].
 
 /// For a service error enum with a variant `InvalidArgument { field: String, message:
-/// String }`: implements `invalid(field, message)` and `From<rumbo_edge::FieldError>`, so
-/// that `?` on an edge conversion gives the service's INVALID_ARGUMENT.
+/// String }`: implements `invalid(field, message)`, `From<rumbo_edge::FieldError>` and
+/// `From<rumbo_edge::check::Invalid<'_>>` (its [`message`](crate::check::Invalid::message)),
+/// so that `?` on an edge conversion or a numeric check gives the service's
+/// INVALID_ARGUMENT.
 ///
 /// ```
 /// #[derive(Debug)]
@@ -15,6 +18,13 @@
 /// let err = ServiceError::from(rumbo_edge::FieldError::new("goal", "is required"));
 /// assert!(matches!(err, ServiceError::InvalidArgument { field, .. } if field == "goal"));
 /// assert!(matches!(ServiceError::invalid("rate_hz", "-1"), ServiceError::InvalidArgument { .. }));
+///
+/// let err = ServiceError::from(rumbo_edge::check::positive("dt", -1.0).unwrap_err());
+/// assert!(matches!(
+///     err,
+///     ServiceError::InvalidArgument { field, message }
+///         if field == "dt" && message == "-1 must be finite and > 0"
+/// ));
 /// ```
 #[macro_export]
 macro_rules! invalid_argument {
@@ -36,6 +46,12 @@ macro_rules! invalid_argument {
                     field: err.field,
                     message: err.message,
                 }
+            }
+        }
+
+        impl From<$crate::check::Invalid<'_>> for $error {
+            fn from(err: $crate::check::Invalid<'_>) -> Self {
+                Self::invalid(err.field, err.message())
             }
         }
     };

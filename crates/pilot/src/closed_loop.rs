@@ -4,7 +4,7 @@
 //! tests and experiments; the loop's timing is described in `docs/pilot.md`.
 
 use rumbo_curve::{Curve, Epicycle, Sample};
-use rumbo_math::{Point2, Pose2, Real};
+use rumbo_math::{Point2, Pose2, Real, check};
 use rumbo_robot::{
     Actuation, DelayLine, InputMode, Mocap, MocapConfig, Model, RobotParams, RobotSim, SensorError,
     SimConfig, SimError, Twist,
@@ -177,9 +177,7 @@ fn lookahead_of(spec: &ControllerSpec, reference: &Sample) -> Real {
 /// Cost O(duration · rate) steps, each one simulator hold. Deterministic for a given
 /// mocap seed.
 pub fn simulate(curve: &dyn Curve, cfg: &LoopConfig) -> Result<Run, LoopError> {
-    if !(cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0) {
-        return Err(LoopError::Rate(cfg.rate_hz));
-    }
+    check::positive("rate_hz", cfg.rate_hz).map_err(|e| LoopError::Rate(e.value))?;
     cfg.spec.validate()?;
     let dt = 1.0 / cfg.rate_hz;
     let mut sim = RobotSim::new(SimConfig {

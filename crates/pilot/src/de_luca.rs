@@ -4,12 +4,10 @@
 //! kept away from 0 (`docs/pilot.md`).
 
 use rumbo_curve::Sample;
-use rumbo_math::Real;
+use rumbo_math::{Real, check};
 use rumbo_robot::{Actuation, RobotParams};
 
-use crate::vocabulary::{
-    ControllerState, LawError, Measurement, Output, non_negative, positive, speed_command,
-};
+use crate::vocabulary::{ControllerState, LawError, Measurement, Output, speed_command};
 
 /// Gains of the De Luca pilot and its guard on ξ.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,11 +38,12 @@ impl DeLucaParams {
 
     /// Fields named `de_luca.<field>`.
     pub fn validate(&self) -> Result<(), LawError> {
-        non_negative("de_luca.k1", self.k1)?;
-        non_negative("de_luca.k2", self.k2)?;
-        non_negative("de_luca.k3", self.k3)?;
-        non_negative("de_luca.k4", self.k4)?;
-        positive("de_luca.min_speed", self.min_speed)
+        check::non_negative("de_luca.k1", self.k1)?;
+        check::non_negative("de_luca.k2", self.k2)?;
+        check::non_negative("de_luca.k3", self.k3)?;
+        check::non_negative("de_luca.k4", self.k4)?;
+        check::positive("de_luca.min_speed", self.min_speed)?;
+        Ok(())
     }
 
     /// The decay rate (1/s) of the slower axis' error that the closed-loop poles of

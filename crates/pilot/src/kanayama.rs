@@ -3,10 +3,10 @@
 //! Ω = Ω_r + v_r (ky e_y + kθ sin e_θ), the errors in the robot's frame (`docs/pilot.md`).
 
 use rumbo_curve::Sample;
-use rumbo_math::{Real, wrap_angle};
+use rumbo_math::{Real, check, wrap_angle};
 use rumbo_robot::{Actuation, RobotParams};
 
-use crate::vocabulary::{LawError, Measurement, Output, non_negative, speed_command};
+use crate::vocabulary::{LawError, Measurement, Output, speed_command};
 
 /// Gains of Kanayama's law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,9 +32,10 @@ impl Default for KanayamaParams {
 impl KanayamaParams {
     /// Fields named `kanayama.<field>`.
     pub fn validate(&self) -> Result<(), LawError> {
-        non_negative("kanayama.kx", self.kx)?;
-        non_negative("kanayama.ky", self.ky)?;
-        non_negative("kanayama.ktheta", self.ktheta)
+        check::non_negative("kanayama.kx", self.kx)?;
+        check::non_negative("kanayama.ky", self.ky)?;
+        check::non_negative("kanayama.ktheta", self.ktheta)?;
+        Ok(())
     }
 
     /// (v, Ω) of the law at the measured pose. O(1).

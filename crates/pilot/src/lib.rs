@@ -5,8 +5,8 @@
 //!
 //! * the laws, each named after its mathematics: [`potential`] (2.22)-(2.29),
 //!   [`de_luca`] (2.30)-(2.32), [`open_loop`] (2.21), [`kanayama`] (Kanayama et al. 1990);
-//! * [`vocabulary`]: what every law measures, commands and carries, its errors and
-//!   validators (the laws depend on it);
+//! * [`vocabulary`]: what every law measures, commands and carries, its errors and the
+//!   check of a step's inputs, on `rumbo_math::check`'s rules (the laws depend on it);
 //! * [`law`]: the spec of which law to run and [`law::step`], the dispatch (it depends on
 //!   the laws and the vocabulary);
 //! * [`follow`]: one Follow's cycle, [`follow::Tracker`], clocked by the service;

@@ -5,13 +5,11 @@
 //! thesis's law lags are in `docs/pilot.md`.
 
 use rumbo_curve::Sample;
-use rumbo_math::{Pose2, Real};
+use rumbo_math::{Pose2, Real, check};
 use rumbo_robot::dynamics::{self, TwistRate};
 use rumbo_robot::{Actuation, RobotParams, Twist};
 
-use crate::vocabulary::{
-    ControllerState, LawError, Measurement, Output, non_negative, speed_command,
-};
+use crate::vocabulary::{ControllerState, LawError, Measurement, Output, speed_command};
 
 /// The longest lookahead [`PotentialParams::lookahead_time`] returns, s (a reference at
 /// rest would otherwise ask for an infinite one).
@@ -105,24 +103,18 @@ impl PotentialParams {
     /// Checks every gain (finite, ≥ 0) and limit (> 0). Fields are named
     /// `potential.<field>`.
     pub fn validate(&self) -> Result<(), LawError> {
-        non_negative("potential.k1p", self.k1p)?;
-        non_negative("potential.k1d", self.k1d)?;
-        non_negative("potential.k2p", self.k2p)?;
-        non_negative("potential.k2d", self.k2d)?;
-        non_negative("potential.lookahead", self.lookahead)?;
-        non_negative("potential.linear_gain", self.linear_gain)?;
-        non_negative("potential.control_point", self.control_point)?;
+        check::non_negative("potential.k1p", self.k1p)?;
+        check::non_negative("potential.k1d", self.k1d)?;
+        check::non_negative("potential.k2p", self.k2p)?;
+        check::non_negative("potential.k2d", self.k2d)?;
+        check::non_negative("potential.lookahead", self.lookahead)?;
+        check::non_negative("potential.linear_gain", self.linear_gain)?;
+        check::non_negative("potential.control_point", self.control_point)?;
         for (field, value) in [
             ("potential.max_force", self.max_force),
             ("potential.max_torque", self.max_torque),
         ] {
-            if value.is_nan() || value <= 0.0 {
-                return Err(LawError::Invalid {
-                    field,
-                    value,
-                    requirement: "> 0 (+inf for no limit)",
-                });
-            }
+            check::positive_or_unlimited(field, value)?;
         }
         Ok(())
     }

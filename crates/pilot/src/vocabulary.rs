@@ -1,11 +1,12 @@
 //! The pilot's shared vocabulary: what a law measures ([`Measurement`]), what it commands
 //! ([`Output`], as wheel speeds by (2.4)-(2.5)), the state it carries between steps
 //! ([`ControllerState`]), the tracking error ([`TrackingError`]), the errors of its inputs
-//! ([`LawError`]) and their validators. The laws and the dispatch of [`crate::law`] depend on
-//! it; it depends on neither.
+//! ([`LawError`]) and the check of a step's inputs ([`validate_inputs`]). Its numeric rules
+//! are [`rumbo_math::check`]'s, spelt as in every service. The laws and the dispatch of
+//! [`crate::law`] depend on it; it depends on neither.
 
 use rumbo_curve::Sample;
-use rumbo_math::{Pose2, Real, wrap_angle};
+use rumbo_math::{Pose2, Real, check, wrap_angle};
 use rumbo_robot::{Actuation, ParamError, RobotParams};
 use thiserror::Error;
 
@@ -107,6 +108,18 @@ pub enum LawError {
     Robot(#[from] ParamError),
 }
 
+/// A numeric check's failure, with the rule's summary as the requirement (the wording
+/// of [`LawError::Invalid`] is the rule's: `finite and > 0`, `> 0 (+inf for no limit)`).
+impl From<check::Invalid<'static>> for LawError {
+    fn from(e: check::Invalid<'static>) -> Self {
+        LawError::Invalid {
+            field: e.field,
+            value: e.value,
+            requirement: e.rule.summary(),
+        }
+    }
+}
+
 impl LawError {
     /// The field the error names.
     pub fn field(&self) -> String {
@@ -115,44 +128,6 @@ impl LawError {
             LawError::Unsupported { .. } => "output".to_string(),
             LawError::Robot(ParamError::Invalid { field, .. }) => format!("robot.{field}"),
         }
-    }
-}
-
-/// `Ok` when `value` is finite and ≥ 0.
-pub(crate) fn non_negative(field: &'static str, value: Real) -> Result<(), LawError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(LawError::Invalid {
-            field,
-            value,
-            requirement: "finite and >= 0",
-        })
-    }
-}
-
-/// `Ok` when `value` is finite and > 0.
-pub(crate) fn positive(field: &'static str, value: Real) -> Result<(), LawError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(LawError::Invalid {
-            field,
-            value,
-            requirement: "finite and > 0",
-        })
-    }
-}
-
-fn finite(field: &'static str, value: Real) -> Result<(), LawError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(LawError::Invalid {
-            field,
-            value,
-            requirement: "finite",
-        })
     }
 }
 
@@ -191,7 +166,7 @@ fn check_sample(prefix: Which, s: &Sample) -> Result<(), LawError> {
         s.t, s.x, s.y, s.theta, s.v, s.omega, s.dx, s.dy, s.ddx, s.ddy, s.dv, s.domega,
     ];
     for (field, value) in names.into_iter().zip(values) {
-        finite(field, value)?;
+        check::finite(field, value)?;
     }
     Ok(())
 }
@@ -211,7 +186,7 @@ pub fn validate_inputs(
     lookahead: &Sample,
     dt: Real,
 ) -> Result<(), LawError> {
-    positive("dt", dt)?;
+    check::positive("dt", dt)?;
     for (field, value) in [
         ("robot.t", robot.t),
         ("robot.pose.x", robot.pose.x),
@@ -224,7 +199,7 @@ pub fn validate_inputs(
         ("state.omega", state.omega),
         ("state.t", state.t),
     ] {
-        finite(field, value)?;
+        check::finite(field, value)?;
     }
     check_sample(Which::Reference, reference)?;
     check_sample(Which::Lookahead, lookahead)

@@ -3,6 +3,7 @@
 //! destructured, so a new proto field breaks the build until it is handled here.
 
 use rumbo_curve::Sample;
+use rumbo_edge::check;
 use rumbo_math::{Pose2, Real};
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as pb;
@@ -20,47 +21,14 @@ use crate::error::ControllerError;
 /// The largest dt (s): the contract's hold limit of a `MotionCommand`.
 pub const MAX_DT: Real = 10.0;
 
-fn finite(field: &str, value: Real) -> Result<Real, ControllerError> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(ControllerError::invalid(
-            field,
-            format!("{value} is not finite"),
-        ))
-    }
-}
-
-fn positive(field: &str, value: Real) -> Result<Real, ControllerError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(ControllerError::invalid(
-            field,
-            format!("{value} must be finite and > 0"),
-        ))
-    }
-}
-
-/// An optional gain: unset takes `default`; set must be finite and ≥ 0.
-fn gain(field: &str, value: Option<Real>, default: Real) -> Result<Real, ControllerError> {
-    match value {
-        None => Ok(default),
-        Some(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        Some(v) => Err(ControllerError::invalid(
-            field,
-            format!("{v} must be finite and >= 0"),
-        )),
-    }
-}
-
-/// An optional limit: unset takes `default`; set must be > 0 (not NaN).
-fn opt_positive(field: &str, value: Option<Real>, default: Real) -> Result<Real, ControllerError> {
-    match value {
-        None => Ok(default),
-        Some(v) if v > 0.0 => Ok(v),
-        Some(v) => Err(ControllerError::invalid(field, format!("{v} must be > 0"))),
-    }
+/// An optional number: unset takes `default`, set must pass `rule` (a [`check`]).
+fn or_default(
+    field: &str,
+    value: Option<Real>,
+    default: Real,
+    rule: fn(&str, Real) -> Result<Real, check::Invalid<'_>>,
+) -> Result<Real, ControllerError> {
+    Ok(value.map_or(Ok(default), |v| rule(field, v))?)
 }
 
 /// Robot parameters (unset: the AmigoBot), read as the simulator and gateway read them.
@@ -68,8 +36,7 @@ pub fn robot_params(
     p: Option<&common::RobotParams>,
     prefix: &str,
 ) -> Result<RobotParams, ControllerError> {
-    rumbo_edge::robot::robot_params(p, prefix)
-        .map_err(|e| ControllerError::invalid(e.field, e.message))
+    Ok(rumbo_edge::robot::robot_params(p, prefix)?)
 }
 
 fn potential(law: &pb::PotentialLaw) -> Result<PotentialParams, ControllerError> {
@@ -102,18 +69,43 @@ fn potential(law: &pb::PotentialLaw) -> Result<PotentialParams, ControllerError>
     };
     let f = |name: &str| format!("controller.potential.{name}");
     Ok(PotentialParams {
-        k1p: gain(&f("k1p"), k1p, base.k1p)?,
-        k1d: gain(&f("k1d"), k1d, base.k1d)?,
-        k2p: gain(&f("k2p"), k2p, base.k2p)?,
-        k2d: gain(&f("k2d"), k2d, base.k2d)?,
-        lookahead: gain(&f("lookahead"), lookahead, base.lookahead)?,
+        k1p: or_default(&f("k1p"), k1p, base.k1p, check::non_negative)?,
+        k1d: or_default(&f("k1d"), k1d, base.k1d, check::non_negative)?,
+        k2p: or_default(&f("k2p"), k2p, base.k2p, check::non_negative)?,
+        k2d: or_default(&f("k2d"), k2d, base.k2d, check::non_negative)?,
+        lookahead: or_default(
+            &f("lookahead"),
+            lookahead,
+            base.lookahead,
+            check::non_negative,
+        )?,
         lag_lookahead: lag_lookahead.unwrap_or(base.lag_lookahead),
-        max_force: opt_positive(&f("max_force"), max_force, base.max_force)?,
-        max_torque: opt_positive(&f("max_torque"), max_torque, base.max_torque)?,
+        max_force: or_default(
+            &f("max_force"),
+            max_force,
+            base.max_force,
+            check::positive_or_unlimited,
+        )?,
+        max_torque: or_default(
+            &f("max_torque"),
+            max_torque,
+            base.max_torque,
+            check::positive_or_unlimited,
+        )?,
         damp_speed_error: damp_speed_error.unwrap_or(base.damp_speed_error),
-        linear_gain: gain(&f("linear_gain"), linear_gain, base.linear_gain)?,
+        linear_gain: or_default(
+            &f("linear_gain"),
+            linear_gain,
+            base.linear_gain,
+            check::non_negative,
+        )?,
         feedforward: feedforward.unwrap_or(base.feedforward),
-        control_point: gain(&f("control_point"), control_point, base.control_point)?,
+        control_point: or_default(
+            &f("control_point"),
+            control_point,
+            base.control_point,
+            check::non_negative,
+        )?,
     })
 }
 
@@ -127,16 +119,12 @@ fn de_luca(law: &pb::DeLucaLaw) -> Result<DeLucaParams, ControllerError> {
     } = *law;
     let base = DeLucaParams::thesis();
     let f = |name: &str| format!("controller.de_luca.{name}");
-    let min_speed = match min_speed {
-        None => base.min_speed,
-        Some(v) => positive(&f("min_speed"), v)?,
-    };
     Ok(DeLucaParams {
-        k1: gain(&f("k1"), k1, base.k1)?,
-        k2: gain(&f("k2"), k2, base.k2)?,
-        k3: gain(&f("k3"), k3, base.k3)?,
-        k4: gain(&f("k4"), k4, base.k4)?,
-        min_speed,
+        k1: or_default(&f("k1"), k1, base.k1, check::non_negative)?,
+        k2: or_default(&f("k2"), k2, base.k2, check::non_negative)?,
+        k3: or_default(&f("k3"), k3, base.k3, check::non_negative)?,
+        k4: or_default(&f("k4"), k4, base.k4, check::non_negative)?,
+        min_speed: or_default(&f("min_speed"), min_speed, base.min_speed, check::positive)?,
     })
 }
 
@@ -145,9 +133,9 @@ fn kanayama(law: &pb::KanayamaLaw) -> Result<KanayamaParams, ControllerError> {
     let base = KanayamaParams::default();
     let f = |name: &str| format!("controller.kanayama.{name}");
     Ok(KanayamaParams {
-        kx: gain(&f("kx"), kx, base.kx)?,
-        ky: gain(&f("ky"), ky, base.ky)?,
-        ktheta: gain(&f("ktheta"), ktheta, base.ktheta)?,
+        kx: or_default(&f("kx"), kx, base.kx, check::non_negative)?,
+        ky: or_default(&f("ky"), ky, base.ky, check::non_negative)?,
+        ktheta: or_default(&f("ktheta"), ktheta, base.ktheta, check::non_negative)?,
     })
 }
 
@@ -215,10 +203,10 @@ pub fn state(s: Option<&pb::ControllerState>) -> Result<ControllerState, Control
     };
     Ok(ControllerState {
         initialized,
-        xi: finite("state.xi", xi)?,
-        v: finite("state.v", v)?,
-        omega: finite("state.omega", omega)?,
-        t: finite("state.t", t)?,
+        xi: check::finite("state.xi", xi)?,
+        v: check::finite("state.v", v)?,
+        omega: check::finite("state.omega", omega)?,
+        t: check::finite("state.t", t)?,
     })
 }
 
@@ -260,21 +248,20 @@ pub fn measurement(r: Option<&common::RobotState>) -> Result<Measurement, Contro
         return Err(ControllerError::invalid("robot.pose", "is required"));
     };
     Ok(Measurement {
-        t: finite("robot.t", *t)?,
+        t: check::finite("robot.t", *t)?,
         pose: Pose2::new(
-            finite("robot.pose.x", x)?,
-            finite("robot.pose.y", y)?,
-            finite("robot.pose.theta", theta)?,
+            check::finite("robot.pose.x", x)?,
+            check::finite("robot.pose.y", y)?,
+            check::finite("robot.pose.theta", theta)?,
         ),
-        v: finite("robot.v", *v)?,
-        omega: finite("robot.omega", *omega)?,
+        v: check::finite("robot.v", *v)?,
+        omega: check::finite("robot.omega", *omega)?,
     })
 }
 
 /// A trajectory sample, every number finite; `field` names it.
 pub fn sample(s: &common::TrajectorySample, field: &str) -> Result<Sample, ControllerError> {
-    rumbo_edge::trajectory::sample(s, field)
-        .map_err(|e| ControllerError::invalid(e.field, e.message))
+    Ok(rumbo_edge::trajectory::sample(s, field)?)
 }
 
 /// A Step request, converted and validated.
@@ -311,19 +298,14 @@ impl TryFrom<&pb::StepRequest> for StepQuery {
             None => reference,
             Some(s) => sample(s, "lookahead_reference")?,
         };
-        if !(dt.is_finite() && *dt > 0.0 && *dt <= MAX_DT) {
-            return Err(ControllerError::invalid(
-                "dt",
-                format!("{dt} must be > 0 and <= {MAX_DT} s"),
-            ));
-        }
+        let dt = check::positive_at_most("dt", *dt, MAX_DT, "s")?;
         Ok(Self {
             spec,
             state,
             robot,
             reference,
             lookahead,
-            dt: *dt,
+            dt,
         })
     }
 }
@@ -397,55 +379,6 @@ pub struct FollowQuery {
     pub recording: Option<std::path::PathBuf>,
 }
 
-/// `value`, or `default` when 0; otherwise finite and in (0, max].
-fn positive_or(
-    field: &str,
-    value: Real,
-    default: Real,
-    max: Real,
-) -> Result<Real, ControllerError> {
-    if value == 0.0 {
-        return Ok(default);
-    }
-    if value.is_finite() && value > 0.0 && value <= max {
-        Ok(value)
-    } else {
-        Err(ControllerError::invalid(
-            field,
-            format!("{value} must be > 0 and <= {max}"),
-        ))
-    }
-}
-
-fn non_negative_or(field: &str, value: Real, default: Real) -> Result<Real, ControllerError> {
-    if value == 0.0 {
-        Ok(default)
-    } else if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(ControllerError::invalid(
-            field,
-            format!("{value} must be finite and >= 0"),
-        ))
-    }
-}
-
-/// A robot id as the gateway takes it: 1-128 characters of `[A-Za-z0-9._-]`.
-pub fn robot_id(id: &str, field: &str) -> Result<String, ControllerError> {
-    if (1..=128).contains(&id.len())
-        && id
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
-    {
-        Ok(id.to_owned())
-    } else {
-        Err(ControllerError::invalid(
-            field,
-            format!("{id:?} must be 1-128 characters of [A-Za-z0-9._-]"),
-        ))
-    }
-}
-
 impl TryFrom<&pb::FollowRequest> for FollowQuery {
     type Error = ControllerError;
 
@@ -462,12 +395,11 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
             metrics_from,
             latency_compensation,
         } = req;
-        let robot_id = robot_id(id, "robot_id")?;
+        check::id("robot_id", id)?;
         let trajectory = trajectory
             .as_ref()
             .ok_or_else(|| ControllerError::invalid("trajectory", "is required"))?;
-        let curve = rumbo_edge::trajectory::trajectory_curve(trajectory, "trajectory")
-            .map_err(|e| ControllerError::invalid(e.field, e.message))?;
+        let curve = rumbo_edge::trajectory::trajectory_curve(trajectory, "trajectory")?;
         let duration = curve.duration();
         if !(duration.is_finite() && duration > 0.0) {
             return Err(ControllerError::invalid(
@@ -485,16 +417,28 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
                     .map_err(|e| ControllerError::invalid("recording_path", e.to_string()))?,
             )
         };
-        let metrics_from = non_negative_or("metrics_from", *metrics_from, 0.0)?;
+        let metrics_from = check::positive_or("metrics_from", *metrics_from, 0.0)?;
         Ok(Self {
-            robot_id,
+            robot_id: id.clone(),
             curve: std::sync::Arc::from(curve),
             spec,
             robot_given,
-            rate_hz: positive_or("rate_hz", *rate_hz, 10.0, 1000.0)?,
-            goal_tolerance: positive_or("goal_tolerance", *goal_tolerance, 0.05, 1e3)?,
-            max_position_error: positive_or("max_position_error", *max_position_error, 1.0, 1e6)?,
-            settle_time: non_negative_or("settle_time", *settle_time, 5.0)?,
+            rate_hz: check::positive_at_most_or("rate_hz", *rate_hz, 10.0, 1000.0, "Hz")?,
+            goal_tolerance: check::positive_at_most_or(
+                "goal_tolerance",
+                *goal_tolerance,
+                0.05,
+                1e3,
+                "m",
+            )?,
+            max_position_error: check::positive_at_most_or(
+                "max_position_error",
+                *max_position_error,
+                1.0,
+                1e6,
+                "m",
+            )?,
+            settle_time: check::positive_or("settle_time", *settle_time, 5.0)?,
             metrics_from,
             latency_compensation: latency_compensation.unwrap_or(true),
             recording,

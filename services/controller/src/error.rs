@@ -25,14 +25,9 @@ pub enum ControllerError {
     ResourceExhausted(String),
 }
 
-impl ControllerError {
-    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self::InvalidArgument {
-            field: field.into(),
-            message: message.into(),
-        }
-    }
+rumbo_edge::invalid_argument!(ControllerError);
 
+impl ControllerError {
     /// A domain error, its field placed under the request's `controller` (spec fields)
     /// or at the top level (state, robot, reference, dt).
     pub fn from_law(err: LawError) -> Self {

@@ -48,34 +48,15 @@ pub enum GatewayError {
     Auth(#[from] AuthError),
 }
 
+rumbo_edge::invalid_argument!(GatewayError);
+
 impl GatewayError {
-    /// A [`GatewayError::InvalidArgument`] naming `field`.
-    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self::InvalidArgument {
-            field: field.into(),
-            message: message.into(),
-        }
-    }
     /// An [`GatewayError::Unavailable`] for `robot`.
     pub fn unavailable(robot: &str, message: impl Into<String>) -> Self {
         Self::Unavailable {
             robot: robot.to_owned(),
             message: message.into(),
         }
-    }
-}
-
-/// A field the shared edge refused (an id).
-impl From<rumbo_edge::FieldError> for GatewayError {
-    fn from(e: rumbo_edge::FieldError) -> Self {
-        Self::invalid(e.field, e.message)
-    }
-}
-
-/// A number that broke a [`rumbo_edge::check`] rule.
-impl From<rumbo_edge::check::Invalid<'_>> for GatewayError {
-    fn from(e: rumbo_edge::check::Invalid<'_>) -> Self {
-        Self::invalid(e.field, e.message())
     }
 }
 

@@ -33,15 +33,9 @@ pub enum Error {
     Internal(String),
 }
 
-impl Error {
-    /// A [`Error::InvalidArgument`] naming `field`.
-    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self::InvalidArgument {
-            field: field.into(),
-            message: message.into(),
-        }
-    }
+rumbo_edge::invalid_argument!(Error);
 
+impl Error {
     /// The same error with `prefix.` before its field (a message inside a list).
     pub fn within(self, prefix: &str) -> Self {
         match self {
@@ -88,20 +82,6 @@ impl Error {
             ),
             other => Self::Internal(other.to_string()),
         }
-    }
-}
-
-/// A field the shared edge refused (a map, a footprint, robot params, an id).
-impl From<rumbo_edge::FieldError> for Error {
-    fn from(e: rumbo_edge::FieldError) -> Self {
-        Self::invalid(e.field, e.message)
-    }
-}
-
-/// A number that broke a [`rumbo_edge::check`] rule.
-impl From<rumbo_edge::check::Invalid<'_>> for Error {
-    fn from(e: rumbo_edge::check::Invalid<'_>) -> Self {
-        Self::invalid(e.field, e.message())
     }
 }
 

@@ -19,13 +19,6 @@ pub enum NavigatorError {
 
 rumbo_edge::invalid_argument!(NavigatorError);
 
-/// A number that broke a [`rumbo_edge::check`] rule.
-impl From<rumbo_edge::check::Invalid<'_>> for NavigatorError {
-    fn from(err: rumbo_edge::check::Invalid<'_>) -> Self {
-        Self::invalid(err.field, err.message())
-    }
-}
-
 impl From<CurveError> for NavigatorError {
     fn from(err: CurveError) -> Self {
         match err {
