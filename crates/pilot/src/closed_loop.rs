@@ -21,13 +21,17 @@ pub struct LoopConfig {
     pub spec: ControllerSpec,
     /// The simulated robot's true parameters (may differ from `spec.robot`).
     pub robot: RobotParams,
+    /// The simulator's model of the robot (dynamic (2.28) or kinematic (2.17)).
     pub model: Model,
+    /// What the simulated robot takes: wheel torques or wheel speeds.
     pub input_mode: InputMode,
     /// Loop rate, Hz (the thesis: 10).
     pub rate_hz: Real,
     /// Motion capture; `None` measures the true pose.
     pub mocap: Option<MocapConfig>,
+    /// The robot's true pose at t = 0 (m, m, rad in the map frame).
     pub initial_pose: Pose2,
+    /// The robot's true twist at t = 0 (m/s, rad/s).
     pub initial_twist: Twist,
     /// Robot time to simulate, s.
     pub duration: Real,
@@ -130,6 +134,7 @@ impl Metrics {
 /// A finished run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Run {
+    /// One record per control period, in time order.
     pub records: Vec<Record>,
     /// Metrics from `steady_after` on.
     pub steady: Metrics,
@@ -155,12 +160,16 @@ impl Run {
 /// Why a closed loop could not run.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum LoopError {
+    /// The simulator refused its configuration (robot parameters, initial state).
     #[error("simulator: {0}")]
     Sim(#[from] SimError),
+    /// The motion-capture model refused its configuration.
     #[error("motion capture: {0}")]
     Sensor(#[from] SensorError),
+    /// The law refused its spec or an input.
     #[error("law: {0}")]
     Law(#[from] LawError),
+    /// The loop rate (Hz) is not finite and > 0.
     #[error("rate_hz = {0} must be finite and > 0")]
     Rate(Real),
 }

@@ -130,7 +130,9 @@ pub struct Observation {
 /// reports them.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WheelReport {
+    /// Wheel speeds `[left, right]`, rad/s; `None` when not reported.
     pub speeds: Option<[Real; 2]>,
+    /// Applied wheel torques `[left, right]`, N·m; `None` when not reported.
     pub torques: Option<[Real; 2]>,
 }
 
@@ -139,9 +141,11 @@ pub struct WheelReport {
 pub struct Feedback {
     /// Robot time of the observed pose (s).
     pub t: Real,
+    /// The observed pose (m, m, rad in the map frame), as measured, not predicted.
     pub pose: Pose2,
     /// The reference at the pose's time.
     pub reference: Sample,
+    /// The observed pose's tracking error against that reference.
     pub error: TrackingError,
     /// The command sent for the next period (a stop at the end).
     pub command: Actuation,
@@ -173,19 +177,27 @@ pub enum Cycle {
 /// The metrics of a run (the contract's `FollowMetrics`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FollowMetrics {
+    /// Largest position error of an observation in the window, m.
     pub max_position_error: Real,
+    /// Root-mean-square position error over the window's observations, m.
     pub rms_position_error: Real,
+    /// Largest |heading error| in the window, rad.
     pub max_heading_error: Real,
+    /// Mean position error (distance to the moving reference) over the window, m.
     pub mean_distance: Real,
+    /// Largest |wheel torque| reported or commanded in the window, N·m.
     pub max_wheel_torque: Real,
+    /// Largest |along-track error| in the window, m.
     pub max_along_track: Real,
+    /// Largest |cross-track error| in the window, m.
     pub max_cross_track: Real,
     /// Robot time from the first observation to the last (s).
     pub duration: Real,
     /// Commands sent.
     pub steps: u32,
-    /// 99th percentile and largest loop-period error (s); 0 when not measured.
+    /// 99th percentile loop-period error (s, to 50 µs bins); 0 when not measured.
     pub p99_period_error: Real,
+    /// Largest loop-period error (s); 0 when not measured.
     pub max_period_error: Real,
 }
 
@@ -245,10 +257,12 @@ impl PeriodHistogram {
         self.max
     }
 
+    /// The largest error recorded (s); 0 before any.
     pub fn max(&self) -> Real {
         self.max
     }
 
+    /// How many errors were recorded.
     pub fn count(&self) -> u64 {
         self.count
     }
@@ -294,6 +308,7 @@ impl Tracker {
         }
     }
 
+    /// What this Follow tracks and how.
     pub fn plan(&self) -> &FollowPlan {
         &self.plan
     }

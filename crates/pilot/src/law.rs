@@ -70,6 +70,7 @@ impl Law {
 /// Which law to run, what it commands and the model it uses.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerSpec {
+    /// The law and its gains.
     pub law: Law,
     /// `None`: the law's first supported output ([`Law::supported_outputs`]).
     pub output: Option<Output>,

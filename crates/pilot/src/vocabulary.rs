@@ -22,6 +22,7 @@ pub enum Output {
 }
 
 impl Output {
+    /// The contract's name of the output (`CommandMode` without its prefix), for messages.
     pub fn name(&self) -> &'static str {
         match self {
             Output::WheelTorques => "WHEEL_TORQUES",
@@ -51,6 +52,7 @@ pub struct ControllerState {
 /// robot's wheel encoders), at robot time `t`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Measurement {
+    /// Robot time of the measurement, s.
     pub t: Real,
     /// Axle-centre pose in the map frame.
     pub pose: Pose2,
@@ -95,15 +97,22 @@ pub enum LawError {
     /// `field` is the path below the spec, e.g. `potential.k1p`.
     #[error("`{field}` = {value} must be {requirement}")]
     Invalid {
+        /// The field's path below the spec (`potential.k1p`) or the step's input (`dt`).
         field: &'static str,
+        /// The offending value.
         value: Real,
+        /// What the value must be (a [`check::Rule::summary`]: `finite and > 0`).
         requirement: &'static str,
     },
+    /// The spec asks a law for an output it cannot command (De Luca's torques).
     #[error("the {law} law does not command {output}")]
     Unsupported {
+        /// The law's name (`de_luca`).
         law: &'static str,
+        /// The output's name ([`Output::name`]).
         output: &'static str,
     },
+    /// The spec's robot model is invalid.
     #[error(transparent)]
     Robot(#[from] ParamError),
 }

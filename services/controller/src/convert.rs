@@ -267,11 +267,17 @@ pub fn sample(s: &common::TrajectorySample, field: &str) -> Result<Sample, Contr
 /// A Step request, converted and validated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepQuery {
+    /// The law, its output and robot model (unset: rumbo's potential pilot).
     pub spec: ControllerSpec,
+    /// The state the caller carried from the previous step.
     pub state: ControllerState,
+    /// The robot's measured pose and twist.
     pub robot: Measurement,
+    /// The reference at the robot's time.
     pub reference: Sample,
+    /// The reference the potential pilot's lookahead time ahead (`reference` when unset).
     pub lookahead: Sample,
+    /// Time to the next step, s, in (0, [`MAX_DT`]]: the command's hold.
     pub dt: Real,
 }
 
@@ -363,17 +369,25 @@ pub fn step_response(out: &StepOutput, dt: Real) -> pb::StepResponse {
 /// A Follow request, converted and validated at the edge (the robot-dependent parts —
 /// default robot model and output — are resolved against the gateway's robot later).
 pub struct FollowQuery {
+    /// The robot, as the gateway names it (a checked id).
     pub robot_id: String,
+    /// The reference to track, of finite positive duration.
     pub curve: std::sync::Arc<dyn rumbo_curve::Curve + Send + Sync>,
     /// The spec; its `robot` is the AmigoBot when `robot_given` is false.
     pub spec: ControllerSpec,
     /// Whether the request's spec gave a robot model.
     pub robot_given: bool,
+    /// Loop rate, Hz, in (0, 1000] (default 10).
     pub rate_hz: Real,
+    /// Arrival distance to the end point, m, in (0, 1000] (default 0.05).
     pub goal_tolerance: Real,
+    /// Abort beyond this position error, m, in (0, 10⁶] (default 1).
     pub max_position_error: Real,
+    /// How long after the end to wait for arrival, s, > 0 (default 5).
     pub settle_time: Real,
+    /// Start of the metrics window, s of trajectory time, ≥ 0 (default 0).
     pub metrics_from: Real,
+    /// Whether to predict each observed pose forward to the control time (default true).
     pub latency_compensation: bool,
     /// Where to write an MCAP recording of the run (absolute; checked, not yet created).
     pub recording: Option<std::path::PathBuf>,

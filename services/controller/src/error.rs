@@ -10,7 +10,12 @@ pub enum ControllerError {
     /// Malformed input: `field` is the request field's path (e.g.
     /// `controller.potential.k1p`), `message` says what is wrong with which value.
     #[error("{field}: {message}")]
-    InvalidArgument { field: String, message: String },
+    InvalidArgument {
+        /// The request field's path.
+        field: String,
+        /// What is wrong with which value.
+        message: String,
+    },
     /// An unknown robot.
     #[error("{0}")]
     NotFound(String),

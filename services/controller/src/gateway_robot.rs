@@ -13,6 +13,7 @@ use crate::error::ControllerError;
 /// A robot the gateway serves.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GatewayRobot {
+    /// The robot's id at the gateway.
     pub robot_id: String,
     /// Whether its link is up.
     pub connected: bool,

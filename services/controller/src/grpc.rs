@@ -19,6 +19,7 @@ pub struct Handler {
 }
 
 impl Handler {
+    /// A handler serving the Follows of `fleet` (and Steps, which need no fleet).
     pub fn new(fleet: Arc<Fleet>) -> Self {
         Self { fleet }
     }

@@ -11,9 +11,6 @@
 //!   ([`realtime_loop`]) — and [`recording`] writes a run's MCAP file;
 //! * the gateway client with its Status→error map: [`gateway_client`].
 
-// TODO(#16 lints phase 2): document the public items (54 warnings), then drop this allow.
-#![allow(missing_docs)]
-
 pub mod admission;
 pub mod convert;
 pub mod error;

@@ -158,6 +158,7 @@ impl<P: Paced> Default for Pacer<P> {
 }
 
 impl<P: Paced> Pacer<P> {
+    /// A pacer with no members; its threads start with the first [`Pacer::join`].
     pub fn new() -> Self {
         Self {
             shared: Arc::new(Shared {
