@@ -11,6 +11,7 @@ use rumbo_robot::{
 };
 use thiserror::Error;
 
+use crate::follow::predict;
 use crate::law::{self, ControllerSpec, Law};
 use crate::vocabulary::{ControllerState, LawError, Measurement, TrackingError};
 
@@ -29,6 +30,10 @@ pub struct LoopConfig {
     pub rate_hz: Real,
     /// Motion capture; `None` measures the true pose.
     pub mocap: Option<MocapConfig>,
+    /// Predict each motion-capture pose forward to the control time with the measured
+    /// twist ([`crate::follow::predict`]), as the controller's Follow does by default;
+    /// `false` (the default here) uses each pose as it came, as the thesis's loop did.
+    pub latency_compensation: bool,
     /// The robot's true pose at t = 0 (m, m, rad in the map frame).
     pub initial_pose: Pose2,
     /// The robot's true twist at t = 0 (m/s, rad/s).
@@ -55,6 +60,7 @@ impl LoopConfig {
             input_mode,
             rate_hz: 10.0,
             mocap: None,
+            latency_compensation: false,
             initial_pose,
             initial_twist: Twist::default(),
             duration,
@@ -199,9 +205,12 @@ pub fn simulate(curve: &dyn Curve, cfg: &LoopConfig) -> Result<Run, LoopError> {
     sim.set_twist(cfg.initial_twist)?;
     let mut mocap = cfg.mocap.map(Mocap::new).transpose()?;
     let mut line = DelayLine::default();
-    let mut measured = match mocap.as_mut() {
-        Some(m) => m.measure(&sim.state()).map_or(cfg.initial_pose, |o| o.pose),
-        None => cfg.initial_pose,
+    // The pose the pilot was last given and the robot time it was taken.
+    let (mut measured, mut measured_t) = match mocap.as_mut() {
+        Some(m) => m
+            .measure(&sim.state())
+            .map_or((cfg.initial_pose, 0.0), |o| (o.pose, o.t)),
+        None => (cfg.initial_pose, 0.0),
     };
     let mut state = ControllerState::default();
     let steps = (cfg.duration * cfg.rate_hz).round() as usize;
@@ -213,13 +222,20 @@ pub fn simulate(curve: &dyn Curve, cfg: &LoopConfig) -> Result<Run, LoopError> {
         if mocap.is_some() {
             if let Some(o) = line.pop_ready(t + 1e-9).last() {
                 measured = o.pose;
+                measured_t = o.t;
             }
         } else {
             measured = truth.pose;
+            measured_t = t;
         }
+        let pose = if cfg.latency_compensation {
+            predict(&measured, truth.v, truth.omega, t - measured_t)
+        } else {
+            measured
+        };
         let robot = Measurement {
             t,
-            pose: measured,
+            pose,
             v: truth.v,
             omega: truth.omega,
         };
@@ -245,7 +261,7 @@ pub fn simulate(curve: &dyn Curve, cfg: &LoopConfig) -> Result<Run, LoopError> {
             t,
             pose: truth.pose,
             twist: Twist::new(truth.v, truth.omega),
-            measured,
+            measured: pose,
             reference,
             error: TrackingError::of(&truth.pose, &reference),
             command: out.command,

@@ -343,19 +343,33 @@ fn potential(p: PotentialParams) -> ControllerSpec {
 
 #[test]
 fn e1_de_luca_beats_the_thesis() {
-    // Thesis 4.2: steady max position error 0.05 m, heading < 0.15 rad (a real robot).
+    // Thesis 4.2: steady max position error 0.05 m, heading < 0.15 rad (a real robot);
+    // scenarios/e1.toml's [thesis]. The loop runs E1's motion capture (the scenario's
+    // 1 mm, 5 mrad, 10 ms, 1 % dropouts, 120 Hz, seed 1) and table 2.2's gains.
     let curve = scenario::epicycle();
-    let run = simulate(
+    let de_luca = spec(Law::DeLuca(DeLucaParams::thesis()), Output::WheelSpeeds);
+    // rumbo's settings ([controllers.rumbo]): each pose predicted forward over its
+    // latency, as the Follow does by default. Measured 0.1354 rad, 0.0067 m.
+    let rumbo = simulate(
         &curve,
-        &scenario::e1(
-            spec(Law::DeLuca(DeLucaParams::thesis()), Output::WheelSpeeds),
-            60.0,
-        ),
+        &LoopConfig {
+            latency_compensation: true,
+            ..scenario::e1(de_luca, 60.0)
+        },
     )
     .unwrap();
-    report("E1 de luca table 2.2", &run);
-    assert!(run.steady.max_position_error < 0.01);
-    assert!(run.steady.max_heading_error < 0.2);
+    report("E1 de luca table 2.2, rumbo's loop", &rumbo);
+    assert!(rumbo.steady.max_position_error < 0.01);
+    assert!(rumbo.steady.max_heading_error < 0.15);
+    // The thesis's loop ([controllers.thesis]: each pose used as it came, 10-18 ms old)
+    // measures 0.1634 rad, 0.0082 m: the stale pose lags most where the epicycle turns
+    // hardest at its slowest (|v_r| ≈ 0.06 m/s, t ≈ 24 s and 55.5 s), and the lag alone
+    // costs about 0.03 rad there, so this run stays above the thesis's 0.15 rad. Its bound
+    // is the measurement's with a margin, not the thesis's.
+    let thesis = simulate(&curve, &scenario::e1(de_luca, 60.0)).unwrap();
+    report("E1 de luca table 2.2, the thesis's loop", &thesis);
+    assert!(thesis.steady.max_position_error < 0.01);
+    assert!(thesis.steady.max_heading_error < 0.17);
 }
 
 #[test]
