@@ -105,6 +105,25 @@ async fn follow_validates_then_needs_the_gateway() {
     assert_eq!(status.code(), tonic::Code::Unavailable, "{status:?}");
 }
 
+/// Reads a Follow stream to its result: every feedback message (the last one's with the
+/// result too) and the result.
+async fn collect(
+    stream: &mut tonic::Streaming<pb::FollowResponse>,
+) -> (Vec<pb::FollowFeedback>, pb::FollowResult) {
+    let mut steps = Vec::new();
+    loop {
+        let message = tokio::time::timeout(Duration::from_secs(120), stream.message())
+            .await
+            .expect("the Follow stream stalled")
+            .expect("the Follow stream failed")
+            .expect("the Follow stream ended without a result");
+        steps.extend(message.feedback);
+        if let Some(result) = message.result {
+            return (steps, result);
+        }
+    }
+}
+
 fn follow_request(robot_id: &str, trajectory: common::Trajectory) -> pb::FollowRequest {
     pb::FollowRequest {
         robot_id: robot_id.into(),
@@ -127,7 +146,8 @@ async fn follow_arrives_on_a_short_lockstep_trajectory() {
         .await
         .expect("Follow")
         .into_inner();
-    let (feedback, result) = finish(&mut stream).await;
+    let (steps, result) = collect(&mut stream).await;
+    let feedback = steps.len();
     assert_eq!(result.status(), pb::FollowStatus::Arrived, "{result:?}");
     let m = result.metrics.expect("metrics");
     assert!(
@@ -137,7 +157,40 @@ async fn follow_arrives_on_a_short_lockstep_trajectory() {
     assert!(m.steps >= 40 && m.steps as usize <= feedback, "{m:?}");
     assert!(m.duration >= 4.0, "{m:?}");
     assert!(m.max_position_error < 0.05, "{m:?}");
-    assert!(m.rms_position_error <= m.max_position_error);
+    // The metrics are those of the feedback: every step's position error from the first
+    // observation's time t0 to the trajectory's end (metrics_from 0, duration 4 s), the
+    // window of rumbo_pilot::follow::Tracker::cycle.
+    let t0 = steps[0].t;
+    let window: Vec<f64> = steps
+        .iter()
+        .filter(|f| f.t - t0 >= -1e-9 && f.t - t0 <= 4.0 + 1e-9)
+        .map(|f| {
+            f.error
+                .as_ref()
+                .expect("feedback carries its error")
+                .position
+        })
+        .collect();
+    assert!(window.len() >= 40, "{} steps in the window", window.len());
+    let n = window.len() as f64;
+    let max = window.iter().copied().fold(0.0, f64::max);
+    let rms = (window.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+    let mean = window.iter().sum::<f64>() / n;
+    let close =
+        |reported: f64, computed: f64| (reported - computed).abs() <= 1e-12 * computed.max(1e-3);
+    assert!(
+        close(m.max_position_error, max),
+        "max {max} from the feedback: {m:?}"
+    );
+    assert!(
+        close(m.rms_position_error, rms),
+        "rms {rms} from the feedback: {m:?}"
+    );
+    assert!(
+        close(m.mean_distance, mean),
+        "mean {mean} from the feedback: {m:?}"
+    );
+    assert!(rms > 0.0 && rms < max, "rms {rms}, max {max}");
     let truth = stack.truth("amigo").await;
     let pose = truth.pose.unwrap();
     assert!(
