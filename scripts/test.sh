@@ -38,6 +38,15 @@ bash scripts/fuzz.sh smoke
 echo "== lints: clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
+# The domain crates name no transport: none of them may depend on tonic, prost or tokio.
+echo "== lints: domain crates free of transport"
+for crate in rumbo-math rumbo-geometry rumbo-curve rumbo-robot rumbo-pilot; do
+  if cargo tree --locked -p "$crate" -e normal --prefix none | grep -E '^(tonic|prost|tokio)'; then
+    echo "$crate depends on a transport crate (above)" >&2
+    exit 1
+  fi
+done
+
 echo "== test"
 # --no-fail-fast: one failing test binary does not hide what the others would say.
 cargo test --workspace --locked --no-fail-fast "$@"
