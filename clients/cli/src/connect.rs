@@ -8,7 +8,7 @@ use tonic::transport::Channel;
 
 /// Connects to the `service` (`"planner"`, `"gateway"`) at `address` within `timeout`
 /// seconds, or says that none answers and how to start one.
-pub async fn channel(
+pub(crate) async fn channel(
     service: &str,
     flag: &str,
     address: &str,
@@ -32,7 +32,7 @@ pub async fn channel(
 }
 
 /// A gRPC status as one line: `<service>: <CODE>: <message>`.
-pub fn status(service: &str, status: tonic::Status) -> anyhow::Error {
+pub(crate) fn status(service: &str, status: tonic::Status) -> anyhow::Error {
     let status = rumbo_kit::client::connection_lost(status);
     anyhow::anyhow!("{service} said {:?}: {}", status.code(), status.message())
 }

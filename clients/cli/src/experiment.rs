@@ -12,7 +12,7 @@ use rumbo_lab::experiment::{self, ExperimentResult, Settings};
 use rumbo_lab::scenario;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Which {
+pub(crate) enum Which {
     /// De Luca tracking of the epicycle (thesis 4.2).
     E1,
     /// Artificial-potential tracking from 0.3 m off the curve (thesis 4.3).
@@ -27,7 +27,7 @@ pub enum Which {
 #[command(
     after_help = "Examples:\n  rumbo experiment all\n  rumbo experiment e2 --thesis-gains\n  rumbo experiment e3 --out figures --json"
 )]
-pub struct ExperimentArgs {
+pub(crate) struct ExperimentArgs {
     /// Which experiment.
     which: Which,
     /// Run the thesis's exact laws and gains instead of rumbo's best settings.
@@ -98,7 +98,7 @@ fn table(results: &[ExperimentResult]) -> String {
     out
 }
 
-pub async fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
+pub(crate) async fn run(args: ExperimentArgs) -> anyhow::Result<ExitCode> {
     let dir = args
         .scenarios
         .clone()

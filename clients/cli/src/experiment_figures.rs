@@ -75,7 +75,7 @@ fn workspace_of(r: &ExperimentResult) -> Option<Workspace> {
 }
 
 /// Writes every figure of every result into `out`.
-pub fn write(results: &[ExperimentResult], out: &Path) -> anyhow::Result<()> {
+pub(crate) fn write(results: &[ExperimentResult], out: &Path) -> anyhow::Result<()> {
     for r in results {
         let stem = format!("{}-{}", r.id.to_lowercase(), r.settings.key());
         let run = run_of(r);

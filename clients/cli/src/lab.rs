@@ -2,7 +2,7 @@
 
 /// One service of the stack.
 #[derive(Debug, Clone, Copy)]
-pub struct ServiceInfo {
+pub(crate) struct ServiceInfo {
     /// Short name (`planner`).
     pub name: &'static str,
     /// Binary (`rumbo-planner`).
@@ -14,10 +14,10 @@ pub struct ServiceInfo {
 }
 
 /// The default base port: the planner's.
-pub const DEFAULT_BASE_PORT: u16 = 50051;
+pub(crate) const DEFAULT_BASE_PORT: u16 = 50051;
 
 /// The five services, in the order of their ports.
-pub const SERVICES: [ServiceInfo; 5] = [
+pub(crate) const SERVICES: [ServiceInfo; 5] = [
     ServiceInfo {
         name: "planner",
         binary: "rumbo-planner",
@@ -51,7 +51,7 @@ pub const SERVICES: [ServiceInfo; 5] = [
 ];
 
 /// `host:port` of a service for a base port.
-pub fn address(host: &str, base_port: u16, service: &ServiceInfo) -> anyhow::Result<String> {
+pub(crate) fn address(host: &str, base_port: u16, service: &ServiceInfo) -> anyhow::Result<String> {
     let port = base_port.checked_add(service.offset).ok_or_else(|| {
         anyhow::anyhow!(
             "--base-port {base_port}: port {} + {} overflows",

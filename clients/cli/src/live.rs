@@ -15,13 +15,13 @@ use rumbo_proto::controller::v1 as ctl;
 use rumbo_record::{Outline, Point2, Recorder};
 
 /// How often the map and the path are sent again (wall time).
-pub const RESEND: Duration = Duration::from_secs(1);
+pub(super) const RESEND: Duration = Duration::from_secs(1);
 
 /// The default address of `--foxglove`, Foxglove's usual port.
-pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+pub(super) const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 
 /// The live view of one mission.
-pub struct LiveView {
+pub(super) struct LiveView {
     recorder: Recorder,
     /// The map's bounds and obstacles, if the map came from a file.
     map: Option<(Vec<Point2>, Vec<Outline>)>,
@@ -34,7 +34,7 @@ pub struct LiveView {
 
 impl LiveView {
     /// Starts the WebSocket server on `addr` (HOST:PORT) and sends the map, if any.
-    pub async fn start(addr: &str, map: Option<&common::Map>) -> anyhow::Result<LiveView> {
+    pub(super) async fn start(addr: &str, map: Option<&common::Map>) -> anyhow::Result<LiveView> {
         let recorder = Recorder::serve(addr).await?;
         let map = map.map(rumbo_record::proto::outlines);
         let mut view = LiveView {
@@ -49,14 +49,14 @@ impl LiveView {
     }
 
     /// Where the server listens.
-    pub fn addr(&self) -> SocketAddr {
+    pub(super) fn addr(&self) -> SocketAddr {
         self.recorder
             .live_addr()
             .expect("a live view's recorder serves")
     }
 
     /// The line that tells the user where to connect.
-    pub fn banner(&self) -> String {
+    pub(super) fn banner(&self) -> String {
         format!(
             "Foxglove: open ws://{} in Foxglove (Open connection → Foxglove WebSocket)",
             self.addr()
@@ -81,7 +81,7 @@ impl LiveView {
     }
 
     /// A Planned event's path on `/path`.
-    pub fn planned(&mut self, waypoints: &[common::Vec2]) {
+    pub(super) fn planned(&mut self, waypoints: &[common::Vec2]) {
         let path: Vec<Point2> = waypoints.iter().map(|v| Point2::new(v.x, v.y)).collect();
         self.recorder.record_path(self.t, &path);
         self.path = Some(path);
@@ -90,7 +90,7 @@ impl LiveView {
 
     /// A Following event's pose (`/robot/pose`, `/tf`), reference (`/reference/pose`) and
     /// command (`/command`) at its robot time.
-    pub fn feedback(&mut self, fb: &ctl::FollowFeedback) {
+    pub(super) fn feedback(&mut self, fb: &ctl::FollowFeedback) {
         let t = fb.t;
         if t.is_finite() && t > self.t {
             self.t = t;

@@ -1,8 +1,5 @@
 //! `rumbo`: the command line of the rumbo navigation stack.
 
-// TODO(#16 lints phase 2): make the crate-private items pub(crate) (48 warnings), then drop this allow.
-#![allow(unreachable_pub)]
-
 mod connect;
 mod experiment;
 mod experiment_figures;

@@ -15,11 +15,11 @@ use rumbo_proto::common::v1 as common;
 use serde_json::{Value, json};
 
 /// A point (m).
-pub type Xy = (f64, f64);
+pub(crate) type Xy = (f64, f64);
 
 /// A map read from a file.
 #[derive(Debug, Clone, PartialEq)]
-pub struct MapFile {
+pub(crate) struct MapFile {
     /// The id in the file (rumbo format), if any.
     pub id: Option<String>,
     /// The workspace boundary polygon.
@@ -60,14 +60,14 @@ fn points(v: &Value, what: &str) -> anyhow::Result<Vec<Xy>> {
 
 impl MapFile {
     /// Reads either format from `path`.
-    pub fn load(path: &Path) -> anyhow::Result<MapFile> {
+    pub(crate) fn load(path: &Path) -> anyhow::Result<MapFile> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read the map file {}", path.display()))?;
         MapFile::parse(&text).with_context(|| format!("map file {}", path.display()))
     }
 
     /// Parses either format.
-    pub fn parse(text: &str) -> anyhow::Result<MapFile> {
+    pub(crate) fn parse(text: &str) -> anyhow::Result<MapFile> {
         let json: Value = serde_json::from_str(text).context("not valid JSON")?;
         let object = json
             .as_object()
@@ -130,7 +130,7 @@ impl MapFile {
     }
 
     /// The contract's `Map` under `id`.
-    pub fn to_proto(&self, id: &str) -> common::Map {
+    pub(crate) fn to_proto(&self, id: &str) -> common::Map {
         common::Map {
             id: id.to_owned(),
             bounds: Some(polygon(&self.bounds)),
@@ -146,7 +146,7 @@ impl MapFile {
     }
 
     /// Back from the contract's `Map` (no start or goal).
-    pub fn from_proto(map: &common::Map) -> MapFile {
+    pub(crate) fn from_proto(map: &common::Map) -> MapFile {
         MapFile {
             id: Some(map.id.clone()),
             bounds: map.bounds.as_ref().map(xys).unwrap_or_default(),
@@ -166,7 +166,7 @@ impl MapFile {
     }
 
     /// The rumbo map format, as JSON.
-    pub fn to_json(&self) -> Value {
+    pub(crate) fn to_json(&self) -> Value {
         let pts = |p: &[Xy]| p.iter().map(|&(x, y)| json!([x, y])).collect::<Vec<_>>();
         let mut out = json!({
             "id": self.id,
@@ -184,19 +184,19 @@ impl MapFile {
 }
 
 /// A contract polygon from points.
-pub fn polygon(points: &[Xy]) -> common::Polygon {
+pub(crate) fn polygon(points: &[Xy]) -> common::Polygon {
     common::Polygon {
         points: points.iter().map(|&(x, y)| common::Vec2 { x, y }).collect(),
     }
 }
 
 /// Points of a contract polygon.
-pub fn xys(polygon: &common::Polygon) -> Vec<Xy> {
+pub(crate) fn xys(polygon: &common::Polygon) -> Vec<Xy> {
     polygon.points.iter().map(|p| (p.x, p.y)).collect()
 }
 
 /// Parses `X,Y` (m).
-pub fn parse_point(text: &str) -> Result<Xy, String> {
+pub(crate) fn parse_point(text: &str) -> Result<Xy, String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     let [x, y] = parts.as_slice() else {
         return Err(format!(
@@ -218,7 +218,7 @@ pub fn parse_point(text: &str) -> Result<Xy, String> {
 
 /// The robot's shape for planning, from `--footprint`.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Shape {
+pub(crate) enum Shape {
     /// A disc of this radius (m); 0 is a point robot.
     Radius(f64),
     /// A convex polygon in the robot frame (m).
@@ -227,7 +227,7 @@ pub enum Shape {
 
 impl Shape {
     /// The contract's footprint with `margin`.
-    pub fn to_proto(&self, margin: f64) -> common::Footprint {
+    pub(crate) fn to_proto(&self, margin: f64) -> common::Footprint {
         let shape = match self {
             Shape::Radius(r) => common::footprint::Shape::Radius(*r),
             Shape::Polygon(points) => common::footprint::Shape::Polygon(polygon(points)),
@@ -239,7 +239,7 @@ impl Shape {
     }
 
     /// As JSON: `{"radius": r}` or `{"polygon": [[x, y], ...]}`.
-    pub fn to_json(&self) -> Value {
+    pub(crate) fn to_json(&self) -> Value {
         match self {
             Shape::Radius(r) => json!({ "radius": r }),
             Shape::Polygon(points) => {
@@ -253,7 +253,7 @@ const FOOTPRINT_FORMS: &str =
     "expected radius:R, square:H (half-side) or polygon:x1,y1;x2,y2;x3,y3 (metres)";
 
 /// Parses `radius:R`, `square:H` or `polygon:x1,y1;x2,y2;...`.
-pub fn parse_footprint(text: &str) -> Result<Shape, String> {
+pub(crate) fn parse_footprint(text: &str) -> Result<Shape, String> {
     let (kind, value) = text
         .split_once(':')
         .ok_or_else(|| format!("{text:?}: {FOOTPRINT_FORMS}"))?;

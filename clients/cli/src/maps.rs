@@ -27,7 +27,7 @@ Examples:
 
 #[derive(Debug, Args)]
 #[command(after_help = MAPS_EXAMPLES)]
-pub struct MapsArgs {
+pub(crate) struct MapsArgs {
     #[command(subcommand)]
     command: MapsCommand,
     /// Address of the planner.
@@ -71,7 +71,7 @@ enum MapsCommand {
     },
 }
 
-pub async fn run(args: MapsArgs) -> anyhow::Result<ExitCode> {
+pub(crate) async fn run(args: MapsArgs) -> anyhow::Result<ExitCode> {
     // Read the file before connecting, so that a bad file is reported as such.
     let put = match &args.command {
         MapsCommand::Put { file, id } => {

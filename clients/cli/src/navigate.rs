@@ -28,7 +28,7 @@ Exit status: 0 when the robot arrived, 1 when the mission failed or on an error.
 
 #[derive(Debug, Args)]
 #[command(after_help = EXAMPLES)]
-pub struct NavigateArgs {
+pub(crate) struct NavigateArgs {
     /// The robot, as the gateway names it (`rumbo robots` lists them).
     #[arg(long)]
     robot: String,
@@ -72,7 +72,7 @@ pub struct NavigateArgs {
     foxglove: Option<String>,
 }
 
-pub async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
+pub(crate) async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
     let (map_source, file_goal) = match (&args.map, &args.map_id) {
         (Some(path), _) => {
             let file = MapFile::load(path)?;

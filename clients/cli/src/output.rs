@@ -7,7 +7,7 @@ use std::io::{ErrorKind, Write};
 
 /// Standard output was closed by its reader (a broken pipe).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct OutputClosed;
+pub(crate) struct OutputClosed;
 
 impl fmt::Display for OutputClosed {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -18,12 +18,12 @@ impl fmt::Display for OutputClosed {
 impl std::error::Error for OutputClosed {}
 
 /// Whether `err` (or any error in its chain) is [`OutputClosed`].
-pub fn is_closed(err: &anyhow::Error) -> bool {
+pub(crate) fn is_closed(err: &anyhow::Error) -> bool {
     err.chain().any(|e| e.is::<OutputClosed>())
 }
 
 /// Writes to standard output (what [`outln!`] and [`out!`] call).
-pub fn write(args: fmt::Arguments<'_>) -> anyhow::Result<()> {
+pub(crate) fn write(args: fmt::Arguments<'_>) -> anyhow::Result<()> {
     let mut stdout = std::io::stdout().lock();
     match stdout.write_fmt(args) {
         Ok(()) => Ok(()),

@@ -17,10 +17,10 @@ use crate::map_file::{MapFile, Shape, Xy, parse_footprint, parse_point, xys};
 use crate::output::outln;
 
 /// The default planner address.
-pub const DEFAULT_PLANNER: &str = "127.0.0.1:50051";
+pub(crate) const DEFAULT_PLANNER: &str = "127.0.0.1:50051";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Algorithm {
+pub(crate) enum Algorithm {
     /// Dijkstra's algorithm (thesis algorithm 1).
     Dijkstra,
     /// A* with the Euclidean heuristic (thesis algorithm 2); the same lengths, fewer
@@ -63,7 +63,7 @@ command line. Start a planner first with `rumbo up`.";
 
 #[derive(Debug, Args)]
 #[command(after_help = PLAN_EXAMPLES)]
-pub struct PlanArgs {
+pub(crate) struct PlanArgs {
     /// Map file: the benchmark JSON format ({"bounds":[xmin,ymin,xmax,ymax],
     /// "obstacles":[[[x,y],...],...], "start":[x,y], "goal":[x,y]}, see scenarios/maps/) or
     /// the rumbo map format ({"id":..., "bounds":[[x,y],...], "obstacles":[{"id":...,
@@ -110,7 +110,7 @@ pub struct PlanArgs {
     timeout: f64,
 }
 
-pub async fn run(args: PlanArgs) -> anyhow::Result<ExitCode> {
+pub(crate) async fn run(args: PlanArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(
         args.margin.is_finite() && args.margin >= 0.0,
         "--margin {}: must be a finite number >= 0",

@@ -12,7 +12,7 @@ use crate::connect;
 use crate::output::outln;
 
 /// The default gateway address.
-pub const DEFAULT_GATEWAY: &str = "127.0.0.1:50054";
+pub(crate) const DEFAULT_GATEWAY: &str = "127.0.0.1:50054";
 
 const ROBOTS_EXAMPLES: &str = "\
 Examples:
@@ -28,7 +28,7 @@ observer or pilot).";
 
 #[derive(Debug, Args)]
 #[command(after_help = ROBOTS_EXAMPLES)]
-pub struct RobotsArgs {
+pub(crate) struct RobotsArgs {
     /// Address of the robot gateway.
     #[arg(long, value_name = "ADDR", default_value = DEFAULT_GATEWAY, env = "RUMBO_GATEWAY")]
     gateway: String,
@@ -77,7 +77,7 @@ fn mode(m: i32) -> &'static str {
     }
 }
 
-pub async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
+pub(crate) async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
     let channel = connect::channel("gateway", "--gateway", &args.gateway, args.timeout).await?;
     let mut client = RobotGatewayServiceClient::new(channel);
     let mut request = tonic::Request::new(pb::ListRobotsRequest::default());

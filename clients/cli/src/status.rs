@@ -10,7 +10,7 @@ use crate::lab::{DEFAULT_BASE_PORT, SERVICES, address};
 use crate::output::outln;
 
 #[derive(Debug, Args)]
-pub struct StatusArgs {
+pub(crate) struct StatusArgs {
     /// Host the services run on.
     #[arg(long, default_value = "127.0.0.1")]
     host: String,
@@ -24,7 +24,7 @@ pub struct StatusArgs {
 }
 
 /// Prints one line per service; exits 0 when all five are SERVING, 1 otherwise.
-pub async fn run(args: StatusArgs) -> anyhow::Result<ExitCode> {
+pub(crate) async fn run(args: StatusArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(
         args.timeout.is_finite() && args.timeout > 0.0,
         "--timeout {}: must be > 0",

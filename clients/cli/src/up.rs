@@ -15,10 +15,10 @@ use crate::lab::{DEFAULT_BASE_PORT, SERVICES, ServiceInfo, address};
 use crate::output::outln;
 
 /// The simulated robot every `rumbo up` lab has.
-pub const ROBOT: &str = "amigo-1";
+pub(crate) const ROBOT: &str = "amigo-1";
 
 #[derive(Debug, Args)]
-pub struct UpArgs {
+pub(crate) struct UpArgs {
     /// Port of the planner; trajectory, controller, gateway and simulator take the next
     /// four (defaults 50051-50055).
     #[arg(long, default_value_t = DEFAULT_BASE_PORT)]
@@ -93,7 +93,7 @@ async fn stop_all(running: &mut [Running]) {
     }
 }
 
-pub async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
+pub(crate) async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(
         args.start_timeout.is_finite() && args.start_timeout > 0.0,
         "--start-timeout {}: must be > 0",
