@@ -6,9 +6,6 @@
 //! Every error is a [`FieldError`] naming the request field (as the proto spells it, with
 //! indices, e.g. `map.obstacles[2].polygon`) and what is wrong with which value.
 
-// TODO(#16 lints phase 2): document the public items (4 warnings), then drop this allow.
-#![allow(missing_docs)]
-
 pub mod check;
 pub mod robot;
 mod service_error;
@@ -31,6 +28,7 @@ pub struct FieldError {
 }
 
 impl FieldError {
+    /// The error for request field `field` (its proto path) with what is wrong with it.
     pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             field: field.into(),
@@ -60,8 +58,12 @@ fn too_far(p: Point2) -> String {
 /// A map as numbers only, before validation (from a request or from storage).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RawMap {
+    /// The map's id as given (may be empty; the caller decides whether it must be set).
     pub id: String,
+    /// Vertices of the outer boundary, in the map frame (m), in the given order.
     pub bounds: Vec<Point2>,
+    /// Each obstacle's id as given (empty ids are named at validation) and its polygon's
+    /// vertices in the map frame (m).
     pub obstacles: Vec<(String, Vec<Point2>)>,
 }
 

@@ -312,8 +312,19 @@ fn non_finite_values_are_skipped_not_fatal() {
 // through one affine map per axis (checked to 1.5 px, the rounding of both ends of the
 // fit and of the point).
 
-/// Every `<polyline>` as (stroke, stroke width, points in pixels).
-fn polylines(svg: &str) -> Vec<(String, String, Vec<(f64, f64)>)> {
+/// One `<polyline>` of an SVG.
+#[derive(Debug)]
+struct Polyline {
+    /// Its `stroke` colour.
+    stroke: String,
+    /// Its `stroke-width` (px).
+    width: String,
+    /// Its points (px).
+    points: Vec<(f64, f64)>,
+}
+
+/// Every `<polyline>`.
+fn polylines(svg: &str) -> Vec<Polyline> {
     let doc = roxmltree::Document::parse(svg).unwrap();
     doc.descendants()
         .filter(|n| n.has_tag_name("polyline"))
@@ -327,11 +338,11 @@ fn polylines(svg: &str) -> Vec<(String, String, Vec<(f64, f64)>)> {
                     (x.parse().unwrap(), y.parse().unwrap())
                 })
                 .collect();
-            (
-                n.attribute("stroke").unwrap_or("").to_owned(),
-                n.attribute("stroke-width").unwrap_or("").to_owned(),
+            Polyline {
+                stroke: n.attribute("stroke").unwrap_or("").to_owned(),
+                width: n.attribute("stroke-width").unwrap_or("").to_owned(),
                 points,
-            )
+            }
         })
         .collect()
 }
@@ -376,9 +387,11 @@ fn time_series_lines_are_the_data_through_the_axes() {
     ];
     let svg = time_series_svg(&series, "voltage (V)", &FigureOptions::default()).unwrap();
     let lines = polylines(&svg);
-    let battery: Vec<_> = lines.iter().filter(|l| l.2.len() == 3).collect();
+    let battery: Vec<_> = lines.iter().filter(|l| l.points.len() == 3).collect();
     assert_eq!(battery.len(), 1, "one 3-point line: {lines:?}");
-    let (stroke, _, b) = battery[0];
+    let Polyline {
+        stroke, points: b, ..
+    } = battery[0];
     let xs: Vec<f64> = b.iter().map(|p| p.0).collect();
     let ys: Vec<f64> = b.iter().map(|p| p.1).collect();
     let x_map = fit(&series[0].t, &xs);
@@ -390,11 +403,14 @@ fn time_series_lines_are_the_data_through_the_axes() {
     let limit: Vec<_> = lines
         .iter()
         .filter(|l| {
-            l.2.len() == 2 && &l.0 != stroke && l.1 == "2" && (l.2[1].0 - l.2[0].0).abs() > 100.0
+            l.points.len() == 2
+                && &l.stroke != stroke
+                && l.width == "2"
+                && (l.points[1].0 - l.points[0].0).abs() > 100.0
         })
         .collect();
     assert_eq!(limit.len(), 1, "{lines:?}");
-    let l = &limit[0].2;
+    let l = &limit[0].points;
     assert_mapped("limit t", x_map, &series[1].t, &[l[0].0, l[1].0]);
     assert_mapped("limit y", y_map, &series[1].y, &[l[0].1, l[1].1]);
 }
@@ -406,10 +422,10 @@ fn trajectory_and_speed_lines_are_every_sample() {
     // The actual path: one solid line of every sample, x and y each through its axis.
     let svg = trajectory_svg(&run, &FigureOptions::default()).unwrap();
     let lines = polylines(&svg);
-    let full: Vec<_> = lines.iter().filter(|l| l.2.len() == n).collect();
+    let full: Vec<_> = lines.iter().filter(|l| l.points.len() == n).collect();
     assert_eq!(full.len(), 1, "one line of {n} points");
-    let px: Vec<f64> = full[0].2.iter().map(|p| p.0).collect();
-    let py: Vec<f64> = full[0].2.iter().map(|p| p.1).collect();
+    let px: Vec<f64> = full[0].points.iter().map(|p| p.0).collect();
+    let py: Vec<f64> = full[0].points.iter().map(|p| p.1).collect();
     let x: Vec<f64> = run.actual.iter().map(|s| s.x).collect();
     let y: Vec<f64> = run.actual.iter().map(|s| s.y).collect();
     let (xm, ym) = (fit(&x, &px), fit(&y, &py));
@@ -419,13 +435,13 @@ fn trajectory_and_speed_lines_are_every_sample() {
     // Speeds: v actual and ω actual, every sample, over the same time axis.
     let svg = speeds_svg(&run, &FigureOptions::default()).unwrap();
     let lines = polylines(&svg);
-    let full: Vec<_> = lines.iter().filter(|l| l.2.len() == n).collect();
+    let full: Vec<_> = lines.iter().filter(|l| l.points.len() == n).collect();
     assert_eq!(full.len(), 2, "v actual and ω actual");
     let t: Vec<f64> = run.actual.iter().map(|s| s.t).collect();
     let v: Vec<f64> = run.actual.iter().map(|s| s.v).collect();
     let w: Vec<f64> = run.actual.iter().map(|s| s.omega).collect();
     let mut matched = [false, false];
-    for (_, _, pts) in &full {
+    for Polyline { points: pts, .. } in &full {
         let pt: Vec<f64> = pts.iter().map(|p| p.0).collect();
         let pv: Vec<f64> = pts.iter().map(|p| p.1).collect();
         assert_mapped("t", fit(&t, &pt), &t, &pt);
@@ -452,10 +468,10 @@ fn workspace_layers_are_the_map_through_the_axes() {
     // The bounds: the one closed 5-point line, corners (−2, −2) … (−2, 2).
     let bounds: Vec<_> = lines
         .iter()
-        .filter(|l| l.2.len() == ws.bounds.len() + 1)
+        .filter(|l| l.points.len() == ws.bounds.len() + 1)
         .collect();
     assert_eq!(bounds.len(), 1, "{lines:?}");
-    let b = &bounds[0].2;
+    let b = &bounds[0].points;
     let bx: Vec<f64> = ws
         .bounds
         .iter()
@@ -490,18 +506,21 @@ fn workspace_layers_are_the_map_through_the_axes() {
     // The path: the one line of width 3 (its legend swatch aside), every waypoint.
     let path: Vec<_> = lines
         .iter()
-        .filter(|l| l.1 == "3" && l.2.len() > 2)
+        .filter(|l| l.width == "3" && l.points.len() > 2)
         .collect();
     assert_eq!(path.len(), 1, "{lines:?}");
-    check("path", &ws.path, &path[0].2);
+    check("path", &ws.path, &path[0].points);
     // Each grown obstacle: a closed outline of its vertices.
     for (i, g) in ws.grown.iter().enumerate() {
         let closed: Vec<(f64, f64)> = g.iter().chain(&g[..1]).copied().collect();
-        let found = lines.iter().filter(|l| l.2.len() == closed.len()).any(|l| {
-            closed.iter().zip(&l.2).all(|(d, p)| {
-                (xm.0 + xm.1 * d.0 - p.0).abs() <= 1.5 && (ym.0 + ym.1 * d.1 - p.1).abs() <= 1.5
-            })
-        });
+        let found = lines
+            .iter()
+            .filter(|l| l.points.len() == closed.len())
+            .any(|l| {
+                closed.iter().zip(&l.points).all(|(d, p)| {
+                    (xm.0 + xm.1 * d.0 - p.0).abs() <= 1.5 && (ym.0 + ym.1 * d.1 - p.1).abs() <= 1.5
+                })
+            });
         assert!(found, "grown obstacle {i} not drawn at its vertices");
     }
     // Each obstacle: a filled polygon at its vertices.

@@ -4,9 +4,6 @@
 //! ROS REP-105 unless a function says otherwise; angles are counter-clockwise positive.
 //! [`check`] holds the numeric field checks (finite, positive, bounded, …) of every crate.
 
-// TODO(#16 lints phase 2): document the public items (4 warnings), then drop this allow.
-#![allow(missing_docs)]
-
 pub mod check;
 
 /// The scalar type of every computation in rumbo.
@@ -20,12 +17,16 @@ pub type Point2 = nalgebra::Point2<Real>;
 /// counter-clockwise from the frame's x axis.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Pose2 {
+    /// Position along the frame's x axis (m).
     pub x: Real,
+    /// Position along the frame's y axis (m).
     pub y: Real,
+    /// Heading, counter-clockwise from the frame's x axis (rad).
     pub theta: Real,
 }
 
 impl Pose2 {
+    /// The pose at `(x, y)` (m) heading `theta` (rad); `theta` is kept as given, not wrapped.
     pub const fn new(x: Real, y: Real, theta: Real) -> Self {
         Self { x, y, theta }
     }

@@ -78,6 +78,8 @@ fn wheels(w: Option<Wheels>) -> Option<common::WheelPair> {
     w.map(|Wheels { left, right }| common::WheelPair { left, right })
 }
 
+/// A robot's state on the contract, labelled with `robot_id`; an unknown pose source is
+/// `POSE_SOURCE_UNSPECIFIED`.
 pub fn state(robot_id: &str, s: &RobotState) -> common::RobotState {
     let RobotState {
         t,
@@ -117,6 +119,7 @@ fn link(l: Link) -> pb::LinkStatus {
     }
 }
 
+/// A robot's link, watchdog, collision and lease condition on the contract.
 pub fn health(h: &Health) -> pb::RobotHealth {
     let Health {
         link: l,
@@ -134,6 +137,7 @@ pub fn health(h: &Health) -> pb::RobotHealth {
     }
 }
 
+/// One StreamState message: the state (when there is one yet) and the health.
 pub fn stream_update(robot_id: &str, u: &Update) -> pb::StreamStateResponse {
     pb::StreamStateResponse {
         state: u.state.as_ref().map(|s| state(robot_id, s)),
@@ -141,6 +145,8 @@ pub fn stream_update(robot_id: &str, u: &Update) -> pb::StreamStateResponse {
     }
 }
 
+/// One StreamFleet message for `robot_id`: its state (when there is one yet) and health,
+/// with no error.
 pub fn fleet_update(robot_id: &str, u: &Update) -> pb::FleetUpdate {
     pb::FleetUpdate {
         robot_id: robot_id.to_owned(),
@@ -150,6 +156,7 @@ pub fn fleet_update(robot_id: &str, u: &Update) -> pb::FleetUpdate {
     }
 }
 
+/// One Control reply: the state after the command (when there is one yet) and the health.
 pub fn control_update(robot_id: &str, u: &Update) -> pb::ControlResponse {
     pb::ControlResponse {
         state: u.state.as_ref().map(|s| state(robot_id, s)),
@@ -157,6 +164,8 @@ pub fn control_update(robot_id: &str, u: &Update) -> pb::ControlResponse {
     }
 }
 
+/// What ListRobots and GetRobot say about a robot: backend, command modes, parameters,
+/// link, clock, lease holder and watchdog timeout (s).
 pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
     let RobotInfo {
         id,
@@ -197,6 +206,7 @@ pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
     }
 }
 
+/// A granted lease on the contract, with its time to live (s).
 pub fn lease(robot_id: &str, l: &Lease) -> pb::Lease {
     pb::Lease {
         robot_id: robot_id.to_owned(),

@@ -9,8 +9,6 @@
 pub mod arcos;
 pub mod auth;
 pub mod backend;
-// TODO(#16 lints phase 2): document convert.rs (7 warnings), then drop this allow.
-#[allow(missing_docs)]
 pub mod convert;
 pub mod error;
 pub mod fleet;
@@ -18,8 +16,6 @@ pub mod grpc;
 pub mod hub;
 pub mod lease;
 pub mod robot;
-// TODO(#16 lints phase 2): document settings.rs (44 warnings), then drop this allow.
-#[allow(missing_docs)]
 pub mod settings;
 pub mod state;
 pub mod watchdog;

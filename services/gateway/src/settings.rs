@@ -29,7 +29,9 @@ pub struct GatewaySettings {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum AuthMode {
+    /// Every call carries a configured bearer token; its role decides what it may do.
     Tokens,
+    /// No authentication: every caller may command every robot.
     Off,
 }
 
@@ -39,7 +41,9 @@ pub enum AuthMode {
 pub struct TokenSettings {
     /// Who holds it (logged; shown as the principal).
     pub name: String,
+    /// What the token's holder may do.
     pub role: RoleSetting,
+    /// The token itself, written in the settings file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub token: Option<String>,
     /// The name of an environment variable holding the token.
@@ -50,10 +54,13 @@ pub struct TokenSettings {
     pub token_file: Option<String>,
 }
 
+/// `gateway.tokens[].role`: the [`Role`] a token grants.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RoleSetting {
+    /// May list robots and stream their state.
     Observer,
+    /// May also lease and command robots.
     Pilot,
 }
 
@@ -61,7 +68,9 @@ pub enum RoleSetting {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSettings {
+    /// The robot's id at the gateway (1-128 characters of `[A-Za-z0-9._-]`).
     pub id: String,
+    /// Which backend drives the robot; its table must be given and the other's not.
     pub backend: BackendSetting,
     /// s: a robot whose commands stop for this long is stopped (real-time clocks).
     #[serde(default = "default_watchdog")]
@@ -70,10 +79,13 @@ pub struct RobotSettings {
     /// advances by it).
     #[serde(default = "default_stop_hold")]
     pub stop_hold: f64,
+    /// The robot's physical parameters: the AmigoBot's, with these overrides.
     #[serde(default)]
     pub params: ParamsSettings,
+    /// The simulator backend's table (with `backend = "simulator"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulator: Option<SimulatorSettings>,
+    /// The ARCOS backend's table (with `backend = "arcos"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arcos: Option<ArcosSettings>,
 }
@@ -85,10 +97,13 @@ fn default_stop_hold() -> f64 {
     0.5
 }
 
+/// `gateway.robots[].backend`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendSetting {
+    /// A robot of a rumbo SimulatorService.
     Simulator,
+    /// A robot (or MobileSim/AMRISim) speaking the ARCOS serial protocol over TCP.
     Arcos,
 }
 
@@ -96,18 +111,27 @@ pub enum BackendSetting {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ParamsSettings {
+    /// Body mass m (kg), positive.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mass: Option<f64>,
+    /// Moment of inertia about the vertical axis through the centre of mass (kg·m²),
+    /// positive.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub inertia: Option<f64>,
+    /// Signed offset a from the centre of mass to the axle centre along the body x axis
+    /// (m); positive puts the centre of mass behind the axle.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub com_offset: Option<f64>,
+    /// Wheel radius r (m), positive.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wheel_radius: Option<f64>,
+    /// Half the distance between the wheels, b (m), positive.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub half_track: Option<f64>,
+    /// Largest commanded wheel speed (rad/s), positive.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_wheel_speed: Option<f64>,
+    /// Largest wheel motor torque (N·m), positive.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_wheel_torque: Option<f64>,
 }
@@ -174,8 +198,10 @@ pub struct SimulatorSettings {
     /// The robot's id in the simulator; default the gateway's id.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot_id: Option<String>,
+    /// Ask the simulator for its ground truth too (implied by `pose_source = "truth"`).
     #[serde(default)]
     pub include_truth: bool,
+    /// Which of the simulator's observations the published state's pose is.
     #[serde(default)]
     pub pose_source: PoseSourceSetting,
     /// Spawn the robot (tolerating ALREADY_EXISTS) on every (re)connect.
@@ -192,12 +218,16 @@ fn tls_unset(tls: &ClientTls) -> bool {
     !tls.is_set()
 }
 
+/// `pose_source`: where the published pose comes from.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PoseSourceSetting {
+    /// Motion capture: noisy, late, sometimes missing (the simulator's default).
     #[default]
     Mocap,
+    /// Wheel odometry: dead reckoning, drifts.
     Odometry,
+    /// The simulator's ground truth.
     Truth,
 }
 
@@ -205,36 +235,52 @@ pub enum PoseSourceSetting {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SpawnSettings {
+    /// How the spawned robot's time advances.
     pub clock: ClockSetting,
+    /// Which vehicle model the simulator integrates.
     pub model: ModelSetting,
+    /// What the robot's commands set: wheel speeds or wheel torques.
     pub input_mode: InputModeSetting,
+    /// Initial position along the map's x axis (m).
     pub x: f64,
+    /// Initial position along the map's y axis (m).
     pub y: f64,
+    /// Initial heading, counter-clockwise from the map's x axis (rad).
     pub theta: f64,
+    /// Seed of the robot's motion-capture noise and dropouts.
     pub seed: u64,
 }
 
+/// `spawn.clock`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ClockSetting {
+    /// Time advances only by the hold of each command.
     #[default]
     Lockstep,
+    /// Time follows the wall clock.
     Realtime,
 }
 
+/// `spawn.model`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelSetting {
+    /// The dynamic model (2.15), with the slope terms of (2.13).
     #[default]
     Dynamic,
+    /// The kinematic model (2.17): commanded wheel speeds act at once.
     Kinematic,
 }
 
+/// `spawn.input_mode`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InputModeSetting {
+    /// Commands are wheel speeds (rad/s).
     #[default]
     WheelSpeed,
+    /// Commands are wheel torques (N·m).
     Torque,
 }
 

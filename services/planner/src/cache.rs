@@ -50,8 +50,11 @@ impl From<&Footprint> for FootprintKey {
 /// Cache key.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct SpaceKey {
+    /// The stored map's id.
     pub map_id: String,
+    /// The map's version: a put makes earlier entries unreachable.
     pub version: u64,
+    /// The footprint the obstacles were grown by, bit for bit.
     pub footprint: FootprintKey,
 }
 
@@ -61,6 +64,7 @@ pub struct SpaceCache {
 }
 
 impl SpaceCache {
+    /// An empty cache of at most `capacity` spaces (0 is taken as 1).
     pub fn new(capacity: usize) -> Self {
         let capacity = NonZeroUsize::new(capacity).unwrap_or(NonZeroUsize::MIN);
         Self {
@@ -73,12 +77,14 @@ impl SpaceCache {
         self.inner.lock().expect("cache lock").cap().get()
     }
 
+    /// The space cached under `key`, marked most recently used; counts a hit or a miss.
     pub fn get(&self, key: &SpaceKey) -> Option<Arc<ConfigSpace>> {
         let found = self.inner.lock().expect("cache lock").get(key).cloned();
         LOOKUPS.inc(if found.is_some() { "hit" } else { "miss" });
         found
     }
 
+    /// Caches `space` under `key`, evicting the least recently used entry when full.
     pub fn insert(&self, key: SpaceKey, space: Arc<ConfigSpace>) {
         self.inner.lock().expect("cache lock").put(key, space);
     }
@@ -96,10 +102,12 @@ impl SpaceCache {
         }
     }
 
+    /// How many spaces it holds now.
     pub fn len(&self) -> usize {
         self.inner.lock().expect("cache lock").len()
     }
 
+    /// Whether it holds no space.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

@@ -9,7 +9,7 @@ use tracing::Instrument;
 
 use crate::compute::ComputeStage;
 use crate::convert;
-use crate::error::PlannerError;
+use crate::error::{MissionError, PlannerError};
 use crate::mission::{self, MissionClients};
 use crate::planner::Planner;
 use crate::wire::{self, EncodedObstacles, server};
@@ -121,7 +121,8 @@ impl server::planner_service_server::PlannerService for Handler {
         &self,
         req: Request<pb::NavigateRequest>,
     ) -> Result<Response<Self::NavigateStream>, Status> {
-        let mission = mission::request::check(req.into_inner(), &self.planner, self.max_replans)?;
+        let mission = mission::request::check(req.into_inner(), &self.planner, self.max_replans)
+            .map_err(MissionError::Refused)?;
         let (events, stream) = tokio::sync::mpsc::channel(64);
         tracing::info!(robot = %mission.robot_id, goal = ?(mission.goal.x, mission.goal.y), "mission started");
         // The mission runs in the Navigate call's span: its calls to the navigator, the

@@ -2,12 +2,12 @@
 //! cached per (map version, footprint), shortest paths, and missions. Its design:
 //! docs/planner.md.
 
-// TODO(#16 lints phase 2): document the public items (51 warnings), then drop this allow.
-#![allow(missing_docs)]
-
 pub mod cache;
 pub mod compute;
 pub mod convert;
+// TODO(#16 lints phase 2): error.rs (9 warnings) is documented with the error-type rework
+// of #16 that owns the services' error.rs files; drop this allow when it lands.
+#[allow(missing_docs)]
 pub mod error;
 pub mod grpc;
 pub mod maps;

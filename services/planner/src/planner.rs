@@ -26,21 +26,28 @@ pub enum MapSource {
 /// A validated plan request.
 #[derive(Debug, Clone)]
 pub struct PlanQuery {
+    /// The map to plan on.
     pub map: MapSource,
+    /// Where the robot's reference point starts, in the map frame (m).
     pub start: Point2,
+    /// Where it must end, in the map frame (m).
     pub goal: Point2,
+    /// The robot's shape, by which the obstacles are grown.
     pub footprint: Footprint,
+    /// The graph search: Dijkstra or A*.
     pub algorithm: Algorithm,
 }
 
 /// The answer to a plan request.
 #[derive(Debug, Clone)]
 pub struct PlanReport {
+    /// The shortest path (corners in the map frame, m, and its length), or why there is none.
     pub outcome: PlanOutcome,
     /// The configuration space the plan was made in (grown obstacles, graph).
     pub space: Arc<ConfigSpace>,
     /// The map's version (0 for an inline map).
     pub map_version: u64,
+    /// Whether the configuration space came from the cache.
     pub cache_hit: bool,
     /// Seconds spent growing obstacles and building the graph (0 on a cache hit).
     pub build_time: f64,
@@ -61,6 +68,8 @@ pub struct Planner {
 }
 
 impl Planner {
+    /// A planner over `store`'s maps, caching at most `cache_capacity` configuration spaces
+    /// (at least one).
     pub fn new(store: MapStore, cache_capacity: usize) -> Self {
         let versions = store
             .list()
@@ -102,14 +111,17 @@ impl Planner {
         Ok(stored)
     }
 
+    /// The stored map with this id, or a not-found error.
     pub fn get_map(&self, id: &str) -> Result<MapRecord, PlannerError> {
         Ok(self.store.get(id)?)
     }
 
+    /// Every stored map, by id.
     pub fn list_maps(&self) -> Vec<MapRecord> {
         self.store.list()
     }
 
+    /// Deletes a stored map and forgets its cached configuration spaces.
     pub fn delete_map(&self, id: &str) -> Result<(), PlannerError> {
         {
             let _write = self.writes.lock().expect("writes lock");

@@ -13,22 +13,27 @@ use serde::{Deserialize, Serialize};
 /// counter-clockwise, no repeated or collinear ones).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MapRecord {
+    /// The map's id (also its file name).
     pub id: String,
+    /// The version the store gave it at its last put; never reused.
     pub version: u64,
     /// The convex bounds (m), counter-clockwise.
     pub bounds: Vec<[f64; 2]>,
+    /// The obstacles, in the order given.
     pub obstacles: Vec<ObstacleRecord>,
 }
 
 /// An obstacle of a stored map.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObstacleRecord {
+    /// The obstacle's id, unique in its map.
     pub id: String,
     /// Vertices (m), counter-clockwise.
     pub points: Vec<[f64; 2]>,
 }
 
 impl MapRecord {
+    /// How many obstacle vertices the map has (the bounds not counted).
     pub fn vertex_count(&self) -> usize {
         self.obstacles.iter().map(|o| o.points.len()).sum()
     }
@@ -37,15 +42,25 @@ impl MapRecord {
 /// Errors of the store.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
+    /// No map has this id.
     #[error("map {0:?} not found")]
     NotFound(String),
+    /// Reading or writing the data directory failed.
     #[error("cannot use the data directory {path}: {source}")]
     Io {
+        /// The file or directory.
         path: PathBuf,
+        /// What the operating system said.
         source: std::io::Error,
     },
+    /// A map file that does not parse, or holds another id than its name says.
     #[error("stored map {path} is unreadable: {reason}")]
-    Corrupt { path: PathBuf, reason: String },
+    Corrupt {
+        /// The map file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {

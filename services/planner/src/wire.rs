@@ -88,6 +88,7 @@ pub struct EncodedObstacles {
 }
 
 impl EncodedObstacles {
+    /// An empty cache of at most `capacity` encodings (0 is taken as 1).
     pub fn new(capacity: usize) -> Self {
         let capacity = NonZeroUsize::new(capacity).unwrap_or(NonZeroUsize::MIN);
         Self {

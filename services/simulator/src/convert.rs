@@ -201,7 +201,9 @@ pub fn spawn(req: pb::SpawnRobotRequest) -> Result<(String, RobotSpec), Error> {
 /// subscribe only) and the include_truth choice.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConnectMessage {
+    /// The actuation and how long to hold it (s); none: subscribe only.
     pub command: Option<(Actuation, Real)>,
+    /// Whether the stream also carries ground-truth observations.
     pub include_truth: bool,
 }
 

@@ -7,15 +7,11 @@
 //! Reading order: `main.rs`, [`grpc`] (the adapter) and [`fleet`] (the batched many-robot stream), [`convert`] (contract ⇄ domain),
 //! [`world`] (the domain: robots, clocks, observations, collisions).
 
-// TODO(#16 lints phase 2): document convert.rs (2 warnings), then drop this allow.
-#[allow(missing_docs)]
 pub mod convert;
 pub mod error;
 pub mod fleet;
 pub mod grpc;
 pub mod settings;
-// TODO(#16 lints phase 2): document world.rs (14 warnings), then drop this allow.
-#[allow(missing_docs)]
 pub mod world;
 
 /// Default port (docs/design.md, "Conventions").

@@ -46,6 +46,7 @@ pub struct RobotSpec {
     pub mocap: MocapConfig,
     /// Odometry error model.
     pub odometry: OdometryConfig,
+    /// How the robot's time advances.
     pub clock: ClockMode,
     /// The free configuration space of the robot's footprint in its map, if it has one.
     pub space: Option<Arc<ConfigSpace>>,
@@ -54,6 +55,7 @@ pub struct RobotSpec {
 /// One observation as it leaves the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Report {
+    /// What the sensor measured, and when it took and delivers it (s).
     pub obs: Observation,
     /// Torques the motors apply (ODOMETRY and TRUTH), N·m.
     pub torques: Option<WheelTorques>,
@@ -69,8 +71,11 @@ pub type Batch = Arc<Vec<Report>>;
 /// cause itself, and closes when the robot is deleted.
 #[derive(Debug)]
 pub struct Subscription {
+    /// The subscriber's number, unique in the world (its own steps are not sent back to it).
     pub id: u64,
+    /// The robot subscribed to.
     pub robot: Arc<Mutex<Robot>>,
+    /// The robot's clock mode, read once at subscription (it never changes).
     pub clock: ClockMode,
 }
 
@@ -83,12 +88,19 @@ struct Subscriber {
 /// What ListRobots shows of a robot.
 #[derive(Debug, Clone)]
 pub struct RobotInfo {
+    /// The robot's id in the simulator.
     pub id: String,
+    /// Its physical parameters.
     pub params: RobotParams,
+    /// The vehicle model it is integrated with.
     pub model: Model,
+    /// Whether its commands are wheel speeds or wheel torques.
     pub input_mode: InputMode,
+    /// How its time advances.
     pub clock: ClockMode,
+    /// Its exact state now (pose in the map frame, m and rad).
     pub truth: RobotState,
+    /// Whether it has touched an obstacle of its map (and stopped there until a reset).
     pub collided: bool,
 }
 
@@ -182,6 +194,8 @@ impl Robot {
         self.t
     }
 
+    /// Whether the robot has touched an obstacle of its map; it stays where it stopped until
+    /// a reset.
     pub fn collided(&self) -> bool {
         self.frozen.is_some()
     }
@@ -449,6 +463,7 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 impl World {
+    /// An empty world with `config`'s rates and limits.
     pub fn new(config: WorldConfig) -> Self {
         Self {
             config,

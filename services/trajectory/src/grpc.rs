@@ -16,6 +16,7 @@ pub struct Handler {
 }
 
 impl Handler {
+    /// A handler generating with `settings` (the sample limit and the clearance tolerance).
     pub fn new(settings: TrajectorySettings) -> Self {
         Self { settings }
     }

@@ -30,34 +30,51 @@ pub struct ClearanceCheck {
     /// The obstacles grown by the robot's footprint and the shrunk bounds, grown exactly as
     /// the planner grows them.
     pub space: FreeSpace,
+    /// What to do when the curve enters them.
     pub policy: ClearancePolicy,
 }
 
 /// A validated Generate request.
 pub struct GenerateQuery {
+    /// The points the curve passes through in order, in the map frame (m); at least two.
     pub waypoints: Vec<Point2>,
+    /// How the duration and the knot times are chosen.
     pub timing: Timing,
+    /// The spline's end condition, the same at both ends.
     pub end: EndCondition,
+    /// What to do with consecutive repeated waypoints.
     pub duplicates: Duplicates,
+    /// Time between samples (s), positive.
     pub sample_period: Real,
+    /// The obstacles to check the curve against; none: no check.
     pub clearance: Option<ClearanceCheck>,
 }
 
 /// Summary figures, on the continuous curve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Summary {
+    /// Time from the first knot to the last (s).
     pub duration: Real,
+    /// Arc length of the curve (m).
     pub length: Real,
+    /// Peak speed |v| over the curve (m/s).
     pub max_speed: Real,
+    /// Peak turn rate |ω| over the curve (rad/s).
     pub max_turn_rate: Real,
+    /// Peak acceleration norm |p̈| over the curve (m/s²).
     pub max_acceleration: Real,
+    /// Least signed distance from the curve to the grown obstacles (m; negative inside
+    /// one), when a map was given.
     pub min_clearance: Option<Real>,
 }
 
 /// A generated trajectory.
 pub struct Generated {
+    /// The timed spline, after any repair, in the map frame (m) over time (s).
     pub curve: PiecewiseCubic,
+    /// The curve sampled every `sample_period` s, the last sample at its end.
     pub samples: Vec<Sample>,
+    /// Duration, length, peaks and clearance of the continuous curve.
     pub summary: Summary,
     /// Knots the repair added (0 when none was needed).
     pub repair_knots: usize,

@@ -23,8 +23,11 @@ pub use run::run;
 /// ([`rumbo_kit::trace::traced`]).
 #[derive(Clone)]
 pub struct MissionClients {
+    /// The navigator, which turns each plan into a trajectory.
     pub trajectory: traj::trajectory_service_client::TrajectoryServiceClient<TracedChannel>,
+    /// The pilot, which has the robot follow the trajectory.
     pub controller: ctl::controller_service_client::ControllerServiceClient<TracedChannel>,
+    /// The robot gateway, read for the robot's pose before each plan.
     pub gateway: gw::robot_gateway_service_client::RobotGatewayServiceClient<TracedChannel>,
     /// `authorization` metadata for the gateway, if configured.
     pub gateway_token: Option<tonic::metadata::MetadataValue<tonic::metadata::Ascii>>,

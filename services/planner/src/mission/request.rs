@@ -13,24 +13,37 @@ use rumbo_record::Recorder;
 
 use super::default_limits;
 use crate::convert;
-use crate::error::{MissionError, PlannerError};
+use crate::error::PlannerError;
 use crate::planner::{MapSource, Planner};
 
 /// A validated Navigate request.
 pub struct Mission {
+    /// The robot to drive, by its gateway id.
     pub robot_id: String,
+    /// The map to plan on.
     pub map: MapSource,
     /// The map as the navigator receives it (inline), for its clearance check.
     pub map_pb: common::Map,
+    /// Where the robot must end, in the map frame (m).
     pub goal: Point2,
+    /// The robot's shape, by which the planner grows the obstacles (default the AmigoBot's
+    /// bounding square).
     pub footprint: Footprint,
+    /// The same footprint as the navigator receives it.
     pub footprint_pb: common::Footprint,
+    /// The graph search of every plan.
     pub algorithm: Algorithm,
+    /// The navigator's motion limits (m/s, m/s², rad/s; default [`default_limits`]).
     pub limits: traj::Limits,
+    /// Time between the trajectory's samples (s; default 0.1).
     pub sample_period: f64,
+    /// The pilot's law and gains; none: the controller service's default.
     pub controller: Option<ctl::ControllerSpec>,
+    /// The pilot's loop rate (Hz; default 10).
     pub rate_hz: f64,
+    /// How close to the goal the robot must end (m; default 0.05).
     pub goal_tolerance: f64,
+    /// Re-plans allowed after the pilot aborts for deviation (at most 100).
     pub max_replans: u32,
     /// The pilot's deviation bound (m); 0 = the pilot's default.
     pub max_position_error: f64,
@@ -44,7 +57,7 @@ pub fn check(
     req: pb::NavigateRequest,
     planner: &Planner,
     default_replans: u32,
-) -> Result<Mission, MissionError> {
+) -> Result<Mission, PlannerError> {
     let pb::NavigateRequest {
         robot_id,
         map_source,
@@ -61,7 +74,7 @@ pub fn check(
         max_position_error,
     } = req;
     if robot_id.is_empty() {
-        return Err(PlannerError::invalid("robot_id", "is required").into());
+        return Err(PlannerError::invalid("robot_id", "is required"));
     }
     let recording = recording(&recording_path)?;
     let (map, map_pb) = map(map_source, planner)?;
@@ -70,9 +83,8 @@ pub fn check(
         robot_id,
         map,
         map_pb,
-        goal: rumbo_edge::point(goal.as_ref(), "goal").map_err(PlannerError::from)?,
-        footprint: rumbo_edge::footprint(Some(&footprint_pb), "footprint")
-            .map_err(PlannerError::from)?,
+        goal: rumbo_edge::point(goal.as_ref(), "goal")?,
+        footprint: rumbo_edge::footprint(Some(&footprint_pb), "footprint")?,
         footprint_pb,
         algorithm: convert::algorithm(algorithm)?,
         limits: limits.unwrap_or_else(default_limits),

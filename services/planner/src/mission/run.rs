@@ -84,8 +84,13 @@ impl From<CallerGone> for Stop {
 
 /// What the pilot's result leads to.
 enum Next {
+    /// The robot arrived: the mission succeeds with this result.
     Arrived(ctl::FollowResult),
+    /// The robot deviated and a re-plan is left: plan again from where it is.
     Replan { reason: String },
+    /// The pilot ended without arrival and no re-plan is allowed: the mission fails with
+    /// this result.
+    Ended(ctl::FollowResult),
 }
 
 /// One mission being run.
@@ -106,7 +111,7 @@ impl Run {
             let path = self.plan(attempt).await?;
             let trajectory = self.trajectory(&path).await?;
             let result = self.follow(trajectory).await?;
-            match self.next(result, attempt)? {
+            match self.next(result, attempt) {
                 Next::Arrived(result) => {
                     self.events
                         .send(pb::mission_event::Event::Arrived(pb::MissionArrived {
@@ -126,6 +131,7 @@ impl Run {
                         .send(pb::mission_event::Event::Replanning(replan))
                         .await?;
                 }
+                Next::Ended(result) => return Err(MissionError::PilotEnded(result).into()),
             }
         }
     }
@@ -336,13 +342,13 @@ impl Run {
     }
 
     /// Step 4: arrival, a re-plan (a deviation, with re-plans left), or failure.
-    fn next(&self, result: ctl::FollowResult, attempt: u32) -> Result<Next, MissionError> {
+    fn next(&self, result: ctl::FollowResult, attempt: u32) -> Next {
         match result.status() {
-            ctl::FollowStatus::Arrived => Ok(Next::Arrived(result)),
-            _ if is_deviation(&result) && attempt < self.mission.max_replans => Ok(Next::Replan {
+            ctl::FollowStatus::Arrived => Next::Arrived(result),
+            _ if is_deviation(&result) && attempt < self.mission.max_replans => Next::Replan {
                 reason: result.reason,
-            }),
-            _ => Err(MissionError::PilotEnded(result)),
+            },
+            _ => Next::Ended(result),
         }
     }
 }
