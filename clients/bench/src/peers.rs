@@ -34,26 +34,17 @@ pub(crate) struct PeerResult {
     /// `ok`, `timeout` (past the cap), `error` or `skipped`.
     pub status: String,
     /// Median over samples of build + first start→goal query (s).
-    #[serde(default)]
     pub total_s: Option<f64>,
-    #[serde(default)]
     pub build_s: Option<f64>,
-    #[serde(default)]
     pub query_s: Option<f64>,
     #[serde(default)]
     pub samples: Vec<PeerSample>,
-    #[serde(default)]
     pub path_length: Option<f64>,
-    #[serde(default)]
     pub graph_nodes: Option<u64>,
-    #[serde(default)]
     pub graph_edges: Option<u64>,
-    #[serde(default)]
     pub cap_s: Option<f64>,
-    #[serde(default)]
     pub note: Option<String>,
     /// Wall time of the whole worker process, imports and warm-up included (s).
-    #[serde(default)]
     pub wall_s: Option<f64>,
 }
 
@@ -207,5 +198,35 @@ pub(crate) fn published_length(map: &str) -> Option<f64> {
         "maze_50" => Some(63.835495967739355),
         "maze_200" => Some(135.04139091112899),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_worker_result_may_omit_every_figure_but_not_its_lib_and_status() {
+        let r: PeerResult =
+            serde_json::from_str(r#"{"lib": "pyvisgraph", "status": "timeout"}"#).unwrap();
+        assert_eq!(
+            (r.lib.as_str(), r.status.as_str()),
+            ("pyvisgraph", "timeout")
+        );
+        assert!(r.samples.is_empty());
+        let figures = [
+            r.total_s,
+            r.build_s,
+            r.query_s,
+            r.path_length,
+            r.cap_s,
+            r.wall_s,
+        ];
+        assert!(figures.iter().all(Option::is_none));
+        assert!(r.graph_nodes.is_none() && r.graph_edges.is_none() && r.note.is_none());
+        let null: PeerResult =
+            serde_json::from_str(r#"{"lib": "x", "status": "ok", "total_s": null}"#).unwrap();
+        assert!(null.total_s.is_none());
+        assert!(serde_json::from_str::<PeerResult>(r#"{"lib": "x"}"#).is_err());
     }
 }

@@ -88,7 +88,6 @@ pub struct LoopSpec {
     /// How time runs (`lockstep`: the simulator steps with the pilot).
     pub clock: String,
     /// Distance to the goal at which the run counts as arrived (m); unset, the service's default.
-    #[serde(default)]
     pub goal_tolerance: Option<f64>,
 }
 
@@ -99,25 +98,18 @@ pub struct ControllerChoice {
     /// The law: `de_luca`, `potential`, `kanayama` or `open_loop`.
     pub law: String,
     /// The potential law's preset, `rumbo` or `thesis`; unset, `rumbo`.
-    #[serde(default)]
     pub preset: Option<String>,
     /// What the pilot commands: `wheel_speeds`, `wheel_torques` or `twist`.
-    #[serde(default)]
     pub output: Option<String>,
     /// Whether each pose is predicted forward over the capture's latency; unset, the default (on).
-    #[serde(default)]
     pub latency_compensation: Option<bool>,
     /// De Luca's gain k1 (table 2.2); unset, the service's default.
-    #[serde(default)]
     pub k1: Option<f64>,
     /// De Luca's gain k2 (table 2.2); unset, the service's default.
-    #[serde(default)]
     pub k2: Option<f64>,
     /// De Luca's gain k3 (table 2.2); unset, the service's default.
-    #[serde(default)]
     pub k3: Option<f64>,
     /// De Luca's gain k4 (table 2.2); unset, the service's default.
-    #[serde(default)]
     pub k4: Option<f64>,
 }
 
@@ -282,4 +274,27 @@ pub fn tracking(dir: &Path, name: &str) -> Result<TrackingScenario, ScenarioErro
 /// E3 from `dir/e3.toml`.
 pub fn mission(dir: &Path) -> Result<MissionScenario, ScenarioError> {
     load(&dir.join("e3.toml"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_omitted_option_is_unset_and_a_required_field_is_required() {
+        let choice: ControllerChoice = toml::from_str(r#"law = "de_luca""#).unwrap();
+        assert_eq!(choice.law, "de_luca");
+        assert!(choice.preset.is_none() && choice.output.is_none());
+        assert!(choice.latency_compensation.is_none());
+        assert_eq!([choice.k1, choice.k2, choice.k3, choice.k4], [None; 4]);
+        let given: ControllerChoice = toml::from_str("law = \"de_luca\"\nk2 = 4.0").unwrap();
+        assert_eq!(given.k2, Some(4.0));
+        assert!(
+            toml::from_str::<ControllerChoice>("k1 = 1.0").is_err(),
+            "law is required"
+        );
+        let spec: LoopSpec =
+            toml::from_str("rate_hz = 10.0\nsteady_after = 5.0\nclock = \"lockstep\"").unwrap();
+        assert!(spec.goal_tolerance.is_none());
+    }
 }
