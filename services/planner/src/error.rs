@@ -15,10 +15,16 @@ pub enum PlannerError {
     /// Malformed input: `field` is the request field's path (e.g.
     /// `map.obstacles[2].polygon`), `message` says what is wrong with which value.
     #[error("{field}: {message}")]
-    InvalidArgument { field: String, message: String },
+    InvalidArgument {
+        /// The request field's path, e.g. `map.obstacles[2].polygon`.
+        field: String,
+        /// What is wrong, with the offending value.
+        message: String,
+    },
     /// Start or goal not usable (outside the bounds, inside a grown obstacle, non-finite).
     #[error("{0}")]
     Query(#[from] QueryError),
+    /// No map is stored under this id.
     #[error("map {0:?} not found")]
     MapNotFound(String),
     /// The data directory failed; details are logged, not sent.
@@ -63,7 +69,12 @@ pub enum MissionError {
     Refused(#[from] PlannerError),
     /// The robot's pose could not be read from the gateway.
     #[error("cannot read the pose of robot {robot:?}: {cause}")]
-    Pose { robot: String, cause: PoseError },
+    Pose {
+        /// The robot's id.
+        robot: String,
+        /// Why its pose could not be read.
+        cause: PoseError,
+    },
     /// The planner refused the query from where the robot is.
     #[error("planning failed: {0}")]
     Planning(PlannerError),
@@ -99,10 +110,17 @@ pub enum PoseError {
     /// A gateway call failed.
     #[error("{}", .0.message())]
     Gateway(#[from] Status),
+    /// The gateway's state stream ended before a pose came.
     #[error("the gateway's state stream ended")]
     StreamEnded,
+    /// No pose came within the wait.
     #[error("no pose of robot {robot:?} from the gateway within {seconds} s")]
-    Timeout { robot: String, seconds: u64 },
+    Timeout {
+        /// The robot's id.
+        robot: String,
+        /// How long the mission waited, s.
+        seconds: u64,
+    },
 }
 
 impl MissionError {

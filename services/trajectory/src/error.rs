@@ -8,7 +8,12 @@ use tonic::Status;
 pub enum NavigatorError {
     /// Malformed input, naming the request field and the value.
     #[error("{field}: {message}")]
-    InvalidArgument { field: String, message: String },
+    InvalidArgument {
+        /// The request field's path, e.g. `limits.max_speed`.
+        field: String,
+        /// What is wrong, with the offending value.
+        message: String,
+    },
     /// The curve library rejected the input (its message names the field).
     #[error("{0}")]
     Curve(CurveError),

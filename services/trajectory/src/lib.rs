@@ -3,9 +3,6 @@
 //! time-parametrised, limit-respecting, collision-checked references.
 
 pub mod convert;
-// TODO(#16 lints phase 2): error.rs (2 warnings) is documented with the error-type rework
-// of #16 that owns the services' error.rs files; drop this allow when it lands.
-#[allow(missing_docs)]
 pub mod error;
 pub mod grpc;
 pub mod navigator;
