@@ -109,36 +109,30 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-#[test]
-#[allow(unsafe_code)]
-fn metrics_per_service_and_one_trace_per_navigate() {
-    // The collector's port and the variables are fixed before any thread starts.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn metrics_per_service_and_one_trace_per_navigate() {
     let collector_socket = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     collector_socket.set_nonblocking(true).unwrap();
     let collector_addr = collector_socket.local_addr().unwrap();
-    // SAFETY: no other thread runs yet in this test binary (one test, runtime not built).
-    unsafe {
-        for s in SERVICES {
-            std::env::set_var(
+    // Every service serves metrics on a port of its own and exports its spans here.
+    let mut env: Vec<(String, String)> = SERVICES
+        .iter()
+        .map(|s| {
+            (
                 format!("RUMBO_{}_SERVER__METRICS_ADDRESS", s.to_ascii_uppercase()),
-                "127.0.0.1:0",
-            );
-        }
-        std::env::set_var(
-            "OTEL_EXPORTER_OTLP_ENDPOINT",
-            format!("http://{collector_addr}"),
-        );
-        std::env::set_var("OTEL_BSP_SCHEDULE_DELAY", "200");
-    }
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap()
-        .block_on(run(collector_socket));
+                "127.0.0.1:0".to_owned(),
+            )
+        })
+        .collect();
+    env.push((
+        "OTEL_EXPORTER_OTLP_ENDPOINT".to_owned(),
+        format!("http://{collector_addr}"),
+    ));
+    env.push(("OTEL_BSP_SCHEDULE_DELAY".to_owned(), "200".to_owned()));
+    run(collector_socket, &env).await;
 }
 
-async fn run(collector_socket: std::net::TcpListener) {
+async fn run(collector_socket: std::net::TcpListener, env: &[(String, String)]) {
     let collector = Collector::default();
     let listener = tokio::net::TcpListener::from_std(collector_socket).unwrap();
     tokio::spawn(
@@ -150,7 +144,9 @@ async fn run(collector_socket: std::net::TcpListener) {
     let s = scenario::mission(&scenarios()).unwrap();
     let start = experiment::mission_start(&s);
     let robot = experiment::robot("e3", &s.robot, &s.noise, start).unwrap();
-    let lab = Lab::start(&bin_dir(), &[robot], "warn").await.unwrap();
+    let lab = Lab::start_with_env(&bin_dir(), &[robot], "warn", env)
+        .await
+        .unwrap();
     let mut addresses = HashMap::new();
     for p in [
         &lab.planner,

@@ -113,6 +113,7 @@ async fn start(
     name: &'static str,
     config: &Path,
     log_level: &str,
+    env: &[(String, String)],
 ) -> Result<Process, LabError> {
     let binary = format!("rumbo-{name}");
     let path = bin.join(&binary);
@@ -126,7 +127,8 @@ async fn start(
     command
         .args(["--listen", "127.0.0.1:0", "--config"])
         .arg(config)
-        .env("RUST_LOG", log_level);
+        .env("RUST_LOG", log_level)
+        .envs(env.iter().map(|(k, v)| (k, v)));
     let options = ConnectOptions {
         deadline: Duration::from_secs(20),
         ..Default::default()
@@ -253,6 +255,17 @@ impl Lab {
     /// Starts the five services from `bin` with `robots`, and waits until the gateway
     /// reports every robot's link CONNECTED.
     pub async fn start(bin: &Path, robots: &[LabRobot], log_level: &str) -> Result<Lab, LabError> {
+        Self::start_with_env(bin, robots, log_level, &[]).await
+    }
+
+    /// [`Lab::start`], with `env` added to every service's environment (e.g.
+    /// `RUMBO_PLANNER_SERVER__METRICS_ADDRESS`: each service reads only its own prefix).
+    pub async fn start_with_env(
+        bin: &Path,
+        robots: &[LabRobot],
+        log_level: &str,
+        env: &[(String, String)],
+    ) -> Result<Lab, LabError> {
         let dir = tempfile::tempdir()?;
         let write = |name: &str, text: String| -> Result<PathBuf, LabError> {
             let path = dir.path().join(format!("{name}.toml"));
@@ -265,6 +278,7 @@ impl Lab {
             "simulator",
             &write("simulator", String::new())?,
             log_level,
+            env,
         )
         .await?;
         let mut s =
@@ -290,7 +304,7 @@ impl Lab {
                 src = r.pose_source,
             ));
         }
-        let gateway = start(bin, "gateway", &write("gateway", gateway)?, log_level).await?;
+        let gateway = start(bin, "gateway", &write("gateway", gateway)?, log_level, env).await?;
         let controller = start(
             bin,
             "controller",
@@ -302,6 +316,7 @@ impl Lab {
                 ),
             )?,
             log_level,
+            env,
         )
         .await?;
         let trajectory = start(
@@ -309,6 +324,7 @@ impl Lab {
             "trajectory",
             &write("trajectory", String::new())?,
             log_level,
+            env,
         )
         .await?;
         let maps = dir.path().join("maps");
@@ -326,6 +342,7 @@ impl Lab {
                 ),
             )?,
             log_level,
+            env,
         )
         .await?;
         let lab = Lab {
