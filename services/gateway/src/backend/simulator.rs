@@ -29,12 +29,11 @@ use tokio::sync::{mpsc, oneshot};
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::transport::Channel;
 
+pub use super::simulator_fleet::CALL_TIMEOUT;
 use super::simulator_fleet::{Attached, FleetStreams};
 use super::{Backend, BackendError, CommandReply, Link, LinkEvent, LinkRequest};
 use crate::state::{BackendKind, ClockMode, Command, CommandMode, PoseSource, RobotState, Wheels};
 
-/// Deadline of each unary call and of opening the stream.
-pub const CALL_TIMEOUT: Duration = Duration::from_secs(2);
 /// A real-time stream with no observation for this long is lost.
 pub const SILENCE: Duration = Duration::from_secs(2);
 

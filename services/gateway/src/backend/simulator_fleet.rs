@@ -21,6 +21,9 @@ use tonic::transport::Channel;
 
 use super::BackendError;
 
+/// Deadline of each unary call to the simulator and of opening a stream.
+pub const CALL_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
+
 /// Most operations in one request message.
 const MAX_BATCH: usize = 1024;
 /// Observations buffered per robot; beyond, a robot that lags loses observations.
@@ -162,24 +165,21 @@ impl FleetStreams {
         let (ops, queue) = mpsc::unbounded_channel::<Op>();
         let requests = rumbo_kit::batch::requests(queue, MAX_BATCH, request);
         let mut client = SimulatorServiceClient::new(channel);
-        let mut responses = tokio::time::timeout(
-            super::simulator::CALL_TIMEOUT,
-            client.connect_fleet(requests),
-        )
-        .await
-        .map_err(|_| {
-            BackendError::Unavailable(
-                "opening the simulator's ConnectFleet stream timed out".into(),
-            )
-        })?
-        .map_err(|s| {
-            BackendError::Unavailable(format!(
-                "simulator ConnectFleet: {} ({:?})",
-                s.message(),
-                s.code()
-            ))
-        })?
-        .into_inner();
+        let mut responses = tokio::time::timeout(CALL_TIMEOUT, client.connect_fleet(requests))
+            .await
+            .map_err(|_| {
+                BackendError::Unavailable(
+                    "opening the simulator's ConnectFleet stream timed out".into(),
+                )
+            })?
+            .map_err(|s| {
+                BackendError::Unavailable(format!(
+                    "simulator ConnectFleet: {} ({:?})",
+                    s.message(),
+                    s.code()
+                ))
+            })?
+            .into_inner();
         let stream = Arc::new(FleetStream {
             ops,
             robots: Mutex::new(HashMap::new()),
