@@ -334,8 +334,19 @@ proptest! {
             .flat_map(|p| b.vertices().iter().map(move |q| Vector::new(p.x + q.x, p.y + q.y)))
             .collect();
         let hull = parry2d_f64::transformation::convex_hull(&sums);
-        let reference = ConvexPolygon::from_convex_hull(&hull).unwrap();
-        let ours = ConvexPolygon::from_convex_hull(&s.vertices().iter().map(|&q| v(q)).collect::<Vec<_>>()).unwrap();
+        // Membership is checked against the sum's own edges, exactly as the sum is: parry's
+        // `ConvexPolygon` drops vertices whose edges turn by less than its angular epsilon,
+        // and a pairwise sum 5e-6 m outside such a dropped vertex's chord failed this test.
+        let outside = |p: Vector| -> f64 {
+            let w = s.vertices();
+            (0..w.len())
+                .map(|k| {
+                    let (a, b) = (w[k], w[(k + 1) % w.len()]);
+                    let (ex, ey) = (b.x - a.x, b.y - a.y);
+                    -(ex * (p.y - a.y) - ey * (p.x - a.x)) / ex.hypot(ey)
+                })
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
         let area = |h: &[Vector]| {
             let mut acc = 0.0;
             for k in 0..h.len() {
@@ -346,10 +357,13 @@ proptest! {
         };
         prop_assert!((area(&hull) - s.area()).abs() <= 1e-9 * s.area().max(1.0));
         for p in &sums {
-            prop_assert!(ours.distance_to_local_point(*p, true) <= 1e-9, "pairwise sum {p:?} outside");
+            let d = outside(*p);
+            prop_assert!(d <= 1e-9, "pairwise sum {p:?} {d} m outside");
         }
+        // Every vertex is one of the pairwise sums (bit for bit): with convexity, the
+        // containment above and the area, the sum is their hull.
         for p in s.vertices() {
-            prop_assert!(reference.distance_to_local_point(v(*p), false) <= 1e-9, "vertex {p:?} not on the hull");
+            prop_assert!(sums.iter().any(|q| q.x == p.x && q.y == p.y), "vertex {p:?} is not a pairwise sum");
         }
     }
 
