@@ -17,7 +17,6 @@ from __future__ import annotations
 import atexit
 import os
 import shutil
-import signal
 import sys
 import subprocess
 import tempfile
@@ -45,15 +44,16 @@ def _stop_all() -> None:
 atexit.register(_stop_all)
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child
-    """Linux: have the kernel SIGTERM the server if this process dies (e.g. pytest killed)."""
-    try:
-        import ctypes
+def _die_with_parent(argv: list) -> list:
+    """Linux: ``argv`` run through util-linux's ``setpriv --pdeathsig TERM``, so the kernel
+    SIGTERMs the server if this process dies (e.g. pytest killed); elsewhere ``argv``.
 
-        PR_SET_PDEATHSIG = 1
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    except Exception:
-        pass
+    Not a ``preexec_fn``: that makes Python fork() instead of vfork(), and gRPC's fork
+    handlers then hung a test run's fork forever (seen in the fixtures, grpcio 1.86)."""
+    setpriv = shutil.which("setpriv")
+    if sys.platform.startswith("linux") and setpriv:
+        return [setpriv, "--pdeathsig", "TERM", "--", *argv]
+    return argv
 
 
 class ServerError(RuntimeError):
@@ -158,13 +158,12 @@ def start_server(
     if env:
         child_env.update(env)
     process = subprocess.Popen(
-        [str(binary), "--listen", "127.0.0.1:0", *args],
+        _die_with_parent([str(binary), "--listen", "127.0.0.1:0", *args]),
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=stderr,
         text=True,
         env=child_env,
-        preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
     )
     server = Server(name, process, "", state_dir, stderr)
     _RUNNING.add(server)
