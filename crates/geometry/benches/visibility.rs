@@ -8,6 +8,8 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
+use common::Rng;
+
 use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome};
 use rumbo_math::Point2;
 use std::time::{Duration, Instant};
@@ -32,18 +34,6 @@ fn length(o: &PlanOutcome) -> f64 {
     match o {
         PlanOutcome::Found { length, .. } => *length,
         PlanOutcome::NoPath { .. } => f64::NAN,
-    }
-}
-
-/// A tiny deterministic generator (SplitMix64) for the random queries.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
     }
 }
 

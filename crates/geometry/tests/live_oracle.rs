@@ -9,29 +9,10 @@
 
 mod common;
 
+use common::{Rng, run_oracle};
+
 use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome};
 use rumbo_math::Point2;
-use std::path::PathBuf;
-use std::process::Command;
-
-fn python() -> PathBuf {
-    if let Ok(p) = std::env::var("RUMBO_PYTHON") {
-        return PathBuf::from(p);
-    }
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/oracle-venv/bin/python")
-}
-
-/// SplitMix64 in [0, 1).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 #[test]
 fn random_queries_match_pyvisgraph_and_extremitypathfinder() {
@@ -84,25 +65,11 @@ fn random_queries_match_pyvisgraph_and_extremitypathfinder() {
         }));
         ours.push(lengths);
     }
-    let dir = std::env::temp_dir().join(format!("rumbo-geometry-oracle-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let input = dir.join("queries.json");
-    std::fs::write(&input, serde_json::json!({ "maps": maps }).to_string()).unwrap();
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/oracle/visgraph_oracle.py");
-    let py = python();
-    let out = Command::new(&py).arg("-B").arg(&script).arg(&input).output().unwrap_or_else(|e| {
-        panic!(
-            "cannot run the Python oracle {}: {e}. Set RUMBO_PYTHON or run scripts/oracle-venv.sh",
-            py.display()
-        )
-    });
-    assert!(
-        out.status.success(),
-        "the Python oracle failed ({}): {}. Set RUMBO_PYTHON or run scripts/oracle-venv.sh",
-        py.display(),
-        String::from_utf8_lossy(&out.stderr)
+    let v = run_oracle(
+        "visgraph_oracle.py",
+        "oracle",
+        &serde_json::json!({ "maps": maps }),
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("oracle output is JSON");
     let results = v["results"].as_array().unwrap();
     assert_eq!(results.len(), names.len());
     for (r, lengths) in results.iter().zip(&ours) {
@@ -121,5 +88,4 @@ fn random_queries_match_pyvisgraph_and_extremitypathfinder() {
             }
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }

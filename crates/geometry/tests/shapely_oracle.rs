@@ -15,22 +15,12 @@
 
 mod common;
 
+use common::Rng;
+
 use rumbo_geometry::decompose::convex_decomposition;
 use rumbo_geometry::{Footprint, FreeSpace, Polygon};
 use rumbo_math::Point2;
 use serde_json::{Value, json};
-
-/// SplitMix64 in [0, 1).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 fn pts(p: &Polygon) -> Value {
     json!(p.vertices().iter().map(|q| [q.x, q.y]).collect::<Vec<_>>())

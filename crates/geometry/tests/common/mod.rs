@@ -118,3 +118,18 @@ pub(crate) fn run_oracle(script: &str, tag: &str, input: &serde_json::Value) -> 
     let _ = std::fs::remove_dir_all(&dir);
     serde_json::from_slice(&out.stdout).expect("oracle output is JSON")
 }
+
+/// A tiny deterministic generator (SplitMix64) of numbers in [0, 1), for random queries
+/// and polygons that are the same on every run.
+pub(crate) struct Rng(pub(crate) u64);
+
+impl Rng {
+    /// The next number, uniform in [0, 1).
+    pub(crate) fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
