@@ -16,6 +16,15 @@ echo "== oracles: test-only Python environment"
 RUMBO_PYTHON=$(bash scripts/oracle-venv.sh)
 export RUMBO_PYTHON
 
+# The shared map store's tests (tests/map_store.rs) start a real etcd: Debian's package.
+if ! command -v etcd >/dev/null && [ -z "${RUMBO_ETCD:-}" ]; then
+  echo "== etcd: installing Debian's etcd-server (tests/map_store.rs)"
+  sudo=""
+  [ "$(id -u)" = 0 ] || sudo="sudo"
+  $sudo apt-get install -y -qq --no-install-recommends etcd-server >/dev/null 2>&1 ||
+    { $sudo apt-get update -qq >/dev/null && $sudo apt-get install -y -qq --no-install-recommends etcd-server >/dev/null; }
+fi
+
 echo "== build"
 cargo build --workspace --bins --locked
 
@@ -40,7 +49,7 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 
 # The domain crates name no transport: none of them may depend on tonic, prost or tokio.
 echo "== lints: domain crates free of transport"
-for crate in rumbo-math rumbo-geometry rumbo-curve rumbo-robot rumbo-pilot; do
+for crate in rumbo-math rumbo-geometry rumbo-curve rumbo-robot rumbo-pilot rumbo-gridmap; do
   if cargo tree --locked -p "$crate" -e normal --prefix none | grep -E '^(tonic|prost|tokio)'; then
     echo "$crate depends on a transport crate (above)" >&2
     exit 1

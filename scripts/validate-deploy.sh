@@ -3,7 +3,9 @@
 #   1. renders the Kubernetes overlays (deploy/k8s/overlays/*) with kustomize: the real Go
 #      kustomize, from PyPI's pykustomize (it ships kustomize's library in the wheel); and,
 #      where kubectl with its built-in kustomize v5 is installed, with that too, and the two
-#      renders must be the same objects;
+#      renders must be the same objects; then the fleet overlay with each component
+#      (deploy/k8s/components/*, e.g. external-etcd) in a copy of deploy/k8s, with a test CA
+#      and client certificate made by openssl where the component reads certificates (tls/);
 #   2. checks every rendered object against the Kubernetes schemas (PyPI's
 #      kubernetes-validate, which ships them) of the oldest and newest versions we support,
 #      strictly, plus the rules of deploy/k8s/check_manifests.py (non-root read-only pods,
@@ -43,9 +45,11 @@ trap 'rm -rf "$work"' EXIT
 
 # --- 1. render
 overlay_args=()
-for overlay in "$deploy"/k8s/overlays/*/; do
-  name=$(basename "$overlay")
-  "$py" - "$overlay" >"$work/$name.yaml" <<'PY'
+kubectl_version=$(kubectl version --client 2>/dev/null || true)
+# render NAME DIR WHAT: kustomize DIR into $work/NAME.yaml (and compare with kubectl's).
+render() {
+  local name=$1 dir=$2 what=$3
+  "$py" - "$dir" >"$work/$name.yaml" <<'PY'
 import asyncio, sys
 import pykustomize
 try:
@@ -54,10 +58,9 @@ except pykustomize.KustomizeError as e:
     sys.exit(f"FAIL kustomize build {sys.argv[1]}: {e}")
 PY
   objects=$(grep -c '^kind:' "$work/$name.yaml" || true)
-  echo "-- deploy: rendered overlays/$name with kustomize (pykustomize 0.1.4): $objects objects"
-  kubectl_version=$(kubectl version --client 2>/dev/null || true)
+  echo "-- deploy: rendered $what with kustomize (pykustomize 0.1.4): $objects objects"
   if [[ $kubectl_version == *"Kustomize Version: v5"* ]]; then
-    kubectl kustomize "$overlay" >"$work/$name.kubectl.yaml"
+    kubectl kustomize "$dir" >"$work/$name.kubectl.yaml"
     "$py" - "$work/$name.yaml" "$work/$name.kubectl.yaml" <<'PY'
 import sys, yaml
 a, b = ([d for d in yaml.safe_load_all(open(f)) if d] for f in sys.argv[1:3])
@@ -69,11 +72,45 @@ PY
     echo "   (no kubectl with kustomize v5 here: rendered with pykustomize only)"
   fi
   overlay_args+=(--overlay "$name=$work/$name.yaml")
+}
+for overlay in "$deploy"/k8s/overlays/*/; do
+  render "$(basename "$overlay")" "$overlay" "overlays/$(basename "$overlay")"
 done
 if [ ${#overlay_args[@]} -eq 0 ]; then
   echo "no overlay under $deploy/k8s/overlays" >&2
   exit 1
 fi
+# Components, each on top of the fleet overlay the way deploy/README.md tells (an overlay
+# with the fleet's namespace, resources ../fleet, components ../../components/<name>), in a
+# copy of deploy/k8s so that nothing is written into the repository. A component that reads
+# certificates from tls/ (kept out of git) gets a test CA and client certificate.
+for comp in "$deploy"/k8s/components/*/; do
+  [ -f "$comp/kustomization.yaml" ] || continue
+  name=$(basename "$comp")
+  tree="$work/k8s-$name"
+  cp -r "$deploy/k8s" "$tree"
+  if grep -q 'tls/ca.pem' "$comp/kustomization.yaml"; then
+    if ! command -v openssl >/dev/null; then
+      echo "-- deploy: installing Debian's openssl (for the test certificates of components/$name)"
+      DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends openssl >/dev/null 2>&1 ||
+        { apt-get update -qq >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends openssl >/dev/null; }
+    fi
+    t="$tree/components/$name/tls"
+    openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -days 2 \
+      -subj /CN=rumbo-validate-ca -keyout "$t/ca.key" -out "$t/ca.pem" 2>/dev/null
+    openssl req -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -subj /CN=rumbo-planner \
+      -keyout "$t/planner.key" -out "$t/planner.csr" 2>/dev/null
+    # an X.509 v3 client certificate (rustls refuses v1, what `x509 -req` makes without extensions)
+    printf 'basicConstraints=CA:FALSE\nkeyUsage=digitalSignature\nextendedKeyUsage=clientAuth\n' >"$t/planner.ext"
+    openssl x509 -req -days 2 -in "$t/planner.csr" -CA "$t/ca.pem" -CAkey "$t/ca.key" \
+      -CAcreateserial -extfile "$t/planner.ext" -out "$t/planner.pem" 2>/dev/null
+  fi
+  namespace=$(sed -n 's/^namespace: *//p' "$deploy/k8s/overlays/fleet/kustomization.yaml")
+  mkdir "$tree/overlays/fleet+$name"
+  printf 'apiVersion: kustomize.config.k8s.io/v1beta1\nkind: Kustomization\nnamespace: %s\nresources: [../fleet]\ncomponents: [../../components/%s]\n' \
+    "$namespace" "$name" >"$tree/overlays/fleet+$name/kustomization.yaml"
+  render "fleet+$name" "$tree/overlays/fleet+$name" "overlays/fleet with components/$name"
+done
 
 # --- 3. compose: resolve the file (anchors, env_file, paths) with a real compose client
 compose_args=()

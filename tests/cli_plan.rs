@@ -25,29 +25,7 @@ async fn planner(dir: &Path) -> Server {
     .await
 }
 
-struct Out {
-    ok: bool,
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-}
-
-async fn rumbo(args: &[&str]) -> Out {
-    let out = Command::new(binary("rumbo"))
-        .args(args)
-        .env_remove("RUMBO_PLANNER")
-        .env_remove("RUMBO_GATEWAY")
-        .env_remove("RUMBO_TOKEN")
-        .output()
-        .await
-        .unwrap();
-    Out {
-        ok: out.status.success(),
-        code: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
+use rumbo_contract_tests::{CliOutput as Out, rumbo_cli as rumbo};
 
 /// Runs `rumbo` with its standard output a pipe whose reading end is closed before the
 /// command can write (what `rumbo ... | head -1` does to the rest of the output): every

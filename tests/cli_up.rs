@@ -53,8 +53,12 @@ async fn up_starts_all_five_and_stops_them_on_sigterm() {
     let (up_before, _) = status(base).await;
     assert!(!up_before, "nothing should be listening yet");
 
+    // Server-side recordings on, into a directory the services create.
+    let work = tempfile::tempdir().unwrap();
+    let recordings = work.path().join("recordings");
     let mut up = Command::new(binary("rumbo"))
-        .args(["up", "--base-port", &base.to_string()])
+        .args(["up", "--base-port", &base.to_string(), "--recording-dir"])
+        .arg(&recordings)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .kill_on_drop(true)
@@ -91,6 +95,15 @@ async fn up_starts_all_five_and_stops_them_on_sigterm() {
         );
     }
     tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+    assert!(
+        seen.lines()
+            .any(|l| l.contains("recordings:") && l.contains(&recordings.display().to_string())),
+        "the recording directory not listed:\n{seen}"
+    );
+    assert!(
+        recordings.is_dir(),
+        "the services create the recording directory"
+    );
 
     let (all_up, table) = status(base).await;
     assert!(all_up, "rumbo status says not all up:\n{table}");

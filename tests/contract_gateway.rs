@@ -67,7 +67,7 @@ struct Fixture {
     backend_address: String,
 }
 
-fn sim_robot(address: &str, clock: &str) -> String {
+fn sim_robot(address: &str, clock: &str, pose_source: &str) -> String {
     format!(
         r#"
 [[gateway.robots]]
@@ -76,7 +76,7 @@ backend = "simulator"
 watchdog = 0.3
 [gateway.robots.simulator]
 address = "{address}"
-pose_source = "mocap"
+pose_source = "{pose_source}"
 [gateway.robots.simulator.spawn]
 clock = "{clock}"
 model = "dynamic"
@@ -100,6 +100,10 @@ units = "amigo-sh"
 
 impl Fixture {
     async fn start(kind: Kind) -> Fixture {
+        Self::start_with_pose_source(kind, "mocap").await
+    }
+
+    async fn start_with_pose_source(kind: Kind, pose_source: &str) -> Fixture {
         let (peer, address, robot) = match kind {
             Kind::Realtime | Kind::Lockstep => {
                 let simulator = Server::start("rumbo-simulator").await;
@@ -109,7 +113,7 @@ impl Fixture {
                 } else {
                     "lockstep"
                 };
-                let robot = sim_robot(&address, clock);
+                let robot = sim_robot(&address, clock, pose_source);
                 (Peer::Simulator(simulator), address, robot)
             }
             Kind::Arcos => {
@@ -335,17 +339,30 @@ async fn lists_the_robot(f: &Fixture) {
             && modes.contains(&common::CommandMode::WheelSpeeds),
         "{modes:?}"
     );
+    let params = r.params.as_ref().unwrap();
+    assert!((params.max_speed - 0.5).abs() < 1e-12 && (params.max_turn_rate - 0.87).abs() < 1e-12);
+    let resolution = r.resolution.expect("the command resolution");
     match f.kind {
         Kind::Arcos => {
             assert_eq!(r.backend(), pb::Backend::Arcos);
             assert_eq!(r.clock(), pb::ClockMode::Realtime);
             assert!(!modes.contains(&common::CommandMode::WheelTorques));
+            // VEL2 in 20 mm/s steps on 0.05 m wheels; VEL in mm/s; RVEL in °/s.
+            assert!(
+                (resolution.wheel_speed - 0.02 / params.wheel_radius).abs() < 1e-12,
+                "{resolution:?}"
+            );
+            assert!((resolution.speed - 1e-3).abs() < 1e-15);
+            assert!((resolution.turn_rate - 1f64.to_radians()).abs() < 1e-15);
         }
         Kind::Realtime => {
             assert_eq!(r.backend(), pb::Backend::Simulator);
             assert_eq!(r.clock(), pb::ClockMode::Realtime);
         }
         Kind::Lockstep => assert_eq!(r.clock(), pb::ClockMode::Lockstep),
+    }
+    if f.kind != Kind::Arcos {
+        assert_eq!(resolution, pb::CommandResolution::default(), "continuous");
     }
     assert_eq!(r.lease_holder, "");
 }
@@ -573,6 +590,79 @@ async fn commands_move_the_robot_and_renew_the_lease(f: &Fixture) {
         assert_eq!(refused.code(), Code::FailedPrecondition, "{refused:?}");
     }
     drop(pilot);
+}
+
+/// Issue #22, "limits at the door": a command beyond the robot's limits (AmigoBot: 0.5 m/s,
+/// 0.87 rad/s, 10 rad/s per wheel) is cut down before it reaches the backend, the reply
+/// says so, and the next command within them clears it. The same on every backend.
+async fn commands_beyond_the_limits_are_cut_down(f: &Fixture) {
+    let lease = f.acquire(PILOT, "alice", 5.0).await.unwrap();
+    let mut pilot = f.pilot(PILOT).await.unwrap();
+    // |v| → 0.5, |ω| → 0.87, then both wheels scaled to 10 rad/s: (0.432, 0.752).
+    let (r, b, wmax) = (0.05, 0.09, 10.0);
+    let (v_cut, omega_cut) = {
+        let (v, w) = (0.5_f64, 0.87_f64);
+        let s = wmax / ((v + b * w) / r);
+        (v * s, w * s)
+    };
+    for k in 0..5 {
+        let reply = pilot
+            .send(&lease.token, twist(1.0, 3.0, 0.1))
+            .await
+            .unwrap_or_else(|s| panic!("command {k}: {s:?}"));
+        assert!(reply.health.expect("health").command_limited, "command {k}");
+        if f.kind != Kind::Lockstep {
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+    if f.kind == Kind::Arcos {
+        // What the robot was told: VEL and RVEL within the limits (1 mm/s and 1 °/s steps).
+        let commands = f.emulator().commands();
+        let vel: Vec<i32> = commands
+            .iter()
+            .filter(|c| c.id == 11)
+            .filter_map(|c| c.int_arg)
+            .collect();
+        let rvel: Vec<i32> = commands
+            .iter()
+            .filter(|c| c.id == 21)
+            .filter_map(|c| c.int_arg)
+            .collect();
+        assert!(!vel.is_empty() && !rvel.is_empty(), "{commands:?}");
+        for mm_s in vel {
+            assert!(
+                f64::from(mm_s.abs()) <= v_cut * 1e3 + 1.0,
+                "VEL {mm_s} mm/s"
+            );
+        }
+        for deg_s in rvel {
+            assert!(
+                f64::from(deg_s.abs()) <= omega_cut.to_degrees() + 1.0,
+                "RVEL {deg_s} °/s"
+            );
+        }
+        assert!(
+            f.emulator().violations().is_empty(),
+            "{:?}",
+            f.emulator().violations()
+        );
+    } else {
+        // The simulator executes what it was sent: the measured twist stays within it.
+        let reply = pilot
+            .send(&lease.token, twist(1.0, 3.0, 0.5))
+            .await
+            .unwrap();
+        let state = reply.state.expect("a state");
+        if f.kind == Kind::Lockstep {
+            assert!(state.v <= v_cut + 1e-3, "v = {}", state.v);
+            assert!(state.omega <= omega_cut + 1e-3, "ω = {}", state.omega);
+        }
+    }
+    let within = pilot
+        .send(&lease.token, twist(0.1, 0.1, 0.1))
+        .await
+        .unwrap();
+    assert!(!within.health.expect("health").command_limited);
 }
 
 async fn watchdog_stops_a_silent_pilot(f: &Fixture) {
@@ -1145,6 +1235,10 @@ macro_rules! suite {
                     .await;
             }
             #[tokio::test]
+            async fn commands_beyond_the_limits_are_cut_down() {
+                super::commands_beyond_the_limits_are_cut_down(&Fixture::start($kind).await).await;
+            }
+            #[tokio::test]
             async fn watchdog_stops_a_silent_pilot() {
                 super::watchdog_stops_a_silent_pilot(&Fixture::start($kind).await).await;
             }
@@ -1167,6 +1261,46 @@ macro_rules! suite {
 suite!(simulator_realtime, Kind::Realtime);
 suite!(simulator_lockstep, Kind::Lockstep);
 suite!(arcos, Kind::Arcos);
+
+/// Issue #18: a lock-step robot whose pose source is the simulator's truth got no pose
+/// after the first command (the gateway's commands turned truth off again). Every reply,
+/// and the state stream, carries a TRUTH pose.
+#[tokio::test]
+async fn lockstep_truth_pose_source_gives_truth_poses() {
+    let f = Fixture::start_with_pose_source(Kind::Lockstep, "truth").await;
+    let lease = f.acquire(PILOT, "alice", 1.0).await.unwrap();
+    let mut states = f.subscribe(OBSERVER).await.unwrap();
+    let mut pilot = f.pilot(PILOT).await.unwrap();
+    for k in 0..10 {
+        let reply = pilot
+            .send(&lease.token, twist(0.2, 0.0, 0.1))
+            .await
+            .unwrap_or_else(|s| panic!("command {k}: {s:?}"));
+        let state = reply.state.expect("a state");
+        assert_eq!(
+            state.source,
+            common::PoseSource::Truth as i32,
+            "command {k}: {state:?}"
+        );
+        assert!(state.pose.is_some(), "command {k}");
+        assert!(
+            (state.t - 0.1 * (k + 1) as f64).abs() < 0.02,
+            "t = {}",
+            state.t
+        );
+    }
+    let moved = next_matching(&mut states, |m| {
+        m.state.as_ref().is_some_and(|s| {
+            s.source == common::PoseSource::Truth as i32
+                && s.pose.as_ref().is_some_and(|p| p.x > 0.1)
+        })
+    })
+    .await;
+    assert!(
+        moved.is_some(),
+        "the state stream shows the truth pose moving"
+    );
+}
 
 #[tokio::test]
 async fn simulator_realtime_timing_report() {
@@ -1232,6 +1366,38 @@ mod service {
 
     /// With no configuration the gateway serves no robots (auth off, with a warning): every
     /// robot RPC answers NOT_FOUND or INVALID_ARGUMENT, none UNIMPLEMENTED.
+    /// Issue #22: a robot that cannot be reached is told at warn with the reason, once and
+    /// then at most every 30 s (not at every retry), and ListRobots shows it unavailable.
+    #[tokio::test]
+    async fn an_unreachable_robot_is_reported_at_warn_not_at_every_retry() {
+        let closed = unreachable_address();
+        let server = Server::start_with(
+            BIN,
+            StartOptions {
+                config_toml: Some(format!(
+                    "[auth]\nmode = \"off\"\n[gateway]\n{}",
+                    super::arcos_robot(&closed.to_string())
+                )),
+                env: vec![("RUST_LOG".into(), "info".into())],
+                ..Default::default()
+            },
+        )
+        .await;
+        // Retries back off from 0.1 s: several of them within 2 s.
+        tokio::time::sleep(std::time::Duration::from_secs(2)).await;
+        let log = server.stderr();
+        let warned = log.matches("cannot connect to the robot").count();
+        assert_eq!(warned, 1, "{log}");
+        assert!(log.contains("refused"), "the reason is told: {log}");
+        let robots = client(server.channel())
+            .list_robots(pb::ListRobotsRequest::default())
+            .await
+            .unwrap()
+            .into_inner()
+            .robots;
+        assert_eq!(robots[0].link(), pb::LinkStatus::Unavailable);
+    }
+
     #[tokio::test]
     async fn without_robots_every_rpc_answers() {
         let server = Server::start(BIN).await;
@@ -1285,7 +1451,7 @@ mod service {
             tonic::Code::NotFound
         );
         assert!(
-            server.stderr().contains("AUTH IS OFF"),
+            server.stderr().contains("authentication is OFF"),
             "the open door is logged loudly"
         );
     }

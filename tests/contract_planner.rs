@@ -649,6 +649,53 @@ async fn a_repeated_plan_hits_the_cache() {
     assert!(!third.stats.unwrap().cache_hit);
 }
 
+/// Issue #21: an inline map sent again (the same bounds, obstacles and ids, the same
+/// footprint) hits the cache like a stored map; one changed coordinate, or another
+/// footprint, does not; a hit answers what the first plan answered.
+#[tokio::test]
+async fn a_repeated_inline_plan_hits_the_cache_by_content() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = planner_in(dir.path()).await;
+    let mut c = client(server.channel());
+    let map = bench_map("random_50");
+    let inline = |m: &common::Map| pb::PlanRequest {
+        map_source: Some(pb::plan_request::MapSource::Map(m.clone())),
+        ..plan_on("", map.start, map.goal)
+    };
+    let plan = |request: pb::PlanRequest| {
+        let mut c = c.clone();
+        async move { c.plan(request).await.unwrap().into_inner() }
+    };
+    let first = plan(inline(&map.map)).await;
+    let second = plan(inline(&map.map)).await;
+    let (s1, s2) = (first.stats.unwrap(), second.stats.unwrap());
+    assert!(!s1.cache_hit && s1.build_time > 0.0);
+    assert!(s2.cache_hit && s2.build_time == 0.0, "{s2:?}");
+    assert_eq!(first.path, second.path);
+    assert_eq!(first.inflated_obstacles, second.inflated_obstacles);
+    assert_eq!(second.map_version, 0);
+
+    // One coordinate moved by one bit: another map.
+    let mut moved = map.map.clone();
+    let p = &mut moved.obstacles[3].polygon.as_mut().unwrap().points[0];
+    p.x = f64::from_bits(p.x.to_bits() + 1);
+    assert!(!plan(inline(&moved)).await.stats.unwrap().cache_hit);
+    // Another footprint: another space.
+    let mut disc = inline(&map.map);
+    disc.footprint = Some(common::Footprint {
+        shape: Some(common::footprint::Shape::Radius(0.1)),
+        margin: 0.0,
+    });
+    assert!(!plan(disc.clone()).await.stats.unwrap().cache_hit);
+    assert!(plan(disc).await.stats.unwrap().cache_hit);
+    // A cached map is still refused when its request is wrong elsewhere.
+    let mut bad = inline(&map.map);
+    bad.goal = Some(v(f64::NAN, 0.0));
+    let status = c.plan(bad).await.unwrap_err();
+    assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status}");
+    assert!(status.message().contains("goal"), "{status}");
+}
+
 /// `known_map_version`: a client that holds the grown obstacles of the map's current version
 /// gets the path only; after a PutMap (a new version) it gets them again, with the new
 /// version; an inline map (version 0) always carries them.
@@ -886,14 +933,100 @@ async fn a_deadline_shorter_than_the_work_is_exceeded() {
     probe(server.channel()).await.unwrap();
 }
 
+/// Issue #19: `planner.max_map_vertices` (here from `RUMBO_PLANNER_MAX_MAP_VERTICES`)
+/// refuses a larger map wherever it enters, RESOURCE_EXHAUSTED naming the bound and the
+/// count: `PutMap`, an inline map of `Plan` or `Navigate`, and a map stored before the
+/// bound was lowered.
+#[tokio::test]
+async fn maps_beyond_the_vertex_bound_are_resource_exhausted() {
+    let dir = tempfile::tempdir().unwrap();
+    // The thesis map: 6 obstacle vertices and 4 of the bounds.
+    let thesis = bench_map("thesis");
+    {
+        let server = planner_in(dir.path()).await;
+        client(server.channel())
+            .put_map(pb::PutMapRequest {
+                map: Some(thesis.map.clone()),
+            })
+            .await
+            .unwrap();
+    }
+    let server = Server::start_with(
+        BIN,
+        StartOptions {
+            config_toml: Some(format!(
+                "[planner]\ndata_dir = {:?}\n",
+                dir.path().display().to_string()
+            )),
+            env: vec![("RUMBO_PLANNER_MAX_MAP_VERTICES".into(), "9".into())],
+            ..Default::default()
+        },
+    )
+    .await;
+    let mut c = client(server.channel());
+    let expect = |status: tonic::Status, field: &str| {
+        assert_eq!(status.code(), Code::ResourceExhausted, "{status}");
+        assert_eq!(
+            status.message(),
+            format!(
+                "{field}: 10 vertices (bounds and obstacles) exceed this planner's bound of 9 \
+                 (planner.max_map_vertices)"
+            )
+        );
+    };
+    let put = c
+        .put_map(pb::PutMapRequest {
+            map: Some(thesis.map.clone()),
+        })
+        .await;
+    expect(put.unwrap_err(), "map");
+    let inline = pb::PlanRequest {
+        map_source: Some(pb::plan_request::MapSource::Map(thesis.map.clone())),
+        ..plan_on("thesis", thesis.start, thesis.goal)
+    };
+    expect(c.plan(inline).await.unwrap_err(), "map");
+    let stored = plan_on("thesis", thesis.start, thesis.goal);
+    expect(c.plan(stored).await.unwrap_err(), "stored map \"thesis\"");
+    let navigate = pb::NavigateRequest {
+        robot_id: "amigo-1".into(),
+        map_source: Some(pb::navigate_request::MapSource::Map(thesis.map.clone())),
+        goal: Some(thesis.goal),
+        ..Default::default()
+    };
+    expect(c.navigate(navigate.clone()).await.unwrap_err(), "map");
+    let navigate_stored = pb::NavigateRequest {
+        map_source: Some(pb::navigate_request::MapSource::MapId("thesis".into())),
+        ..navigate
+    };
+    expect(
+        c.navigate(navigate_stored).await.unwrap_err(),
+        "stored map \"thesis\"",
+    );
+    // Within the bound: one triangle and the bounds, 7 vertices.
+    let mut small = thesis.map;
+    small.id = "small".into();
+    small.obstacles.truncate(1);
+    let info = c
+        .put_map(pb::PutMapRequest { map: Some(small) })
+        .await
+        .unwrap()
+        .into_inner()
+        .info
+        .unwrap();
+    assert_eq!(info.vertex_count, 3);
+    let reply = c
+        .plan(plan_on("small", thesis.start, thesis.goal))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(reply.path.is_some());
+}
+
 #[tokio::test]
 async fn navigate_checks_its_request_and_reports_an_unreachable_gateway() {
     let dir = tempfile::tempdir().unwrap();
     // Nothing listens on the gateway port given here.
-    let dead = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap();
+    let dead = unreachable_address();
     let server = Server::start_with(
         BIN,
         StartOptions {

@@ -101,7 +101,7 @@ async fn generates_a_clamped_trajectory_through_the_waypoints() {
 }
 
 #[tokio::test]
-async fn limits_give_the_shortest_duration_that_respects_them() {
+async fn limits_give_the_fastest_timing_that_respects_them() {
     let server = Server::start(BIN).await;
     let request = pb::GenerateRequest {
         waypoints: thesis_path(),
@@ -112,6 +112,7 @@ async fn limits_give_the_shortest_duration_that_respects_them() {
             max_wheel_speed: 10.0,
             wheel_radius: 0.05,
             half_track: 0.09,
+            ..Default::default()
         })),
         sample_period: 0.01,
         ..Default::default()
@@ -136,14 +137,83 @@ async fn limits_give_the_shortest_duration_that_respects_them() {
         (s.max_acceleration / 0.3).sqrt(),
     ];
     assert!(
-        binding.iter().any(|r| *r > 0.999),
+        binding.iter().any(|r| *r > 0.99),
         "some limit is reached (shortest duration): {binding:?}"
+    );
+    assert!(
+        t.segments.is_empty() && !t.pieces.is_empty(),
+        "timed by limits: the exact form is pieces"
     );
     for x in &t.samples {
         assert!(x.v <= 0.3 + 1e-9 && x.omega.abs() <= 0.87 + 1e-9);
         let wheels = [(x.v + 0.09 * x.omega) / 0.05, (x.v - 0.09 * x.omega) / 0.05];
         assert!(wheels.iter().all(|w| w.abs() <= 10.0 + 1e-9));
     }
+}
+
+/// The AmigoBot's limits as the planner's default.
+fn amigo_limits() -> pb::Limits {
+    pb::Limits {
+        max_speed: 0.3,
+        max_acceleration: 0.3,
+        max_turn_rate: 0.87,
+        max_wheel_speed: 10.0,
+        wheel_radius: 0.05,
+        half_track: 0.09,
+        ..Default::default()
+    }
+}
+
+/// A limits-timed trajectory from a heading facing away (π) turns in place first, runs the
+/// time-optimal motion, and turns in place to the end heading: pieces say so, samples have
+/// v = 0 and ω ≠ 0 in the turns, ω within the limits, and the last heading is the asked one.
+#[tokio::test]
+async fn headings_turn_in_place_at_both_ends() {
+    let server = Server::start(BIN).await;
+    let request = pb::GenerateRequest {
+        waypoints: thesis_path(),
+        timing: Some(pb::generate_request::Timing::Limits(amigo_limits())),
+        sample_period: 0.01,
+        start_heading: Some(std::f64::consts::PI),
+        end_heading: Some(std::f64::consts::FRAC_PI_2),
+        ..Default::default()
+    };
+    let t = client(server.channel())
+        .generate(request)
+        .await
+        .unwrap()
+        .into_inner()
+        .trajectory
+        .unwrap();
+    assert!(t.segments.is_empty() && !t.pieces.is_empty());
+    let turns: Vec<_> = t.pieces.iter().filter(|p| !p.ctheta.is_empty()).collect();
+    assert!(turns.len() >= 2, "{} turn pieces", turns.len());
+    assert!(!t.pieces[0].ctheta.is_empty() && !t.pieces.last().unwrap().ctheta.is_empty());
+    for p in &turns {
+        assert_eq!((p.cx.len(), p.cy.len()), (1, 1));
+    }
+    let first = &t.samples[0];
+    let start = thesis_path()[0];
+    assert!((first.x - start.x).abs() < 1e-12 && (first.y - start.y).abs() < 1e-12);
+    assert!((first.theta.rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI).abs() < 1e-9);
+    let turning = t
+        .samples
+        .iter()
+        .filter(|s| s.v == 0.0 && s.omega.abs() > 0.1)
+        .count();
+    assert!(turning > 100, "{turning} turning samples");
+    assert!(
+        t.samples
+            .iter()
+            .all(|s| s.omega.abs() <= 0.87 + 1e-9 && s.v <= 0.3 + 1e-9)
+    );
+    let last = t.samples.last().unwrap();
+    let error = (last.theta - std::f64::consts::FRAC_PI_2 + std::f64::consts::PI)
+        .rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    assert!(error.abs() < 1e-9, "final heading {}", last.theta);
+    assert_eq!(last.v, 0.0);
+    assert!(last.omega.abs() < 1e-9);
 }
 
 #[tokio::test]
@@ -298,6 +368,44 @@ async fn every_generate_error_names_its_field() {
             &["sample_period", "maximum"],
         ),
         (with(&|r| r.spline = 9), &["spline", "9"]),
+        (
+            with(&|r| r.start_heading = Some(0.5)),
+            &["start_heading", "needs limits timing"],
+        ),
+        (
+            with(&|r| {
+                r.timing = Some(pb::generate_request::Timing::Limits(amigo_limits()));
+                r.start_heading = Some(f64::NAN);
+            }),
+            &["start_heading", "NaN"],
+        ),
+        (
+            with(&|r| {
+                r.timing = Some(pb::generate_request::Timing::Limits(amigo_limits()));
+                r.end_heading = Some(f64::INFINITY);
+            }),
+            &["end_heading"],
+        ),
+        (
+            with(&|r| {
+                r.timing = Some(pb::generate_request::Timing::Limits(pb::Limits {
+                    max_speed: 0.3,
+                    ..Default::default()
+                }))
+            }),
+            &["limits.max_acceleration", "required"],
+        ),
+        (
+            with(&|r| {
+                r.timing = Some(pb::generate_request::Timing::Limits(pb::Limits {
+                    max_speed: 0.3,
+                    max_acceleration: 0.3,
+                    ..Default::default()
+                }));
+                r.end_heading = Some(1.0);
+            }),
+            &["limits.max_turn_rate", "in-place turn"],
+        ),
         (with(&|r| r.knot_spacing = 7), &["knot_spacing", "7"]),
         (
             with(&|r| r.clearance_policy = 5),

@@ -110,6 +110,12 @@ fn spawn(s: &Value, robot_id: &str) -> sim::SpawnRobotRequest {
             half_track: num(s, "robot.half_track"),
             max_wheel_speed: 0.0,
             max_wheel_torque: 0.0,
+            // The scenario's turn-rate cap (0: the AmigoBot's 0.87 rad/s).
+            max_turn_rate: s
+                .get("robot")
+                .and_then(|r| r.get("max_turn_rate"))
+                .map_or(0.0, |_| num(s, "robot.max_turn_rate")),
+            ..Default::default()
         }),
         initial_pose: Some(start_pose(&e, num(s, "start.offset"))),
         model: model as i32,

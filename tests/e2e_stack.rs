@@ -50,6 +50,8 @@ pub(crate) struct StackOptions {
     pub controller_toml: String,
     /// Extra environment of the simulator.
     pub simulator_env: Vec<(String, String)>,
+    /// The `[auth]` table of the gateway and the controller; unset, auth off.
+    pub auth_toml: Option<String>,
 }
 
 impl Stack {
@@ -76,10 +78,13 @@ impl Stack {
         for r in robots {
             s.spawn_robot(r.clone()).await.expect("spawn robot");
         }
-        let mut config = format!(
-            "[server]\n{}\n[gateway]\n[[gateway.tokens]]\nname = \"pilots\"\nrole = \"pilot\"\ntoken = \"{PILOT_TOKEN}\"\n",
-            options.server_toml
-        );
+        // One person's stack on loopback: auth off (tests/security.rs has a stack with it
+        // on); the requests still carry the pilot token, which nobody checks.
+        let auth = options
+            .auth_toml
+            .clone()
+            .unwrap_or_else(|| "[auth]\nmode = \"off\"\n".into());
+        let mut config = format!("[server]\n{}\n{auth}[gateway]\n", options.server_toml);
         for r in robots {
             config.push_str(&format!(
                 "[[gateway.robots]]\nid = \"{id}\"\nbackend = \"simulator\"\nwatchdog = 0.3\n\
@@ -100,7 +105,7 @@ impl Stack {
             "rumbo-controller",
             StartOptions {
                 config_toml: Some(format!(
-                    "[server]\n{}\n{}\n[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n{}\n",
+                    "[server]\n{}\n{}\n{auth}[controller]\ngateway_address = \"{}\"\n{}\n",
                     options.server_toml,
                     options.controller_server_toml,
                     gateway.address(),

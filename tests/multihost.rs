@@ -265,7 +265,7 @@ theta = {theta}
         let maps = self.dir.path().join("maps");
         let tls = self.pki.client_toml("plan");
         let config = format!(
-            "[planner]\ndata_dir = {:?}\ntrajectory_address = \"{}\"\ntrajectory_tls = {tls}\ncontroller_address = \"{}\"\ncontroller_tls = {tls}\ngateway_address = \"{}\"\ngateway_tls = {tls}\ngateway_token = \"{PILOT_TOKEN}\"\n",
+            "[auth]\nmode = \"off\"\n[planner]\ndata_dir = {:?}\ntrajectory_address = \"{}\"\ntrajectory_tls = {tls}\ncontroller_address = \"{}\"\ncontroller_tls = {tls}\ngateway_address = \"{}\"\ngateway_tls = {tls}\ngateway_token = \"{PILOT_TOKEN}\"\n",
             maps.display().to_string(),
             trajectory,
             controller,
@@ -281,6 +281,15 @@ fn sim_client(p: &Process) -> sim::simulator_service_client::SimulatorServiceCli
 
 fn gw_client(p: &Process) -> gw::robot_gateway_service_client::RobotGatewayServiceClient<Channel> {
     gw::robot_gateway_service_client::RobotGatewayServiceClient::new(p.channel.clone())
+}
+
+/// The controller's `[auth]` table: the gateway's two tokens (a caller's token is checked
+/// by the controller and again by the gateway, which the controller forwards it to).
+fn auth_table() -> String {
+    format!(
+        "[auth]\n[[auth.tokens]]\nname = \"pilots\"\nrole = \"pilot\"\ntoken = \"{PILOT_TOKEN}\"\n\
+         [[auth.tokens]]\nname = \"watcher\"\nrole = \"observer\"\ntoken = \"{OBSERVER_TOKEN}\"\n"
+    )
 }
 
 fn with_token<T>(message: T, token: &str) -> tonic::Request<T> {
@@ -520,7 +529,10 @@ async fn open_follow(
     );
     let give_up = Instant::now() + WAIT;
     loop {
-        match client.follow(request.clone()).await {
+        match client
+            .follow(with_token(request.clone(), PILOT_TOKEN))
+            .await
+        {
             Ok(stream) => return stream.into_inner(),
             Err(s)
                 if Instant::now() < give_up
@@ -653,7 +665,8 @@ async fn run(h: &Hosts<'_>, cable: &Cable) -> Table {
             "controller",
             &format!("{}:0", net.ip("ctl")),
             &format!(
-                "[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\ngateway_tls = {}\nlease_ttl = 1.0\n",
+                "{}[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\ngateway_tls = {}\nlease_ttl = 1.0\n",
+                auth_table(),
                 gateway.address,
                 h.pki.client_toml("ctl")
             ),
@@ -943,7 +956,7 @@ async fn planner_kill(h: &Hosts<'_>, lab: &mut Lab, table: &mut Table) {
     let mut planner =
         plan::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
     let mut events = planner
-        .navigate(request)
+        .navigate(with_token(request, PILOT_TOKEN))
         .await
         .expect("Navigate")
         .into_inner();

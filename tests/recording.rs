@@ -2,6 +2,9 @@
 //! `PlannerService.Navigate` with `recording_path`, read back with the `mcap` crate —
 //! channels, schemas, one pose per step, monotonic robot-time stamps — and a recording
 //! that survives a cancelled Follow and a SIGTERM'd controller with its summary and footer.
+//! The lab gives both services a recording directory; a `recording_path` is a plain name
+//! inside it, and absolute paths, `..` and existing files are refused (issue #19), as is
+//! any recording by a service with no directory configured.
 //!
 //! `cargo test -p rumbo-contract-tests --test recording -- --nocapture`
 //! (after `cargo build --workspace --bins`).
@@ -57,8 +60,16 @@ async fn e3_lab_with(level: &str, clock: sim::Clock) -> (Lab, scenario::MissionS
     (lab, s)
 }
 
-/// A straight line from the robot's start along its heading at 0.2 m/s for `duration` s.
-fn follow(s: &scenario::MissionScenario, duration: f64, recording: &Path) -> ctl::FollowRequest {
+/// The lab's recording directory.
+fn recordings(lab: &Lab) -> PathBuf {
+    lab.recording_dir()
+        .expect("a started lab records")
+        .to_path_buf()
+}
+
+/// A straight line from the robot's start along its heading at 0.2 m/s for `duration` s,
+/// recorded under `recording` (a name in the controller's recording directory).
+fn follow(s: &scenario::MissionScenario, duration: f64, recording: &str) -> ctl::FollowRequest {
     let start = experiment::mission_start(s);
     ctl::FollowRequest {
         robot_id: "e3".into(),
@@ -79,9 +90,24 @@ fn follow(s: &scenario::MissionScenario, duration: f64, recording: &Path) -> ctl
             }),
             ..Default::default()
         }),
-        recording_path: recording.display().to_string(),
+        recording_path: recording.into(),
         ..Default::default()
     }
+}
+
+/// A refusal must be `code`, name `recording_path` and show the value.
+fn assert_refused(status: &tonic::Status, code: tonic::Code, value: &str) {
+    assert_eq!(status.code(), code, "{}", status.message());
+    assert!(
+        status.message().starts_with("recording_path"),
+        "{}",
+        status.message()
+    );
+    assert!(
+        status.message().contains(&format!("{value:?}")),
+        "{}",
+        status.message()
+    );
 }
 
 /// A recording read back.
@@ -197,31 +223,32 @@ fn pose_xy(data: &[u8]) -> (f64, f64) {
 async fn a_recorded_follow_has_every_step() {
     let _one = ONE_LAB.lock().await;
     let (lab, s) = e3_lab().await;
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("follow.mcap");
+    let file = recordings(&lab).join("follow.mcap");
     let mut controller = ctl::controller_service_client::ControllerServiceClient::new(
         lab.controller.channel.clone(),
     );
 
-    // A bad path is INVALID_ARGUMENT naming the field, before the robot moves.
-    let bad = controller
-        .follow(follow(&s, 3.0, &dir.path().join("no/such/dir/x.mcap")))
-        .await
-        .unwrap_err();
-    assert_eq!(
-        bad.code(),
-        tonic::Code::InvalidArgument,
-        "{}",
-        bad.message()
-    );
-    assert!(
-        bad.message().starts_with("recording_path"),
-        "{}",
-        bad.message()
-    );
+    // A name outside the policy is INVALID_ARGUMENT naming the field and the value, before
+    // the robot moves: a missing directory, an absolute path to an existing file, a
+    // climb out.
+    let outside = tempfile::tempdir().unwrap();
+    let victim = outside.path().join("victim.txt");
+    std::fs::write(&victim, "precious").unwrap();
+    let victim_name = victim.display().to_string();
+    let escape = format!("../../../../../../..{}", victim.display());
+    for name in [
+        "no/such/dir/x.mcap",
+        &victim_name,
+        &escape,
+        "../follow.mcap",
+    ] {
+        let bad = controller.follow(follow(&s, 3.0, name)).await.unwrap_err();
+        assert_refused(&bad, tonic::Code::InvalidArgument, name);
+    }
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
 
     let responses: Vec<ctl::FollowResponse> = controller
-        .follow(follow(&s, 3.0, &file))
+        .follow(follow(&s, 3.0, "follow.mcap"))
         .await
         .unwrap()
         .into_inner()
@@ -281,6 +308,19 @@ async fn a_recorded_follow_has_every_step() {
         r.messages.len(),
         r.channels.keys()
     );
+    // The file now exists: the same name again is refused, and the file is kept.
+    let len = std::fs::metadata(&file).unwrap().len();
+    let again = controller
+        .follow(follow(&s, 3.0, "follow.mcap"))
+        .await
+        .unwrap_err();
+    assert_refused(&again, tonic::Code::InvalidArgument, "follow.mcap");
+    assert!(
+        again.message().contains("already exists"),
+        "{}",
+        again.message()
+    );
+    assert_eq!(std::fs::metadata(&file).unwrap().len(), len);
     lab.stop().await;
 }
 
@@ -288,13 +328,12 @@ async fn a_recorded_follow_has_every_step() {
 async fn a_recorded_real_time_follow_has_one_pose_per_step() {
     let _one = ONE_LAB.lock().await;
     let (lab, s) = e3_lab_with("warn", sim::Clock::Realtime).await;
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("realtime.mcap");
+    let file = recordings(&lab).join("realtime.mcap");
     let mut controller = ctl::controller_service_client::ControllerServiceClient::new(
         lab.controller.channel.clone(),
     );
     let responses: Vec<ctl::FollowResponse> = controller
-        .follow(follow(&s, 2.0, &file))
+        .follow(follow(&s, 2.0, "realtime.mcap"))
         .await
         .unwrap()
         .into_inner()
@@ -328,35 +367,29 @@ async fn a_recorded_real_time_follow_has_one_pose_per_step() {
 async fn a_recorded_navigate_has_the_map_the_path_and_the_run() {
     let _one = ONE_LAB.lock().await;
     let (lab, _) = e3_lab().await;
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("mission.mcap");
+    let file = recordings(&lab).join("mission.mcap");
     let mut planner =
         pb::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
-    let navigate = |path: &Path| pb::NavigateRequest {
+    let navigate = |name: &str| pb::NavigateRequest {
         robot_id: "e3".into(),
         map_source: Some(pb::navigate_request::MapSource::MapId("e3".into())),
         goal: Some(common::Vec2 { x: -1.0, y: 0.0 }),
-        recording_path: path.display().to_string(),
+        recording_path: name.into(),
         ..Default::default()
     };
-    let bad = planner
-        .navigate(navigate(&dir.path().join("missing/x.mcap")))
-        .await
-        .unwrap_err();
-    assert_eq!(
-        bad.code(),
-        tonic::Code::InvalidArgument,
-        "{}",
-        bad.message()
-    );
-    assert!(
-        bad.message().starts_with("recording_path"),
-        "{}",
-        bad.message()
-    );
+    let outside = tempfile::tempdir().unwrap();
+    let victim = outside.path().join("victim.txt");
+    std::fs::write(&victim, "precious").unwrap();
+    let victim_name = victim.display().to_string();
+    let escape = format!("../../../../../../..{}", victim.display());
+    for name in ["missing/x.mcap", &victim_name, &escape] {
+        let bad = planner.navigate(navigate(name)).await.unwrap_err();
+        assert_refused(&bad, tonic::Code::InvalidArgument, name);
+    }
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
 
     let events: Vec<pb::NavigateResponse> = planner
-        .navigate(navigate(&file))
+        .navigate(navigate("mission.mcap"))
         .await
         .unwrap()
         .into_inner()
@@ -416,13 +449,12 @@ async fn a_recorded_navigate_has_the_map_the_path_and_the_run() {
 async fn a_cancelled_follow_leaves_a_complete_recording() {
     let _one = ONE_LAB.lock().await;
     let (lab, s) = e3_lab().await;
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("cancelled.mcap");
+    let file = recordings(&lab).join("cancelled.mcap");
     let mut controller = ctl::controller_service_client::ControllerServiceClient::new(
         lab.controller.channel.clone(),
     );
     let mut stream = controller
-        .follow(follow(&s, 600.0, &file))
+        .follow(follow(&s, 600.0, "cancelled.mcap"))
         .await
         .unwrap()
         .into_inner();
@@ -474,13 +506,12 @@ fn child_pid(name: &str) -> i32 {
 async fn a_sigtermed_controller_finishes_its_recording() {
     let _one = ONE_LAB.lock().await;
     let (lab, s) = e3_lab_logging("info").await;
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("sigterm.mcap");
+    let file = recordings(&lab).join("sigterm.mcap");
     let mut controller = ctl::controller_service_client::ControllerServiceClient::new(
         lab.controller.channel.clone(),
     );
     let mut stream = controller
-        .follow(follow(&s, 600.0, &file))
+        .follow(follow(&s, 600.0, "sigterm.mcap"))
         .await
         .unwrap()
         .into_inner();
@@ -545,4 +576,102 @@ async fn a_sigtermed_controller_finishes_its_recording() {
         .unwrap();
     println!("sigterm: {} poses; {line}", r.count("/robot/pose"));
     lab.stop().await;
+}
+
+/// A Follow of a line, for the services started alone below (refused before the gateway).
+fn line_follow(recording: &str) -> ctl::FollowRequest {
+    ctl::FollowRequest {
+        robot_id: "r".into(),
+        trajectory: Some(common::Trajectory {
+            summary: Some(common::TrajectorySummary {
+                duration: 2.0,
+                ..Default::default()
+            }),
+            curve: Some(common::ReferenceCurve {
+                curve: Some(common::reference_curve::Curve::Line(common::Line {
+                    start: None,
+                    heading: 0.0,
+                    speed: 0.2,
+                })),
+            }),
+            ..Default::default()
+        }),
+        recording_path: recording.into(),
+        ..Default::default()
+    }
+}
+
+#[tokio::test]
+async fn services_without_a_recording_directory_record_nothing_and_say_how_to_configure() {
+    let controller = rumbo_contract_tests::Server::start("rumbo-controller").await;
+    let planner = rumbo_contract_tests::Server::start("rumbo-planner").await;
+    let st = ctl::controller_service_client::ControllerServiceClient::new(controller.channel())
+        .follow(line_follow("run.mcap"))
+        .await
+        .unwrap_err();
+    assert_eq!(
+        st.code(),
+        tonic::Code::FailedPrecondition,
+        "{}",
+        st.message()
+    );
+    assert!(
+        st.message().starts_with("recording_path"),
+        "{}",
+        st.message()
+    );
+    assert!(
+        st.message().contains("no recording directory")
+            && st.message().contains("RUMBO_CONTROLLER_RECORDING_DIR"),
+        "{}",
+        st.message()
+    );
+    let st = pb::planner_service_client::PlannerServiceClient::new(planner.channel())
+        .navigate(pb::NavigateRequest {
+            robot_id: "r".into(),
+            recording_path: "/etc/passwd".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(
+        st.code(),
+        tonic::Code::FailedPrecondition,
+        "{}",
+        st.message()
+    );
+    assert!(
+        st.message().starts_with("recording_path"),
+        "{}",
+        st.message()
+    );
+    assert!(
+        st.message().contains("planner.recording_dir"),
+        "{}",
+        st.message()
+    );
+}
+
+#[tokio::test]
+async fn the_recording_directory_comes_from_the_environment_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let recordings = dir.path().join("made-at-start");
+    let controller = rumbo_contract_tests::Server::start_with(
+        "rumbo-controller",
+        rumbo_contract_tests::StartOptions {
+            env: vec![(
+                "RUMBO_CONTROLLER_RECORDING_DIR".into(),
+                recordings.display().to_string(),
+            )],
+            ..Default::default()
+        },
+    )
+    .await;
+    assert!(recordings.is_dir(), "created at start");
+    let mut client =
+        ctl::controller_service_client::ControllerServiceClient::new(controller.channel());
+    // With a directory, a climb out is a bad argument (not a missing setting).
+    let st = client.follow(line_follow("../x.mcap")).await.unwrap_err();
+    assert_refused(&st, tonic::Code::InvalidArgument, "../x.mcap");
+    assert!(!dir.path().join("x.mcap").exists());
 }

@@ -351,7 +351,8 @@ async fn the_planner_reaches_a_mutual_tls_gateway_with_its_client_certificate() 
         ..Default::default()
     };
     // The mission fails at its first step (the pose of an unknown robot); the reason says
-    // whether the gateway answered (over mutual TLS, with the token) or could not be reached.
+    // whether the gateway answered (over mutual TLS, with the caller's token) or could not
+    // be reached.
     for (tls, reached) in [(&with_cert, true), (&without_cert, false)] {
         let server = Server::start_with(
             "rumbo-planner",
@@ -363,7 +364,14 @@ async fn the_planner_reaches_a_mutual_tls_gateway_with_its_client_certificate() 
         .await;
         let mut client =
             planner::planner_service_client::PlannerServiceClient::new(server.channel());
-        let mut events = client.navigate(request.clone()).await.unwrap().into_inner();
+        // The caller's token, which the planner passes on to the gateway
+        // (docs/security.md: a service acts with its caller's credentials).
+        let mut navigate = tonic::Request::new(request.clone());
+        navigate.metadata_mut().insert(
+            "authorization",
+            format!("Bearer {OBSERVER_TOKEN}").parse().unwrap(),
+        );
+        let mut events = client.navigate(navigate).await.unwrap().into_inner();
         let first = tokio::time::timeout(
             Duration::from_secs(20),
             futures::StreamExt::next(&mut events),

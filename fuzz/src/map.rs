@@ -100,7 +100,8 @@ pub fn plan(req: &pb::PlanRequest, stored: bool) {
     let Some(pb::plan_request::MapSource::Map(map)) = &req.map_source else {
         return;
     };
-    let put = planner.put_map(&RawMap::from(map));
+    // The in-memory store's put needs no runtime (no file to write, no etcd).
+    let put = futures::executor::block_on(planner.put_map(&RawMap::from(map)));
     if put.is_ok() {
         assert!(
             rumbo_edge::map(map, "map").is_ok(),
@@ -136,7 +137,7 @@ pub fn plan(req: &pb::PlanRequest, stored: bool) {
 
 /// One `Plan` call: the report when the request is valid.
 fn handle(planner: &Planner, req: &pb::PlanRequest) -> Option<PlanReport> {
-    let (query, output) = plan_query(req).ok()?;
+    let (query, output) = plan_query(req, planner, &rumbo_geometry::Cancel::never()).ok()?;
     let report = match planner.plan(&query) {
         Ok(r) => r,
         Err(e) => {

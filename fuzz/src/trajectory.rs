@@ -8,7 +8,6 @@
 
 use arbitrary::{Arbitrary, Unstructured};
 use prost::Message;
-use rumbo_curve::{Curve, peaks};
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::trajectory::v1 as pb;
 use rumbo_trajectory::settings::TrajectorySettings;
@@ -53,6 +52,7 @@ pub enum TimingSpec {
         max_wheel_speed: Positive,
         wheel_radius: Positive,
         half_track: Positive,
+        max_angular_acceleration: Positive,
     },
 }
 
@@ -68,6 +68,8 @@ pub struct GenerateSpec {
     pub footprint: Option<FootprintSpec>,
     pub clearance_policy: u8,
     pub merge_repeated_waypoints: bool,
+    pub start_heading: Option<f64>,
+    pub end_heading: Option<f64>,
 }
 
 fn small_enum(v: u8, known: u8) -> i32 {
@@ -104,6 +106,7 @@ impl GenerateSpec {
                     max_wheel_speed,
                     wheel_radius,
                     half_track,
+                    max_angular_acceleration,
                 } => Some(T::Limits(pb::Limits {
                     max_speed: max_speed.value(),
                     max_acceleration: max_acceleration.value(),
@@ -111,6 +114,7 @@ impl GenerateSpec {
                     max_wheel_speed: max_wheel_speed.value(),
                     wheel_radius: wheel_radius.value(),
                     half_track: half_track.value(),
+                    max_angular_acceleration: max_angular_acceleration.value(),
                 })),
             },
             spline: small_enum(self.spline, 4),
@@ -120,6 +124,8 @@ impl GenerateSpec {
             footprint,
             clearance_policy: small_enum(self.clearance_policy, 4),
             merge_repeated_waypoints: self.merge_repeated_waypoints,
+            start_heading: self.start_heading,
+            end_heading: self.end_heading,
         }
     }
 }
@@ -310,10 +316,9 @@ pub fn generate(req: &pb::GenerateRequest, settings: &TrajectorySettings) {
     );
     check_samples(&traj.samples, summary.duration);
     // What the controller does with it.
-    let curve = rumbo_edge::trajectory::segments(&traj.segments, "segments")
-        .unwrap_or_else(|e| panic!("the response's segments do not read back: {e}"));
-    assert_eq!(curve.t_start(), 0.0);
-    assert_eq!(curve.t_end(), summary.duration);
+    let curve = rumbo_edge::trajectory::trajectory_curve(traj, "trajectory")
+        .unwrap_or_else(|e| panic!("the response's exact form does not read back: {e}"));
+    assert_eq!(curve.t_range(), (0.0, summary.duration));
     let first = &req.waypoints[0];
     let last = req.waypoints.last().unwrap();
     let scale = req
@@ -334,19 +339,26 @@ pub fn generate(req: &pb::GenerateRequest, settings: &TrajectorySettings) {
     );
     if let Some(pb::generate_request::Timing::Limits(l)) = &req.timing {
         let limits = rumbo_trajectory::convert::limits(l).expect("accepted limits");
-        let half_track = match (
-            limits.wheel_speed_max,
-            limits.wheel_radius,
-            limits.half_track,
-        ) {
-            (Some(_), Some(_), Some(b)) => Some(b),
-            _ => None,
-        };
-        let k = limits.scale_for(&peaks(&curve, half_track));
-        assert!(
-            k <= 1.0 + 1e-6,
-            "limit-timed curve exceeds its limits by {k}"
-        );
+        // The certified timing, checked at 2001 instants.
+        let over = |value: f64, limit: Option<f64>| limit.is_some_and(|l| value > l * (1.0 + 1e-6));
+        for i in 0..=2000 {
+            let x = curve.eval(summary.duration * i as f64 / 2000.0);
+            let rim = match (
+                limits.wheel_speed_max,
+                limits.wheel_radius,
+                limits.half_track,
+            ) {
+                (Some(_), Some(r), Some(b)) => (x.v.abs() + b * x.omega.abs()) / r,
+                _ => 0.0,
+            };
+            assert!(
+                !(over(x.v, limits.v_max)
+                    || over(x.omega.abs(), limits.omega_max)
+                    || over(x.ddx.hypot(x.ddy), limits.a_max)
+                    || over(rim, limits.wheel_speed_max)),
+                "limit-timed trajectory exceeds its limits at {x:?}"
+            );
+        }
     }
     let policy = pb::ClearancePolicy::try_from(req.clearance_policy).expect("accepted policy");
     if req.map.is_some() {

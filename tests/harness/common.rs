@@ -365,3 +365,42 @@ pub fn assert_not_yet(status: tonic::Status) {
         status.message()
     );
 }
+
+/// A loopback address nothing listens on (a port the OS just gave and took back): for
+/// peers that must be unreachable.
+pub fn unreachable_address() -> std::net::SocketAddr {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free loopback port")
+}
+
+/// What one run of the `rumbo` command line printed and how it ended.
+pub struct CliOutput {
+    /// Whether it exited 0.
+    pub ok: bool,
+    /// Its exit code (none when killed by a signal).
+    pub code: Option<i32>,
+    /// Standard output.
+    pub stdout: String,
+    /// Standard error.
+    pub stderr: String,
+}
+
+/// Runs the `rumbo` binary with `args`, without the caller's RUMBO_PLANNER, RUMBO_GATEWAY
+/// and RUMBO_TOKEN, and waits for it.
+pub async fn rumbo_cli(args: &[&str]) -> CliOutput {
+    let out = tokio::process::Command::new(crate::binary("rumbo"))
+        .args(args)
+        .env_remove("RUMBO_PLANNER")
+        .env_remove("RUMBO_GATEWAY")
+        .env_remove("RUMBO_TOKEN")
+        .output()
+        .await
+        .expect("the rumbo binary runs");
+    CliOutput {
+        ok: out.status.success(),
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}

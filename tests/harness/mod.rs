@@ -23,6 +23,7 @@ use tokio::process::{Child, Command};
 use tonic::transport::Channel;
 
 pub use common::*;
+pub use rumbo_lab::etcd;
 
 /// How long a binary gets to print its address and report SERVING.
 pub const START_DEADLINE: Duration = Duration::from_secs(20);

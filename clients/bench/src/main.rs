@@ -3,14 +3,18 @@
 //! search) and repeated plan, in-process and over gRPC, and the Python peers
 //! (extremitypathfinder 2.7.2 and pyvisgraph 0.2.1) in the same run, and prints a markdown
 //! table. See `scripts/bench-planner.sh`. `rumbo-bench load` is the load benchmark of
-//! issue #9: N concurrent Plan clients on a stored map for a bounded time.
+//! issue #9: N concurrent Plan clients on a stored map for a bounded time. `rumbo-bench
+//! missions` runs Navigate missions in generated rooms (issue #18).
 
 mod load;
 mod maps;
+mod missions;
 mod peers;
+mod polyanya_peer;
 mod report;
 mod rumbo;
 mod stats;
+mod store;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -45,6 +49,12 @@ enum Cmd {
     /// Concurrent Plan clients on a stored map (issue #9): throughput, latency
     /// percentiles and errors by code, per number of clients.
     Load(LoadArgs),
+    /// Navigate missions in generated rooms (issue #18): arrivals, collisions, deviations,
+    /// the largest commands and the time to goal.
+    Missions(missions::MissionsArgs),
+    /// Planner replicas sharing one etcd map store (issue #20): how soon every replica
+    /// sees a change, Plan-by-id latency against the file store, PutMap time.
+    Store(store::StoreArgs),
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -114,6 +124,9 @@ struct PlannerArgs {
     /// Which maps the peers run on.
     #[arg(long, value_enum, default_value_t = Peers::All)]
     peers: Peers,
+    /// Skip Polyanya (measured in process on every map otherwise).
+    #[arg(long)]
+    no_polyanya: bool,
     /// Seconds one peer build + query may take; past it the peer is recorded as "> cap".
     #[arg(long, default_value_t = 60.0)]
     peer_cap: f64,
@@ -174,7 +187,7 @@ async fn planner_at(
         Some(b) => b.to_owned(),
         None => std::env::current_exe()?.with_file_name("rumbo-planner"),
     };
-    let p = PlannerProcess::start(&bin, server_toml).await?;
+    let p = PlannerProcess::start(&bin, server_toml, "").await?;
     eprintln!(
         "started {} at {} (log: {})",
         bin.display(),
@@ -237,6 +250,31 @@ async fn planner(args: PlannerArgs) -> Result<()> {
             report::secs(grpc.repeated_plan_s.median),
             report::secs(grpc.repeated_plan_s.p99)
         );
+        let polyanya = if args.no_polyanya {
+            None
+        } else {
+            let p = polyanya_peer::run(
+                map,
+                0.0,
+                args.first_max,
+                Duration::from_secs_f64(args.first_budget),
+                args.repeats.max(1),
+            )?;
+            eprintln!(
+                "  polyanya: first path {}, repeated {}, length {:.6}",
+                report::secs(p.first_plan_s.median),
+                report::secs(p.repeated_plan_s.median),
+                p.length
+            );
+            anyhow::ensure!(
+                stats::rel_diff(grpc.length, p.length) <= polyanya_peer::F32_LENGTH_TOL,
+                "{}: polyanya's length {} differs from rumbo's {}",
+                map.name,
+                p.length,
+                grpc.length
+            );
+            Some(p)
+        };
         let run_peers = match args.peers {
             Peers::None => false,
             Peers::Small => map.vertices() <= SMALL_VERTICES,
@@ -272,13 +310,16 @@ async fn planner(args: PlannerArgs) -> Result<()> {
                 .filter_map(|&l| Some((l.to_owned(), published(l, &map.name)?)))
                 .collect(),
             published_length: published_length(&map.name),
+            polyanya,
         });
     }
+    let rtt_s = rumbo::round_trip(&address).await?.median;
     if let Some(p) = process {
         p.stop().await;
     }
     let loadavg_end = loadavg();
     println!("{}", report::table(&results));
+    println!("{}", report::polyanya_table(&results, rtt_s));
     println!("{}", report::details(&results));
     println!("{}", report::targets(&results));
     println!(
@@ -376,6 +417,8 @@ async fn main() -> ExitCode {
     let result = match cli.command {
         Cmd::Planner(args) => planner(args).await,
         Cmd::Load(args) => load(args).await,
+        Cmd::Missions(args) => missions::run(args).await,
+        Cmd::Store(args) => store::run(args).await,
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

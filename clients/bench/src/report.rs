@@ -21,6 +21,8 @@ pub(crate) struct MapResult {
     /// Published numbers of docs/benchmarks.md (not measured in this run).
     pub published: Vec<(String, Published)>,
     pub published_length: Option<f64>,
+    /// Polyanya in process on the same polygons (point robot), unless skipped.
+    pub polyanya: Option<crate::polyanya_peer::PolyanyaResult>,
 }
 
 impl MapResult {
@@ -172,28 +174,61 @@ pub(crate) fn table(results: &[MapResult]) -> String {
     out
 }
 
+/// rumbo against Polyanya (issue #21): first plan (rumbo over gRPC with the map inline,
+/// Polyanya in process from the polygons), repeated plan (rumbo over gRPC on the stored
+/// map asking for the path only, as Polyanya answers; Polyanya's path on its baked mesh
+/// plus one RPC round trip `rtt_s`), lengths.
+pub(crate) fn polyanya_table(results: &[MapResult], rtt_s: f64) -> String {
+    let mut out = String::new();
+    out.push_str(&format!(
+        "| map | vertices | rumbo first plan, gRPC inline | polyanya triangulation + mesh + bake + first path, in process | rumbo / polyanya | rumbo repeated plan (path only), gRPC | polyanya repeated path + one RPC round trip ({}) | rumbo / polyanya | polyanya mesh polygons | rel. Δlength |\n",
+        secs(rtt_s)
+    ));
+    out.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for r in results {
+        let Some(p) = &r.polyanya else { continue };
+        let first = r.grpc.first_plan_s.median;
+        let repeated = p.repeated_plan_s.median + rtt_s;
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {:.1}× | {} | {} | {:.2}× | {} | {:.1e} |\n",
+            r.map,
+            r.vertices,
+            secs(first),
+            secs(p.first_plan_s.median),
+            first / p.first_plan_s.median,
+            secs(r.grpc.repeated_path_only_s.median),
+            secs(repeated),
+            r.grpc.repeated_path_only_s.median / repeated,
+            p.polygons,
+            rel_diff(r.grpc.length, p.length),
+        ));
+    }
+    out
+}
+
 /// Where the time goes: the server's own build and search times and the sample counts.
 pub(crate) fn details(results: &[MapResult]) -> String {
     let mut out = String::new();
     out.push_str(
         "| map | in-process build | in-process repeated plan | gRPC first: server build / search | \
-         gRPC repeated: server search | response size / prost encode+decode | PutMap | expanded | samples (first in-proc / first gRPC / repeated gRPC) | \
+         gRPC repeated: server search | gRPC repeated inline (cache hit by content) | response size / prost encode+decode | PutMap | expanded | samples (first in-proc / first gRPC / repeated gRPC) | \
          extremitypathfinder graph nodes / edges |\n",
     );
-    out.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    out.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for r in results {
         let epf = r
             .peer("extremitypathfinder")
             .and_then(|p| Some(format!("{} / {}", p.graph_nodes?, p.graph_edges?)))
             .unwrap_or_else(|| "-".into());
         out.push_str(&format!(
-            "| {} | {} | {} | {} / {} | {} | {:.1} kB / {} | {} | {} | {} / {} / {} | {} |\n",
+            "| {} | {} | {} | {} / {} | {} | {} | {:.1} kB / {} | {} | {} | {} / {} / {} | {} |\n",
             r.map,
             secs(r.in_process.build_s.median),
             secs(r.in_process.repeated_plan_s.median),
             secs(r.grpc.first_server_build_s.median),
             secs(r.grpc.first_server_search_s.median),
             secs(r.grpc.repeated_server_search_s.median),
+            secs(r.grpc.repeated_inline_plan_s.median),
             r.grpc.response_bytes as f64 / 1e3,
             secs(r.grpc.response_codec_s.median),
             secs(r.grpc.put_map_s),

@@ -133,8 +133,12 @@ pub(crate) fn in_process(map: &BenchMap, sampling: &Sampling) -> Result<InProces
 pub(crate) struct OverGrpc {
     pub nodes: u32,
     pub edges: u32,
-    /// Plan with the inline map (not stored, not cached: validate, build, search) (s).
+    /// Plan with the inline map the planner has not seen (validate, build, search): each
+    /// sample sends it under another id, so that its content, and so its cache key, is new
+    /// (s).
     pub first_plan_s: Summary,
+    /// Plan with the same inline map again: a cache hit by content (s).
+    pub repeated_inline_plan_s: Summary,
     /// The server's own `stats.build_time` and `stats.search_time` of those plans (s).
     pub first_server_build_s: Summary,
     pub first_server_search_s: Summary,
@@ -168,9 +172,14 @@ pub(crate) struct PlannerProcess {
 
 impl PlannerProcess {
     /// Starts `binary --listen 127.0.0.1:0 --config <tmp>` with `[planner] data_dir` in a
-    /// fresh temporary folder and `server_toml` as the `[server]` table, and reads the
-    /// address from its `listening on ADDR` line.
-    pub(crate) async fn start(binary: &Path, server_toml: &str) -> Result<PlannerProcess> {
+    /// fresh temporary folder, `server_toml` as the `[server]` table and `tables` after
+    /// the `[planner]` table (e.g. `[planner.store]`), and reads the address from its
+    /// `listening on ADDR` line.
+    pub(crate) async fn start(
+        binary: &Path,
+        server_toml: &str,
+        tables: &str,
+    ) -> Result<PlannerProcess> {
         let dir = tempfile::tempdir().context("temporary folder for the planner")?;
         let data = dir.path().join("maps");
         let config = dir.path().join("planner.toml");
@@ -178,7 +187,7 @@ impl PlannerProcess {
         std::fs::write(
             &config,
             format!(
-                "[server]\n{server_toml}\n[planner]\ndata_dir = {}\n",
+                "[server]\n{server_toml}\n[auth]\nmode = \"off\"\n[planner]\ndata_dir = {}\n{tables}",
                 toml_string(data_str)
             ),
         )?;
@@ -238,16 +247,38 @@ fn toml_string(s: &str) -> String {
     serde_json::to_string(s).expect("a string serialises") // a JSON string is a valid TOML basic string
 }
 
-/// Connects to the planner at `address` once it reports SERVING.
-pub(crate) async fn connect(address: &str) -> Result<PlannerServiceClient<Channel>> {
+/// One RPC round trip to the planner at `address`: 200 health checks from one client, after
+/// 20 untimed (s).
+pub(crate) async fn round_trip(address: &str) -> Result<Summary> {
+    let mut health = tonic_health::pb::health_client::HealthClient::new(serving(address).await?);
+    let mut samples = Vec::with_capacity(200);
+    for k in 0..220 {
+        let t0 = Instant::now();
+        health
+            .check(tonic_health::pb::HealthCheckRequest::default())
+            .await
+            .context("health check")?;
+        if k >= 20 {
+            samples.push(t0.elapsed().as_secs_f64());
+        }
+    }
+    Ok(Summary::of(samples))
+}
+
+/// A channel to the planner at `address` once it reports SERVING (30 s at most).
+async fn serving(address: &str) -> Result<Channel> {
     let options = ConnectOptions {
         deadline: Duration::from_secs(30),
         ..ConnectOptions::default()
     };
-    let channel = wait_serving(address, "", &options)
+    wait_serving(address, "", &options)
         .await
-        .context("connecting to the planner")?;
-    Ok(PlannerServiceClient::new(channel)
+        .context("connecting to the planner")
+}
+
+/// Connects to the planner at `address` once it reports SERVING.
+pub(crate) async fn connect(address: &str) -> Result<PlannerServiceClient<Channel>> {
+    Ok(PlannerServiceClient::new(serving(address).await?)
         .max_decoding_message_size(64 * 1024 * 1024)
         .max_encoding_message_size(64 * 1024 * 1024))
 }
@@ -297,6 +328,11 @@ async fn timed_plan(
     })
 }
 
+/// `map` under another id (the same geometry, another content digest).
+fn pb_map_named(map: &rumbo_proto::common::v1::Map, id: String) -> rumbo_proto::common::v1::Map {
+    rumbo_proto::common::v1::Map { id, ..map.clone() }
+}
+
 /// Measures `map` over gRPC.
 pub(crate) async fn over_grpc(
     client: &mut PlannerServiceClient<Channel>,
@@ -316,8 +352,26 @@ pub(crate) async fn over_grpc(
     while first.len() < FIRST_MIN
         || (first.len() < sampling.first_max && started.elapsed() < sampling.first_budget)
     {
-        let req = request(map, pb::plan_request::MapSource::Map(proto.clone()));
-        first.push(timed_plan(client, req, &map.name).await?);
+        let unseen = pb::plan_request::MapSource::Map(pb_map_named(
+            &proto,
+            format!("{}-first-{}", map.name, first.len()),
+        ));
+        first.push(timed_plan(client, request(map, unseen), &map.name).await?);
+    }
+    // Seen once more (the first plans above may have pushed it out of the inline LRU).
+    let again = request(map, pb::plan_request::MapSource::Map(proto.clone()));
+    timed_plan(client, again, &map.name).await?;
+    let mut repeated_inline = Vec::with_capacity(sampling.repeats);
+    for _ in 0..sampling.repeats {
+        let again = request(map, pb::plan_request::MapSource::Map(proto.clone()));
+        repeated_inline.push(timed_plan(client, again, &map.name).await?);
+    }
+    if let Some(miss) = repeated_inline.iter().find(|r| !r.stats.cache_hit) {
+        bail!(
+            "{}: a repeated inline plan missed the cache ({:?})",
+            map.name,
+            miss.stats
+        );
     }
     if let Some(hit) = first.iter().find(|r| r.stats.cache_hit) {
         bail!(
@@ -371,6 +425,7 @@ pub(crate) async fn over_grpc(
         nodes: first[0].stats.nodes,
         edges: first[0].stats.edges,
         first_plan_s: summary(&first, |r| r.seconds),
+        repeated_inline_plan_s: summary(&repeated_inline, |r| r.seconds),
         first_server_build_s: summary(&first, |r| r.stats.build_time),
         first_server_search_s: summary(&first, |r| r.stats.search_time),
         repeated_plan_s: summary(&repeated, |r| r.seconds),

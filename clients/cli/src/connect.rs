@@ -36,3 +36,18 @@ pub(crate) fn status(service: &str, status: tonic::Status) -> anyhow::Error {
     let status = rumbo_kit::client::connection_lost(status);
     anyhow::anyhow!("{service} said {:?}: {}", status.code(), status.message())
 }
+
+/// `request` with `authorization: Bearer <token>` when a token is given (`--token`,
+/// `RUMBO_TOKEN`); a token that is not a valid header value is an error naming `--token`.
+pub(crate) fn with_token<T>(
+    mut request: tonic::Request<T>,
+    token: Option<&str>,
+) -> anyhow::Result<tonic::Request<T>> {
+    if let Some(token) = token {
+        let value = format!("Bearer {token}")
+            .parse()
+            .map_err(|_| anyhow::anyhow!("--token: not a valid header value"))?;
+        request.metadata_mut().insert("authorization", value);
+    }
+    Ok(request)
+}

@@ -9,6 +9,7 @@ mod maps;
 mod navigate;
 mod output;
 mod plan;
+mod reset;
 mod robots;
 mod status;
 mod up;
@@ -46,6 +47,8 @@ enum Command {
     /// Send a robot to a goal: plan, smooth and follow (the mission planner's Navigate),
     /// with a live progress bar. Needs a running stack (`rumbo up`).
     Navigate(navigate::NavigateArgs),
+    /// Put a simulated robot back at a pose, at rest and no longer collided.
+    Reset(reset::ResetArgs),
     /// Run the thesis's experiments (E1 De Luca tracking, E2 potential tracking, E3 the
     /// full mission) through the five services, started here in lock-step mode; print the
     /// metrics beside the thesis's and write the figures.
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
             Command::Robots(args) => robots::run(args).await,
             Command::Experiment(args) => experiment::run(args).await,
             Command::Navigate(args) => navigate::run(args).await,
+            Command::Reset(args) => reset::run(args).await,
         }
     });
     match result {

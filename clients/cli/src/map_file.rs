@@ -7,10 +7,17 @@
 //! The rumbo map format (what `rumbo maps get --json` prints):
 //! `{"id": "lab", "bounds": [[x, y], ...], "obstacles": [{"id": "table", "points": [[x, y], ...]}, ...]}`,
 //! optionally with `"start"` and `"goal"` too. Coordinates in metres, `map` frame.
+//!
+//! And ROS map_server occupancy grids: a `.yaml` (or `.yml`) file beside its PGM or PNG
+//! image, imported into polygons here, client-side, by `rumbo-gridmap` with the options of
+//! [`GridArgs`] (docs/rosmap.md); [`MapFile::write_grid`] writes one back.
 
 use std::path::Path;
 
 use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+use rumbo_gridmap::{ImportOptions, PolygonMap, Unknown};
+use rumbo_math::Point2;
 use rumbo_proto::common::v1 as common;
 use serde_json::{Value, json};
 
@@ -58,12 +65,165 @@ fn points(v: &Value, what: &str) -> anyhow::Result<Vec<Xy>> {
         .collect()
 }
 
+/// What unknown cells of an occupancy grid become (`--unknown`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum UnknownCells {
+    /// Obstacles: the robot never plans through space nobody has seen.
+    Occupied,
+    /// Free space.
+    Free,
+}
+
+/// How a map_server YAML map is imported (the flags of every command that reads a map).
+#[derive(Debug, Clone, Args)]
+#[command(next_help_heading = "Occupancy-grid maps (ROS map_server .yaml + PGM/PNG)")]
+pub(crate) struct GridArgs {
+    /// What unknown cells are.
+    #[arg(long, value_enum, default_value_t = UnknownCells::Occupied)]
+    unknown: UnknownCells,
+    /// Outward simplification tolerance (m): obstacles grow by at most this, never shrink.
+    /// Default: one cell. 0 keeps every traced corner.
+    #[arg(long, value_name = "M")]
+    simplify: Option<f64>,
+    /// Drop obstacle specks smaller than this area (m²). Default 0: keep every cell (a
+    /// pillar can be one cell).
+    #[arg(long, value_name = "M2", default_value_t = 0.0)]
+    min_area: f64,
+    /// Fill enclosed free pockets smaller than this area (m²).
+    #[arg(long, value_name = "M2", default_value_t = rumbo_gridmap::DEFAULT_MIN_HOLE_AREA)]
+    min_hole_area: f64,
+    /// Refuse images of more cells than this.
+    #[arg(long, value_name = "CELLS", default_value_t = rumbo_gridmap::DEFAULT_MAX_CELLS)]
+    max_cells: usize,
+}
+
+impl GridArgs {
+    /// The import options.
+    pub(crate) fn options(&self) -> ImportOptions {
+        ImportOptions {
+            unknown: match self.unknown {
+                UnknownCells::Occupied => Unknown::Occupied,
+                UnknownCells::Free => Unknown::Free,
+            },
+            simplify: self.simplify,
+            min_obstacle_area: self.min_area,
+            min_hole_area: self.min_hole_area,
+            max_cells: self.max_cells,
+        }
+    }
+}
+
+/// The option flag of an import error's key, for the message.
+fn flag_of(key: &str) -> Option<&'static str> {
+    match key {
+        "simplify" => Some("--simplify"),
+        "min_obstacle_area" => Some("--min-area"),
+        "min_hole_area" => Some("--min-hole-area"),
+        _ => None,
+    }
+}
+
+/// Whether `path` names a map_server YAML file (by its extension).
+pub(crate) fn is_yaml(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("yaml") || e.eq_ignore_ascii_case("yml"))
+}
+
 impl MapFile {
-    /// Reads either format from `path`.
-    pub(crate) fn load(path: &Path) -> anyhow::Result<MapFile> {
+    /// Reads a map file from `path`: JSON (either format), or a `.yaml` map imported with
+    /// `grid`'s options (what the import did goes to standard error).
+    pub(crate) fn load(path: &Path, grid: &GridArgs) -> anyhow::Result<MapFile> {
+        if is_yaml(path) {
+            return MapFile::import(path, &grid.options());
+        }
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read the map file {}", path.display()))?;
         MapFile::parse(&text).with_context(|| format!("map file {}", path.display()))
+    }
+
+    /// Imports the map_server map `path` (module doc).
+    fn import(path: &Path, options: &ImportOptions) -> anyhow::Result<MapFile> {
+        let (grid, imported) = rumbo_gridmap::load(path, options).map_err(|e| match &e {
+            rumbo_gridmap::GridMapError::Value { key, value, reason } if flag_of(key).is_some() => {
+                anyhow::anyhow!("{} {value}: {reason}", flag_of(key).unwrap_or_default())
+            }
+            _ => anyhow::anyhow!("map file {}: {e}", path.display()),
+        })?;
+        let s = &imported.stats;
+        eprintln!(
+            "rumbo: {}: {} × {} cells at {} m ({} occupied, {} unknown) → {} obstacles, {} vertices (traced {}; outward within {} m)",
+            path.display(),
+            grid.width(),
+            grid.height(),
+            grid.resolution(),
+            s.occupied,
+            s.unknown,
+            imported.map.obstacles.len(),
+            s.vertices,
+            s.trace.vertices,
+            s.tolerance,
+        );
+        let xy = |p: &Point2| (p.x, p.y);
+        Ok(MapFile {
+            id: None,
+            bounds: imported.map.bounds.iter().map(xy).collect(),
+            obstacles: imported
+                .map
+                .obstacles
+                .iter()
+                .map(|(id, points)| (id.clone(), points.iter().map(xy).collect()))
+                .collect(),
+            start: None,
+            goal: None,
+        })
+    }
+
+    /// The map as `rumbo-gridmap`'s polygon map.
+    pub(crate) fn to_polygon_map(&self) -> PolygonMap {
+        let p = |&(x, y): &Xy| Point2::new(x, y);
+        PolygonMap {
+            bounds: self.bounds.iter().map(p).collect(),
+            obstacles: self
+                .obstacles
+                .iter()
+                .enumerate()
+                .map(|(k, (id, points))| {
+                    let id = if id.is_empty() {
+                        format!("obstacle-{k}")
+                    } else {
+                        id.clone()
+                    };
+                    (id, points.iter().map(p).collect())
+                })
+                .collect(),
+        }
+    }
+
+    /// Rasterizes the map at `resolution` (m) and writes it as a map_server map: the YAML
+    /// at `out` and a PGM beside it. Returns the grid's size and the image's path.
+    pub(crate) fn write_grid(
+        &self,
+        out: &Path,
+        resolution: f64,
+        max_cells: usize,
+    ) -> anyhow::Result<((usize, usize), std::path::PathBuf)> {
+        anyhow::ensure!(
+            is_yaml(out),
+            "--out {}: a map_server map is written as NAME.yaml (and NAME.pgm beside it)",
+            out.display()
+        );
+        let grid = rumbo_gridmap::rasterize(&self.to_polygon_map(), resolution, max_cells)
+            .map_err(|e| match &e {
+                rumbo_gridmap::GridMapError::Value { key, value, reason }
+                    if key == "resolution" =>
+                {
+                    anyhow::anyhow!("--resolution {value}: {reason}")
+                }
+                _ => anyhow::anyhow!("{e}"),
+            })?;
+        let image = rumbo_gridmap::write_map(&grid, out)?;
+        Ok(((grid.width(), grid.height()), image))
     }
 
     /// Parses either format.
@@ -363,6 +523,39 @@ mod tests {
         ] {
             assert!(parse_footprint(bad).is_err(), "{bad} accepted");
         }
+    }
+
+    #[test]
+    fn yaml_maps_are_imported() {
+        assert!(is_yaml(Path::new("office.yaml")) && is_yaml(Path::new("a/b.YML")));
+        assert!(!is_yaml(Path::new("office.json")) && !is_yaml(Path::new("yaml")));
+        let depot =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/maps/ros/depot.yaml");
+        let grid = GridArgs {
+            unknown: UnknownCells::Occupied,
+            simplify: None,
+            min_area: 0.0,
+            min_hole_area: rumbo_gridmap::DEFAULT_MIN_HOLE_AREA,
+            max_cells: rumbo_gridmap::DEFAULT_MAX_CELLS,
+        };
+        let map = MapFile::load(&depot, &grid).unwrap();
+        assert_eq!(map.bounds.len(), 4);
+        assert!(map.obstacles.len() > 100);
+        assert!(
+            map.obstacles
+                .iter()
+                .all(|(id, p)| id.starts_with("obstacle-") && p.len() >= 4)
+        );
+        assert_eq!((map.id.clone(), map.start, map.goal), (None, None, None));
+        let bad = GridArgs {
+            simplify: Some(-1.0),
+            ..grid
+        };
+        let err = MapFile::load(&depot, &bad).unwrap_err();
+        assert_eq!(
+            format!("{err:#}"),
+            "--simplify -1: must be a finite distance >= 0 (m)"
+        );
     }
 
     #[test]

@@ -11,7 +11,7 @@ use serde_json::json;
 use tonic::transport::Channel;
 
 use crate::connect;
-use crate::map_file::MapFile;
+use crate::map_file::{GridArgs, MapFile, is_yaml};
 use crate::output::outln;
 use crate::plan::DEFAULT_PLANNER;
 
@@ -23,7 +23,10 @@ Examples:
   rumbo maps get lab                                     # a summary
   rumbo maps get lab --json > lab.json                   # the rumbo map format; `put` reads it back
   rumbo maps delete lab
-  rumbo plan --map-id lab --from 1.2,0 --to=-1,0         # plan on the stored map";
+  rumbo plan --map-id lab --from 1.2,0 --to=-1,0         # plan on the stored map
+  rumbo maps put scenarios/maps/ros/depot.yaml --id depot   # a ROS map_server map, imported here
+  rumbo maps export depot --out depot-back.yaml --resolution 0.05   # and back: YAML + PGM
+  rumbo maps convert scenarios/maps/ros/depot.yaml --out depot.json # no planner needed";
 
 #[derive(Debug, Args)]
 #[command(after_help = MAPS_EXAMPLES)]
@@ -40,15 +43,50 @@ pub(crate) struct MapsArgs {
 
 #[derive(Debug, Subcommand)]
 enum MapsCommand {
-    /// Store a map file (benchmark or rumbo format) in the planner, replacing any map with
-    /// the same id.
+    /// Store a map file (benchmark or rumbo JSON, or a ROS map_server .yaml imported here)
+    /// in the planner, replacing any map with the same id.
     Put {
-        /// The map file (see `rumbo plan --help` for the two formats).
+        /// The map file (see `rumbo plan --help` for the formats).
         file: PathBuf,
         /// The id to store it under (1-128 of [A-Za-z0-9._-]). Default: the file's "id",
         /// else the file name without extension.
         #[arg(long)]
         id: Option<String>,
+        #[command(flatten)]
+        grid: GridArgs,
+    },
+    /// Write a stored map as a ROS map_server map (NAME.yaml and NAME.pgm beside it), for
+    /// Nav2 and the simulator's worlds: a cell is occupied iff it meets an obstacle or
+    /// is not entirely inside the bounds.
+    Export {
+        /// The map's id.
+        id: String,
+        /// The YAML file to write (the PGM goes beside it, same name).
+        #[arg(long, value_name = "FILE.yaml")]
+        out: PathBuf,
+        /// Side of a cell (m).
+        #[arg(long, value_name = "M", default_value_t = 0.05)]
+        resolution: f64,
+        /// Refuse grids of more cells than this.
+        #[arg(long, value_name = "CELLS", default_value_t = rumbo_gridmap::DEFAULT_MAX_CELLS)]
+        max_cells: usize,
+    },
+    /// Convert a map file without a planner: to the rumbo map format (OUT.json) or to a
+    /// ROS map_server map (OUT.yaml and OUT.pgm, as `maps export` writes it).
+    Convert {
+        /// The map file (benchmark or rumbo JSON, or a map_server .yaml).
+        file: PathBuf,
+        /// The file to write: .json or .yaml.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+        /// Side of a cell (m) when writing a map_server map.
+        #[arg(long, value_name = "M", default_value_t = 0.05)]
+        resolution: f64,
+        /// Refuse grids of more cells than this (writing a map_server map).
+        #[arg(long = "max-out-cells", value_name = "CELLS", default_value_t = rumbo_gridmap::DEFAULT_MAX_CELLS)]
+        max_out_cells: usize,
+        #[command(flatten)]
+        grid: GridArgs,
     },
     /// List the stored maps: id, version, obstacles, vertices.
     List {
@@ -74,8 +112,18 @@ enum MapsCommand {
 pub(crate) async fn run(args: MapsArgs) -> anyhow::Result<ExitCode> {
     // Read the file before connecting, so that a bad file is reported as such.
     let put = match &args.command {
-        MapsCommand::Put { file, id } => {
-            let map = MapFile::load(file)?;
+        MapsCommand::Convert {
+            file,
+            out,
+            resolution,
+            max_out_cells,
+            grid,
+        } => {
+            let map = MapFile::load(file, grid)?;
+            return convert(&map, out, *resolution, *max_out_cells);
+        }
+        MapsCommand::Put { file, id, grid } => {
+            let map = MapFile::load(file, grid)?;
             let id = match (id, &map.id) {
                 (Some(id), _) => id.clone(),
                 (None, Some(id)) => id.clone(),
@@ -111,6 +159,26 @@ pub(crate) async fn run(args: MapsArgs) -> anyhow::Result<ExitCode> {
                 info.vertex_count
             )?;
         }
+        MapsCommand::Export {
+            id,
+            out,
+            resolution,
+            max_cells,
+        } => {
+            let reply = client
+                .get_map(pb::GetMapRequest { map_id: id })
+                .await
+                .map_err(|s| connect::status("planner", s))?
+                .into_inner();
+            let map = MapFile::from_proto(&reply.map.unwrap_or_default());
+            let ((w, h), image) = map.write_grid(&out, resolution, max_cells)?;
+            outln!(
+                "wrote {} and {}: {w} × {h} cells at {resolution} m",
+                out.display(),
+                image.display()
+            )?;
+        }
+        MapsCommand::Convert { .. } => unreachable!("converted above"),
         MapsCommand::List { json } => list(&mut client, json).await?,
         MapsCommand::Get { id, json } => get(&mut client, id, json).await?,
         MapsCommand::Delete { id } => {
@@ -120,6 +188,39 @@ pub(crate) async fn run(args: MapsArgs) -> anyhow::Result<ExitCode> {
                 .map_err(|s| connect::status("planner", s))?;
             outln!("deleted map {id}")?;
         }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `maps convert`: writes `map` to `out` by its extension.
+fn convert(
+    map: &MapFile,
+    out: &std::path::Path,
+    resolution: f64,
+    max_cells: usize,
+) -> anyhow::Result<ExitCode> {
+    if is_yaml(out) {
+        let ((w, h), image) = map.write_grid(out, resolution, max_cells)?;
+        outln!(
+            "wrote {} and {}: {w} × {h} cells at {resolution} m",
+            out.display(),
+            image.display()
+        )?;
+    } else {
+        anyhow::ensure!(
+            out.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("json")),
+            "--out {}: write NAME.json (the rumbo map format) or NAME.yaml (map_server)",
+            out.display()
+        );
+        let text = format!("{:#}\n", map.to_json());
+        std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
+        outln!(
+            "wrote {}: {} obstacles, {} vertices",
+            out.display(),
+            map.obstacles.len(),
+            map.obstacles.iter().map(|(_, p)| p.len()).sum::<usize>()
+        )?;
     }
     Ok(ExitCode::SUCCESS)
 }

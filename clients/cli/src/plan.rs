@@ -13,7 +13,7 @@ use rumbo_proto::planner::v1::planner_service_client::PlannerServiceClient;
 use serde_json::json;
 
 use crate::connect;
-use crate::map_file::{MapFile, Shape, Xy, parse_footprint, parse_point, xys};
+use crate::map_file::{GridArgs, MapFile, Shape, Xy, parse_footprint, parse_point, xys};
 use crate::output::outln;
 
 /// The default planner address.
@@ -58,6 +58,9 @@ Examples:
   # a map already stored in the planner (see `rumbo maps put`):
   rumbo plan --map-id lab --from 0.5,0.5 --to 3,2
 
+  # a ROS map_server map (YAML + PGM), unknown cells free, simplified within 5 cm:
+  rumbo plan --map scenarios/maps/ros/depot.yaml --from 2,2 --to 28,13 --unknown free --simplify 0.05
+
 Exit status: 0 when a path was found, 1 when there is none or on an error, 2 for a bad
 command line. Start a planner first with `rumbo up`.";
 
@@ -65,9 +68,11 @@ command line. Start a planner first with `rumbo up`.";
 #[command(after_help = PLAN_EXAMPLES)]
 pub(crate) struct PlanArgs {
     /// Map file: the benchmark JSON format ({"bounds":[xmin,ymin,xmax,ymax],
-    /// "obstacles":[[[x,y],...],...], "start":[x,y], "goal":[x,y]}, see scenarios/maps/) or
+    /// "obstacles":[[[x,y],...],...], "start":[x,y], "goal":[x,y]}, see scenarios/maps/),
     /// the rumbo map format ({"id":..., "bounds":[[x,y],...], "obstacles":[{"id":...,
-    /// "points":[[x,y],...]}]}, as `rumbo maps get --json` prints it).
+    /// "points":[[x,y],...]}]}, as `rumbo maps get --json` prints it), or a ROS map_server
+    /// occupancy grid (NAME.yaml beside its PGM/PNG image; imported here, see the options
+    /// below).
     #[arg(
         long,
         value_name = "FILE",
@@ -108,6 +113,8 @@ pub(crate) struct PlanArgs {
     /// How long to try to reach the planner (s).
     #[arg(long, default_value_t = 2.0)]
     timeout: f64,
+    #[command(flatten)]
+    grid: GridArgs,
 }
 
 pub(crate) async fn run(args: PlanArgs) -> anyhow::Result<ExitCode> {
@@ -116,7 +123,11 @@ pub(crate) async fn run(args: PlanArgs) -> anyhow::Result<ExitCode> {
         "--margin {}: must be a finite number >= 0",
         args.margin
     );
-    let file = args.map.as_deref().map(MapFile::load).transpose()?;
+    let file = args
+        .map
+        .as_deref()
+        .map(|p| MapFile::load(p, &args.grid))
+        .transpose()?;
     let start = args
         .from
         .or(file.as_ref().and_then(|f| f.start))

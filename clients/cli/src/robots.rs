@@ -80,13 +80,10 @@ fn mode(m: i32) -> &'static str {
 pub(crate) async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
     let channel = connect::channel("gateway", "--gateway", &args.gateway, args.timeout).await?;
     let mut client = RobotGatewayServiceClient::new(channel);
-    let mut request = tonic::Request::new(pb::ListRobotsRequest::default());
-    if let Some(token) = &args.token {
-        let value = format!("Bearer {token}")
-            .parse()
-            .map_err(|_| anyhow::anyhow!("--token: not a valid header value"))?;
-        request.metadata_mut().insert("authorization", value);
-    }
+    let request = connect::with_token(
+        tonic::Request::new(pb::ListRobotsRequest::default()),
+        args.token.as_deref(),
+    )?;
     let robots = client
         .list_robots(request)
         .await
@@ -104,7 +101,19 @@ pub(crate) async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
                     "clock": clock(r.clock),
                     "lease_holder": r.lease_holder,
                     "watchdog": r.watchdog,
+                    "collided": r.collided,
                     "capabilities": r.capabilities.iter().map(|&m| mode(m)).collect::<Vec<_>>(),
+                    "limits": r.params.as_ref().map(|p| json!({
+                        "max_speed": p.max_speed,
+                        "max_turn_rate": p.max_turn_rate,
+                        "max_wheel_speed": p.max_wheel_speed,
+                        "max_wheel_torque": p.max_wheel_torque,
+                    })),
+                    "resolution": r.resolution.as_ref().map(|q| json!({
+                        "wheel_speed": q.wheel_speed,
+                        "speed": q.speed,
+                        "turn_rate": q.turn_rate,
+                    })),
                 })
             })
             .collect();
@@ -116,13 +125,15 @@ pub(crate) async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     outln!(
-        "{:<20} {:<10} {:<12} {:<11} {:<16} {:>8}  COMMANDS",
+        "{:<20} {:<10} {:<12} {:<11} {:<16} {:>8}  {:<9} {:<26} COMMANDS",
         "ID",
         "BACKEND",
         "LINK",
         "CLOCK",
         "LEASE",
-        "WATCHDOG"
+        "WATCHDOG",
+        "COLLIDED",
+        "LIMITS (m/s, rad/s, wheel)"
     )?;
     for r in &robots {
         let holder = if r.lease_holder.is_empty() {
@@ -131,14 +142,19 @@ pub(crate) async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
             &r.lease_holder
         };
         let modes: Vec<&str> = r.capabilities.iter().map(|&m| mode(m)).collect();
+        let limits = r.params.as_ref().map_or("-".to_owned(), |p| {
+            format!("{} {} {}", p.max_speed, p.max_turn_rate, p.max_wheel_speed)
+        });
         outln!(
-            "{:<20} {:<10} {:<12} {:<11} {:<16} {:>7}s  {}",
+            "{:<20} {:<10} {:<12} {:<11} {:<16} {:>7}s  {:<9} {:<26} {}",
             r.robot_id,
             backend(r.backend),
             link(r.link),
             clock(r.clock),
             holder,
             r.watchdog,
+            if r.collided { "yes" } else { "no" },
+            limits,
             modes.join(",")
         )?;
     }

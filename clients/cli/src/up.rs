@@ -12,6 +12,7 @@ use tokio::process::{Child, Command};
 use tokio::sync::mpsc;
 
 use crate::lab::{DEFAULT_BASE_PORT, SERVICES, ServiceInfo, address};
+use crate::map_file::{GridArgs, MapFile, Xy, parse_point};
 use crate::output::outln;
 
 /// The simulated robot every `rumbo up` lab has.
@@ -36,6 +37,102 @@ pub(crate) struct UpArgs {
     /// Log format of the services.
     #[arg(long, default_value = "human", value_parser = ["human", "json"])]
     log_format: String,
+    /// The lab's map (benchmark or rumbo JSON, or a ROS map_server .yaml): amigo-1 is
+    /// spawned with it, so touching an obstacle stops it, and the planner stores it as map
+    /// `lab`. Default: the thesis's E3 map. The robot starts at `--start`, else the file's
+    /// "start", else (1.2, 0), facing −x.
+    #[arg(long, value_name = "FILE")]
+    map: Option<PathBuf>,
+    /// Where amigo-1 starts, X,Y (m, map frame); a map_server map has no start of its own.
+    #[arg(long, value_name = "X,Y", value_parser = parse_point, allow_hyphen_values = true)]
+    start: Option<Xy>,
+    /// Let the controller and the planner record on request: a Follow's or a Navigate's
+    /// `recording_path` is then a plain file name inside DIR (created if missing). Without
+    /// it the services record nothing; `rumbo navigate --record FILE` records on this side
+    /// either way.
+    #[arg(long, value_name = "DIR")]
+    recording_dir: Option<PathBuf>,
+    #[command(flatten)]
+    grid: GridArgs,
+}
+
+/// `--recording-dir`, absolute (against the working directory), as a TOML line of the
+/// controller's and the planner's tables; empty without it.
+fn recording_line(args: &UpArgs) -> anyhow::Result<String> {
+    let Some(dir) = &args.recording_dir else {
+        return Ok(String::new());
+    };
+    let dir =
+        std::path::absolute(dir).with_context(|| format!("--recording-dir {}", dir.display()))?;
+    let text = dir
+        .to_str()
+        .ok_or_else(|| anyhow::anyhow!("--recording-dir {}: not UTF-8", dir.display()))?;
+    // A JSON string is a TOML basic string (the same escapes).
+    Ok(format!(
+        "recording_dir = {}\n",
+        serde_json::Value::from(text)
+    ))
+}
+
+/// The thesis's E3 map (scenarios/maps/thesis.json), the lab's default.
+const THESIS_MAP: &str = include_str!("../../../scenarios/maps/thesis.json");
+
+/// The lab's map: `--map`, else the thesis's.
+fn lab_map(args: &UpArgs) -> anyhow::Result<MapFile> {
+    match &args.map {
+        Some(path) => MapFile::load(path, &args.grid),
+        None => MapFile::parse(THESIS_MAP).context("the built-in thesis map"),
+    }
+    .map(|mut map| {
+        if args.start.is_some() {
+            map.start = args.start;
+        }
+        map
+    })
+}
+
+/// Spawns amigo-1 in the simulator with the lab's map (the AmigoBot's default collision
+/// footprint, a disc of 0.18 m) and stores the map in the planner as `lab`.
+async fn spawn_robot(
+    map: &MapFile,
+    simulator: &str,
+    planner: &str,
+    options: &ConnectOptions,
+) -> anyhow::Result<()> {
+    use rumbo_proto::common::v1 as common;
+    use rumbo_proto::simulator::v1 as sim;
+    let map_pb = map.to_proto("lab");
+    let (x, y) = map.start.unwrap_or((1.2, 0.0));
+    let channel = rumbo_kit::client::connect(simulator, options).await?;
+    sim::simulator_service_client::SimulatorServiceClient::new(channel)
+        .spawn_robot(sim::SpawnRobotRequest {
+            robot_id: ROBOT.into(),
+            initial_pose: Some(common::Pose2 {
+                x,
+                y,
+                theta: std::f64::consts::PI,
+            }),
+            model: sim::Model::Dynamic as i32,
+            input_mode: sim::InputMode::WheelSpeed as i32,
+            clock: sim::Clock::Realtime as i32,
+            map: Some(map_pb.clone()),
+            ..Default::default()
+        })
+        .await
+        .map_err(|s| {
+            anyhow::anyhow!(
+                "cannot spawn {ROBOT} at ({x}, {y}) on the lab's map: {}",
+                s.message()
+            )
+        })?;
+    let channel = rumbo_kit::client::connect(planner, options).await?;
+    rumbo_proto::planner::v1::planner_service_client::PlannerServiceClient::new(channel)
+        .put_map(rumbo_proto::planner::v1::PutMapRequest { map: Some(map_pb) })
+        .await
+        .map_err(|s| {
+            anyhow::anyhow!("cannot store the lab's map in the planner: {}", s.message())
+        })?;
+    Ok(())
 }
 
 struct Running {
@@ -122,6 +219,9 @@ pub(crate) async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
     // Each service's configuration, wired to the others' addresses: the gateway serves a
     // simulated AmigoBot `amigo-1` (spawned in the simulator, in real time), so that
     // `rumbo up` alone is a working lab.
+    // Read before anything starts, so a bad --map fails at once.
+    let map = lab_map(&args)?;
+    let recording = recording_line(&args)?;
     let configs = tempfile::tempdir().context("cannot create a temporary directory")?;
     let at = |name: &str| -> anyhow::Result<String> {
         let info = SERVICES
@@ -135,14 +235,16 @@ pub(crate) async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
             "gateway" => format!(
                 "[gateway]\n# A lab on this machine: no tokens (set [[gateway.tokens]] to require them).\nauth = \"off\"\n\n\
                  [[gateway.robots]]\nid = \"{ROBOT}\"\nbackend = \"simulator\"\nwatchdog = 0.3\n\
-                 [gateway.robots.simulator]\naddress = \"{}\"\nrobot_id = \"{ROBOT}\"\npose_source = \"mocap\"\n\
-                 [gateway.robots.simulator.spawn]\nclock = \"realtime\"\nmodel = \"dynamic\"\ninput_mode = \"wheel_speed\"\n\
-                 # The thesis's start (section 4.4), facing its goal.\nx = 1.2\ny = 0.0\ntheta = 3.141592653589793\n",
+                 # Spawned by `rumbo up` with the lab's map (so that it collides); the gateway connects to it.\n\
+                 [gateway.robots.simulator]\naddress = \"{}\"\nrobot_id = \"{ROBOT}\"\npose_source = \"mocap\"\n",
                 at("simulator")?
             ),
-            "controller" => format!("[controller]\ngateway_address = \"{}\"\n", at("gateway")?),
+            "controller" => format!(
+                "[controller]\ngateway_address = \"{}\"\n{recording}",
+                at("gateway")?
+            ),
             "planner" => format!(
-                "[planner]\ntrajectory_address = \"{}\"\ncontroller_address = \"{}\"\ngateway_address = \"{}\"\n",
+                "[planner]\ntrajectory_address = \"{}\"\ncontroller_address = \"{}\"\ngateway_address = \"{}\"\n{recording}",
                 at("trajectory")?,
                 at("controller")?,
                 at("gateway")?
@@ -219,8 +321,10 @@ pub(crate) async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
         return Err(err);
     }
 
-    // The gateway spawns and connects amigo-1; wait until its link is up.
+    // amigo-1 is spawned with the lab's map; the gateway connects to it: wait until its
+    // link is up.
     let robot_ready = async {
+        spawn_robot(&map, &at("simulator")?, &at("planner")?, &options).await?;
         let gateway = rumbo_kit::client::connect(&at("gateway")?, &options).await?;
         let mut client =
             rumbo_proto::gateway::v1::robot_gateway_service_client::RobotGatewayServiceClient::new(
@@ -259,9 +363,19 @@ pub(crate) async fn run(args: UpArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     let _ = log_tx.send(format!(
-        "  robot {ROBOT}: a simulated AmigoBot (dynamic model, real time) at (1.2, 0) facing -x, served by the gateway"
+        "  robot {ROBOT}: a simulated AmigoBot (dynamic model, real time) at ({}, {}) facing -x on the lab's map (map `lab` in the planner; touching an obstacle stops it), served by the gateway",
+        map.start.unwrap_or((1.2, 0.0)).0,
+        map.start.unwrap_or((1.2, 0.0)).1
     ));
-    let _ = log_tx.send(format!("Try: rumbo robots --gateway {}   or   rumbo navigate --robot {ROBOT} --map scenarios/maps/thesis.json --to -1,0", at("gateway")?));
+    if let Some(dir) = &args.recording_dir {
+        let _ = log_tx.send(format!(
+            "  recordings: a Follow's or Navigate's recording_path is a file name in {}",
+            std::path::absolute(dir)
+                .unwrap_or_else(|_| dir.clone())
+                .display()
+        ));
+    }
+    let _ = log_tx.send(format!("Try: rumbo robots --gateway {}   or   rumbo navigate --robot {ROBOT} --map-id lab --to -1,0", at("gateway")?));
     let _ = log_tx.send("Ctrl-C stops all of them.".into());
     let _ = log_tx.send(String::new());
 

@@ -56,12 +56,13 @@ def test_step_carries_state(controller: rumbo.Controller) -> None:
     # have started again from v_r: the second step's speed is not the first's.
     assert abs(second.state.xi - first.state.xi) > 1e-3
     assert abs(second.command.values[0] - first.command.values[0]) > 1e-4
-    # A state edited by hand is the one used.
+    # A state edited by hand is the one used (a ξ the robot can follow: a command cut to
+    # its limits also cuts the ξ returned, the law's anti-windup).
     edited = controller_pb2.ControllerState()
     edited.CopyFrom(first.state)
-    edited.xi = 0.5
+    edited.xi = 0.2
     third = controller.step(ROBOT, REFERENCE, controller="de_luca", output="twist", state=edited)
-    assert third.command.values[0] == pytest.approx((0.5 + third.state.xi) / 2, abs=1e-12)
+    assert third.command.values[0] == pytest.approx((0.2 + third.state.xi) / 2, abs=1e-12)
     # The same step with the same state gives the same state.
     again = controller.step(ROBOT, REFERENCE, controller="de_luca", output="twist", state=first.state)
     assert again.state.xi == second.state.xi and again.state.v == second.state.v

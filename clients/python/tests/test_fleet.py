@@ -115,7 +115,7 @@ def test_one_stream_drives_two_robots(pilot: rumbo.Gateway, leases: dict[str, ru
         for robot_id, u in first.items():
             assert u.ok and u.state is not None and u.state.robot_id == robot_id
             assert u.health is not None and u.health.link == "CONNECTED"
-            assert u.health.lease_holder == "pytest-fleet"
+            assert u.health.lease_holder == "pytest-fleet for fleet-pilot"
 
         # 0.2 m/s straight ahead, both robots in every message, until each has gone
         # 0.1 m (about a second; the 30 s only catches a hang).
@@ -159,7 +159,7 @@ def test_ending_the_stream_stops_every_robot_it_commanded(pilot: rumbo.Gateway, 
         stopped = wait_still(pilot, robot_id, timeout=30.0)
         assert stopped.health.watchdog_stopped, stopped.health
         assert "ControlFleet" in stopped.health.message, stopped.health.message
-        assert stopped.health.lease_holder == "pytest-fleet"  # the lease stays held
+        assert stopped.health.lease_holder == "pytest-fleet for fleet-pilot"  # the lease stays held
     # And they stay put.
     before = {r: current(pilot, r).state for r in leases}
     time.sleep(0.3)

@@ -95,9 +95,10 @@ def _latest(gateway: rumbo.Gateway, robot_id: str) -> rumbo.StateUpdate:
 
 def test_control_drives_the_robot_and_its_end_stops_it(pilot: rumbo.Gateway) -> None:
     lease = pilot.acquire_lease("amigo-2", "pytest", ttl=5.0)
-    assert lease.robot_id == "amigo-2" and lease.holder == "pytest" and lease.token
+    # The lease names the token's holder beside the holder the caller gave.
+    assert lease.robot_id == "amigo-2" and lease.holder == "pytest for pilots" and lease.token
     try:
-        assert pilot.list_robots()[1].lease_holder == "pytest"
+        assert pilot.list_robots()[1].lease_holder == "pytest for pilots"
         start = _latest(pilot, "amigo-2").state
         assert start is not None
         with pilot.control(lease) as session:
@@ -106,14 +107,18 @@ def test_control_drives_the_robot_and_its_end_stops_it(pilot: rumbo.Gateway) -> 
             for _ in range(10):
                 update = session.twist(0.2, 0.0, 0.3)
                 assert update.state is not None and update.health.link == "CONNECTED"
+                assert not update.health.command_limited
                 time.sleep(0.1)
+            # Beyond the AmigoBot's 0.5 m/s: cut down at the gateway, and the reply says so.
+            assert session.twist(2.0, 0.0, 0.1).health.command_limited
+            assert not session.twist(0.2, 0.0, 0.1).health.command_limited
             moving = _latest(pilot, "amigo-2")
             assert moving.state is not None and moving.state.v > 0.05, moving
             assert not moving.health.watchdog_stopped
         # The stream's end stopped the robot; the lease is still held.
         stopped = _latest(pilot, "amigo-2")
         assert stopped.health.watchdog_stopped, stopped.health
-        assert stopped.health.lease_holder == "pytest"
+        assert stopped.health.lease_holder == "pytest for pilots"
         assert stopped.state is not None and stopped.state.pose.x > start.pose.x + 0.05
         assert abs(stopped.state.pose.y - start.pose.y) < 0.02
     finally:

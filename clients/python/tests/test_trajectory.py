@@ -50,6 +50,21 @@ def test_generate_with_limits(trajectory: rumbo.Trajectory) -> None:
     assert traj.summary.max_turn_rate <= 0.87 + 1e-9
     assert traj.summary.max_acceleration <= 0.3 + 1e-9
     assert traj.summary.duration > traj.summary.length / 0.3
+    # Timed by limits: the exact form is pieces, and the samples lie on them.
+    assert traj.segments == [] and traj.pieces
+    for x in traj.samples[::7]:
+        piece = next(p for p in traj.pieces if p.t0 <= x.t <= p.t1)
+        assert piece.position(x.t) == pytest.approx((x.x, x.y), abs=1e-9)
+
+
+def test_generate_turns_in_place_to_the_headings(trajectory: rumbo.Trajectory) -> None:
+    limits = rumbo.Limits(
+        max_speed=0.3, max_acceleration=0.3, max_turn_rate=0.87, max_angular_acceleration=2.0
+    )
+    traj = trajectory.generate(WAYPOINTS, limits=limits, start_heading=3.0, end_heading=-1.0)
+    assert traj.pieces[0].is_turn and traj.pieces[-1].is_turn
+    assert traj.samples[0].v == 0.0
+    assert math.remainder(traj.samples[-1].theta + 1.0, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_generate_checks_clearance_against_a_map(

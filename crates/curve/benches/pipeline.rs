@@ -31,6 +31,7 @@ fn limits() -> Timing {
             wheel_speed_max: Some(8.0),
             wheel_radius: Some(0.05),
             half_track: Some(0.14),
+            alpha_max: None,
         },
         spacing: Spacing::ChordLength,
     }

@@ -92,12 +92,12 @@ pub enum CurveError {
         previous_t1: Real,
     },
     /// The limits cannot be met by any duration, or do not bound it at all.
-    #[error("limits: {reason}")]
+    #[error("{field}: {reason}")]
     Infeasible {
         /// The field to blame (`limits`).
         field: &'static str,
         /// Why no duration fits.
-        reason: &'static str,
+        reason: String,
     },
     /// Sampling would produce more samples than allowed.
     #[error(

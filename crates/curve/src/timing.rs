@@ -1,17 +1,13 @@
-//! From waypoints to knot times: the thesis's uniform spacing (code E.3 line 1), spacing
-//! proportional to chord length, and the shortest uniformly scaled duration that respects
-//! kinematic limits on the whole continuous curve:
-//! `k = max(v̂/v_max, ω̂/ω_max, √(â/a_max), r̂/(r · wheel_speed_max))` from the certified peaks
-//! ([`mod@crate::peaks`]) of the fit at unit duration, or bisection for clamped splines with
-//! non-zero end velocities. Why scaling commutes and the bisection's assumption:
+//! From waypoints to knot times: the thesis's uniform spacing (code E.3 line 1) and spacing
+//! proportional to chord length over a given duration, or, for timing by kinematic limits,
+//! the geometric curve (parametrised by chord length, m) that [`mod@crate::optimal`] times.
 //! docs/curve.md, "Timing".
 
 use crate::error::CurveError;
-use crate::peaks::{Peaks, peaks};
 use crate::piecewise::PiecewiseCubic;
 use crate::spline::{EndCondition, fit};
 use rumbo_math::check;
-use rumbo_math::{Point2, Real};
+use rumbo_math::{Point2, Real, Vec2};
 
 /// Consecutive waypoints closer than this (m) are repeats.
 pub const MIN_SEPARATION: Real = 1e-9;
@@ -54,6 +50,8 @@ pub struct Limits {
     pub wheel_radius: Option<Real>,
     /// Half the distance between the wheels b (m), for `wheel_speed_max`.
     pub half_track: Option<Real>,
+    /// Bound on |ω̇| (rad/s²) of in-place turns.
+    pub alpha_max: Option<Real>,
 }
 
 impl Limits {
@@ -67,6 +65,7 @@ impl Limits {
             ("limits.max_wheel_speed", self.wheel_speed_max),
             ("limits.wheel_radius", self.wheel_radius),
             ("limits.half_track", self.half_track),
+            ("limits.max_angular_acceleration", self.alpha_max),
         ];
         for (field, value) in fields {
             if let Some(value) = value {
@@ -93,39 +92,46 @@ impl Limits {
         {
             return Err(CurveError::Infeasible {
                 field: "limits",
-                reason: "no limit given",
+                reason: "no limit given".into(),
             });
         }
         Ok(())
     }
 
-    /// The half track to compute rim speeds with, when a wheel limit is given.
-    fn wheel(&self) -> Option<(Real, Real, Real)> {
-        Some((self.wheel_speed_max?, self.wheel_radius?, self.half_track?))
-    }
-
-    /// The smallest time-scale factor k ≥ 0 with which a curve of these peaks meets every
-    /// limit: the curve run k times slower is the fastest admissible one.
-    pub fn scale_for(&self, p: &Peaks) -> Real {
-        let mut k: Real = 0.0;
-        if let Some(v) = self.v_max {
-            k = k.max(p.speed.bound / v);
-        }
-        if let Some(w) = self.omega_max {
-            k = k.max(p.turn_rate.bound / w);
-        }
-        if let Some(a) = self.a_max {
-            k = k.max((p.acceleration.bound / a).sqrt());
-        }
-        if let (Some((w, r, _)), Some(rim)) = (self.wheel(), p.rim_speed) {
-            k = k.max(rim.bound / (r * w));
-        }
-        k
-    }
-
-    /// Whether a curve of these peaks respects every limit (to `1e-9` relative).
-    pub fn admits(&self, p: &Peaks) -> bool {
-        self.scale_for(p) <= 1.0 + 1e-9
+    /// The bounds of an in-place turn: |ω| ≤ `omega_max` and the wheels' rim speed
+    /// `b|ω| ≤ r·wheel_speed_max`; |ω̇| ≤ `alpha_max`, or the wheels' rim acceleration
+    /// `b|ω̇| ≤ a_max` when no angular bound is given. Errors name the missing limit.
+    pub fn turn(&self) -> Result<crate::pieces::TurnLimits, CurveError> {
+        let rim = match (self.wheel_speed_max, self.wheel_radius, self.half_track) {
+            (Some(w), Some(r), Some(b)) => Some(w * r / b),
+            _ => None,
+        };
+        let omega_max = match (self.omega_max, rim) {
+            (Some(w), Some(r)) => w.min(r),
+            (Some(w), None) | (None, Some(w)) => w,
+            (None, None) => {
+                return Err(CurveError::Infeasible {
+                    field: "limits.max_turn_rate",
+                    reason: "is required for an in-place turn (or max_wheel_speed with wheel_radius and half_track)".into(),
+                });
+            }
+        };
+        let alpha_max = match (self.alpha_max, self.a_max, self.half_track) {
+            (Some(a), _, _) => a,
+            (None, Some(a), Some(b)) => a / b,
+            _ => {
+                return Err(CurveError::Infeasible {
+                    field: "limits.max_angular_acceleration",
+                    reason:
+                        "is required for an in-place turn (or max_acceleration with half_track)"
+                            .into(),
+                });
+            }
+        };
+        Ok(crate::pieces::TurnLimits {
+            omega_max,
+            alpha_max,
+        })
     }
 }
 
@@ -139,11 +145,12 @@ pub enum Timing {
         /// How the knot times are spread over it.
         spacing: Spacing,
     },
-    /// The shortest uniformly scaled duration that meets the limits.
+    /// The fastest timing that meets the limits ([`crate::optimal::time_optimal`]);
+    /// [`fit_timed`] then fits the geometric curve, parametrised by chord length (m).
     Limits {
         /// The limits to meet.
         limits: Limits,
-        /// How the knot times are spread before scaling.
+        /// How the knots are spread along the geometric parameter.
         spacing: Spacing,
     },
 }
@@ -242,13 +249,12 @@ pub fn knot_times(
     Ok(times)
 }
 
-/// Waypoints → timed spline: validation, knot times, fit. O(n) for a given duration; for
-/// limits O(n) plus the certified peaks (and ~100 refits for non-zero clamped velocities).
+/// Waypoints → spline: validation, knot times, fit, O(n). For a duration the curve is timed
+/// (its parameter is time, s); for limits it is the geometric curve, its parameter the
+/// chord length (m) over the whole path, a clamped end leaving along its given direction or
+/// its chord, for [`crate::optimal::time_optimal`] to time.
 ///
-/// Errors: as [`prepare_waypoints`], [`knot_times`], [`Limits::validate`], and
-/// [`CurveError::Infeasible`] when the limits do not bound the duration (e.g. only
-/// `omega_max` on a straight path) or no duration meets them (clamped end speeds above
-/// `v_max`).
+/// Errors: as [`prepare_waypoints`], [`knot_times`] and [`Limits::validate`].
 pub fn fit_timed(
     waypoints: &[Point2],
     timing: &Timing,
@@ -269,52 +275,36 @@ pub fn fit_timed(
         Timing::Duration { duration, spacing } => fit_at(duration, spacing),
         Timing::Limits { limits, spacing } => {
             limits.validate()?;
-            let half_track = limits.wheel().map(|(_, _, b)| b);
-            let scale_free = match end {
-                // At rest (to 1e-12 m/s): the fit commutes with time scaling.
-                EndCondition::Clamped { start, end } => start.norm().max(end.norm()) <= 1e-12,
-                EndCondition::Natural | EndCondition::NotAKnot => true,
-            };
-            let unit = fit_at(1.0, spacing)?;
-            let k = limits.scale_for(&peaks(&unit.curve, half_track));
-            if !(k.is_finite() && k > 0.0) {
-                return Err(CurveError::Infeasible {
-                    field: "limits",
-                    reason: "the given limits do not bound the duration (e.g. only omega_max on a straight path)",
-                });
-            }
-            if scale_free {
-                return fit_at(k, spacing);
-            }
-            let feasible = |d: Real| -> Result<bool, CurveError> {
-                let t = fit_at(d, spacing)?;
-                Ok(limits.admits(&peaks(&t.curve, half_track)))
-            };
-            let (mut lo, mut hi) = (k, k);
-            let mut rounds = 0;
-            while !feasible(hi)? {
-                hi *= 2.0;
-                rounds += 1;
-                if rounds > 60 || hi > MAX_DURATION {
-                    return Err(CurveError::Infeasible {
-                        field: "limits",
-                        reason: "no duration meets the limits with these clamped end velocities",
-                    });
-                }
-            }
-            while lo > 1e-9 && feasible(lo)? {
-                lo *= 0.5;
-            }
-            while hi - lo > 1e-9 * hi {
-                let mid = 0.5 * (lo + hi);
-                if feasible(mid)? {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            fit_at(hi, spacing)
+            let length: Real = waypoints.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            let times = knot_times(&waypoints, length, spacing)?;
+            let curve = fit(&times, &waypoints, &geometric_end(end, &waypoints))?;
+            Ok(TimedSpline {
+                curve,
+                waypoints,
+                times,
+            })
         }
+    }
+}
+
+/// The end condition of the geometric curve that limits timing runs along: a clamped end
+/// keeps its direction at unit parameter speed, and an end at rest leaves along its chord
+/// (the time law, not the geometry, starts and stops the robot).
+fn geometric_end(end: &EndCondition, waypoints: &[Point2]) -> EndCondition {
+    let n = waypoints.len();
+    let direction = |v: Vec2, chord: Vec2| {
+        if v.norm() > 0.0 {
+            v.normalize()
+        } else {
+            chord.normalize()
+        }
+    };
+    match *end {
+        EndCondition::Clamped { start, end } => EndCondition::Clamped {
+            start: direction(start, waypoints[1] - waypoints[0]),
+            end: direction(end, waypoints[n - 1] - waypoints[n - 2]),
+        },
+        other => other,
     }
 }
 
@@ -402,50 +392,53 @@ mod tests {
                 ..
             })
         ));
-        // Only a turn-rate limit on a straight path bounds nothing.
-        let straight = [Point2::new(0.0, 0.0), Point2::new(1.0, 1.0)];
-        let timing = Timing::Limits {
-            limits: Limits {
-                omega_max: Some(1.0),
-                ..Limits::default()
-            },
-            spacing: Spacing::ChordLength,
+        // A turn needs a turn-rate bound, and an angular acceleration or a rim one.
+        let l = Limits {
+            v_max: Some(1.0),
+            a_max: Some(1.0),
+            ..Limits::default()
         };
-        assert!(matches!(
-            fit_timed(
-                &straight,
-                &timing,
-                &EndCondition::NotAKnot,
-                Duplicates::Reject
-            ),
-            Err(CurveError::Infeasible { .. })
-        ));
+        assert_eq!(l.turn().unwrap_err().field(), "limits.max_turn_rate");
+        let l = Limits {
+            omega_max: Some(1.0),
+            ..l
+        };
+        assert_eq!(
+            l.turn().unwrap_err().field(),
+            "limits.max_angular_acceleration"
+        );
+        let l = Limits {
+            wheel_speed_max: Some(10.0),
+            wheel_radius: Some(0.05),
+            half_track: Some(0.1),
+            ..l
+        };
+        let turn = l.turn().unwrap();
+        assert_relative_eq!(turn.omega_max, 1.0);
+        assert_relative_eq!(turn.alpha_max, 10.0);
     }
 
     #[test]
-    fn clamped_moving_ends_are_timed_by_bisection() {
-        let end = EndCondition::Clamped {
-            start: rumbo_math::Vec2::new(0.2, 0.0),
-            end: rumbo_math::Vec2::new(0.2, 0.0),
-        };
-        let limits = Limits {
-            v_max: Some(0.5),
-            a_max: Some(0.4),
-            ..Limits::default()
-        };
+    fn limits_timing_fits_the_geometry_by_chord_length() {
         let t = fit_timed(
             &path(),
             &Timing::Limits {
-                limits,
+                limits: Limits {
+                    a_max: Some(1.0),
+                    ..Limits::default()
+                },
                 spacing: Spacing::ChordLength,
             },
-            &end,
+            &EndCondition::at_rest(),
             Duplicates::Reject,
         )
         .unwrap();
-        let p = peaks(&t.curve, None);
-        assert!(limits.admits(&p));
-        assert!(limits.scale_for(&p) > 0.99);
-        assert_relative_eq!(t.curve.eval(0.0).dx, 0.2, epsilon = 1e-12);
+        let total = 2.0 + 2.5f64.sqrt() * 2.0;
+        assert_relative_eq!(t.curve.t_end(), total, epsilon = 1e-12);
+        // Leaves along the first chord and arrives along the last, at unit parameter speed.
+        let (a, b) = (t.curve.eval(0.0), t.curve.eval(total));
+        assert_relative_eq!(a.dx, 1.0, epsilon = 1e-12);
+        assert_relative_eq!(a.dy, 0.0, epsilon = 1e-12);
+        assert_relative_eq!(b.dx, 1.5 / 2.5f64.sqrt(), epsilon = 1e-12);
     }
 }

@@ -1,8 +1,10 @@
-//! The limits timing checked by dense sampling: the whole curve respects every limit, and a
-//! slightly faster run of the same curve violates one.
+//! The time-optimal limits timing checked by dense sampling: the whole motion respects every
+//! limit (the share of the time where no limit is active is printed; the duration is
+//! checked against an independent forward–backward pass in `python_oracle.rs`).
 
 use rumbo_curve::{
-    Curve, Duplicates, EndCondition, Limits, PiecewiseCubic, Spacing, Timing, fit_timed,
+    Curve, Duplicates, EndCondition, Limits, OptimalOptions, Pieces, Spacing, Timing, fit_timed,
+    time_optimal,
 };
 use rumbo_math::{Point2, Real};
 
@@ -28,24 +30,37 @@ fn paths() -> Vec<Vec<Point2>> {
     ]
 }
 
-/// The largest ratio measured/limit over dense samples and the knots (1 = at the limit).
-fn worst_ratio(curve: &PiecewiseCubic, limits: &Limits) -> Real {
+/// Over dense samples: the largest ratio measured/limit (1 = at the limit), and the share of
+/// the duration where the "activity" max(|p̈|/a, v/v_cap) is below 0.95, v_cap being the
+/// fastest speed the limits allow at the sample's curvature (activity 1: a limit is active).
+fn ratios(curve: &Pieces, limits: &Limits) -> (Real, Real) {
     let (t0, t1) = curve.t_range();
     let n = 40_000;
-    let times = (0..=n)
-        .map(|i| t0 + (t1 - t0) * i as Real / n as Real)
-        .chain(curve.knot_times());
-    let mut worst: Real = 0.0;
-    for t in times {
-        let s = curve.eval(t);
+    let (mut worst, mut lazy): (Real, usize) = (0.0, 0);
+    for i in 0..=n {
+        let s = curve.eval(t0 + (t1 - t0) * i as Real / n as Real);
+        let a = limits.a_max.unwrap();
+        let acc = s.acceleration().norm() / a;
+        worst = worst.max(acc);
+        let kappa = if s.v > 1e-9 {
+            (s.omega / s.v).abs()
+        } else {
+            0.0
+        };
+        let mut cap = if kappa > 0.0 {
+            (a / kappa).sqrt()
+        } else {
+            Real::INFINITY
+        };
         if let Some(v) = limits.v_max {
             worst = worst.max(s.v / v);
+            cap = cap.min(v);
         }
         if let Some(w) = limits.omega_max {
             worst = worst.max(s.omega.abs() / w);
-        }
-        if let Some(a) = limits.a_max {
-            worst = worst.max(s.acceleration().norm() / a);
+            if kappa > 0.0 {
+                cap = cap.min(w / kappa);
+            }
         }
         if let (Some(w), Some(r), Some(b)) = (
             limits.wheel_speed_max,
@@ -55,9 +70,13 @@ fn worst_ratio(curve: &PiecewiseCubic, limits: &Limits) -> Real {
             let left = (s.v - b * s.omega) / r;
             let right = (s.v + b * s.omega) / r;
             worst = worst.max(left.abs().max(right.abs()) / w);
+            cap = cap.min(w * r / (1.0 + b * kappa));
+        }
+        if i > 0 && i < n && acc.max(s.v / cap) < 0.95 {
+            lazy += 1;
         }
     }
-    worst
+    (worst, lazy as Real / n as Real)
 }
 
 #[test]
@@ -66,6 +85,7 @@ fn limits_hold_on_the_whole_curve_and_are_tight() {
         wheel_speed_max: Some(8.0),
         wheel_radius: Some(0.05),
         half_track: Some(0.14),
+        a_max: Some(0.4),
         ..Limits::default()
     };
     let all = Limits {
@@ -77,6 +97,7 @@ fn limits_hold_on_the_whole_curve_and_are_tight() {
     let single = [
         Limits {
             v_max: Some(0.4),
+            a_max: Some(0.5),
             ..Limits::default()
         },
         Limits {
@@ -85,12 +106,14 @@ fn limits_hold_on_the_whole_curve_and_are_tight() {
         },
         Limits {
             omega_max: Some(0.8),
+            a_max: Some(1.0),
             ..Limits::default()
         },
         amigo_wheels,
         all,
     ];
     let mut checked = 0;
+    let mut laziest: Real = 0.0;
     for path in paths() {
         for end in [
             EndCondition::NotAKnot,
@@ -100,30 +123,24 @@ fn limits_hold_on_the_whole_curve_and_are_tight() {
             for spacing in [Spacing::ChordLength, Spacing::Uniform] {
                 for limits in single {
                     let timing = Timing::Limits { limits, spacing };
-                    let timed = match fit_timed(&path, &timing, &end, Duplicates::Reject) {
-                        Ok(t) => t,
-                        // Only a turn-rate limit on the straight path bounds nothing.
-                        Err(rumbo_curve::CurveError::Infeasible { .. }) if path.len() == 2 => {
-                            continue;
-                        }
-                        Err(e) => panic!("{e}"),
-                    };
-                    let ratio = worst_ratio(&timed.curve, &limits);
+                    let geometry = fit_timed(&path, &timing, &end, Duplicates::Reject).unwrap();
+                    let timed =
+                        time_optimal(&geometry.curve, &limits, &OptimalOptions::default()).unwrap();
+                    let (worst, lazy) = ratios(&timed.pieces, &limits);
                     assert!(
-                        ratio <= 1.0 + 1e-9,
-                        "{limits:?} {end:?} {spacing:?}: ratio {ratio}"
+                        worst <= 1.0 + 1e-9,
+                        "{limits:?} {end:?} {spacing:?}: ratio {worst}"
                     );
-                    // 1 % faster breaks a limit somewhere (v, ω, wheels by 1 %, a by 2 %).
-                    let faster = timed.curve.time_scaled(0.99).unwrap();
-                    let faster_ratio = worst_ratio(&faster, &limits);
-                    assert!(
-                        faster_ratio > 1.0 + 5e-3,
-                        "{limits:?} {end:?}: faster run still fits ({faster_ratio})"
-                    );
+                    // Where the profile switches between accelerating, braking and riding
+                    // the speed cap it does so inside one grid interval (≤ 0.1 m), where no
+                    // limit is quite active: reported, not asserted; the duration itself is
+                    // checked against an independent T* in python_oracle.rs.
+                    laziest = laziest.max(lazy);
                     checked += 1;
                 }
             }
         }
     }
+    println!("{checked} timings; at most {laziest:.4} of a duration with no limit active");
     assert!(checked >= 100, "{checked}");
 }

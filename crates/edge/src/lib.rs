@@ -13,7 +13,7 @@ pub mod trajectory;
 
 use std::collections::HashSet;
 
-use rumbo_geometry::{Footprint, Polygon, WorkspaceMap};
+use rumbo_geometry::{Cancel, Footprint, Polygon, WorkspaceMap};
 use rumbo_math::Point2;
 use rumbo_proto::common::v1 as common;
 
@@ -100,13 +100,24 @@ impl From<&common::Map> for RawMap {
 /// are convex; obstacle ids are unique (empty ids become `obstacle-<index>`). `field` is
 /// the map's request field (`map`).
 pub fn validate_map(raw: &RawMap, field: &str) -> Result<WorkspaceMap, FieldError> {
+    validate_map_until(raw, field, &Cancel::never())
+}
+
+/// Validates like [`validate_map`] until `cancel` is set (each polygon's O(n²) simplicity
+/// check looks at it once per edge); a cancelled validation is an error whose message says
+/// so, which a caller that set the token tells apart by the token.
+pub fn validate_map_until(
+    raw: &RawMap,
+    field: &str,
+    cancel: &Cancel,
+) -> Result<WorkspaceMap, FieldError> {
     if let Some(k) = first_too_far(&raw.bounds) {
         return Err(FieldError::new(
             format!("{field}.bounds"),
             format!("vertex {k} {}", too_far(raw.bounds[k])),
         ));
     }
-    let bounds = Polygon::new_convex(raw.bounds.clone())
+    let bounds = Polygon::new_convex_until(raw.bounds.clone(), cancel)
         .map_err(|e| FieldError::new(format!("{field}.bounds"), e.to_string()))?;
     let mut seen = HashSet::new();
     let mut obstacles = Vec::with_capacity(raw.obstacles.len());
@@ -130,7 +141,7 @@ pub fn validate_map(raw: &RawMap, field: &str) -> Result<WorkspaceMap, FieldErro
                 format!("obstacle {id:?}: vertex {k} {}", too_far(pts[k])),
             ));
         }
-        let polygon = Polygon::new_validated(pts.clone()).map_err(|e| {
+        let polygon = Polygon::new_validated_until(pts.clone(), cancel).map_err(|e| {
             FieldError::new(format!("{at}.polygon"), format!("obstacle {id:?}: {e}"))
         })?;
         obstacles.push((id, polygon));
@@ -141,6 +152,15 @@ pub fn validate_map(raw: &RawMap, field: &str) -> Result<WorkspaceMap, FieldErro
 /// A contract map, validated.
 pub fn map(map: &common::Map, field: &str) -> Result<WorkspaceMap, FieldError> {
     validate_map(&RawMap::from(map), field)
+}
+
+/// A contract map, validated until `cancel` is set ([`validate_map_until`]).
+pub fn map_until(
+    map: &common::Map,
+    field: &str,
+    cancel: &Cancel,
+) -> Result<WorkspaceMap, FieldError> {
+    validate_map_until(&RawMap::from(map), field, cancel)
 }
 
 /// A required, finite point; `field` names it.
@@ -241,6 +261,8 @@ pub fn geometry_error(
             footprint_field,
             "the robot does not fit inside the map's bounds (the bounds shrunk by the footprint are empty)",
         ),
+        // Only a build given a cancellation token stops so; its caller has gone.
+        GeometryError::Cancelled => FieldError::new(map_field, err.to_string()),
     }
 }
 

@@ -24,6 +24,9 @@ pub fn robot_params(
         half_track,
         max_wheel_speed,
         max_wheel_torque,
+        max_speed,
+        max_turn_rate,
+        max_acceleration,
     }) = p
     else {
         return Ok(amigo);
@@ -47,6 +50,9 @@ pub fn robot_params(
             max_wheel_torque,
             amigo.max_wheel_torque,
         )?,
+        max_speed: check::positive_or(&f("max_speed"), max_speed, amigo.max_speed)?,
+        max_turn_rate: check::positive_or(&f("max_turn_rate"), max_turn_rate, amigo.max_turn_rate)?,
+        max_accel: check::positive_or(&f("max_acceleration"), max_acceleration, amigo.max_accel)?,
         ..amigo
     })
 }
@@ -61,6 +67,9 @@ pub fn robot_params_pb(p: &RobotParams) -> common::RobotParams {
         half_track: p.half_track,
         max_wheel_speed: p.max_wheel_speed,
         max_wheel_torque: p.max_wheel_torque,
+        max_speed: p.max_speed,
+        max_turn_rate: p.max_turn_rate,
+        max_acceleration: p.max_accel,
     }
 }
 

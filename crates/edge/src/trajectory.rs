@@ -1,7 +1,11 @@
 //! `rumbo.common.v1` trajectories ⇄ the curve library: the navigator writes them, the pilot
 //! reads them back into something it can evaluate exactly at any time.
 
-use rumbo_curve::{Circle, Curve, CurveError, Epicycle, Line, PiecewiseCubic, Sample, Segment};
+use rumbo_curve::pieces::{COEFFICIENTS, Poly};
+use rumbo_curve::{
+    Circle, Curve, CurveError, Epicycle, Line, Motion, Piece, Pieces, PiecewiseCubic, Sample,
+    Segment,
+};
 use rumbo_math::{Point2, Real};
 use rumbo_proto::common::v1 as common;
 
@@ -111,6 +115,78 @@ pub fn segments(
     PiecewiseCubic::new(out).map_err(|e| curve_error(&e, ""))
 }
 
+/// Contract pieces → the exact pieces. A polynomial has 1 to 7 coefficients; a turn's
+/// position exactly one each.
+pub fn pieces(pieces: &[common::TrajectoryPiece], field: &str) -> Result<Pieces, FieldError> {
+    let mut out = Vec::with_capacity(pieces.len());
+    for (i, p) in pieces.iter().enumerate() {
+        let common::TrajectoryPiece {
+            t0,
+            t1,
+            cx,
+            cy,
+            ctheta,
+        } = p;
+        let poly = |c: &Vec<f64>, name: &str, most: usize| -> Result<Poly, FieldError> {
+            if c.is_empty() || c.len() > most {
+                return Err(FieldError::new(
+                    format!("{field}[{i}].{name}"),
+                    format!("needs 1 to {most} coefficients, got {}", c.len()),
+                ));
+            }
+            let mut out = [0.0; COEFFICIENTS];
+            out[..c.len()].copy_from_slice(c);
+            Ok(out)
+        };
+        let motion = if ctheta.is_empty() {
+            Motion::Move {
+                cx: poly(cx, "cx", COEFFICIENTS)?,
+                cy: poly(cy, "cy", COEFFICIENTS)?,
+            }
+        } else {
+            let (x, y) = (poly(cx, "cx", 1)?, poly(cy, "cy", 1)?);
+            Motion::Turn {
+                at: Point2::new(x[0], y[0]),
+                heading: poly(ctheta, "ctheta", COEFFICIENTS)?,
+            }
+        };
+        out.push(Piece {
+            t0: *t0,
+            t1: *t1,
+            motion,
+        });
+    }
+    Pieces::new(out).map_err(|e| curve_error(&e, ""))
+}
+
+/// The exact pieces as the contract's messages, trailing zero coefficients dropped.
+pub fn pieces_pb(pieces: &Pieces) -> Vec<common::TrajectoryPiece> {
+    let trim = |c: &[Real]| {
+        let n = c.iter().rposition(|&v| v != 0.0).map_or(1, |i| i + 1);
+        c[..n].to_vec()
+    };
+    pieces
+        .pieces()
+        .iter()
+        .map(|p| match &p.motion {
+            Motion::Move { cx, cy } => common::TrajectoryPiece {
+                t0: p.t0,
+                t1: p.t1,
+                cx: trim(cx),
+                cy: trim(cy),
+                ctheta: Vec::new(),
+            },
+            Motion::Turn { at, heading } => common::TrajectoryPiece {
+                t0: p.t0,
+                t1: p.t1,
+                cx: vec![at.x],
+                cy: vec![at.y],
+                ctheta: trim(heading),
+            },
+        })
+        .collect()
+}
+
 /// A sample as the contract's message.
 pub fn sample_pb(s: &Sample) -> common::TrajectorySample {
     let Sample {
@@ -203,9 +279,19 @@ pub fn trajectory_curve(
         segments: segs,
         summary,
         curve,
+        pieces: ps,
     } = t;
+    if !segs.is_empty() && !ps.is_empty() {
+        return Err(FieldError::new(
+            field,
+            "carries both segments and pieces: one exact form only",
+        ));
+    }
     if !segs.is_empty() {
         return Ok(Box::new(segments(segs, &format!("{field}.segments"))?));
+    }
+    if !ps.is_empty() {
+        return Ok(Box::new(pieces(ps, &format!("{field}.pieces"))?));
     }
     if curve.is_some() {
         let duration = summary.as_ref().map(|s| s.duration).unwrap_or(0.0);
@@ -213,6 +299,6 @@ pub fn trajectory_curve(
     }
     Err(FieldError::new(
         field,
-        "needs segments or an analytic curve (with summary.duration)",
+        "needs segments, pieces or an analytic curve (with summary.duration)",
     ))
 }

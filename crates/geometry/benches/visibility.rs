@@ -14,28 +14,9 @@ use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome};
 use rumbo_math::Point2;
 use std::time::{Duration, Instant};
 
-fn median(mut v: Vec<Duration>) -> Duration {
-    v.sort();
-    v[v.len() / 2]
-}
-
-fn fmt(d: Duration) -> String {
-    let s = d.as_secs_f64();
-    if s >= 1.0 {
-        format!("{s:.3} s")
-    } else if s >= 1e-3 {
-        format!("{:.3} ms", s * 1e3)
-    } else {
-        format!("{:.2} µs", s * 1e6)
-    }
-}
-
-fn length(o: &PlanOutcome) -> f64 {
-    match o {
-        PlanOutcome::Found { length, .. } => *length,
-        PlanOutcome::NoPath { .. } => f64::NAN,
-    }
-}
+#[path = "support/timing.rs"]
+mod timing;
+use timing::{fmt, length, median};
 
 fn main() {
     let only: Vec<String> = std::env::args()

@@ -10,11 +10,12 @@
 //! (Algorithm 2). A `ConfigSpace` is immutable, `Send + Sync`, and can be shared by
 //! concurrent queries.
 
-use crate::decompose::convex_decomposition;
+use crate::cancel::Cancel;
+use crate::decompose::convex_parts;
 use crate::minkowski::{Footprint, FootprintError, erode, grow};
 use crate::polygon::Polygon;
 use crate::predicates::orient_sign;
-use crate::search::{Algorithm, SearchSpace, Successor, search};
+use crate::search::{Algorithm, SearchSpace, Successor, search_until};
 use crate::visibility::{Node, Obstacles, Part, Scratch, cones_cover_plane, dist};
 use rumbo_math::{Point2, Real};
 use std::cell::RefCell;
@@ -45,6 +46,9 @@ pub enum GeometryError {
     /// No position keeps the whole footprint inside the bounds.
     #[error("the bounds shrunk by the footprint are empty")]
     EmptyShrunkBounds,
+    /// The build's [`Cancel`] token was set before it finished.
+    #[error("the configuration-space build was cancelled")]
+    Cancelled,
 }
 
 /// Which end of a query.
@@ -88,6 +92,10 @@ pub enum QueryError {
         /// Its y (m, map frame).
         y: Real,
     },
+    /// The query's [`Cancel`] token was set before the search ended
+    /// ([`ConfigSpace::plan_until`]).
+    #[error("the search was cancelled")]
+    Cancelled,
     /// The endpoint lies inside a grown obstacle.
     #[error("{endpoint} ({x}, {y}) is inside grown obstacle {obstacle:?}")]
     InsideObstacle {
@@ -174,7 +182,20 @@ impl ConfigSpace {
         footprint: &Footprint,
         threads: usize,
     ) -> Result<ConfigSpace, GeometryError> {
-        Self::build_inner(map, footprint, threads, true)
+        Self::build_inner(map, footprint, threads, true, &Cancel::never())
+    }
+
+    /// Builds like [`ConfigSpace::build_with_threads`] until `cancel` is set, then stops
+    /// within milliseconds with [`GeometryError::Cancelled`] (the token is checked per
+    /// obstacle, per convex part and every few dozen vertex pairs of the visibility graph).
+    /// A token that is never set gives exactly the space of the other builds.
+    pub fn build_cancellable(
+        map: &WorkspaceMap,
+        footprint: &Footprint,
+        threads: usize,
+        cancel: &Cancel,
+    ) -> Result<ConfigSpace, GeometryError> {
+        Self::build_inner(map, footprint, threads, true, cancel)
     }
 
     /// Builds the grown obstacles, shrunk bounds and index, and the visibility graph only
@@ -184,7 +205,9 @@ impl ConfigSpace {
         footprint: &Footprint,
         threads: usize,
         graph: bool,
+        cancel: &Cancel,
     ) -> Result<ConfigSpace, GeometryError> {
+        cancel.check()?;
         let region = footprint.region()?;
         let b = &map.bounds;
         let n = b.len();
@@ -202,13 +225,17 @@ impl ConfigSpace {
         let mut grown = Vec::with_capacity(map.obstacles.len());
         let mut parts = Vec::new();
         for (i, (id, poly)) in map.obstacles.iter().enumerate() {
-            let pieces: Vec<Polygon> = convex_decomposition(poly)
+            cancel.check()?;
+            let pieces = convex_parts(poly, cancel)?
                 .into_iter()
-                .map(|q| match &region {
-                    None => q,
-                    Some(r) => grow(&q, r),
+                .map(|q| {
+                    cancel.check()?;
+                    Ok(match &region {
+                        None => q,
+                        Some(r) => grow(&q, r),
+                    })
                 })
-                .collect();
+                .collect::<Result<Vec<Polygon>, GeometryError>>()?;
             for q in &pieces {
                 parts.push(Part::new(q.vertices().to_vec(), i));
             }
@@ -223,6 +250,7 @@ impl ConfigSpace {
         let mut index: HashMap<(u64, u64), ()> = HashMap::new();
         let mut nodes = Vec::new();
         for part in obstacles.parts.iter().filter(|_| graph) {
+            cancel.check()?;
             for &v in &part.vertices {
                 let key = ((v.x + 0.0).to_bits(), (v.y + 0.0).to_bits());
                 if index.insert(key, ()).is_some() || !in_closed_convex(&bounds, v) {
@@ -233,7 +261,7 @@ impl ConfigSpace {
                 }
             }
         }
-        let edges = crate::visibility::build_edges(&obstacles, &nodes, threads);
+        let edges = crate::visibility::build_edges(&obstacles, &nodes, threads, cancel)?;
         let positions: Vec<Point2> = nodes.iter().map(|n| n.pos).collect();
         let mut degree = vec![0u32; nodes.len() + 1];
         for &(u, v) in &edges {
@@ -304,6 +332,34 @@ impl ConfigSpace {
         }
     }
 
+    /// The nearest point to `p` within `max_distance` (m) where the reference point is free
+    /// with at least `clearance` (m) to spare, found on rings every 5 mm around `p`, 72
+    /// directions each (so within 5 mm + 4.4 % of the ring's radius of the true nearest);
+    /// `p` itself when it is already that free; `None` when no such point is that close.
+    /// O(max_distance / 5 mm × 72) signed-distance queries.
+    pub fn nearest_free(&self, p: Point2, max_distance: Real, clearance: Real) -> Option<Point2> {
+        let ok = |q: Point2| self.is_free(q) && self.signed_distance(q) >= clearance;
+        if ok(p) {
+            return Some(p);
+        }
+        const STEP: Real = 0.005;
+        const DIRECTIONS: usize = 72;
+        let rings = (max_distance / STEP).floor().min(1e5) as usize;
+        (1..=rings).find_map(|k| {
+            let r = k as Real * STEP;
+            (0..DIRECTIONS)
+                .map(|i| {
+                    let a = std::f64::consts::TAU * i as Real / DIRECTIONS as Real;
+                    Point2::new(p.x + r * a.cos(), p.y + r * a.sin())
+                })
+                .filter(|&q| ok(q))
+                .max_by(|a, b| {
+                    self.signed_distance(*a)
+                        .total_cmp(&self.signed_distance(*b))
+                })
+        })
+    }
+
     /// Whether the reference point may be at `p`: inside the closed shrunk bounds and not
     /// in the interior of the grown obstacles (touching is allowed). Exact.
     pub fn is_free(&self, p: Point2) -> bool {
@@ -323,7 +379,28 @@ impl ConfigSpace {
                 .segment_clear(a, b, &mut Scratch::new(self.obstacles.parts.len()))
     }
 
-    fn blocking_obstacle(&self, p: Point2) -> Option<usize> {
+    /// The grown parts with their grid index (for the navigation mesh, [`crate::navmesh`]).
+    pub(crate) fn obstacles(&self) -> &Obstacles {
+        &self.obstacles
+    }
+
+    /// The free space of this configuration space without its visibility graph (a copy of
+    /// the grown obstacles, shrunk bounds and index; O(vertices)).
+    pub fn free_space(&self) -> FreeSpace {
+        FreeSpace(ConfigSpace {
+            grown: self.grown.clone(),
+            bounds: self.bounds.clone(),
+            obstacles: self.obstacles.clone(),
+            nodes: Vec::new(),
+            positions: Vec::new(),
+            edges: Vec::new(),
+            adj_start: vec![0],
+            adj: Vec::new(),
+        })
+    }
+
+    /// The index of the obstacle whose grown interior contains `p`, if any. Exact.
+    pub(crate) fn blocking_obstacle(&self, p: Point2) -> Option<usize> {
         let local = self.obstacles.local(p);
         if let Some(k) = local.inside {
             return Some(self.obstacles.parts[k as usize].obstacle);
@@ -332,6 +409,12 @@ impl ConfigSpace {
             return Some(self.obstacles.parts[local.cones[0].part as usize].obstacle);
         }
         None
+    }
+
+    /// Whether `p` is usable as a query's `endpoint`: finite, inside the shrunk bounds and
+    /// not inside a grown obstacle (touching is allowed); the error names which. O(log n).
+    pub fn check_endpoint(&self, endpoint: Endpoint, p: Point2) -> Result<(), QueryError> {
+        self.check(endpoint, p)
     }
 
     fn check(&self, endpoint: Endpoint, p: Point2) -> Result<(), QueryError> {
@@ -362,6 +445,19 @@ impl ConfigSpace {
         goal: Point2,
         algorithm: Algorithm,
     ) -> Result<PlanOutcome, QueryError> {
+        self.plan_until(start, goal, algorithm, &Cancel::never())
+    }
+
+    /// [`ConfigSpace::plan`] until `cancel` is set (checked at every node the search takes
+    /// off its heap: Dijkstra on a graph of millions of edges takes seconds), then
+    /// [`QueryError::Cancelled`].
+    pub fn plan_until(
+        &self,
+        start: Point2,
+        goal: Point2,
+        algorithm: Algorithm,
+        cancel: &Cancel,
+    ) -> Result<PlanOutcome, QueryError> {
         self.check(Endpoint::Start, start)?;
         self.check(Endpoint::Goal, goal)?;
         let scratch = RefCell::new(Scratch::new(self.obstacles.parts.len()));
@@ -382,7 +478,9 @@ impl ConfigSpace {
             scratch,
         };
         let n = self.positions.len();
-        match search(&q, n, n + 1, algorithm) {
+        let found = search_until(&q, n, n + 1, algorithm, cancel)
+            .map_err(|_cancelled| QueryError::Cancelled)?;
+        match found {
             Some(r) => Ok(PlanOutcome::Found {
                 waypoints: r.path.iter().map(|&u| q.pos(u)).collect(),
                 length: r.cost,
@@ -446,7 +544,26 @@ pub struct FreeSpace(ConfigSpace);
 impl FreeSpace {
     /// Grows the obstacles of `map` by `footprint` (as [`ConfigSpace::build`] does).
     pub fn build(map: &WorkspaceMap, footprint: &Footprint) -> Result<FreeSpace, GeometryError> {
-        ConfigSpace::build_inner(map, footprint, 1, false).map(FreeSpace)
+        ConfigSpace::build_inner(map, footprint, 1, false, &Cancel::never()).map(FreeSpace)
+    }
+
+    /// [`FreeSpace::build`] until `cancel` is set, then [`GeometryError::Cancelled`].
+    pub fn build_cancellable(
+        map: &WorkspaceMap,
+        footprint: &Footprint,
+        cancel: &Cancel,
+    ) -> Result<FreeSpace, GeometryError> {
+        ConfigSpace::build_inner(map, footprint, 1, false, cancel).map(FreeSpace)
+    }
+
+    /// See [`ConfigSpace::check_endpoint`].
+    pub fn check_endpoint(&self, endpoint: Endpoint, p: Point2) -> Result<(), QueryError> {
+        self.0.check(endpoint, p)
+    }
+
+    /// The configuration space inside (no visibility graph: its `plan` finds no path).
+    pub(crate) fn space(&self) -> &ConfigSpace {
+        &self.0
     }
 
     /// See [`ConfigSpace::signed_distance`].
@@ -781,5 +898,86 @@ mod tests {
             ConfigSpace::build(&m, &Footprint::disc(-1.0)),
             Err(GeometryError::Footprint(_))
         ));
+    }
+
+    /// Issue #19: a build whose token is set stops with `Cancelled`, within milliseconds of
+    /// the cancel (asserted under 1 s: timing asserts are fragile; the figure is printed).
+    #[test]
+    fn a_cancelled_token_stops_the_build() {
+        // 14,400 nodes: most of a minute of visibility graph.
+        let m = crate::rooms::square_grid(60, 60);
+        let fp = Footprint::disc(0.1);
+        let before = Cancel::new();
+        before.cancel();
+        assert_eq!(
+            ConfigSpace::build_cancellable(&m, &fp, 2, &before).unwrap_err(),
+            GeometryError::Cancelled
+        );
+        let cancel = Cancel::new();
+        let setter = {
+            let cancel = cancel.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(std::time::Duration::from_millis(300));
+                cancel.cancel();
+            })
+        };
+        let result = ConfigSpace::build_cancellable(&m, &fp, 2, &cancel);
+        let stopped = std::time::Instant::now();
+        setter.join().unwrap();
+        assert_eq!(result.unwrap_err(), GeometryError::Cancelled);
+        let after = stopped - cancel.cancelled_at().expect("cancelled");
+        eprintln!("the cancelled build stopped {after:?} after its token was set");
+        assert!(after < std::time::Duration::from_secs(1), "{after:?}");
+    }
+
+    #[test]
+    fn a_build_never_cancelled_is_the_same_space() {
+        let rooms = (0..4).map(|seed| {
+            crate::rooms::room(
+                &mut crate::rooms::Rng(seed),
+                &crate::rooms::RoomSpec {
+                    obstacles: 40,
+                    ..Default::default()
+                },
+            )
+        });
+        for m in rooms.chain([crate::rooms::square_grid(12, 10)]) {
+            let fp = Footprint::disc(0.05);
+            let plain = ConfigSpace::build_with_threads(&m, &fp, 2).unwrap();
+            for cancel in [Cancel::new(), Cancel::never()] {
+                let cs = ConfigSpace::build_cancellable(&m, &fp, 2, &cancel).unwrap();
+                assert_eq!(cs.grown_obstacles(), plain.grown_obstacles());
+                assert_eq!(cs.shrunk_bounds(), plain.shrunk_bounds());
+                assert_eq!(cs.nodes(), plain.nodes());
+                assert_eq!(cs.edges(), plain.edges());
+                assert_eq!(cs.stats(), plain.stats());
+                let (a, b) = (p(0.1, 0.1), p(5.9, 4.9));
+                if cs.is_free(a) && cs.is_free(b) {
+                    assert_eq!(
+                        cs.plan(a, b, Algorithm::AStar).unwrap(),
+                        plain.plan(a, b, Algorithm::AStar).unwrap()
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_cancelled_search_stops() {
+        let cs =
+            ConfigSpace::build(&crate::rooms::square_grid(6, 6), &Footprint::disc(0.05)).unwrap();
+        let (a, b) = (p(0.1, 0.5), p(5.9, 4.5));
+        let cancel = Cancel::new();
+        let plain = cs.plan(a, b, Algorithm::Dijkstra).unwrap();
+        assert!(matches!(plain, PlanOutcome::Found { expanded, .. } if expanded > 2));
+        assert_eq!(
+            cs.plan_until(a, b, Algorithm::Dijkstra, &cancel).unwrap(),
+            plain
+        );
+        cancel.cancel();
+        assert_eq!(
+            cs.plan_until(a, b, Algorithm::Dijkstra, &cancel),
+            Err(QueryError::Cancelled)
+        );
     }
 }

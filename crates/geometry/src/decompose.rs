@@ -5,6 +5,8 @@
 //! visibility test relies on. Details and degenerate cases: docs/geometry.md, "Convex
 //! decomposition".
 
+use crate::cancel::Cancel;
+use crate::config_space::GeometryError;
 use crate::polygon::Polygon;
 use crate::predicates::orient_sign;
 use rumbo_math::Point2;
@@ -12,24 +14,38 @@ use rumbo_math::Point2;
 /// Cuts a simple polygon into convex polygons whose union is `polygon` and whose interiors
 /// are disjoint. Returns `[polygon.clone()]` when it is already convex.
 pub fn convex_decomposition(polygon: &Polygon) -> Vec<Polygon> {
+    convex_parts(polygon, &Cancel::never()).expect("never cancelled")
+}
+
+/// [`convex_decomposition`], stopping with [`GeometryError::Cancelled`] once `cancel` is
+/// set (checked at every ear and every diagonal, each O(n)).
+pub(crate) fn convex_parts(
+    polygon: &Polygon,
+    cancel: &Cancel,
+) -> Result<Vec<Polygon>, GeometryError> {
     if polygon.is_convex() {
-        return vec![polygon.clone()];
+        return Ok(vec![polygon.clone()]);
     }
     let v = polygon.vertices();
-    let triangles = ear_clip(v);
-    hertel_mehlhorn(v, triangles)
+    let triangles = ear_clip_until(v, cancel)?;
+    Ok(hertel_mehlhorn(v, triangles, cancel)?
         .into_iter()
         .map(|cycle| {
             Polygon::from_ccw_unchecked(strip_straight(
                 &cycle.iter().map(|&i| v[i]).collect::<Vec<_>>(),
             ))
         })
-        .collect()
+        .collect())
 }
 
 /// Ear-clipping triangulation of a simple counter-clockwise polygon; triangles as
 /// counter-clockwise vertex-index triples.
 pub fn ear_clip(v: &[Point2]) -> Vec<[usize; 3]> {
+    ear_clip_until(v, &Cancel::never()).expect("never cancelled")
+}
+
+/// [`ear_clip`], checking `cancel` before each ear test.
+fn ear_clip_until(v: &[Point2], cancel: &Cancel) -> Result<Vec<[usize; 3]>, GeometryError> {
     let n = v.len();
     let mut next: Vec<usize> = (0..n).map(|i| (i + 1) % n).collect();
     let mut prev: Vec<usize> = (0..n).map(|i| (i + n - 1) % n).collect();
@@ -38,6 +54,7 @@ pub fn ear_clip(v: &[Point2]) -> Vec<[usize; 3]> {
     let mut i = 0;
     let mut since_last = 0;
     while remaining > 3 {
+        cancel.check()?;
         let (a, b, c) = (prev[i], i, next[i]);
         let turn = orient_sign(v[a], v[b], v[c]);
         let is_ear = turn > 0 && {
@@ -82,11 +99,15 @@ pub fn ear_clip(v: &[Point2]) -> Vec<[usize; 3]> {
     if orient_sign(v[a], v[b], v[c]) > 0 {
         tris.push([a, b, c]);
     }
-    tris
+    Ok(tris)
 }
 
 /// Hertel–Mehlhorn: greedily removes inessential diagonals of a triangulation.
-fn hertel_mehlhorn(v: &[Point2], triangles: Vec<[usize; 3]>) -> Vec<Vec<usize>> {
+fn hertel_mehlhorn(
+    v: &[Point2],
+    triangles: Vec<[usize; 3]>,
+    cancel: &Cancel,
+) -> Result<Vec<Vec<usize>>, GeometryError> {
     let n = v.len();
     let mut parts: Vec<Option<Vec<usize>>> = triangles.iter().map(|t| Some(t.to_vec())).collect();
     // Diagonals: triangle edges that are not polygon edges, each once (a < b).
@@ -113,6 +134,7 @@ fn hertel_mehlhorn(v: &[Point2], triangles: Vec<[usize; 3]>) -> Vec<Vec<usize>> 
         None
     };
     for (a, b) in diagonals {
+        cancel.check()?;
         let (Some((p1, k1)), Some((p2, k2))) = (find(&parts, a, b), find(&parts, b, a)) else {
             continue;
         };
@@ -146,7 +168,7 @@ fn hertel_mehlhorn(v: &[Point2], triangles: Vec<[usize; 3]>) -> Vec<Vec<usize>> 
             parts[p2] = None;
         }
     }
-    parts.into_iter().flatten().collect()
+    Ok(parts.into_iter().flatten().collect())
 }
 
 /// Removes vertices where the boundary runs straight on (exact).
@@ -229,5 +251,22 @@ mod tests {
             v.push((r * t.cos(), r * t.sin()));
         }
         check(&poly(&v), 14);
+    }
+
+    #[test]
+    fn a_cancelled_decomposition_stops() {
+        // A comb of 200 teeth: hundreds of ears and diagonals.
+        let mut v = vec![(0., 0.), (400., 0.)];
+        for t in (0..200).rev() {
+            let x = 2.0 * t as f64;
+            v.extend([(x + 2., 2.), (x + 1., 2.), (x + 1., 1.), (x, 1.)]);
+        }
+        v.pop();
+        v.push((0., 2.));
+        let comb = poly(&v);
+        let cancel = Cancel::new();
+        assert_eq!(convex_parts(&comb, &cancel).unwrap(), check(&comb, 4 * 201));
+        cancel.cancel();
+        assert_eq!(convex_parts(&comb, &cancel), Err(GeometryError::Cancelled));
     }
 }

@@ -94,6 +94,11 @@ impl Grid {
         self.cell
     }
 
+    /// Heap memory of the cell lists (bytes).
+    pub fn heap_bytes(&self) -> usize {
+        4 * (self.start.capacity() + self.items.capacity())
+    }
+
     /// The number of cells along x and y.
     pub fn dims(&self) -> (usize, usize) {
         (self.nx, self.ny)

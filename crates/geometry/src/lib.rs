@@ -1,8 +1,10 @@
 //! Geometry of rumbo's mission planner (thesis section 2.7): polygons, convex decomposition,
 //! Minkowski sums (eq. 2.33, Algorithm 3), the visibility graph of the grown obstacles (figure
-//! 2.6), Dijkstra and A* (Algorithms 1 and 2), and clearance. Pure domain code: positions in
-//! the map frame (m), footprints in the robot frame; every combinatorial decision uses exact
-//! orientation predicates ([`predicates`]). The mathematics: docs/geometry.md.
+//! 2.6), Dijkstra and A* (Algorithms 1 and 2), and clearance; and the same shortest paths on a
+//! navigation mesh of the free space without the visibility graph ([`NavMesh`], Polyanya's
+//! interval search; docs/mesh.md). Pure domain code: positions in the map frame (m),
+//! footprints in the robot frame; every combinatorial decision uses exact orientation
+//! predicates ([`predicates`]). The mathematics: docs/geometry.md.
 //!
 //! ```
 //! use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome, Polygon, WorkspaceMap};
@@ -21,20 +23,26 @@
 //! assert!((length - 2.2994373774267745).abs() < 1e-12);
 //! ```
 
+pub mod cancel;
 pub mod config_space;
 pub mod decompose;
 pub mod index;
 pub mod minkowski;
+pub mod navmesh;
+pub(crate) mod polyanya;
 pub mod polygon;
 pub mod predicates;
+pub mod rooms;
 pub mod search;
 pub mod visibility;
 
+pub use cancel::Cancel;
 pub use config_space::{
     ConfigSpace, ConfigSpaceStats, Endpoint, FreeSpace, GeometryError, GrownObstacle, PlanOutcome,
     QueryError, WorkspaceMap,
 };
 pub use minkowski::{Footprint, FootprintError, FootprintShape};
+pub use navmesh::{MeshError, NavMesh, NavMeshStats};
 pub use polygon::{Polygon, PolygonError};
 pub use search::Algorithm;
 
@@ -44,5 +52,6 @@ mod send_sync {
     #[test]
     fn config_space_is_send_and_sync() {
         assert_send_sync::<super::ConfigSpace>();
+        assert_send_sync::<super::NavMesh>();
     }
 }

@@ -34,6 +34,22 @@ pub struct Footprint {
     pub max_circle_error: Real,
 }
 
+impl Footprint {
+    /// How far the footprint reaches from the reference point (m): its farthest vertex or
+    /// its radius, plus the margin. O(vertices).
+    pub fn reach(&self) -> Real {
+        let shape = match &self.shape {
+            FootprintShape::Polygon(p) => p
+                .vertices()
+                .iter()
+                .map(|v| v.coords.norm())
+                .fold(0.0, Real::max),
+            FootprintShape::Radius(r) => *r,
+        };
+        shape + self.margin
+    }
+}
+
 /// Why a footprint cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FootprintError {

@@ -4,8 +4,10 @@
 //! [`Polygon::new_validated`] checks finiteness, merges repeats, needs 3 non-collinear
 //! vertices, checks simplicity with exact predicates (O(n²)), drops straight-through vertices
 //! and reverses clockwise input; [`PolygonError`] names input indices. The six steps:
-//! docs/geometry.md, "Polygons".
+//! docs/geometry.md, "Polygons". [`Polygon::new_validated_until`] stops the O(n²) check
+//! once its [`Cancel`] token is set.
 
+use crate::cancel::Cancel;
 use crate::predicates::{
     SegmentRelation, approximate_intersection, lex_less, orient_sign, segment_relation,
 };
@@ -50,6 +52,9 @@ pub enum PolygonError {
         /// The index of that vertex.
         vertex: usize,
     },
+    /// The validation's [`Cancel`] token was set before it finished.
+    #[error("the validation was cancelled")]
+    Cancelled,
 }
 
 /// A simple polygon: counter-clockwise, at least 3 vertices, no repeated vertex and no
@@ -65,6 +70,16 @@ pub struct Polygon {
 impl Polygon {
     /// Validates and normalises a vertex list (steps 1-6 of the module doc). O(n²).
     pub fn new_validated(points: Vec<Point2>) -> Result<Polygon, PolygonError> {
+        Self::new_validated_until(points, &Cancel::never())
+    }
+
+    /// Validates like [`Polygon::new_validated`] until `cancel` is set, then stops with
+    /// [`PolygonError::Cancelled`] (checked once per edge of the O(n²) simplicity test, each
+    /// O(n): about a millisecond at 100,000 vertices).
+    pub fn new_validated_until(
+        points: Vec<Point2>,
+        cancel: &Cancel,
+    ) -> Result<Polygon, PolygonError> {
         for (i, p) in points.iter().enumerate() {
             if !(p.x.is_finite() && p.y.is_finite()) {
                 return Err(PolygonError::NonFinite {
@@ -100,6 +115,9 @@ impl Polygon {
         // 4. simplicity, O(n²) exact.
         let n = pts.len();
         for i in 0..n {
+            if cancel.is_cancelled() {
+                return Err(PolygonError::Cancelled);
+            }
             let (a, b) = (pts[i].1, pts[(i + 1) % n].1);
             for j in (i + 1)..n {
                 let (c, d) = (pts[j].1, pts[(j + 1) % n].1);
@@ -157,7 +175,13 @@ impl Polygon {
 
     /// Validates like [`Polygon::new_validated`] and also requires convexity.
     pub fn new_convex(points: Vec<Point2>) -> Result<Polygon, PolygonError> {
-        let p = Self::new_validated(points)?;
+        Self::new_convex_until(points, &Cancel::never())
+    }
+
+    /// Validates like [`Polygon::new_convex`] until `cancel` is set
+    /// ([`Polygon::new_validated_until`]).
+    pub fn new_convex_until(points: Vec<Point2>, cancel: &Cancel) -> Result<Polygon, PolygonError> {
+        let p = Self::new_validated_until(points, cancel)?;
         match p.first_reflex_vertex() {
             Some(k) => Err(PolygonError::NotConvex {
                 vertex: p.source[k],
@@ -349,6 +373,31 @@ mod tests {
         assert_eq!(
             Polygon::new_convex(l).unwrap_err(),
             PolygonError::NotConvex { vertex: 3 }
+        );
+    }
+
+    #[test]
+    fn a_cancelled_validation_stops() {
+        let star: Vec<Point2> = (0..2000)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 2000.0;
+                let r = if k % 2 == 0 { 10.0 } else { 9.0 };
+                Point2::new(r * t.cos(), r * t.sin())
+            })
+            .collect();
+        let cancel = Cancel::new();
+        assert_eq!(
+            Polygon::new_validated_until(star.clone(), &cancel).unwrap(),
+            Polygon::new_validated(star.clone()).unwrap()
+        );
+        cancel.cancel();
+        assert_eq!(
+            Polygon::new_validated_until(star.clone(), &cancel),
+            Err(PolygonError::Cancelled)
+        );
+        assert_eq!(
+            Polygon::new_convex_until(star, &cancel),
+            Err(PolygonError::Cancelled)
         );
     }
 }

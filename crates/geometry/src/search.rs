@@ -5,6 +5,8 @@
 //! (existence checked before closing a node through them: `SearchSpace::edge_exists`), with
 //! the same result as on the graph of existing edges. More: docs/geometry.md, "Search".
 
+use crate::cancel::Cancel;
+use crate::config_space::GeometryError;
 use rumbo_math::Real;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -87,6 +89,18 @@ pub fn search(
     goal: usize,
     algorithm: Algorithm,
 ) -> Option<SearchResult> {
+    search_until(space, start, goal, algorithm, &Cancel::never()).expect("never cancelled")
+}
+
+/// [`search`] until `cancel` is set (checked at every entry taken off the heap), then
+/// [`GeometryError::Cancelled`].
+pub fn search_until(
+    space: &impl SearchSpace,
+    start: usize,
+    goal: usize,
+    algorithm: Algorithm,
+    cancel: &Cancel,
+) -> Result<Option<SearchResult>, GeometryError> {
     let n = space.node_count();
     let h = |u: usize| match algorithm {
         Algorithm::Dijkstra => 0.0,
@@ -107,6 +121,7 @@ pub fn search(
         lazy: false,
     });
     while let Some(e) = heap.pop() {
+        cancel.check()?;
         if closed[e.node] {
             continue;
         }
@@ -128,11 +143,11 @@ pub fn search(
                 path.push(u);
             }
             path.reverse();
-            return Some(SearchResult {
+            return Ok(Some(SearchResult {
                 path,
                 cost: e.g,
                 expanded,
-            });
+            }));
         }
         succ.clear();
         space.successors(e.node, &mut succ);
@@ -161,7 +176,7 @@ pub fn search(
             }
         }
     }
-    None
+    Ok(None)
 }
 
 #[cfg(test)]

@@ -8,6 +8,8 @@
 //! parallel over the cores. The segment test, the tangent rule and their proofs:
 //! docs/geometry.md, "The visibility graph".
 
+use crate::cancel::Cancel;
+use crate::config_space::GeometryError;
 use crate::index::Grid;
 use crate::predicates::{cmp_along, orient_sign, same_point};
 use rumbo_math::{Point2, Real};
@@ -397,22 +399,27 @@ impl Node {
 }
 
 /// All kept edges `(u, v)`, `u < v`, of the visibility graph over `nodes`: tangent at both
-/// ends and clear. Runs on `threads` threads.
+/// ends and clear. Runs on `threads` threads; each checks `cancel` every
+/// [`CANCEL_EVERY`] pairs and all stop with [`GeometryError::Cancelled`] once it is set.
 pub(crate) fn build_edges(
     obstacles: &Obstacles,
     nodes: &[Node],
     threads: usize,
-) -> Vec<(u32, u32)> {
+    cancel: &Cancel,
+) -> Result<Vec<(u32, u32)>, GeometryError> {
     let n = nodes.len();
     // Threads only pay off beyond a few hundred nodes (spawn cost ≈ tens of µs).
     let threads = if n < 256 { 1 } else { threads.clamp(1, 64) };
-    let work = |t: usize| {
+    let work = |t: usize| -> Result<Vec<(u32, u32)>, GeometryError> {
         let mut s = Scratch::new(obstacles.parts.len());
         let mut out = Vec::new();
         let mut u = t;
         while u < n {
             let nu = &nodes[u];
             for (v, nv) in nodes.iter().enumerate().skip(u + 1) {
+                if v % CANCEL_EVERY == 0 {
+                    cancel.check()?;
+                }
                 if nu.tangent_towards(nv.pos)
                     && nv.tangent_towards(nu.pos)
                     && obstacles.segment_clear(nu.pos, nv.pos, &mut s)
@@ -422,22 +429,33 @@ pub(crate) fn build_edges(
             }
             u += threads;
         }
-        out
+        Ok(out)
     };
     let mut edges: Vec<(u32, u32)> = if threads == 1 {
-        work(0)
+        work(0)?
     } else {
         std::thread::scope(|sc| {
             let handles: Vec<_> = (0..threads).map(|t| sc.spawn(move || work(t))).collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().expect("visibility worker panicked"))
-                .collect()
-        })
+            let mut edges = Vec::new();
+            let mut cancelled = None;
+            for h in handles {
+                match h.join().expect("visibility worker panicked") {
+                    Ok(part) => edges.extend(part),
+                    Err(e) => cancelled = Some(e),
+                }
+            }
+            cancelled.map_or(Ok(edges), Err)
+        })?
     };
+    cancel.check()?;
     edges.sort_unstable();
-    edges
+    Ok(edges)
 }
+
+/// How many node pairs a visibility worker tests between two looks at its cancellation
+/// token: a pair costs well under a microsecond to tens of microseconds (a long segment
+/// across a dense map), so a cancelled build stops within milliseconds.
+pub(crate) const CANCEL_EVERY: usize = 64;
 
 /// Euclidean length of a segment.
 #[inline]

@@ -291,7 +291,8 @@ fn pem_error(err: &pem::Error) -> String {
     format!("not valid PEM ({err})")
 }
 
-pub(crate) fn error_chain(err: &dyn std::error::Error) -> String {
+/// An error and its sources, joined by `: ` (what a transport error really was).
+pub fn error_chain(err: &dyn std::error::Error) -> String {
     let mut text = err.to_string();
     let mut source = err.source();
     while let Some(cause) = source {
@@ -367,6 +368,8 @@ pub struct Config<S> {
     pub log: LogConfig,
     /// The `[telemetry]` table.
     pub telemetry: TelemetryConfig,
+    /// The `[auth]` table: who may call, the same in every service (docs/security.md).
+    pub auth: crate::auth::AuthSettings,
     /// The service's own table.
     pub service: S,
 }
@@ -436,10 +439,13 @@ pub fn load<S: ServiceConfig>(
     let top: std::collections::BTreeMap<String, figment::value::Value> =
         figment.extract().map_err(|e| figment_error(e, ""))?;
     for key in top.keys() {
-        if key != "server" && key != "log" && key != "telemetry" && key != section {
+        if key != "server" && key != "log" && key != "telemetry" && key != "auth" && key != section
+        {
             return Err(ConfigError::new(
                 key.clone(),
-                format!("unknown table; expected [server], [log], [telemetry] or [{section}]"),
+                format!(
+                    "unknown table; expected [server], [log], [telemetry], [auth] or [{section}]"
+                ),
             ));
         }
     }
@@ -452,6 +458,13 @@ pub fn load<S: ServiceConfig>(
     let telemetry: TelemetryConfig = figment
         .extract_inner("telemetry")
         .map_err(|e| figment_error(e, "telemetry"))?;
+    let auth: crate::auth::AuthSettings = if top.contains_key("auth") {
+        figment
+            .extract_inner("auth")
+            .map_err(|e| figment_error(e, "auth"))?
+    } else {
+        crate::auth::AuthSettings::default()
+    };
     let service: S = figment
         .extract_inner(section)
         .map_err(|e| figment_error(e, section))?;
@@ -464,6 +477,7 @@ pub fn load<S: ServiceConfig>(
         server,
         log,
         telemetry,
+        auth,
         service,
     })
 }
@@ -494,6 +508,7 @@ impl EnvVars {
                 }
                 let key = name[prefix.len()..].to_ascii_lowercase().replace("__", ".");
                 let key = if key.starts_with("server.")
+                    || key.starts_with("auth.")
                     || key.starts_with("log.")
                     || key.starts_with("telemetry.")
                 {

@@ -7,6 +7,7 @@
 
 pub mod alloc;
 pub mod app;
+pub mod auth;
 pub mod batch;
 pub mod client;
 pub mod config;

@@ -13,7 +13,7 @@ use std::time::Duration;
 use prometheus_client::encoding::{EncodeLabelSet, text};
 use prometheus_client::metrics::counter::Counter;
 use prometheus_client::metrics::family::Family;
-use prometheus_client::metrics::gauge::Gauge;
+pub use prometheus_client::metrics::gauge::Gauge;
 use prometheus_client::metrics::histogram::Histogram;
 use prometheus_client::registry::{Metric, Registry};
 use tokio::net::TcpListener;
@@ -28,6 +28,14 @@ pub fn register(name: &str, help: &str, metric: impl Metric) {
         .lock()
         .unwrap_or_else(|e| e.into_inner())
         .register(name, help, metric);
+}
+
+/// A registered gauge (`set`, `inc`, `dec`), e.g. a component's up (1) or down (0).
+/// Keep it in a `LazyLock` static.
+pub fn gauge(name: &str, help: &str) -> Gauge {
+    let gauge = Gauge::default();
+    register(name, help, gauge.clone());
+    gauge
 }
 
 /// A registered family of counters, e.g. `counter_family::<[(&str, &str); 1]>(

@@ -22,6 +22,8 @@ use crate::shutdown::Shutdown;
 pub struct ServiceSet {
     routes: Routes,
     names: Vec<&'static str>,
+    /// Health entries that follow a part of the service (`true`: SERVING).
+    components: Vec<(String, tokio::sync::watch::Receiver<bool>)>,
 }
 
 impl ServiceSet {
@@ -50,6 +52,27 @@ impl ServiceSet {
     /// Fully qualified names of the services added.
     pub fn names(&self) -> &[&'static str] {
         &self.names
+    }
+
+    /// A health entry `name` (e.g. `rumbo.planner.v1.PlannerService/store`) that reports
+    /// SERVING while `up` holds `true` and NOT_SERVING while it holds `false`, for a part
+    /// the service can run without (the server's own entry `""` is not affected); it
+    /// turns NOT_SERVING with the rest when the server drains.
+    pub fn component(
+        mut self,
+        name: impl Into<String>,
+        up: tokio::sync::watch::Receiver<bool>,
+    ) -> Self {
+        self.components.push((name.into(), up));
+        self
+    }
+}
+
+fn serving(up: bool) -> ServingStatus {
+    if up {
+        ServingStatus::Serving
+    } else {
+        ServingStatus::NotServing
     }
 }
 
@@ -111,7 +134,7 @@ pub async fn serve(
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1alpha()?;
 
-    let names = services.names.clone();
+    let mut names: Vec<String> = services.names.iter().map(|n| (*n).to_owned()).collect();
     let routes = services
         .routes
         .add_service(health)
@@ -119,12 +142,25 @@ pub async fn serve(
         .add_service(reflection_v1alpha);
     for name in &names {
         reporter
-            .set_service_status(*name, ServingStatus::Serving)
+            .set_service_status(name, ServingStatus::Serving)
             .await;
     }
     reporter
         .set_service_status("", ServingStatus::Serving)
         .await;
+    let mut followers = tokio::task::JoinSet::new();
+    for (name, mut up) in services.components {
+        names.push(name.clone());
+        let reporter = reporter.clone();
+        let status = serving(*up.borrow_and_update());
+        reporter.set_service_status(&name, status).await;
+        followers.spawn(async move {
+            while up.changed().await.is_ok() {
+                let status = serving(*up.borrow_and_update());
+                reporter.set_service_status(&name, status).await;
+            }
+        });
+    }
 
     let max_deadline =
         (config.max_deadline > 0.0).then(|| Duration::from_secs_f64(config.max_deadline));
@@ -142,9 +178,10 @@ pub async fn serve(
         async move {
             stop.await;
             tracing::info!("draining");
+            followers.abort_all();
             for name in &names {
                 reporter
-                    .set_service_status(*name, ServingStatus::NotServing)
+                    .set_service_status(name, ServingStatus::NotServing)
                     .await;
             }
             reporter

@@ -184,6 +184,7 @@ fn params(r: &RobotSpec) -> common::RobotParams {
         com_offset: r.com_offset,
         wheel_radius: r.wheel_radius,
         half_track: r.half_track,
+        max_turn_rate: r.max_turn_rate.unwrap_or(0.0),
         ..Default::default()
     }
 }
@@ -560,10 +561,13 @@ pub fn mission_request(
             max_wheel_speed: l.max_wheel_speed,
             wheel_radius: l.wheel_radius,
             half_track: l.half_track,
+            ..Default::default()
         }),
         controller: Some(controller_spec(c)?),
         rate_hz: s.loop_.rate_hz,
         goal_tolerance: s.loop_.goal_tolerance.unwrap_or(0.0),
+        max_position_error: s.loop_.max_position_error.unwrap_or(0.0),
+        clearance: s.footprint.clearance,
         max_replans: Some(0),
         ..Default::default()
     })
@@ -646,8 +650,10 @@ pub async fn run_mission(
     };
 
     let request = mission_request(s, robot_id, settings)?;
+    // With the lab's pilot token, which the planner passes on (a lab with auth off
+    // ignores it).
     let mut events = planner
-        .navigate(request)
+        .navigate(Lab::authed(request))
         .await
         .map_err(rpc("planner Navigate"))?
         .into_inner();

@@ -6,6 +6,7 @@
 //! The `rumbo` command line uses it for `rumbo experiment`, and the end-to-end tests use
 //! it to run the same scenarios the same way.
 
+pub mod etcd;
 pub mod experiment;
 pub mod scenario;
 pub mod stack;

@@ -55,6 +55,10 @@ pub struct RobotSpec {
     pub model: String,
     /// What the robot takes: `wheel_speed` or `torque`.
     pub input_mode: String,
+    /// The turn-rate cap of the robot's firmware and the pilot (rad/s); none: the
+    /// AmigoBot's 0.87.
+    #[serde(default)]
+    pub max_turn_rate: Option<f64>,
 }
 
 /// Motion capture.
@@ -89,6 +93,10 @@ pub struct LoopSpec {
     pub clock: String,
     /// Distance to the goal at which the run counts as arrived (m); unset, the service's default.
     pub goal_tolerance: Option<f64>,
+    /// Position error at which the pilot aborts (m); unset, the service's default (with a
+    /// map: what the reference's clearance allows).
+    #[serde(default)]
+    pub max_position_error: Option<f64>,
 }
 
 /// A pilot: a law and its options, as the scenario spells them.
@@ -168,6 +176,10 @@ pub struct FootprintSpec {
     pub square_half_side: f64,
     /// Safety margin added around it (m).
     pub margin: f64,
+    /// Room the mission's path keeps from the grown obstacles (m); unset, the planner's
+    /// default (`NavigateRequest.clearance`).
+    #[serde(default)]
+    pub clearance: Option<f64>,
 }
 
 /// E3's trajectory limits.

@@ -12,7 +12,9 @@ use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::{Child, Command};
 use tonic::transport::Channel;
 
-/// The pilots' bearer token at a lab's gateway (the lab is private to this machine).
+/// The pilots' bearer token of a lab with auth on (`tests/multihost.rs`). A lab started
+/// by [`Lab::start`] (`rumbo up`, the experiments) is one person's, on loopback, with auth
+/// off: its services warn so at start (docs/security.md).
 pub const PILOT_TOKEN: &str = "rumbo-lab-pilot";
 
 /// Errors of starting a lab.
@@ -228,7 +230,40 @@ pub struct Lab {
     pub trajectory: Process,
     /// The planner (the mission planner).
     pub planner: Process,
+    /// The controller's and the planner's recording directory (their `recording_dir`),
+    /// where a request's `recording_path` names a file; `None` for a lab of processes
+    /// started elsewhere.
+    recordings: Option<PathBuf>,
     _dir: Option<tempfile::TempDir>,
+}
+
+/// The robot's parameters as the gateway lists them (those the spawn sets; unset ones are
+/// the AmigoBot's on both sides), so that the pilot's model and limits are the simulated
+/// robot's.
+fn gateway_params(p: Option<&rumbo_proto::common::v1::RobotParams>) -> String {
+    let Some(p) = p else {
+        return String::new();
+    };
+    let fields = [
+        ("mass", p.mass),
+        ("inertia", p.inertia),
+        ("com_offset", p.com_offset),
+        ("wheel_radius", p.wheel_radius),
+        ("half_track", p.half_track),
+        ("max_wheel_speed", p.max_wheel_speed),
+        ("max_wheel_torque", p.max_wheel_torque),
+        ("max_speed", p.max_speed),
+        ("max_turn_rate", p.max_turn_rate),
+        ("max_acceleration", p.max_acceleration),
+    ];
+    let mut out = String::from("[gateway.robots.params]\n");
+    for (name, value) in fields {
+        // 0 is the contract's "default" for every field but com_offset (whose 0 is exact).
+        if value != 0.0 || name == "com_offset" {
+            out.push_str(&format!("{name} = {value:?}\n"));
+        }
+    }
+    out
 }
 
 impl Lab {
@@ -248,8 +283,16 @@ impl Lab {
             controller,
             trajectory,
             planner,
+            recordings: None,
             _dir: None,
         }
+    }
+
+    /// The directory both the controller and the planner write requests' recordings into
+    /// (a `recording_path` is a plain name inside it); `None` for a lab of processes
+    /// started elsewhere ([`Lab::from_processes`]).
+    pub fn recording_dir(&self) -> Option<&Path> {
+        self.recordings.as_deref()
     }
 
     /// Starts the five services from `bin` with `robots`, and waits until the gateway
@@ -292,9 +335,7 @@ impl Lab {
                 })?;
         }
 
-        let mut gateway = format!(
-            "[gateway]\nauth = \"tokens\"\n[[gateway.tokens]]\nname = \"lab\"\nrole = \"pilot\"\ntoken = \"{PILOT_TOKEN}\"\n"
-        );
+        let mut gateway = "[auth]\nmode = \"off\"\n[gateway]\n".to_string();
         for r in robots {
             gateway.push_str(&format!(
                 "[[gateway.robots]]\nid = \"{id}\"\nbackend = \"simulator\"\nwatchdog = 0.3\n\
@@ -303,15 +344,20 @@ impl Lab {
                 addr = simulator.address,
                 src = r.pose_source,
             ));
+            gateway.push_str(&gateway_params(r.spawn.params.as_ref()));
         }
         let gateway = start(bin, "gateway", &write("gateway", gateway)?, log_level, env).await?;
+        // One recording directory for the controller's Follows and the planner's missions.
+        let recordings = dir.path().join("recordings");
+        std::fs::create_dir(&recordings)?;
+        let recording_dir = recordings.display().to_string();
         let controller = start(
             bin,
             "controller",
             &write(
                 "controller",
                 format!(
-                    "[controller]\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n",
+                    "[auth]\nmode = \"off\"\n[controller]\ngateway_address = \"{}\"\nrecording_dir = {recording_dir:?}\n",
                     gateway.address
                 ),
             )?,
@@ -322,7 +368,7 @@ impl Lab {
         let trajectory = start(
             bin,
             "trajectory",
-            &write("trajectory", String::new())?,
+            &write("trajectory", "[auth]\nmode = \"off\"\n".to_string())?,
             log_level,
             env,
         )
@@ -334,7 +380,7 @@ impl Lab {
             &write(
                 "planner",
                 format!(
-                    "[planner]\ndata_dir = {:?}\ntrajectory_address = \"{}\"\ncontroller_address = \"{}\"\ngateway_address = \"{}\"\ngateway_token = \"{PILOT_TOKEN}\"\n",
+                    "[auth]\nmode = \"off\"\n[planner]\ndata_dir = {:?}\ntrajectory_address = \"{}\"\ncontroller_address = \"{}\"\ngateway_address = \"{}\"\nrecording_dir = {recording_dir:?}\n",
                     maps.display().to_string(),
                     trajectory.address,
                     controller.address,
@@ -351,6 +397,7 @@ impl Lab {
             controller,
             trajectory,
             planner,
+            recordings: Some(recordings),
             _dir: Some(dir),
         };
         lab.wait_connected(robots.len()).await?;

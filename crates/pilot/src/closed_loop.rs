@@ -239,8 +239,8 @@ pub fn simulate(curve: &dyn Curve, cfg: &LoopConfig) -> Result<Run, LoopError> {
             v: truth.v,
             omega: truth.omega,
         };
-        let reference = curve.eval(t);
-        let ahead = curve.eval(t + lookahead_of(&cfg.spec, &reference));
+        let reference = crate::follow::reference_at(curve, t);
+        let ahead = crate::follow::reference_at(curve, t + lookahead_of(&cfg.spec, &reference));
         let out = law::step(&cfg.spec, &state, &robot, &reference, &ahead, dt)?;
         state = out.state;
         match mocap.as_mut() {
@@ -310,8 +310,24 @@ pub mod scenario {
         }
     }
 
+    /// The turn-rate cap of E1's and E2's robot (rad/s): the epicycle asks up to 1.0 rad/s,
+    /// above the AmigoBot's default 0.87 (scenarios/e1.toml says the same).
+    pub const EPICYCLE_TURN_RATE: Real = 1.2;
+
+    /// The spec with its robot model's turn-rate cap at [`EPICYCLE_TURN_RATE`].
+    fn epicycle_robot(spec: ControllerSpec) -> ControllerSpec {
+        ControllerSpec {
+            robot: rumbo_robot::RobotParams {
+                max_turn_rate: EPICYCLE_TURN_RATE,
+                ..spec.robot
+            },
+            ..spec
+        }
+    }
+
     /// E1: the robot starts on the curve with its reference twist; 10 Hz, mocap noise.
     pub fn e1(spec: ControllerSpec, duration: Real) -> LoopConfig {
+        let spec = epicycle_robot(spec);
         let s0 = epicycle().eval(0.0);
         LoopConfig {
             mocap: Some(mocap(1)),
@@ -324,6 +340,7 @@ pub mod scenario {
     /// E2: the robot starts at rest 0.3 m to the right of the curve's start, with the
     /// curve's heading; 10 Hz, mocap noise.
     pub fn e2(spec: ControllerSpec, duration: Real) -> LoopConfig {
+        let spec = epicycle_robot(spec);
         let s0 = epicycle().eval(0.0);
         let (s, c) = s0.theta.sin_cos();
         let start = Pose2::new(s0.x + E2_OFFSET * s, s0.y - E2_OFFSET * c, s0.theta);

@@ -7,6 +7,7 @@ use rumbo_curve::Sample;
 use rumbo_math::{Real, check};
 use rumbo_robot::{Actuation, RobotParams};
 
+use crate::turn::{self, TurnGains};
 use crate::vocabulary::{ControllerState, LawError, Measurement, Output, speed_command};
 
 /// Gains of the De Luca pilot and its guard on ξ.
@@ -101,7 +102,9 @@ pub fn inputs(
 
 /// One step (see [`crate::law::step`]): v = ξ and Ω of (2.32) at the step's start, held
 /// for dt; ξ advanced by (2.30) over dt (forward Euler, exact for the held input) and
-/// guarded. Outputs `WheelSpeeds` (by (2.4)-(2.5)) or `Twist`.
+/// guarded. Outputs `WheelSpeeds` (by (2.4)-(2.5)) or `Twist`. While the reference turns
+/// in place ([`turn::is_turn`]), or holds at rest with the robot near it
+/// ([`turn::is_hold`]: a trajectory's end), [`turn_step`] instead.
 pub fn step(
     p: &DeLucaParams,
     robot_params: &RobotParams,
@@ -111,12 +114,51 @@ pub fn step(
     reference: &Sample,
     dt: Real,
 ) -> (Actuation, ControllerState) {
+    if turn::is_turn(reference) || turn::is_hold(reference, &robot.pose) {
+        return turn_step(p, robot_params, output, state, robot, reference, dt);
+    }
     let xi = guard(state.xi, p.min_speed);
     let (_, _, dxi, omega) = inputs(p, xi, robot, reference);
     // The speed held over the period: its mean under (2.30) with the input held.
     let v = xi + 0.5 * dt * dxi;
     let next = ControllerState {
         xi: guard(xi + dt * dxi, p.min_speed),
+        v,
+        omega,
+        ..*state
+    };
+    (speed_command(robot_params, output, v, omega), next)
+}
+
+/// One step while the reference turns in place, where (2.32) is singular (v_r = 0: ξ
+/// would sit at the guard and drive the robot on at `min_speed`, and the position
+/// feedback has nothing to turn it by): the kinematic turn sub-law [`turn::twist`] with
+/// the default gains ([`TurnGains::default`]). ξ is not advanced: the state's `xi` is set
+/// to [`initial_xi`] of the reference, guard(v_r = 0) = +`min_speed`, the value a fresh
+/// state would start from, so the motion after the turn starts from rest exactly as a
+/// trajectory starting from rest does. The state's v, Ω are the twist sent.
+pub fn turn_step(
+    p: &DeLucaParams,
+    robot_params: &RobotParams,
+    output: Output,
+    state: &ControllerState,
+    robot: &Measurement,
+    reference: &Sample,
+    dt: Real,
+) -> (Actuation, ControllerState) {
+    let (v, omega) = if turn::is_turn(reference) {
+        turn::twist(
+            &TurnGains::default(),
+            robot_params,
+            &robot.pose,
+            reference,
+            dt,
+        )
+    } else {
+        turn::hold_twist(&turn::HOLD_GAINS, &robot.pose, reference)
+    };
+    let next = ControllerState {
+        xi: initial_xi(p, reference),
         v,
         omega,
         ..*state

@@ -28,6 +28,9 @@ pub struct FollowPlan {
     pub rate_hz: Real,
     /// Arrival distance to the end point (m, > 0).
     pub goal_tolerance: Real,
+    /// Arrival heading tolerance (rad, > 0): when given, the robot arrives only with its
+    /// heading this close to the trajectory's final heading.
+    pub heading_tolerance: Option<Real>,
     /// Abort beyond this position error (m, > 0).
     pub max_position_error: Real,
     /// How long after the end to wait for arrival (s, >= 0).
@@ -36,6 +39,87 @@ pub struct FollowPlan {
     pub metrics_from: Real,
     /// Predict the observed pose forward to the control time (see [`predict`]).
     pub latency_compensation: bool,
+    /// The collision guard, when the Follow was given the map (see [`Guard`]).
+    pub guard: Option<Guard>,
+}
+
+/// The collision guard (the model is Nav2's collision monitor, in its "approach" mode):
+/// each cycle the command about to be sent is run forward from the robot's pose, along the
+/// unicycle arc of its twist, for one period and then braking to a stop; if the
+/// robot's reference point would leave the free space (the map's obstacles grown by the
+/// footprint, the bounds shrunk by it) anywhere on that arc, the robot is stopped and the
+/// Follow ends "collision guard: …", which a mission takes as a deviation and re-plans.
+#[derive(Clone)]
+pub struct Guard {
+    /// Signed distance (m) from a position of the robot's reference point to the grown
+    /// obstacles (negative inside one).
+    pub clearance: Arc<dyn Fn(rumbo_math::Point2) -> Real + Send + Sync>,
+    /// The deceleration the robot brakes with (m/s², > 0).
+    pub braking: Real,
+    /// Whether the deviation bound is what the clearance allows (the Follow left
+    /// `max_position_error` unset): the pilot aborts once the position error exceeds the
+    /// reference point's clearance (at least [`GUARD_TOLERANCE`], at most the bound).
+    pub bounds_deviation: bool,
+}
+
+/// The least room (m) into the grown obstacles a guard lets the robot: the footprint's
+/// margin, but at least this much, because a path planned without a margin runs along
+/// their boundary and the pilot's tracking error on it is a few centimetres (E3: 2.5 cm at
+/// most). A mission's plan keeps 5 cm by default, and then the guard stops the robot before
+/// the footprint itself would touch (docs/pilot.md, "The collision guard").
+pub const GUARD_TOLERANCE: Real = 0.03;
+
+/// Spacing of the guard's checks along the predicted arc (m).
+const GUARD_STEP: Real = 0.01;
+
+impl Guard {
+    /// The first position on the predicted path that is not free, with the distance along
+    /// it (m), for a robot at `pose` commanded (v, Ω) for `period` s and then braking to a
+    /// stop at `braking` on the same curvature: an arc of length |v|·period + v²/(2·braking)
+    /// and curvature Ω/v (none when v = 0: turning in place moves nothing). A robot that is
+    /// already not free may move as long as it goes no deeper (1 mm). O(length / 1 cm)
+    /// clearance queries.
+    pub fn contact(
+        &self,
+        pose: &Pose2,
+        v: Real,
+        omega: Real,
+        period: Real,
+    ) -> Option<(Pose2, Real)> {
+        if v.abs() < 1e-9 {
+            return None;
+        }
+        let length = v.abs() * period + v * v / (2.0 * self.braking);
+        let steps = (length / GUARD_STEP).ceil().clamp(1.0, 10_000.0) as usize;
+        // A robot already inside (pushed in, or parked against a wall) may move as long as
+        // it does not go deeper: it is moving out.
+        let floor = (self.clearance)(rumbo_math::Point2::new(pose.x, pose.y)).min(0.0) - 1e-3;
+        (1..=steps).find_map(|k| {
+            let s = length * k as Real / steps as Real;
+            // Travelling s along the arc takes s/|v| at the commanded twist.
+            let p = predict_arc(pose, v, omega, s / v.abs());
+            ((self.clearance)(rumbo_math::Point2::new(p.x, p.y)) < floor).then_some((p, s))
+        })
+    }
+}
+
+/// The pose `t` s after `pose` on the arc of constant (v, Ω) (2.17), any `t`: the chord
+/// v·t·sinc(dθ/2) taken at the mid heading. O(1).
+fn predict_arc(pose: &Pose2, v: Real, omega: Real, t: Real) -> Pose2 {
+    let dtheta = omega * t;
+    let half = 0.5 * dtheta;
+    let sinc = if half.abs() < 1e-6 {
+        1.0 - half * half / 6.0
+    } else {
+        half.sin() / half
+    };
+    let chord = v * t * sinc;
+    let mid = pose.theta + half;
+    Pose2::new(
+        pose.x + chord * mid.cos(),
+        pose.y + chord * mid.sin(),
+        rumbo_math::wrap_angle(pose.theta + dtheta),
+    )
 }
 
 /// The longest observation age (s) [`predict`] bridges; older poses are used as they are.
@@ -49,21 +133,15 @@ pub fn predict(pose: &Pose2, v: Real, omega: Real, age: Real) -> Pose2 {
     if !(age > 0.0 && age <= MAX_PREDICTION) {
         return *pose;
     }
-    let dtheta = omega * age;
-    // Chord length of the arc: v·age·sinc(dθ/2).
-    let half = 0.5 * dtheta;
-    let sinc = if half.abs() < 1e-6 {
-        1.0 - half * half / 6.0
-    } else {
-        half.sin() / half
-    };
-    let chord = v * age * sinc;
-    let mid = pose.theta + half;
-    Pose2::new(
-        pose.x + chord * mid.cos(),
-        pose.y + chord * mid.sin(),
-        rumbo_math::wrap_angle(pose.theta + dtheta),
-    )
+    predict_arc(pose, v, omega, age)
+}
+
+impl std::fmt::Debug for Guard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Guard")
+            .field("braking", &self.braking)
+            .finish_non_exhaustive()
+    }
 }
 
 impl std::fmt::Debug for FollowPlan {
@@ -94,24 +172,31 @@ impl FollowPlan {
     /// The reference at trajectory time `tau`: the curve's sample before its end, its end
     /// point at rest after it. O(1) for analytic curves, O(log segments) for splines.
     pub fn reference(&self, tau: Real) -> Sample {
-        let (t_start, t_end) = self.curve.t_range();
-        let t = t_start + tau.max(0.0);
-        if t < t_end {
-            return self.curve.eval(t);
-        }
-        let end = self.curve.eval(t_end);
-        Sample {
-            t,
-            v: 0.0,
-            omega: 0.0,
-            dx: 0.0,
-            dy: 0.0,
-            ddx: 0.0,
-            ddy: 0.0,
-            dv: 0.0,
-            domega: 0.0,
-            ..end
-        }
+        let (t_start, _) = self.curve.t_range();
+        reference_at(self.curve.as_ref(), t_start + tau.max(0.0))
+    }
+}
+
+/// The reference at curve time `t`: the curve's sample before its end, its end point at
+/// rest after it (every rate zero: the robot is to stand there). O(1) for analytic curves,
+/// O(log pieces) for splines.
+pub fn reference_at(curve: &dyn Curve, t: Real) -> Sample {
+    let (_, t_end) = curve.t_range();
+    if t < t_end {
+        return curve.eval(t);
+    }
+    let end = curve.eval(t_end);
+    Sample {
+        t,
+        v: 0.0,
+        omega: 0.0,
+        dx: 0.0,
+        dy: 0.0,
+        ddx: 0.0,
+        ddy: 0.0,
+        dv: 0.0,
+        domega: 0.0,
+        ..end
     }
 }
 
@@ -199,6 +284,10 @@ pub struct FollowMetrics {
     pub p99_period_error: Real,
     /// Largest loop-period error (s); 0 when not measured.
     pub max_period_error: Real,
+    /// Distance from the last observed position to the trajectory's end point (m).
+    pub final_position_error: Real,
+    /// The trajectory's final heading minus the last observed heading, wrapped (rad).
+    pub final_heading_error: Real,
 }
 
 /// Loop-period errors in 50 µs bins up to 100 ms (the last bin holds everything above).
@@ -347,6 +436,9 @@ impl Tracker {
             mm.max_along_track = mm.max_along_track.max(error.along_track.abs());
             mm.max_cross_track = mm.max_cross_track.max(error.cross_track.abs());
         }
+        let end = plan.reference(duration);
+        self.metrics.final_position_error = (end.x - m.pose.x).hypot(end.y - m.pose.y);
+        self.metrics.final_heading_error = rumbo_math::wrap_angle(end.theta - m.pose.theta);
         let feedback = |command| Feedback {
             t: m.t,
             pose: m.pose,
@@ -355,29 +447,48 @@ impl Tracker {
             command,
             progress,
         };
-        if error.position > plan.max_position_error {
+        let room = match &plan.guard {
+            Some(g) if g.bounds_deviation => {
+                (g.clearance)(rumbo_math::Point2::new(at_pose.x, at_pose.y))
+                    .clamp(GUARD_TOLERANCE, plan.max_position_error)
+            }
+            _ => plan.max_position_error,
+        };
+        if error.position > room {
+            let bound = if room < plan.max_position_error {
+                format!("the {room:.3} m the clearance allows here (max_position_error unset)")
+            } else {
+                format!("max_position_error {} m", plan.max_position_error)
+            };
             return Ok(Cycle::Done(
                 Outcome::Aborted(format!(
-                    "tracking error {:.3} m exceeds max_position_error {} m at t = {:.2} s",
-                    error.position, plan.max_position_error, tau_pose
+                    "tracking error {:.3} m exceeds {bound} at t = {:.2} s",
+                    error.position, tau_pose
                 )),
                 feedback(Actuation::STOP),
             ));
         }
         if tau >= duration - 1e-9 {
-            let end = plan.reference(duration);
-            let distance = (end.x - m.pose.x).hypot(end.y - m.pose.y);
+            let distance = self.metrics.final_position_error;
+            let heading = self.metrics.final_heading_error;
             if distance <= plan.goal_tolerance
+                && plan
+                    .heading_tolerance
+                    .is_none_or(|tol| heading.abs() <= tol)
                 && m.v.abs() <= SLOW_SPEED
                 && m.omega.abs() <= SLOW_TURN_RATE
             {
                 return Ok(Cycle::Done(Outcome::Arrived, feedback(Actuation::STOP)));
             }
             if tau > duration + plan.settle_time + 1e-9 {
+                let tol = plan
+                    .heading_tolerance
+                    .map_or(String::new(), |t| format!(", heading_tolerance {t} rad"));
                 return Ok(Cycle::Done(
                     Outcome::Aborted(format!(
-                        "not arrived: {distance:.3} m from the end point (goal_tolerance {} m) \
-                         at v = {:.3} m/s, omega = {:.3} rad/s, settle_time {} s after the end",
+                        "not arrived: {distance:.3} m from the end point (goal_tolerance {} m), \
+                         heading {heading:.3} rad off{tol}, at v = {:.3} m/s, omega = {:.3} rad/s, \
+                         settle_time {} s after the end",
                         plan.goal_tolerance, m.v, m.omega, plan.settle_time
                     )),
                     feedback(Actuation::STOP),
@@ -397,6 +508,28 @@ impl Tracker {
         };
         let robot = Measurement { t: tau, pose, ..*m };
         let out = law::step(&plan.spec, &self.state, &robot, &now, &ahead, plan.period())?;
+        if let Some(guard) = &plan.guard {
+            let (v, omega) = match out.command {
+                Actuation::Twist { v, omega } => (v, omega),
+                Actuation::WheelSpeeds { left, right } => {
+                    let t = rumbo_robot::kinematics::twist_from_wheels(
+                        &plan.spec.robot,
+                        rumbo_robot::WheelSpeeds::new(left, right),
+                    );
+                    (t.v, t.omega)
+                }
+                Actuation::WheelTorques { .. } => (m.v, m.omega),
+            };
+            if let Some((at, ahead)) = guard.contact(&pose, v, omega, plan.period()) {
+                return Ok(Cycle::Done(
+                    Outcome::Aborted(format!(
+                        "collision guard: at v = {v:.3} m/s, omega = {omega:.3} rad/s the robot would leave the free space at ({:.3}, {:.3}), {ahead:.3} m ahead; stopped",
+                        at.x, at.y
+                    )),
+                    feedback(Actuation::STOP),
+                ));
+            }
+        }
         self.state = out.state;
         self.lookahead = out.next_lookahead;
         self.steps += 1;
@@ -451,10 +584,12 @@ mod tests {
             }),
             rate_hz: 10.0,
             goal_tolerance: 0.05,
+            heading_tolerance: None,
             max_position_error: 0.5,
             settle_time: 5.0,
             metrics_from: 0.0,
             latency_compensation: true,
+            guard: None,
         }
     }
 
@@ -523,6 +658,109 @@ mod tests {
             let mean = window.iter().sum::<Real>() / n;
             approx::assert_relative_eq!(m.rms_position_error, rms, max_relative = 1e-12);
             approx::assert_relative_eq!(m.mean_distance, mean, max_relative = 1e-12);
+        }
+    }
+
+    /// Issue #18: the reference runs straight into a wall the guard's map knows (x ≥ 1 m);
+    /// every law is stopped before the robot's reference point gets there, ending
+    /// "collision guard", and what the guard looks ahead is checked on its own. The
+    /// guard's cost per cycle is printed (a measurement, not a bound).
+    #[test]
+    fn the_collision_guard_stops_the_robot_before_contact() {
+        for law in [
+            Law::Potential(PotentialParams::rumbo()),
+            Law::DeLuca(DeLucaParams::thesis()),
+            Law::OpenLoop,
+        ] {
+            let mut p = plan(law, 10.0);
+            p.max_position_error = 10.0;
+            p.guard = Some(Guard {
+                bounds_deviation: false,
+                clearance: Arc::new(|q: Point2| 1.0 - q.x),
+                braking: 0.3,
+            });
+            let (outcome, _, k, errors) = run(p, Pose2::new(0.0, 0.0, 0.0));
+            let Outcome::Aborted(reason) = &outcome else {
+                panic!("{law:?}: {outcome:?}")
+            };
+            assert!(reason.starts_with("collision guard"), "{reason}");
+            assert!(k > 20, "{law:?}: stopped at once ({k})");
+            let last_t = errors.last().unwrap().0;
+            assert!(last_t < 10.0, "{law:?}: {last_t}");
+        }
+        // The robot stops short of the wall, and it brakes within the free space.
+        let guard = Guard {
+            bounds_deviation: false,
+            clearance: Arc::new(|q: Point2| 1.0 - q.x),
+            braking: 0.3,
+        };
+        // At 0.2 m/s it looks 0.2 × 0.1 + 0.2²/(2 × 0.3) = 0.087 m ahead.
+        assert!(
+            guard
+                .contact(&Pose2::new(0.92, 0.0, 0.0), 0.2, 0.0, 0.1)
+                .is_some()
+        );
+        assert!(
+            guard
+                .contact(&Pose2::new(0.9, 0.0, 0.0), 0.2, 0.0, 0.1)
+                .is_none()
+        );
+        assert!(
+            guard
+                .contact(&Pose2::new(0.9, 0.0, 0.0), 0.0, 0.8, 0.1)
+                .is_none()
+        );
+        assert!(
+            guard
+                .contact(&Pose2::new(0.9, 0.0, 0.0), -0.2, 0.0, 0.1)
+                .is_none()
+        );
+        let started = std::time::Instant::now();
+        for i in 0..10_000 {
+            std::hint::black_box(guard.contact(
+                &Pose2::new(0.0, 0.0, 0.0),
+                0.3,
+                0.5 + 1e-5 * f64::from(i),
+                0.1,
+            ));
+        }
+        println!(
+            "guard: {:.2} µs per cycle at 0.3 m/s (a half-plane's clearance)",
+            started.elapsed().as_secs_f64() * 1e6 / 1e4
+        );
+    }
+
+    /// Issue #18: with the guard's map and no max_position_error of its own, the pilot
+    /// aborts once the position error exceeds the reference point's clearance (here a
+    /// corridor 0.1 m to each side of the path), not the general bound; without, it does not.
+    #[test]
+    fn the_deviation_bound_is_what_the_clearance_allows() {
+        let corridor = |bounds_deviation| Guard {
+            bounds_deviation,
+            clearance: Arc::new(|q: Point2| 0.1 - q.y.abs()),
+            braking: 0.3,
+        };
+        let mut p = plan(Law::Potential(PotentialParams::rumbo()), 5.0);
+        p.guard = Some(corridor(true));
+        let (outcome, _, k, _) = run(p, Pose2::new(0.0, 0.12, 0.0));
+        assert_eq!(k, 0);
+        let Outcome::Aborted(reason) = &outcome else {
+            panic!("{outcome:?}")
+        };
+        assert!(
+            reason.starts_with("tracking error 0.12")
+                && reason.contains("the 0.100 m the clearance allows"),
+            "{reason}"
+        );
+        // Inside the corridor it drives on; so does a robot whose Follow set its own bound.
+        for (guard, y) in [(corridor(true), 0.05), (corridor(false), 0.12)] {
+            let mut p = plan(Law::Potential(PotentialParams::rumbo()), 5.0);
+            p.guard = Some(guard);
+            let (outcome, _, k, _) = run(p, Pose2::new(0.0, y, 0.0));
+            assert!(k > 10, "{outcome:?} after {k}");
+            if let Outcome::Aborted(reason) = &outcome {
+                assert!(!reason.starts_with("tracking error"), "{reason}");
+            }
         }
     }
 

@@ -6,6 +6,7 @@ use rumbo_curve::Sample;
 use rumbo_math::{Real, check, wrap_angle};
 use rumbo_robot::{Actuation, RobotParams};
 
+use crate::turn::{self, TurnGains};
 use crate::vocabulary::{LawError, Measurement, Output, speed_command};
 
 /// Gains of Kanayama's law.
@@ -51,16 +52,42 @@ impl KanayamaParams {
             r.omega + r.v * (self.ky * ey + self.ktheta * eth.sin()),
         )
     }
+
+    /// (v, Ω) while the reference turns in place, where the law's heading feedback
+    /// v_r (ky e_y + kθ sin e_θ) vanishes with v_r: the kinematic turn sub-law
+    /// [`turn::twist`], Ω = ω_ff + k_θ wrap(e_θ) with the default k_θ
+    /// ([`turn::HEADING_GAIN`], 1/s), v = kx e_x (the law's own v at v_r = 0) clamped to
+    /// [`turn::MAX_SPEED`], for a twist held `dt` s on `robot_params`. O(1).
+    pub fn turn_twist(
+        &self,
+        robot_params: &RobotParams,
+        robot: &Measurement,
+        r: &Sample,
+        dt: Real,
+    ) -> (Real, Real) {
+        let gains = TurnGains {
+            along: self.kx,
+            ..TurnGains::default()
+        };
+        turn::twist(&gains, robot_params, &robot.pose, r, dt)
+    }
 }
 
-/// The command for `output` (`WheelSpeeds` or `Twist`). O(1).
+/// The command for `output` (`WheelSpeeds` or `Twist`), held `dt` s: the law's
+/// [`KanayamaParams::twist`], or while the reference turns in place ([`turn::is_turn`])
+/// [`KanayamaParams::turn_twist`]. O(1).
 pub fn command(
     p: &KanayamaParams,
     output: Output,
     robot_params: &RobotParams,
     robot: &Measurement,
     reference: &Sample,
+    dt: Real,
 ) -> Actuation {
-    let (v, omega) = p.twist(robot, reference);
+    let (v, omega) = if turn::is_turn(reference) {
+        p.turn_twist(robot_params, robot, reference, dt)
+    } else {
+        p.twist(robot, reference)
+    };
     speed_command(robot_params, output, v, omega)
 }

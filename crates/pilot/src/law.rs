@@ -130,6 +130,9 @@ pub struct StepOutput {
 /// `lookahead` is the reference the potential pilot attracts to (taken its
 /// `lookahead` seconds ahead; pass `reference` when there is none). O(1).
 ///
+/// A reference turning in place ([`crate::turn::is_turn`]) is tracked by each law's turn
+/// sub-law (`docs/pilot.md`, "In-place turns"); open loop replays it as it does any other.
+///
 /// Errors: a malformed spec or input, named by field. Never NaN for valid input: the
 /// laws' singular points (De Luca's ξ = 0, a reference at rest) are guarded in each law.
 pub fn step(
@@ -157,7 +160,24 @@ pub fn step(
             t: robot.t,
         }
     };
+    // At a reference at rest with the robot near it (a trajectory's end, held after it),
+    // every law commanding speeds holds the robot with the hold law (De Luca does so in
+    // its own step): the potential's force and Kanayama's feedback have no heading term
+    // there, and an end turn's heading would not be kept.
+    let holds = matches!(spec.law, Law::Potential(_) | Law::Kanayama(_))
+        && output != Output::WheelTorques
+        && crate::turn::is_hold(reference, &robot.pose);
     let (command, mut next, next_lookahead) = match &spec.law {
+        _ if holds => {
+            let (v, omega) =
+                crate::turn::hold_twist(&crate::turn::HOLD_GAINS, &robot.pose, reference);
+            let next = ControllerState { v, omega, ..state };
+            (
+                crate::vocabulary::speed_command(&spec.robot, output, v, omega),
+                next,
+                0.0,
+            )
+        }
         Law::Potential(p) => {
             let (c, s) = potential::step(
                 p,
@@ -181,18 +201,45 @@ pub fn step(
             0.0,
         ),
         Law::Kanayama(p) => (
-            kanayama::command(p, output, &spec.robot, robot, reference),
+            kanayama::command(p, output, &spec.robot, robot, reference, dt),
             state,
             0.0,
         ),
     };
     next.t = robot.t;
+    let (command, cut) = rumbo_robot::limits::saturate(&spec.robot, command);
+    if cut {
+        next = anti_windup(&spec.robot, next, &command);
+    }
     Ok(StepOutput {
         command,
         state: next,
         error: TrackingError::of(&robot.pose, reference),
         next_lookahead,
     })
+}
+
+/// The state after a command was cut to the robot's limits: the speed and turn rate a
+/// speed-commanding law integrates become those of the command sent (so its integrators do
+/// not run on past what the robot can do), and De Luca's ξ stays within ±max_speed, its sign
+/// kept. Torque commands change nothing: the law's state follows the measurement.
+fn anti_windup(
+    robot: &rumbo_robot::RobotParams,
+    mut next: ControllerState,
+    command: &rumbo_robot::Actuation,
+) -> ControllerState {
+    use rumbo_robot::{Actuation, kinematics};
+    let twist = match *command {
+        Actuation::Twist { v, omega } => rumbo_robot::Twist::new(v, omega),
+        Actuation::WheelSpeeds { left, right } => {
+            kinematics::twist_from_wheels(robot, rumbo_robot::WheelSpeeds::new(left, right))
+        }
+        Actuation::WheelTorques { .. } => return next,
+    };
+    next.v = twist.v;
+    next.omega = twist.omega;
+    next.xi = next.xi.clamp(-robot.max_speed, robot.max_speed);
+    next
 }
 
 #[cfg(test)]

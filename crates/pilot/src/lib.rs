@@ -7,6 +7,9 @@
 //!   [`de_luca`] (2.30)-(2.32), [`open_loop`] (2.21), [`kanayama`] (Kanayama et al. 1990);
 //! * [`vocabulary`]: what every law measures, commands and carries, its errors and the
 //!   check of a step's inputs, on `rumbo_math::check`'s rules (the laws depend on it);
+//! * [`turn`]: in-place turns, the predicate [`turn::is_turn`] and the turn sub-law the
+//!   laws share while the reference turns in place (it depends on no other module; the
+//!   laws depend on it);
 //! * [`law`]: the spec of which law to run and [`law::step`], the dispatch (it depends on
 //!   the laws and the vocabulary);
 //! * [`follow`]: one Follow's cycle, [`follow::Tracker`], clocked by the service;
@@ -19,4 +22,5 @@ pub mod kanayama;
 pub mod law;
 pub mod open_loop;
 pub mod potential;
+pub mod turn;
 pub mod vocabulary;

@@ -8,7 +8,9 @@ use rumbo_robot::{Actuation, RobotParams, Twist};
 
 use crate::vocabulary::{Output, speed_command};
 
-/// The open-loop command for the reference sample (at the robot's time). O(1).
+/// The open-loop command for the reference sample (at the robot's time). O(1). An
+/// in-place turn needs nothing of its own: (v_r, Ω_r) = (0, θ̇_r), or the torques of
+/// (0, θ̇_r) and (0, θ̈_r), turn the robot on the spot.
 pub fn command(robot: &RobotParams, output: Output, reference: &Sample) -> Actuation {
     match output {
         Output::WheelTorques => {

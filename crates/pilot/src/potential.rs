@@ -9,6 +9,7 @@ use rumbo_math::{Pose2, Real, check};
 use rumbo_robot::dynamics::{self, TwistRate};
 use rumbo_robot::{Actuation, RobotParams, Twist};
 
+use crate::turn;
 use crate::vocabulary::{ControllerState, LawError, Measurement, Output, speed_command};
 
 /// The longest lookahead [`PotentialParams::lookahead_time`] returns, s (a reference at
@@ -155,9 +156,46 @@ impl PotentialParams {
         }
     }
 
+    /// The heading gain k_p (1/s²) of the turn sub-law, k2d²/4: with k2d as the damping of
+    /// the turn-rate error, the heading error then obeys ë + k2d ė + k_p e = 0, critically
+    /// damped, a double pole at −k2d/2 (−2.25/s with table 2.1's k2d). O(1).
+    pub fn turn_heading_gain(&self) -> Real {
+        0.25 * self.k2d * self.k2d
+    }
+
     /// The parts of F and τ that do not depend on v and Ω respectively: F = c.dv − k1d v,
-    /// τ = c.domega − k2d Ω before the limits.
+    /// τ = c.domega − k2d Ω before the limits. A reference turning in place
+    /// ([`turn::is_turn`]) takes the turn's ([`Self::turn_offsets`]); any other, the
+    /// potential's ([`Self::motion_offsets`]).
     fn offsets(&self, pose: &Pose2, reference: &Sample, target: &Sample) -> TwistRate {
+        if turn::is_turn(reference) {
+            self.turn_offsets(pose, reference)
+        } else {
+            self.motion_offsets(pose, reference, target)
+        }
+    }
+
+    /// The offsets while the reference turns in place: F is the potential's, attracted to
+    /// the reference itself (never to the lookahead point, which may already lie ahead on
+    /// the path while the reference still turns) with the control point faded out (v_r =
+    /// 0), i.e. (k1p r + k_lin) e·x̂′, damped by −k1d v; τ is the turn sub-law's
+    /// acceleration form, ω̇_r + k2d (ω_r − Ω) + k_p wrap(θ_r − θ), the turn-rate error
+    /// damped whether or not `damp_speed_error` is set (damping Ω itself would make the
+    /// turn lag), k_p = [`Self::turn_heading_gain`].
+    fn turn_offsets(&self, pose: &Pose2, reference: &Sample) -> TwistRate {
+        let f = self.motion_offsets(pose, reference, reference).dv;
+        let tau = turn::heading_acceleration(
+            self.turn_heading_gain(),
+            self.k2d,
+            self.feedforward,
+            pose,
+            reference,
+        );
+        TwistRate::new(f, tau)
+    }
+
+    /// The offsets of the potential (2.25)-(2.26) with the options, attracted to `target`.
+    fn motion_offsets(&self, pose: &Pose2, reference: &Sample, target: &Sample) -> TwistRate {
         let (s, c) = pose.theta.sin_cos();
         let (sr, cr) = target.theta.sin_cos();
         // The control point stabilises the lateral loop of a *moving* reference (it needs
@@ -190,7 +228,8 @@ impl PotentialParams {
     /// F and τ of (2.25)-(2.26) (with the options), limited, at the robot's `pose` and
     /// `twist`, for the reference at the robot's time `reference` (speed error and
     /// feedforward) and the attracting point `target` (the reference `lookahead_time`
-    /// ahead). m/s², rad/s². O(1).
+    /// ahead); while `reference` turns in place, the turn's (see `docs/pilot.md`, "In-place
+    /// turns"). m/s², rad/s². O(1).
     pub fn accelerations(
         &self,
         pose: &Pose2,
@@ -240,6 +279,13 @@ pub const CONTROL_POINT_SPEED: Real = 0.1;
 /// * `WheelSpeeds` / `Twist`: the pilot integrates rows 1-2 of (2.28) from its own v, Ω
 ///   (the state) over the period, the attraction frozen at the measured pose, and sends
 ///   the v, Ω it reaches at the period's end.
+///
+/// While the reference turns in place ([`turn::is_turn`]) the torques are the turn's
+/// acceleration form (see [`PotentialParams::accelerations`]), and the speeds the
+/// kinematic turn sub-law [`turn::twist`] with its default gains, which become the state's
+/// v, Ω the integration resumes from when the motion starts: integrated, the acceleration
+/// form's heading loop has an effective gain of only k_p/k2d = k2d/4 (1.1/s) on the
+/// pilot's own Ω, too slow for the wheel-speed loop's lag (`docs/pilot.md`).
 #[allow(clippy::too_many_arguments)]
 pub fn step(
     p: &PotentialParams,
@@ -269,6 +315,17 @@ pub fn step(
                 },
                 next,
             )
+        }
+        Output::WheelSpeeds | Output::Twist if turn::is_turn(reference) => {
+            let (v, omega) = turn::twist(
+                &turn::TurnGains::default(),
+                robot_params,
+                &robot.pose,
+                reference,
+                dt,
+            );
+            let next = ControllerState { v, omega, ..*state };
+            (speed_command(robot_params, output, v, omega), next)
         }
         Output::WheelSpeeds | Output::Twist => {
             let twist = Twist::new(state.v, state.omega);

@@ -204,8 +204,17 @@ fn saturation_limits_hold() {
     for w in twists.windows(2) {
         let dv = (w[1].0 - w[0].0).abs();
         let dw = (w[1].1 - w[0].1).abs();
-        assert!(dv <= 1.4 * 0.1 + 1e-9, "dv {dv}");
-        assert!(dw <= 4.0 * 0.1 + 1e-9, "domega {dw}");
+        // Within the law's rate limits, or cut to the robot's own (rumbo_robot::limits).
+        let robot = RobotParams::amigobot();
+        let at_limit = |(v, w): (Real, Real)| {
+            let wheels =
+                rumbo_robot::kinematics::wheels_from_twist(&robot, rumbo_robot::Twist::new(v, w));
+            v.abs() >= robot.max_speed - 1e-9
+                || w.abs() >= robot.max_turn_rate - 1e-9
+                || wheels.max_abs() >= robot.max_wheel_speed - 1e-9
+        };
+        assert!(dv <= 1.4 * 0.1 + 1e-9 || at_limit(w[1]), "dv {dv}");
+        assert!(dw <= 4.0 * 0.1 + 1e-9 || at_limit(w[1]), "domega {dw}");
         saturated |= dv > 1.4 * 0.1 * 0.99 || dw > 4.0 * 0.1 * 0.99;
     }
     assert!(saturated, "the test should reach the limits");
@@ -459,4 +468,68 @@ fn potential_defaults_arrive_when_the_path_starts_behind_the_robot() {
             last.twist.v
         );
     }
+}
+
+/// Issue #18: whatever a law asks, the robot never receives a command beyond its limits
+/// (speed, turn rate, wheel speeds, wheel torques: `rumbo_robot::limits`). Every law with
+/// every output it supports, from 1 m off a circle facing away from it (where the laws ask
+/// for far more: De Luca's Ω = …/ξ, the potential's large force), on the AmigoBot.
+#[test]
+fn no_command_exceeds_the_robots_limits() {
+    let robot = RobotParams::amigobot();
+    let curve = Circle {
+        center: Point2::new(0.0, 0.0),
+        radius: 1.0,
+        angular_speed: 0.25,
+        phase: 0.0,
+        duration: 20.0,
+    }
+    .validated()
+    .unwrap();
+    let laws = [
+        Law::DeLuca(DeLucaParams::thesis()),
+        Law::Potential(PotentialParams::rumbo()),
+        Law::Potential(PotentialParams::thesis()),
+        Law::Kanayama(KanayamaParams::default()),
+        Law::OpenLoop,
+    ];
+    let mut asked_more = 0;
+    for law in laws {
+        for &o in law.supported_outputs() {
+            let cfg = LoopConfig::new(spec(law, o), Pose2::new(2.0, 0.0, -1.5), 20.0);
+            let run = simulate(&curve, &cfg).unwrap();
+            for r in &run.records {
+                match r.command {
+                    Actuation::WheelTorques { left, right } => {
+                        assert!(left.abs().max(right.abs()) <= robot.max_wheel_torque + 1e-12);
+                    }
+                    Actuation::WheelSpeeds { left, right } => {
+                        let t = rumbo_robot::kinematics::twist_from_wheels(
+                            &robot,
+                            rumbo_robot::WheelSpeeds::new(left, right),
+                        );
+                        assert!(left.abs().max(right.abs()) <= robot.max_wheel_speed + 1e-9);
+                        assert!(t.v.abs() <= robot.max_speed + 1e-9, "{law:?}: {t:?}");
+                        assert!(
+                            t.omega.abs() <= robot.max_turn_rate + 1e-9,
+                            "{law:?}: {t:?}"
+                        );
+                        asked_more += usize::from(t.omega.abs() >= robot.max_turn_rate - 1e-9);
+                    }
+                    Actuation::Twist { v, omega } => {
+                        assert!(
+                            v.abs() <= robot.max_speed + 1e-9
+                                && omega.abs() <= robot.max_turn_rate + 1e-9
+                        );
+                        asked_more += usize::from(omega.abs() >= robot.max_turn_rate - 1e-9);
+                    }
+                }
+            }
+        }
+    }
+    // The start is hard enough that the laws did ask for more than the robot can do.
+    assert!(
+        asked_more > 10,
+        "{asked_more} commands at the turn-rate limit"
+    );
 }

@@ -126,10 +126,22 @@ fn de_luca_by_hand(
     )
 }
 
+/// The AmigoBot without motion limits: these tests check the laws' equations, not the
+/// cut to the robot's limits that `law::step` applies after them (`rumbo_robot::limits`).
+fn unlimited() -> RobotParams {
+    RobotParams {
+        max_speed: Real::INFINITY,
+        max_turn_rate: Real::INFINITY,
+        max_wheel_speed: Real::INFINITY,
+        max_wheel_torque: Real::INFINITY,
+        ..RobotParams::amigobot()
+    }
+}
+
 #[test]
 fn de_luca_step_is_2_30_to_2_32() {
     let mut rng = Rng(0x2030_2032);
-    let robot_params = RobotParams::amigobot();
+    let robot_params = unlimited();
     for case in 0..500 {
         let p = DeLucaParams {
             k1: rng.in_range(0.0, 5.0),
@@ -175,7 +187,7 @@ fn de_luca_starts_eta_at_the_reference_speed() {
     let spec = ControllerSpec {
         law: Law::DeLuca(p),
         output: Some(Output::Twist),
-        robot: RobotParams::amigobot(),
+        robot: unlimited(),
     };
     for case in 0..100 {
         let (robot, reference) = random_situation(&mut rng);
@@ -216,7 +228,7 @@ fn kanayama_by_hand(p: &KanayamaParams, robot: &Measurement, r: &Sample) -> (Rea
 #[test]
 fn kanayama_step_is_the_1990_law() {
     let mut rng = Rng(1990);
-    let robot_params = RobotParams::amigobot();
+    let robot_params = unlimited();
     for case in 0..500 {
         let p = KanayamaParams {
             kx: rng.in_range(0.0, 3.0),

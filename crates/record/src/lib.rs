@@ -5,9 +5,13 @@
 //! channels either way (`/robot/pose`, `/tf`, `/reference/pose`, `/command`, `/robot/state`,
 //! `/path`, `/obstacles`, `/grown_obstacles`; frame `map`), every message stamped with robot
 //! time. [`Recorder::finish`] or a drop completes the file. The channel table, endings and
-//! live behaviour: docs/tools.md, "Recordings".
+//! live behaviour: docs/tools.md, "Recordings". Where a server may write one:
+//! [`Recordings`] (module [`dir`]).
 
+pub mod dir;
 pub mod proto;
+
+pub use dir::{Recordings, Target};
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -79,6 +83,24 @@ pub enum RecordError {
         /// The writer's error.
         message: String,
     },
+    /// A request asked for a recording and the server has none configured.
+    #[error(
+        "the server has no recording directory, so it records nothing; set {setting} to \
+         record on the server, or record on the client from the stream's events (e.g. \
+         rumbo navigate --record FILE)"
+    )]
+    Off {
+        /// How an operator turns recordings on (the setting and its variable).
+        setting: String,
+    },
+    /// A request's recording name outside the server's policy ([`Recordings::check`]).
+    #[error("{name:?} {message}")]
+    Name {
+        /// The name as the request gave it.
+        name: String,
+        /// What is wrong with it.
+        message: String,
+    },
     /// The live WebSocket server could not start (a bad address, the port taken, …).
     #[error("Foxglove WebSocket server on {addr}: {message}")]
     Live {
@@ -92,9 +114,11 @@ pub enum RecordError {
 /// A result with a [`RecordError`].
 pub type Result<T, E = RecordError> = std::result::Result<T, E>;
 
-/// Checks a recording path without touching the file system beyond reading metadata: not
-/// empty, not a directory, its parent directory exists. Relative paths are against the
-/// process's working directory. Returns the path as given (made absolute).
+/// Checks a recording path on the caller's own machine (the CLI's `--record FILE`) without
+/// touching the file system beyond reading metadata: not empty, not a directory, its parent
+/// directory exists. Relative paths are against the process's working directory. Returns
+/// the path as given (made absolute). A server never takes a request's path through this:
+/// it uses [`Recordings::check`].
 ///
 /// Writability is only known by creating the file: [`Recorder::create`] answers that.
 pub fn check_path(path: &str) -> Result<PathBuf> {
@@ -419,8 +443,10 @@ impl Summary {
 }
 
 impl Recorder {
-    /// Creates (or truncates) the file at `path` and starts a recording. Relative paths
-    /// are against the working directory.
+    /// Creates (or truncates) the file at `path` and starts a recording: for a path the
+    /// caller chose on its own machine (a server's requests go through
+    /// [`Recordings::check`] and [`Target::create`], which never replace a file). Relative
+    /// paths are against the working directory.
     ///
     /// Errors: the path is unusable ([`check_path`]) or the file cannot be created (no
     /// permission, read-only file system, …).
@@ -431,6 +457,13 @@ impl Recorder {
             path: shown.clone(),
             source,
         })?;
+        Recorder::from_file(file, path)
+    }
+
+    /// Starts a recording into `file`, opened for writing and empty; `path` is where it is
+    /// (for the summary and messages).
+    pub fn from_file(file: File, path: PathBuf) -> Result<Recorder> {
+        let shown = path.display().to_string();
         let mcap = |e: foxglove::FoxgloveError| RecordError::Mcap {
             path: shown.clone(),
             message: e.to_string(),

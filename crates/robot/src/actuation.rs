@@ -9,7 +9,9 @@
 //! - The KINEMATIC model (2.17) applies the wheel speeds directly.
 //!
 //! Commanded wheel speeds are limited to `max_wheel_speed` by scaling both wheels by the
-//! same factor (the curvature of the commanded path is kept).
+//! same factor (the curvature of the commanded path is kept), and then, as the AmigoBot's
+//! firmware does, the turn rate is capped at `max_turn_rate` (the wheels' difference cut,
+//! their mean kept).
 
 use crate::dynamics::{self, TwistRate, WheelTorques};
 use crate::kinematics::{self, Twist, WheelSpeeds};
@@ -79,7 +81,7 @@ impl Actuation {
     }
 
     /// The wheel-speed set point of a speed or twist command, limited to
-    /// `max_wheel_speed`; `None` for torques.
+    /// `max_wheel_speed` and to the turn rate `max_turn_rate`; `None` for torques.
     pub fn wheel_speed_target(&self, params: &RobotParams) -> Option<WheelSpeeds> {
         let w = match *self {
             Actuation::WheelTorques { .. } => return None,
@@ -88,7 +90,16 @@ impl Actuation {
                 kinematics::wheels_from_twist(params, Twist::new(v, omega))
             }
         };
-        Some(w.limited(params.max_wheel_speed))
+        let w = w.limited(params.max_wheel_speed);
+        let t = kinematics::twist_from_wheels(params, w);
+        if t.omega.abs() <= params.max_turn_rate {
+            return Some(w);
+        }
+        let capped = Twist::new(
+            t.v,
+            t.omega.clamp(-params.max_turn_rate, params.max_turn_rate),
+        );
+        Some(kinematics::wheels_from_twist(params, capped))
     }
 }
 
@@ -193,19 +204,29 @@ mod tests {
     #[test]
     fn wheel_speed_target_limits_and_maps_twists() {
         let p = RobotParams::amigobot();
+        let t = Actuation::Twist { v: 0.2, omega: 0.5 }
+            .wheel_speed_target(&p)
+            .unwrap();
+        assert_relative_eq!(t.left, (0.2 - 0.045) / 0.05, epsilon = 1e-12);
+        assert_relative_eq!(t.right, (0.2 + 0.045) / 0.05, epsilon = 1e-12);
+        // Beyond the turn-rate cap (0.87 rad/s) the difference is cut, the mean kept.
         let t = Actuation::Twist { v: 0.2, omega: 1.0 }
             .wheel_speed_target(&p)
             .unwrap();
-        assert_relative_eq!(t.left, (0.2 - 0.09) / 0.05, epsilon = 1e-12);
-        assert_relative_eq!(t.right, (0.2 + 0.09) / 0.05, epsilon = 1e-12);
+        assert_relative_eq!(t.left, (0.2 - 0.09 * 0.87) / 0.05, epsilon = 1e-12);
+        assert_relative_eq!(t.right, (0.2 + 0.09 * 0.87) / 0.05, epsilon = 1e-12);
+        // Both wheels scaled to max_wheel_speed first: (30, 15) → (10, 5), whose turn rate
+        // 0.05·(5 − 10)/0.18 = −1.39 rad/s is then capped.
         let fast = Actuation::WheelSpeeds {
             left: 30.0,
             right: 15.0,
         }
         .wheel_speed_target(&p)
         .unwrap();
-        assert_relative_eq!(fast.left, 10.0, epsilon = 1e-12);
-        assert_relative_eq!(fast.right, 5.0, epsilon = 1e-12);
+        let mean = 7.5;
+        let half = 0.87 * 0.09 / 0.05;
+        assert_relative_eq!(fast.left, mean + half, epsilon = 1e-12);
+        assert_relative_eq!(fast.right, mean - half, epsilon = 1e-12);
         assert!(
             Actuation::WheelTorques {
                 left: 0.0,

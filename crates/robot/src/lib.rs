@@ -11,6 +11,7 @@ pub mod actuation;
 pub mod dynamics;
 pub mod integrate;
 pub mod kinematics;
+pub mod limits;
 pub mod params;
 pub mod sensors;
 pub mod sim;

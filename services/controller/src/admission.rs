@@ -13,7 +13,7 @@ use rumbo_pilot::follow::FollowPlan;
 use rumbo_pilot::vocabulary::Output;
 use rumbo_proto::controller::v1 as pb;
 use rumbo_proto::gateway::v1 as gw;
-use rumbo_record::Recorder;
+use rumbo_record::Recordings;
 use tokio::sync::{Semaphore, mpsc};
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::Status;
@@ -27,6 +27,10 @@ use crate::gateway_robot::GatewayRobot;
 use crate::pacer::Pacer;
 use crate::realtime_loop::RealtimeLoop;
 use crate::settings::ControllerSettings;
+
+/// How an operator turns the controller's recordings on (named when a request asks for one
+/// while they are off).
+pub const RECORDING_SETTING: &str = "controller.recording_dir (env RUMBO_CONTROLLER_RECORDING_DIR)";
 
 /// Feedback messages buffered per Follow.
 pub const FEEDBACK_BUFFER: usize = 16;
@@ -48,13 +52,19 @@ pub struct Fleet {
     link: FleetLink,
     /// The beat that steps the real-time Follows.
     pacer: Arc<Pacer<RealtimeLoop>>,
+    /// Where requests' recordings go (`controller.recording_dir`), or off.
+    recordings: Recordings,
 }
 
 impl Fleet {
     /// A fleet over one lazily connected gateway channel. Needs a tokio runtime.
+    /// Opens (creates) `controller.recording_dir` when set.
     pub fn new(settings: &ControllerSettings, shutdown: Shutdown) -> Result<Self, ConfigError> {
         let gateway = GatewayClient::new(settings)?;
+        let recordings = Recordings::open(&settings.recording_dir, RECORDING_SETTING)
+            .map_err(|e| ConfigError::new("controller.recording_dir", e.to_string()))?;
         Ok(Self {
+            recordings,
             link: FleetLink::new(gateway.clone()),
             gateway,
             permits: Arc::new(Semaphore::new(settings.max_follows)),
@@ -67,6 +77,11 @@ impl Fleet {
         })
     }
 
+    /// Where requests' recordings go, or off.
+    pub fn recordings(&self) -> &Recordings {
+        &self.recordings
+    }
+
     /// Follows running now.
     pub fn running(&self) -> usize {
         self.max_follows - self.permits.available_permits()
@@ -76,48 +91,65 @@ impl Fleet {
     /// the loop. Errors before the first message: NOT_FOUND, FAILED_PRECONDITION,
     /// UNAVAILABLE, RESOURCE_EXHAUSTED, INVALID_ARGUMENT (an output the robot does not
     /// take).
-    pub async fn follow(&self, q: FollowQuery) -> Result<Responses, ControllerError> {
+    pub async fn follow(
+        &self,
+        q: FollowQuery,
+        caller: rumbo_kit::auth::Caller,
+    ) -> Result<Responses, ControllerError> {
         let permit = self.permits.clone().try_acquire_owned().map_err(|_| {
             ControllerError::ResourceExhausted(format!(
                 "{} Follows are running, the most this controller takes (controller.max_follows)",
                 self.max_follows
             ))
         })?;
-        let robot = self.gateway.robot(&q.robot_id).await?;
+        let robot = self.gateway.robot(&q.robot_id, &caller).await?;
         if !robot.connected {
             return Err(ControllerError::Unavailable(format!(
                 "robot {:?}: its link is {} at the gateway",
                 q.robot_id, robot.link
             )));
         }
+        // A lock-step robot's state is only as new as its last command (a Reset since is
+        // not seen until the next one), so its first reply decides instead.
+        if robot.collided && !robot.lockstep {
+            return Err(ControllerError::Precondition(format!(
+                "robot {:?} {}",
+                q.robot_id,
+                crate::follow_task::COLLIDED
+            )));
+        }
         let plan = plan(&q, &robot)?;
-        let recorder = match &q.recording {
-            None => None,
-            Some(path) => Some(
-                Recorder::create(path)
-                    .map_err(|e| ControllerError::invalid("recording_path", e.to_string()))?,
-            ),
-        };
+        let recorder = q
+            .recording
+            .as_ref()
+            .map(rumbo_record::Target::create)
+            .transpose()
+            .map_err(ControllerError::recording)?;
         let lockstep = robot.lockstep;
 
         let n = self.serial.fetch_add(1, Ordering::Relaxed);
         let holder = format!("{}#{n}", self.holder);
         let lease = self
             .gateway
-            .acquire_lease(&q.robot_id, &holder, self.lease_ttl)
+            .acquire_lease(&q.robot_id, &holder, self.lease_ttl, &caller)
             .await?;
 
         let mut link = RobotLink {
             gateway: self.gateway.clone(),
             robot_id: q.robot_id.clone(),
             lease,
+            caller,
             commands: None,
         };
         // Lock-step robots: one Control stream (each command answered); real-time robots:
         // the shared fleet stream.
         let (replies, attached) = if lockstep {
             let (commands, outbound) = mpsc::channel::<gw::ControlRequest>(8);
-            match self.gateway.control(ReceiverStream::new(outbound)).await {
+            match self
+                .gateway
+                .control(ReceiverStream::new(outbound), &link.caller)
+                .await
+            {
                 Ok(replies) => {
                     link.commands = Some(commands);
                     (Some(replies), None)
@@ -222,9 +254,23 @@ fn plan(q: &FollowQuery, robot: &GatewayRobot) -> Result<FollowPlan, ControllerE
         curve: q.curve.clone(),
         rate_hz: q.rate_hz,
         goal_tolerance: q.goal_tolerance,
+        heading_tolerance: q.heading_tolerance,
         max_position_error: q.max_position_error,
         settle_time: q.settle_time,
         metrics_from: q.metrics_from,
         latency_compensation: q.latency_compensation,
+        // The guard keeps the robot's body out of the obstacles: the footprint's margin is
+        // the planner's room for error, so the guard lets the robot that far into it (at
+        // least GUARD_TOLERANCE: a path without one runs along the grown boundary).
+        guard: q
+            .free_space
+            .clone()
+            .map(|(space, margin)| rumbo_pilot::follow::Guard {
+                clearance: std::sync::Arc::new(move |p| {
+                    space.signed_distance(p) + margin.max(rumbo_pilot::follow::GUARD_TOLERANCE)
+                }),
+                braking: spec.robot.max_accel,
+                bounds_deviation: q.deviation_from_clearance,
+            }),
     })
 }

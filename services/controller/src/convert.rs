@@ -240,6 +240,7 @@ pub fn measurement(r: Option<&common::RobotState>) -> Result<Measurement, Contro
         wheel_speeds: _,
         wheel_torques: _,
         source: _,
+        pose_health: _,
     }) = r
     else {
         return Err(ControllerError::invalid("robot", "is required"));
@@ -381,6 +382,8 @@ pub struct FollowQuery {
     pub rate_hz: Real,
     /// Arrival distance to the end point, m, in (0, 1000] (default 0.05).
     pub goal_tolerance: Real,
+    /// Arrival heading tolerance, rad, in (0, π], when given.
+    pub heading_tolerance: Option<Real>,
     /// Abort beyond this position error, m, in (0, 10⁶] (default 1).
     pub max_position_error: Real,
     /// How long after the end to wait for arrival, s, > 0 (default 5).
@@ -389,14 +392,24 @@ pub struct FollowQuery {
     pub metrics_from: Real,
     /// Whether to predict each observed pose forward to the control time (default true).
     pub latency_compensation: bool,
-    /// Where to write an MCAP recording of the run (absolute; checked, not yet created).
-    pub recording: Option<std::path::PathBuf>,
+    /// The run's MCAP recording in the controller's recording directory (checked, not
+    /// yet created).
+    pub recording: Option<rumbo_record::Target>,
+    /// The free space the collision guard keeps the robot in, when a map was given, and
+    /// the footprint's margin (m), which the guard allows into (see `admission::plan`).
+    pub free_space: Option<(std::sync::Arc<rumbo_geometry::FreeSpace>, Real)>,
+    /// Whether `max_position_error` was left unset with a map given: the pilot then aborts
+    /// at the deviation the reference's clearance allows.
+    pub deviation_from_clearance: bool,
 }
 
-impl TryFrom<&pb::FollowRequest> for FollowQuery {
-    type Error = ControllerError;
-
-    fn try_from(req: &pb::FollowRequest) -> Result<Self, ControllerError> {
+impl FollowQuery {
+    /// Converts and checks a Follow request; its `recording_path` against the
+    /// controller's `recordings` (a plain name inside `controller.recording_dir`).
+    pub fn check(
+        req: &pb::FollowRequest,
+        recordings: &rumbo_record::Recordings,
+    ) -> Result<Self, ControllerError> {
         let pb::FollowRequest {
             robot_id: id,
             trajectory,
@@ -408,6 +421,9 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
             recording_path,
             metrics_from,
             latency_compensation,
+            heading_tolerance,
+            map,
+            footprint,
         } = req;
         check::id("robot_id", id)?;
         let trajectory = trajectory
@@ -423,15 +439,32 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
         }
         let spec = spec(controller.as_ref())?;
         let robot_given = controller.as_ref().is_some_and(|c| c.robot.is_some());
-        let recording = if recording_path.is_empty() {
-            None
-        } else {
-            Some(
-                rumbo_record::check_path(recording_path)
-                    .map_err(|e| ControllerError::invalid("recording_path", e.to_string()))?,
-            )
-        };
+        let recording = recordings
+            .check(recording_path)
+            .map_err(ControllerError::recording)?;
         let metrics_from = check::positive_or("metrics_from", *metrics_from, 0.0)?;
+        let free_space = match (map, footprint) {
+            (None, None) => None,
+            (None, Some(_)) => {
+                return Err(ControllerError::invalid(
+                    "map",
+                    "is required with footprint",
+                ));
+            }
+            (Some(_), None) => {
+                return Err(ControllerError::invalid(
+                    "footprint",
+                    "is required with map (the collision guard grows the map by it)",
+                ));
+            }
+            (Some(m), Some(f)) => {
+                let map = rumbo_edge::map(m, "map")?;
+                let footprint = rumbo_edge::footprint(Some(f), "footprint")?;
+                let space = rumbo_geometry::FreeSpace::build(&map, &footprint)
+                    .map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
+                Some((std::sync::Arc::new(space), footprint.margin))
+            }
+        };
         Ok(Self {
             robot_id: id.clone(),
             curve: std::sync::Arc::from(curve),
@@ -445,6 +478,11 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
                 1e3,
                 "m",
             )?,
+            heading_tolerance: heading_tolerance
+                .map(|t| {
+                    check::positive_at_most("heading_tolerance", t, std::f64::consts::PI, "rad")
+                })
+                .transpose()?,
             max_position_error: check::positive_at_most_or(
                 "max_position_error",
                 *max_position_error,
@@ -455,7 +493,9 @@ impl TryFrom<&pb::FollowRequest> for FollowQuery {
             settle_time: check::positive_or("settle_time", *settle_time, 5.0)?,
             metrics_from,
             latency_compensation: latency_compensation.unwrap_or(true),
+            deviation_from_clearance: *max_position_error == 0.0 && free_space.is_some(),
             recording,
+            free_space,
         })
     }
 }
@@ -498,6 +538,8 @@ pub fn pb_metrics(m: &FollowMetrics) -> pb::FollowMetrics {
         steps,
         p99_period_error,
         max_period_error,
+        final_position_error,
+        final_heading_error,
     } = *m;
     pb::FollowMetrics {
         max_position_error,
@@ -511,6 +553,8 @@ pub fn pb_metrics(m: &FollowMetrics) -> pb::FollowMetrics {
         max_cross_track,
         p99_period_error,
         max_period_error,
+        final_position_error,
+        final_heading_error,
     }
 }
 
@@ -525,6 +569,7 @@ pub fn observation(s: &common::RobotState) -> Option<Observation> {
         wheel_speeds,
         wheel_torques,
         source: _,
+        pose_health: _,
     } = s;
     let p = pose.as_ref()?;
     let values = [*t, p.x, p.y, p.theta, *v, *omega];

@@ -28,11 +28,30 @@ pub enum ControllerError {
     /// Too many Follows are running.
     #[error("{0}")]
     ResourceExhausted(String),
+    /// The caller is not identified (UNAUTHENTICATED): the gateway refused their
+    /// credentials, or none came.
+    #[error("{0}")]
+    Unauthenticated(String),
+    /// The caller may not do this (PERMISSION_DENIED), as the gateway decided.
+    #[error("{0}")]
+    PermissionDenied(String),
 }
 
 rumbo_edge::invalid_argument!(ControllerError);
 
 impl ControllerError {
+    /// A refused `recording_path` ([`rumbo_record::Recordings`]): FAILED_PRECONDITION while
+    /// the controller has no recording directory, else INVALID_ARGUMENT; both name the
+    /// field.
+    pub fn recording(err: rumbo_record::RecordError) -> Self {
+        match err {
+            rumbo_record::RecordError::Off { .. } => {
+                Self::Precondition(format!("recording_path: {err}"))
+            }
+            other => Self::invalid("recording_path", other.to_string()),
+        }
+    }
+
     /// A domain error, its field placed under the request's `controller` (spec fields)
     /// or at the top level (state, robot, reference, dt).
     pub fn from_law(err: LawError) -> Self {
@@ -64,6 +83,8 @@ impl From<ControllerError> for Status {
             ControllerError::Precondition(_) => Status::failed_precondition(err.to_string()),
             ControllerError::Unavailable(_) => Status::unavailable(err.to_string()),
             ControllerError::ResourceExhausted(_) => Status::resource_exhausted(err.to_string()),
+            ControllerError::Unauthenticated(_) => Status::unauthenticated(err.to_string()),
+            ControllerError::PermissionDenied(_) => Status::permission_denied(err.to_string()),
         }
     }
 }

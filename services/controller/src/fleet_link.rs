@@ -87,10 +87,7 @@ impl FleetStream {
             return;
         }
         if update.health.as_ref().is_some_and(|h| h.collided) {
-            self.fail(
-                &update.robot_id,
-                "collided: the robot touched an obstacle and stopped".into(),
-            );
+            self.fail(&update.robot_id, crate::follow_task::COLLIDED.into());
             return;
         }
         let Some(obs) = update.state.as_ref().and_then(convert::observation) else {

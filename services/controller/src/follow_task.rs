@@ -37,6 +37,8 @@ pub(crate) struct RobotLink {
     pub(crate) gateway: GatewayClient,
     pub(crate) robot_id: String,
     pub(crate) lease: String,
+    /// Who the Follow is for: the gateway calls carry their credentials.
+    pub(crate) caller: rumbo_kit::auth::Caller,
     /// The Control request stream (lock-step); `None` on the fleet stream or once ended.
     pub(crate) commands: Option<mpsc::Sender<gw::ControlRequest>>,
 }
@@ -55,7 +57,7 @@ impl RobotLink {
     pub(crate) async fn release(mut self) {
         self.commands = None;
         self.gateway
-            .release_lease(&self.robot_id, &self.lease)
+            .release_lease(&self.robot_id, &self.lease, &self.caller)
             .await;
     }
 }
@@ -338,7 +340,7 @@ impl FollowTask {
 /// collided.
 fn reply_observation(reply: &gw::ControlResponse) -> Result<Observation, String> {
     if reply.health.as_ref().is_some_and(|h| h.collided) {
-        return Err("collided: the robot touched an obstacle and stopped".into());
+        return Err(COLLIDED.into());
     }
     reply
         .state
@@ -346,3 +348,8 @@ fn reply_observation(reply: &gw::ControlResponse) -> Result<Observation, String>
         .and_then(convert::observation)
         .ok_or_else(|| "gateway lost: a Control reply without a usable robot state".into())
 }
+
+/// Why a collided robot is not driven, and how to clear it.
+pub(crate) const COLLIDED: &str = "collided: the robot touched an obstacle and stopped; \
+     put it back clear of the obstacles (the simulator's Reset: `rumbo reset --robot ID`) \
+     before a new mission";

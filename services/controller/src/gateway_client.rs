@@ -1,6 +1,6 @@
 //! The controller's client of the robot gateway: one lazily connected channel shared by
-//! every Follow (HTTP/2 multiplexes their streams), its calls with the controller's
-//! credentials, and the reverse map of the gateway's statuses to the controller's errors
+//! every Follow (HTTP/2 multiplexes their streams), its calls for a Follow's caller with
+//! the caller's credentials (the shared fleet stream with the controller's own), and the reverse map of the gateway's statuses to the controller's errors
 //! ([`GatewayClient::error`]) and to a Follow's abort reasons ([`failure_reason`]).
 
 use std::time::Duration;
@@ -11,6 +11,8 @@ use rumbo_proto::gateway::v1 as gw;
 use tonic::metadata::AsciiMetadataValue;
 use tonic::transport::Channel;
 use tonic::{Code, Request, Status, Streaming};
+
+use rumbo_kit::auth::Caller;
 
 use crate::error::ControllerError;
 use crate::gateway_robot::GatewayRobot;
@@ -51,9 +53,12 @@ impl GatewayClient {
         })
     }
 
-    /// `message` with the controller's credentials, trace context and `timeout`.
-    fn request<T>(&self, message: T, timeout: Option<Duration>) -> Request<T> {
-        rumbo_kit::client::authorized(message, self.token.as_ref(), timeout)
+    /// `message` for `caller` (its credentials passed on, docs/security.md), with the
+    /// trace context and `timeout`.
+    fn request<T>(&self, message: T, timeout: Option<Duration>, caller: &Caller) -> Request<T> {
+        let mut request = rumbo_kit::client::authorized(message, None, timeout);
+        caller.authorize(&mut request, self.token.as_ref());
+        request
     }
 
     /// The controller's error for the gateway's `status` on `call`.
@@ -64,14 +69,17 @@ impl GatewayClient {
                 ControllerError::Precondition(format!("the gateway: {}", status.message()))
             }
             Code::InvalidArgument => ControllerError::invalid("robot_id", status.message()),
-            Code::Unauthenticated | Code::PermissionDenied => {
-                ControllerError::Precondition(format!(
-                    "the gateway at {} refused the controller's credentials on {call} \
-                     (controller.gateway_token): {}",
-                    self.address,
-                    status.message()
-                ))
-            }
+            // The gateway judged the caller's own credentials: its verdict is the caller's.
+            Code::Unauthenticated => ControllerError::Unauthenticated(format!(
+                "the gateway at {} refused {call}: {}",
+                self.address,
+                status.message()
+            )),
+            Code::PermissionDenied => ControllerError::PermissionDenied(format!(
+                "the gateway at {} refused {call}: {}",
+                self.address,
+                status.message()
+            )),
             _ => ControllerError::Unavailable(format!(
                 "the gateway at {} is unreachable ({call}): {} ({:?})",
                 self.address,
@@ -83,7 +91,11 @@ impl GatewayClient {
 
     /// The robot `robot_id` as the gateway lists it (ListRobots). Errors: NOT_FOUND for
     /// a robot the gateway does not serve, and the gateway's refusals.
-    pub async fn robot(&self, robot_id: &str) -> Result<GatewayRobot, ControllerError> {
+    pub async fn robot(
+        &self,
+        robot_id: &str,
+        caller: &Caller,
+    ) -> Result<GatewayRobot, ControllerError> {
         let robots = self
             .client
             .clone()
@@ -92,6 +104,7 @@ impl GatewayClient {
                     robot_ids: vec![robot_id.to_owned()],
                 },
                 Some(CALL_TIMEOUT),
+                caller,
             ))
             .await
             .map_err(|s| self.error("ListRobots", &s))?
@@ -117,6 +130,7 @@ impl GatewayClient {
         robot_id: &str,
         holder: &str,
         ttl: f64,
+        caller: &Caller,
     ) -> Result<String, ControllerError> {
         Ok(self
             .client
@@ -128,6 +142,7 @@ impl GatewayClient {
                     ttl,
                 },
                 Some(CALL_TIMEOUT),
+                caller,
             ))
             .await
             .map_err(|s| self.error("AcquireLease", &s))?
@@ -137,20 +152,26 @@ impl GatewayClient {
             .unwrap_or_default())
     }
 
-    /// Opens a Control stream of `commands` (one reply per command).
-    pub async fn control<S>(&self, commands: S) -> Result<Streaming<gw::ControlResponse>, Status>
+    /// Opens a Control stream of `commands` (one reply per command) for `caller`.
+    pub async fn control<S>(
+        &self,
+        commands: S,
+        caller: &Caller,
+    ) -> Result<Streaming<gw::ControlResponse>, Status>
     where
         S: tokio_stream::Stream<Item = gw::ControlRequest> + Send + 'static,
     {
         Ok(self
             .client
             .clone()
-            .control(self.request(commands, None))
+            .control(self.request(commands, None, caller))
             .await?
             .into_inner())
     }
 
-    /// Opens the ControlFleet stream of `requests`.
+    /// Opens the ControlFleet stream of `requests`, on the controller's own credentials
+    /// (`controller.gateway_token`): it carries the commands of every real-time Follow,
+    /// each under a lease its caller acquired with their own identity.
     pub async fn control_fleet<S>(
         &self,
         requests: S,
@@ -161,19 +182,24 @@ impl GatewayClient {
         Ok(self
             .client
             .clone()
-            .control_fleet(self.request(requests, None))
+            .control_fleet(rumbo_kit::client::authorized(
+                requests,
+                self.token.as_ref(),
+                None,
+            ))
             .await?
             .into_inner())
     }
 
     /// Gives the lease back (the gateway stops the robot). Best effort, bounded in time.
-    pub async fn release_lease(&self, robot_id: &str, lease: &str) {
+    pub async fn release_lease(&self, robot_id: &str, lease: &str, caller: &Caller) {
         let request = self.request(
             gw::ReleaseLeaseRequest {
                 robot_id: robot_id.to_owned(),
                 token: lease.to_owned(),
             },
             Some(RELEASE_TIMEOUT),
+            caller,
         );
         if let Err(status) = self.client.clone().release_lease(request).await {
             tracing::debug!(robot = %robot_id, error = %status.message(), "release lease failed");

@@ -28,6 +28,8 @@ pub struct GatewayRobot {
     pub params: Result<RobotParams, String>,
     /// The command modes it takes, as outputs, in the gateway's order.
     pub takes: Vec<Output>,
+    /// It touched an obstacle and stopped: no Follow drives it until it is cleared.
+    pub collided: bool,
 }
 
 impl From<&gw::RobotInfo> for GatewayRobot {
@@ -41,6 +43,9 @@ impl From<&gw::RobotInfo> for GatewayRobot {
             clock,
             lease_holder: _,
             watchdog: _,
+            collided,
+            // The pilot's laws are continuous; the steps are for people (rumbo robots).
+            resolution: _,
         } = info;
         let link = gw::LinkStatus::try_from(*link).unwrap_or(gw::LinkStatus::Unspecified);
         let clock = gw::ClockMode::try_from(*clock).unwrap_or(gw::ClockMode::Unspecified);
@@ -60,6 +65,7 @@ impl From<&gw::RobotInfo> for GatewayRobot {
                     _ => None,
                 })
                 .collect(),
+            collided: *collided,
         }
     }
 }

@@ -7,6 +7,8 @@ use rumbo_proto::controller::v1 as pb;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
 
+use rumbo_kit::auth::{Authenticator, Role, audit};
+
 use crate::admission::Fleet;
 use crate::convert::{self, FollowQuery, StepQuery};
 use crate::error::ControllerError;
@@ -16,12 +18,17 @@ use rumbo_pilot::law;
 #[derive(Debug, Clone)]
 pub struct Handler {
     fleet: Arc<Fleet>,
+    auth: Arc<Authenticator>,
 }
 
 impl Handler {
-    /// A handler serving the Follows of `fleet` (and Steps, which need no fleet).
-    pub fn new(fleet: Arc<Fleet>) -> Self {
-        Self { fleet }
+    /// A handler serving the Follows of `fleet` (and Steps, which need no fleet), checking
+    /// callers with `auth`: Follow needs role pilot, Step observer.
+    pub fn new(fleet: Arc<Fleet>, auth: Authenticator) -> Self {
+        Self {
+            fleet,
+            auth: Arc::new(auth),
+        }
     }
 }
 
@@ -32,15 +39,25 @@ impl pb::controller_service_server::ControllerService for Handler {
         &self,
         req: Request<pb::FollowRequest>,
     ) -> Result<Response<Self::FollowStream>, Status> {
-        let query = FollowQuery::try_from(&req.into_inner())?;
-        let responses = self.fleet.follow(query).await?;
-        Ok(Response::new(Box::pin(ReceiverStream::new(responses))))
+        let caller = self.auth.check(&req, Role::Pilot)?;
+        let query = FollowQuery::check(req.get_ref(), self.fleet.recordings())?;
+        let robot = query.robot_id.clone();
+        let principal = caller.principal.clone();
+        if let Err(e) = principal.may_drive(&robot) {
+            audit(&principal, "follow", &robot, Some(&e.to_string()));
+            return Err(e.into());
+        }
+        let responses = self.fleet.follow(query, caller).await;
+        let refused = responses.as_ref().err().map(ToString::to_string);
+        audit(&principal, "follow", &robot, refused.as_deref());
+        Ok(Response::new(Box::pin(ReceiverStream::new(responses?))))
     }
 
     async fn step(
         &self,
         req: Request<pb::StepRequest>,
     ) -> Result<Response<pb::StepResponse>, Status> {
+        self.auth.check(&req, Role::Observer)?;
         let q = StepQuery::try_from(&req.into_inner())?;
         let out = law::step(
             &q.spec,
@@ -87,7 +104,7 @@ mod tests {
     fn handler() -> Handler {
         let settings = crate::settings::ControllerSettings::default();
         let fleet = Fleet::new(&settings, rumbo_kit::Shutdown::new()).unwrap();
-        Handler::new(Arc::new(fleet))
+        Handler::new(Arc::new(fleet), rumbo_kit::auth::Authenticator::off())
     }
 
     #[tokio::test]
@@ -179,20 +196,6 @@ mod tests {
                 },
                 "settle_time",
             ),
-            (
-                pb::FollowRequest {
-                    recording_path: "/no/such/directory/run.mcap".into(),
-                    ..good.clone()
-                },
-                "recording_path",
-            ),
-            (
-                pb::FollowRequest {
-                    recording_path: "/".into(),
-                    ..good.clone()
-                },
-                "recording_path",
-            ),
         ];
         for (req, field) in cases {
             let st = h.follow(Request::new(req)).await.err().expect("refused");
@@ -203,6 +206,83 @@ mod tests {
                 st.message()
             );
             assert!(st.message().starts_with(field), "{field}: {}", st.message());
+        }
+    }
+
+    fn line_follow(recording_path: &str) -> pb::FollowRequest {
+        pb::FollowRequest {
+            robot_id: "r".into(),
+            trajectory: Some(common::Trajectory {
+                summary: Some(common::TrajectorySummary {
+                    duration: 2.0,
+                    ..Default::default()
+                }),
+                curve: Some(common::ReferenceCurve {
+                    curve: Some(common::reference_curve::Curve::Line(common::Line {
+                        start: None,
+                        heading: 0.0,
+                        speed: 0.2,
+                    })),
+                }),
+                ..Default::default()
+            }),
+            recording_path: recording_path.into(),
+            ..Default::default()
+        }
+    }
+
+    #[tokio::test]
+    async fn recordings_are_off_unless_a_directory_is_configured() {
+        let st = handler()
+            .follow(Request::new(line_follow("run.mcap")))
+            .await
+            .err()
+            .expect("refused");
+        assert_eq!(st.code(), Code::FailedPrecondition, "{}", st.message());
+        assert!(
+            st.message().starts_with("recording_path"),
+            "{}",
+            st.message()
+        );
+        assert!(
+            st.message().contains("RUMBO_CONTROLLER_RECORDING_DIR"),
+            "{}",
+            st.message()
+        );
+    }
+
+    #[tokio::test]
+    async fn recording_names_outside_the_directory_are_refused_naming_the_value() {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = crate::settings::ControllerSettings {
+            recording_dir: dir.path().join("rec").display().to_string(),
+            ..Default::default()
+        };
+        let fleet = Fleet::new(&settings, rumbo_kit::Shutdown::new()).unwrap();
+        assert!(dir.path().join("rec").is_dir(), "created at start");
+        let h = Handler::new(Arc::new(fleet), rumbo_kit::auth::Authenticator::off());
+        for name in [
+            "/etc/passwd",
+            "../../../x.mcap",
+            "a/../../x.mcap",
+            "missing/x.mcap",
+        ] {
+            let st = h
+                .follow(Request::new(line_follow(name)))
+                .await
+                .err()
+                .expect("refused");
+            assert_eq!(st.code(), Code::InvalidArgument, "{name}: {}", st.message());
+            assert!(
+                st.message().starts_with("recording_path"),
+                "{}",
+                st.message()
+            );
+            assert!(
+                st.message().contains(&format!("{name:?}")),
+                "{}",
+                st.message()
+            );
         }
     }
 }

@@ -26,15 +26,18 @@ fn main() -> ExitCode {
     };
     rumbo_kit::run::<ControllerSettings, _, _>(descriptor, |ctx| async move {
         let settings = &ctx.config.service;
+        let auth = ctx.config.auth.authenticator("auth")?;
+        ctx.config.auth.announce("rumbo-controller");
         let fleet = Fleet::new(settings, ctx.shutdown.clone())?;
         // The real-time loop's period and jitter (rumbo_kit::metrics::control_loop_tick).
         rumbo_kit::metrics::init_control_loop();
         tracing::info!(
             gateway = %settings.gateway_address,
             max_follows = settings.max_follows,
+            recording_dir = %fleet.recordings().dir().map(|d| d.display().to_string()).unwrap_or_else(|| "off".into()),
             "controller ready"
         );
-        let server = ControllerServiceServer::new(Handler::new(Arc::new(fleet)))
+        let server = ControllerServiceServer::new(Handler::new(Arc::new(fleet), auth))
             .max_decoding_message_size(ctx.config.server.max_request_bytes);
         Ok(ServiceSet::new().add(server))
     })

@@ -8,9 +8,11 @@
 //! max_follows = 1000                    # concurrent Follows; more are RESOURCE_EXHAUSTED
 //! holder = "rumbo-controller"           # lease holder name (the robot id is appended)
 //! lease_ttl = 2.0                       # s, renewed by every command
+//! recording_dir = ""                    # Follow's recording_path names go here; empty: off
 //! ```
 //!
-//! Environment: `RUMBO_CONTROLLER_GATEWAY_ADDRESS`, `RUMBO_CONTROLLER_GATEWAY_TOKEN`, …
+//! Environment: `RUMBO_CONTROLLER_GATEWAY_ADDRESS`, `RUMBO_CONTROLLER_GATEWAY_TOKEN`,
+//! `RUMBO_CONTROLLER_RECORDING_DIR`, …
 
 use rumbo_kit::client::ClientTls;
 use rumbo_kit::config::{ConfigError, ServiceConfig};
@@ -32,6 +34,10 @@ pub struct ControllerSettings {
     pub holder: String,
     /// Time to live of the lease (s, in (0, 3600]); every command renews it.
     pub lease_ttl: f64,
+    /// The directory a Follow's `recording_path` (a plain relative name) is written into,
+    /// created at start if missing; empty (the default): the controller records nothing
+    /// and refuses requests that ask it to (docs/tools.md, "Server-side recordings").
+    pub recording_dir: String,
 }
 
 impl Default for ControllerSettings {
@@ -43,6 +49,7 @@ impl Default for ControllerSettings {
             max_follows: 1000,
             holder: "rumbo-controller".into(),
             lease_ttl: 2.0,
+            recording_dir: String::new(),
         }
     }
 }
@@ -77,6 +84,12 @@ impl ServiceConfig for ControllerSettings {
             return Err(ConfigError::new(
                 "lease_ttl",
                 format!("{}: must be in (0, 3600] s", self.lease_ttl),
+            ));
+        }
+        if self.recording_dir.contains('\0') {
+            return Err(ConfigError::new(
+                "recording_dir",
+                "must not contain a NUL character",
             ));
         }
         Ok(())
@@ -118,6 +131,13 @@ mod tests {
                     ..Default::default()
                 },
                 "gateway_address",
+            ),
+            (
+                ControllerSettings {
+                    recording_dir: "a\0b".into(),
+                    ..Default::default()
+                },
+                "recording_dir",
             ),
         ];
         for (s, field) in cases {

@@ -12,8 +12,8 @@ use crate::error::GatewayError;
 use crate::lease::Lease;
 use crate::robot::RobotInfo;
 use crate::state::{
-    BackendKind, ClockMode, Command, CommandMode, Health, Link, PoseSource, RobotState, Update,
-    Wheels,
+    BackendKind, ClockMode, Command, CommandMode, FallbackReason, Health, Link, PoseHealth,
+    PoseSource, RobotState, Update, Wheels,
 };
 
 /// Default lease time to live (s).
@@ -89,6 +89,7 @@ pub fn state(robot_id: &str, s: &RobotState) -> common::RobotState {
         wheel_speeds,
         wheel_torques,
         source,
+        pose_health,
     } = *s;
     common::RobotState {
         robot_id: robot_id.to_owned(),
@@ -108,6 +109,37 @@ pub fn state(robot_id: &str, s: &RobotState) -> common::RobotState {
             PoseSource::Odometry => common::PoseSource::Odometry,
             PoseSource::Truth => common::PoseSource::Truth,
         } as i32,
+        pose_health: pose_health.map(pose_health_pb),
+    }
+}
+
+/// Why an external pose source fell back, for people.
+pub fn fallback_message(reason: FallbackReason) -> &'static str {
+    match reason {
+        FallbackReason::NoValidPose => "no valid motion-capture pose yet",
+        FallbackReason::NoFrames => "no motion-capture frames",
+        FallbackReason::NotTracked => "the rigid body is not tracked",
+        FallbackReason::NotStreamed => "the rigid body is not in the frames",
+        FallbackReason::Degenerate => "the rigid body's pose has no heading",
+    }
+}
+
+fn pose_health_pb(h: PoseHealth) -> common::PoseHealth {
+    let PoseHealth {
+        fallback,
+        age,
+        frame_number,
+        frame_timestamp,
+    } = h;
+    common::PoseHealth {
+        fallback: fallback.is_some(),
+        age,
+        frame_number,
+        frame_timestamp,
+        message: fallback
+            .map(fallback_message)
+            .unwrap_or_default()
+            .to_owned(),
     }
 }
 
@@ -127,6 +159,7 @@ pub fn health(h: &Health) -> pb::RobotHealth {
         collided,
         lease_holder,
         message,
+        command_limited,
     } = h;
     pb::RobotHealth {
         link: link(*l) as i32,
@@ -134,6 +167,7 @@ pub fn health(h: &Health) -> pb::RobotHealth {
         collided: *collided,
         lease_holder: lease_holder.clone(),
         message: message.clone(),
+        command_limited: *command_limited,
     }
 }
 
@@ -176,6 +210,8 @@ pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
         clock,
         lease_holder,
         watchdog,
+        collided,
+        resolution,
     } = i;
     pb::RobotInfo {
         robot_id: id.clone(),
@@ -203,6 +239,12 @@ pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
         } as i32,
         lease_holder: lease_holder.clone(),
         watchdog: watchdog.as_secs_f64(),
+        collided: *collided,
+        resolution: Some(pb::CommandResolution {
+            wheel_speed: resolution.wheel_speed,
+            speed: resolution.speed,
+            turn_rate: resolution.turn_rate,
+        }),
     }
 }
 

@@ -69,12 +69,7 @@ impl From<GatewayError> for Status {
                 Status::failed_precondition(err.to_string())
             }
             GatewayError::Unavailable { .. } => Status::unavailable(err.to_string()),
-            GatewayError::Auth(AuthError::Missing | AuthError::Invalid(_)) => {
-                Status::unauthenticated(err.to_string())
-            }
-            GatewayError::Auth(AuthError::Forbidden { .. }) => {
-                Status::permission_denied(err.to_string())
-            }
+            GatewayError::Auth(e) => Status::from(e.clone()),
         }
     }
 }

@@ -158,6 +158,7 @@ impl Session {
             command,
         } = request;
         let robot = self.robot(&robot_id, &format!("commands[{i}].robot_id"))?;
+        self.principal.may_drive(&robot_id)?;
         let command = convert::command(command.as_ref(), &format!("commands[{i}].command"))?;
         if lease.is_empty() {
             return Err(GatewayError::invalid(

@@ -36,11 +36,7 @@ impl Handler {
     }
 
     fn authorize<T>(&self, request: &Request<T>, needed: Role) -> Result<Principal, GatewayError> {
-        let header = request
-            .metadata()
-            .get("authorization")
-            .map(|v| v.to_str().unwrap_or(""));
-        Ok(self.auth.check(header, needed)?)
+        Ok(self.auth.check(request, needed)?.principal)
     }
 
     fn robot(&self, id: &str) -> Result<Arc<Robot>, GatewayError> {
@@ -86,8 +82,16 @@ impl pb::robot_gateway_service_server::RobotGatewayService for Handler {
         } = request.into_inner();
         let robot = self.robot(&robot_id)?;
         let ttl = convert::lease_request(&holder, ttl)?;
-        tracing::debug!(robot = %robot_id, principal = %principal.name, %holder, "acquire lease");
-        let lease = robot.acquire(&holder, ttl)?;
+        if let Err(e) = principal.may_drive(&robot_id) {
+            rumbo_kit::auth::audit(&principal, "lease", &robot_id, Some(&e.to_string()));
+            return Err(GatewayError::from(e).into());
+        }
+        // The lease names the person it was granted to, and the holder they gave.
+        let holder = holder_of(&principal, &holder, self.auth.is_off());
+        let lease = robot.acquire(&holder, ttl);
+        let refused = lease.as_ref().err().map(ToString::to_string);
+        rumbo_kit::auth::audit(&principal, "lease", &robot_id, refused.as_deref());
+        let lease = lease?;
         Ok(Response::new(pb::AcquireLeaseResponse {
             lease: Some(convert::lease(&robot_id, &lease)),
         }))
@@ -169,10 +173,28 @@ impl pb::robot_gateway_service_server::RobotGatewayService for Handler {
     ) -> Result<Response<pb::StopResponse>, Status> {
         let principal = self.authorize(&request, Role::Pilot)?;
         let pb::StopRequest { robot_id } = request.into_inner();
-        self.robot(&robot_id)?
-            .stop(&format!("Stop by {:?}", principal.name))
+        let robot = self.robot(&robot_id)?;
+        if let Err(e) = principal.may_drive(&robot_id) {
+            rumbo_kit::auth::audit(&principal, "stop", &robot_id, Some(&e.to_string()));
+            return Err(GatewayError::from(e).into());
+        }
+        rumbo_kit::auth::audit(&principal, "stop", &robot_id, None);
+        robot
+            .stop(&format!("Stop by {:?}", principal.display()))
             .await?;
         Ok(Response::new(pb::StopResponse {}))
+    }
+}
+
+/// The holder a lease records: with auth on, the principal it was granted to (with the
+/// service that asked for it), and the holder the caller gave when that says more.
+fn holder_of(principal: &Principal, holder: &str, auth_off: bool) -> String {
+    if auth_off || holder == principal.display() {
+        holder.to_owned()
+    } else if holder.is_empty() || holder == principal.name {
+        principal.display()
+    } else {
+        format!("{holder} for {}", principal.display())
     }
 }
 
@@ -247,6 +269,7 @@ impl ControlSession {
             }
             None => {
                 let robot = self.handler.robot(&robot_id)?;
+                self.principal.may_drive(&robot_id)?;
                 self.robot = Some(robot.clone());
                 robot
             }

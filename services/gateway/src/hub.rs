@@ -10,9 +10,10 @@ use rumbo_math::Pose2;
 use crate::arcos::ArcosUnits;
 use crate::backend::Backend;
 use crate::backend::arcos::ArcosBackend;
+use crate::backend::natnet::{NatnetBackend, Receivers};
 use crate::backend::simulator::{Channels, SimulatorBackend, SpawnSpec};
 use crate::error::GatewayError;
-use crate::robot::{Robot, RobotSpec};
+use crate::robot::{Resolution, Robot, RobotSpec};
 use crate::settings::{
     BackendSetting, ClockSetting, InputModeSetting, ModelSetting, PoseSourceSetting, RobotSettings,
 };
@@ -29,8 +30,10 @@ impl Gateway {
     pub fn start(robots: &[RobotSettings], shutdown: &Shutdown) -> Self {
         let mut map = BTreeMap::new();
         let channels = Channels::default();
+        let receivers = Receivers::default();
         for settings in robots {
             let (spec, backend) = build(settings, &channels);
+            let backend = with_natnet(settings, backend, &receivers);
             let robot = Robot::new(spec);
             robot.start(backend, shutdown.clone());
             map.insert(settings.id.clone(), robot);
@@ -52,6 +55,25 @@ impl Gateway {
     }
 }
 
+/// The robot's backend behind its NatNet pose source, when it has one.
+fn with_natnet(
+    r: &RobotSettings,
+    backend: Arc<dyn Backend>,
+    receivers: &Receivers,
+) -> Arc<dyn Backend> {
+    let Some(natnet) = &r.natnet else {
+        return backend;
+    };
+    let spec = natnet
+        .spec(&format!("robots[{}].natnet", r.id))
+        .expect("validated");
+    Arc::new(NatnetBackend {
+        inner: backend,
+        spec,
+        receivers: receivers.clone(),
+    })
+}
+
 fn build(r: &RobotSettings, channels: &Channels) -> (RobotSpec, Arc<dyn Backend>) {
     let params = r.params.params();
     let spec = RobotSpec {
@@ -63,6 +85,18 @@ fn build(r: &RobotSettings, channels: &Channels) -> (RobotSpec, Arc<dyn Backend>
         params,
         watchdog: Duration::from_secs_f64(r.watchdog),
         stop_hold: r.stop_hold,
+        resolution: match &r.arcos {
+            Some(arcos) if r.backend == BackendSetting::Arcos => {
+                let units = ArcosUnits::preset(&arcos.units).expect("validated");
+                Resolution {
+                    // VEL2 in Vel2Divisor (mm/s) steps; VEL in mm/s; RVEL in °/s.
+                    wheel_speed: units.vel2_divisor_mm_s * 1e-3 / params.wheel_radius,
+                    speed: 1e-3,
+                    turn_rate: 1f64.to_radians(),
+                }
+            }
+            _ => Resolution::default(),
+        },
     };
     let backend: Arc<dyn Backend> = match r.backend {
         BackendSetting::Simulator => {

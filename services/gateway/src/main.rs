@@ -3,10 +3,9 @@
 use std::process::ExitCode;
 use std::sync::Arc;
 
-use rumbo_gateway::auth::Authenticator;
 use rumbo_gateway::grpc::Handler;
 use rumbo_gateway::hub::Gateway;
-use rumbo_gateway::settings::{AuthMode, GatewaySettings};
+use rumbo_gateway::settings::GatewaySettings;
 use rumbo_kit::app::ServiceDescriptor;
 use rumbo_kit::{ServerConfig, ServiceSet};
 use rumbo_proto::gateway::v1::robot_gateway_service_server::RobotGatewayServiceServer;
@@ -26,20 +25,12 @@ fn main() -> ExitCode {
     };
     rumbo_kit::run::<GatewaySettings, _, _>(descriptor, |ctx| async move {
         let settings = &ctx.config.service;
-        let auth = match settings.auth_mode() {
-            AuthMode::Tokens => Authenticator::with_tokens(settings.resolve_tokens()?),
-            AuthMode::Off if settings.auth.is_none() => {
-                tracing::warn!(
-                    "no [[gateway.tokens]] configured: AUTH IS OFF, every caller may command every robot; \
-                     configure tokens, or set gateway.auth = \"off\" to silence this"
-                );
-                Authenticator::off()
-            }
-            AuthMode::Off => {
-                tracing::info!("gateway.auth = \"off\": every caller may command every robot");
-                Authenticator::off()
-            }
-        };
+        let auth = settings.authenticator(&ctx.config.auth)?;
+        if ctx.config.auth.is_set() {
+            ctx.config.auth.announce("rumbo-gateway");
+        } else {
+            settings.legacy_auth().announce("rumbo-gateway");
+        }
         rumbo_gateway::lease::init_metrics();
         rumbo_gateway::watchdog::init_metrics();
         let gateway = Arc::new(Gateway::start(&settings.robots, &ctx.shutdown));

@@ -49,6 +49,19 @@ pub struct RobotSpec {
     pub watchdog: Duration,
     /// Hold of the zero-speed command that stops the robot (s).
     pub stop_hold: f64,
+    /// The steps its commands resolve.
+    pub resolution: Resolution,
+}
+
+/// The smallest steps a robot's commands take effect in (0: continuous).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Resolution {
+    /// Wheel speed (rad/s).
+    pub wheel_speed: f64,
+    /// Forward speed of a twist (m/s).
+    pub speed: f64,
+    /// Turn rate of a twist (rad/s).
+    pub turn_rate: f64,
 }
 
 /// A robot as ListRobots shows it.
@@ -70,6 +83,10 @@ pub struct RobotInfo {
     pub lease_holder: String,
     /// How long without a command before the robot is stopped.
     pub watchdog: Duration,
+    /// Whether the robot has collided (the latest report).
+    pub collided: bool,
+    /// The steps its commands resolve.
+    pub resolution: Resolution,
 }
 
 struct Shared {
@@ -82,6 +99,8 @@ struct Shared {
     watchdog: Watchdog,
     latest: Option<RobotState>,
     collided: bool,
+    /// The last command was cut down to the robot's limits.
+    command_limited: bool,
 }
 
 /// One robot.
@@ -117,6 +136,7 @@ impl Robot {
                 watchdog,
                 latest: None,
                 collided: false,
+                command_limited: false,
             }),
             updates,
             wake: Notify::new(),
@@ -147,6 +167,7 @@ impl Robot {
             collided: s.collided,
             lease_holder: s.lease.holder(Instant::now()),
             message: s.message.clone(),
+            command_limited: s.command_limited,
         }
     }
 
@@ -169,6 +190,8 @@ impl Robot {
             clock: s.clock,
             lease_holder: s.lease.holder(Instant::now()),
             watchdog: self.spec.watchdog,
+            collided: s.collided,
+            resolution: self.spec.resolution,
         }
     }
 
@@ -236,12 +259,13 @@ impl Robot {
         Ok(())
     }
 
-    /// Checks a command under the lease `token` and renews the lease: the link to send it
-    /// on and the robot's clock.
+    /// Checks a command under the lease `token` and renews the lease, and cuts it down to
+    /// the robot's limits ([`rumbo_robot::limits::saturate`], as the pilot does: no command
+    /// beyond them reaches a backend); the link to send it on and the robot's clock.
     fn admit(
         &self,
         token: &str,
-        command: &Command,
+        command: &mut Command,
     ) -> Result<(mpsc::Sender<LinkRequest>, ClockMode), GatewayError> {
         let robot = || self.spec.id.clone();
         let mut s = self.lock();
@@ -266,10 +290,20 @@ impl Robot {
                 ),
             });
         }
+        let asked = command.actuation;
+        let (within, limited) = rumbo_robot::limits::saturate(&self.spec.params, asked);
+        command.actuation = within;
         let was_stopped = s.watchdog.stopped();
         s.watchdog.on_command(now);
-        if was_stopped {
-            s.message = "commanded".into();
+        let newly_limited = limited != s.command_limited;
+        s.command_limited = limited;
+        if limited && newly_limited {
+            tracing::warn!(robot = %self.spec.id, ?asked, sent = ?within, "a command beyond the robot's limits was cut down to them");
+        }
+        if was_stopped || newly_limited {
+            if was_stopped {
+                s.message = "commanded".into();
+            }
             self.publish(&s);
         }
         Ok((commands, s.clock.unwrap_or(ClockMode::Realtime)))
@@ -279,14 +313,14 @@ impl Robot {
     /// fleet stream): the same checks as [`Robot::command`], then the command is queued on
     /// the link. FAILED_PRECONDITION for a lock-step robot (its commands need answers),
     /// UNAVAILABLE when the link's queue is full.
-    pub fn command_nowait(&self, token: &str, command: Command) -> Result<(), GatewayError> {
+    pub fn command_nowait(&self, token: &str, mut command: Command) -> Result<(), GatewayError> {
         if self.lock().clock == Some(ClockMode::Lockstep) {
             return Err(GatewayError::Precondition {
                 robot: self.spec.id.clone(),
                 message: "runs in lock-step: its commands go on Control, which answers each".into(),
             });
         }
-        let (commands, _) = self.admit(token, &command)?;
+        let (commands, _) = self.admit(token, &mut command)?;
         self.wake.notify_one();
         commands
             .try_send(LinkRequest {
@@ -305,9 +339,9 @@ impl Robot {
 
     /// Applies a command under the lease `token`, renewing it; answers with the state to
     /// give the pilot (lock-step: after the hold; real time: the latest after sending).
-    pub async fn command(&self, token: &str, command: Command) -> Result<Update, GatewayError> {
+    pub async fn command(&self, token: &str, mut command: Command) -> Result<Update, GatewayError> {
         let (reply_tx, reply_rx) = oneshot::channel();
-        let (commands, clock) = self.admit(token, &command)?;
+        let (commands, clock) = self.admit(token, &mut command)?;
         self.wake.notify_one();
         let request = LinkRequest {
             command,
@@ -454,6 +488,9 @@ impl Robot {
 
     async fn supervise(self: Arc<Self>, backend: Arc<dyn Backend>, shutdown: Shutdown) {
         let mut backoff = INITIAL_BACKOFF;
+        // Connect failures are told at warn, the first and then at most every
+        // FAILURE_REPORT (the rest at debug), with how many there were meanwhile.
+        let mut failures = FailureReport::default();
         loop {
             // CONNECTING until the first link; after a loss the robot stays UNAVAILABLE
             // (commands fail) while the supervisor retries.
@@ -464,6 +501,7 @@ impl Robot {
             match attempt {
                 Ok(Ok(mut link)) => {
                     backoff = INITIAL_BACKOFF;
+                    failures = FailureReport::default();
                     tracing::info!(robot = %self.spec.id, peer = %link.peer, "robot link up");
                     {
                         let mut s = self.lock();
@@ -502,13 +540,14 @@ impl Robot {
                     self.link_down(Link::Unavailable, reason);
                 }
                 Ok(Err(err)) => {
-                    tracing::debug!(robot = %self.spec.id, error = %err, ?backoff, "connect failed");
+                    failures.failed(&self.spec.id, &err.to_string());
                     self.link_down(Link::Unavailable, err.to_string());
                 }
-                Err(_) => self.link_down(
-                    Link::Unavailable,
-                    format!("connecting took longer than {CONNECT_TIMEOUT:?}"),
-                ),
+                Err(_) => {
+                    let reason = format!("connecting took longer than {CONNECT_TIMEOUT:?}");
+                    failures.failed(&self.spec.id, &reason);
+                    self.link_down(Link::Unavailable, reason);
+                }
             }
             tokio::select! {
                 () = tokio::time::sleep(backoff) => {}
@@ -516,5 +555,37 @@ impl Robot {
             }
             backoff = (backoff * 2).min(MAX_BACKOFF);
         }
+    }
+}
+
+/// How often a robot that does not connect is reported at warn.
+const FAILURE_REPORT: Duration = Duration::from_secs(30);
+
+/// Rate-limited reports of a robot's failed connects.
+#[derive(Default)]
+struct FailureReport {
+    last_warned: Option<Instant>,
+    since: u32,
+}
+
+impl FailureReport {
+    fn failed(&mut self, robot: &str, reason: &str) {
+        let now = Instant::now();
+        if self
+            .last_warned
+            .is_some_and(|at| now.duration_since(at) < FAILURE_REPORT)
+        {
+            self.since += 1;
+            tracing::debug!(robot, %reason, "connect failed");
+            return;
+        }
+        tracing::warn!(
+            robot,
+            %reason,
+            failed_since_last_report = self.since,
+            "cannot connect to the robot; trying again"
+        );
+        self.last_warned = Some(now);
+        self.since = 0;
     }
 }

@@ -2,7 +2,8 @@
 //! and no `auth` means off with a warning), `[[gateway.tokens]]` (name, role pilot|observer,
 //! token | token_env | token_file) and `[[gateway.robots]]` (id, backend simulator|arcos,
 //! watchdog in (0, 10] s, stop_hold, AmigoBot `params` overrides, and the backend's table:
-//! simulator address, robot_id, pose_source, tls, optional spawn; arcos address, units).
+//! simulator address, robot_id, pose_source, tls, optional spawn; arcos address, units;
+//! optional `natnet`: a motion-capture pose source for either backend, docs/natnet.md).
 //! A full annotated example: docs/gateway.md, "Settings".
 
 use rumbo_edge::{FieldError, check};
@@ -10,7 +11,7 @@ use rumbo_kit::client::ClientTls;
 use rumbo_kit::config::{ConfigError, ServiceConfig};
 use serde::{Deserialize, Serialize};
 
-use crate::auth::{Principal, Role};
+use rumbo_kit::auth::{self, AuthSettings, Role};
 
 /// `[gateway]` settings.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -88,6 +89,184 @@ pub struct RobotSettings {
     /// The ARCOS backend's table (with `backend = "arcos"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arcos: Option<ArcosSettings>,
+    /// A NatNet (OptiTrack Motive) pose source for the robot, whatever its backend.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub natnet: Option<NatnetSettings>,
+}
+
+/// `[gateway.robots.natnet]`: the robot's pose from OptiTrack Motive over NatNet, with a
+/// fallback to the backend's pose (docs/natnet.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NatnetSettings {
+    /// The data channel, `a.b.c.d:port`: a multicast group to join (Motive's default
+    /// 239.255.42.99:1511) or a unicast address to bind.
+    pub address: String,
+    /// The local interface (IPv4 address) on which to join the multicast group, and from
+    /// which the command channel sends.
+    #[serde(default = "default_natnet_interface")]
+    pub interface: String,
+    /// The server's command channel, `a.b.c.d:port` (Motive: port 1510): NAT_CONNECT and
+    /// server info (the stream's NatNet version), keep-alives, the model description.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub server: Option<String>,
+    /// The robot's rigid body (Motive's streaming id).
+    pub rigid_body: i32,
+    /// Motive's up axis: "y" (its default) or "z".
+    #[serde(default = "default_up_axis")]
+    pub up_axis: String,
+    /// The Motive axis along which the planar x axis runs ("x", "-x", and "z", "-z" with Y
+    /// up or "y", "-y" with Z up).
+    #[serde(default = "default_x_axis")]
+    pub x_axis: String,
+    /// Map coordinates (m) of Motive's origin.
+    #[serde(default)]
+    pub offset: [f64; 2],
+    /// Angle (rad) from the map's x axis to the planar x axis, counter-clockwise.
+    #[serde(default)]
+    pub yaw: f64,
+    /// s without a valid frame of the body before the pose falls back to the backend's, in
+    /// (0, 10].
+    #[serde(default = "default_natnet_timeout")]
+    pub timeout: f64,
+    /// The stream's NatNet version ("3.0", "3.1", "4.0", "4.1", …) until the server names
+    /// it (with `server`).
+    #[serde(default = "default_natnet_version")]
+    pub version: String,
+}
+
+fn default_natnet_interface() -> String {
+    "0.0.0.0".into()
+}
+fn default_up_axis() -> String {
+    "y".into()
+}
+fn default_x_axis() -> String {
+    "x".into()
+}
+fn default_natnet_timeout() -> f64 {
+    0.1
+}
+fn default_natnet_version() -> String {
+    "4.1".into()
+}
+
+/// What a validated `[gateway.robots.natnet]` table says, parsed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NatnetSpec {
+    /// The receiver's sockets and version.
+    pub receiver: rumbo_natnet::ReceiverConfig,
+    /// The robot's rigid body id.
+    pub rigid_body: i32,
+    /// From Motive's frame to the map.
+    pub calibration: rumbo_natnet::Calibration,
+    /// Without a valid frame for this long, fall back.
+    pub timeout: std::time::Duration,
+}
+
+fn ipv4_socket(field: String, text: &str) -> Result<std::net::SocketAddrV4, ConfigError> {
+    text.parse().map_err(|_| {
+        ConfigError::new(
+            field,
+            format!("{text:?} is not an IPv4 address and port (a.b.c.d:port)"),
+        )
+    })
+}
+
+impl NatnetSettings {
+    /// Checks the table (`field` names it) and parses it.
+    pub fn spec(&self, field: &str) -> Result<NatnetSpec, ConfigError> {
+        let Self {
+            address,
+            interface,
+            server,
+            rigid_body,
+            up_axis,
+            x_axis,
+            offset,
+            yaw,
+            timeout,
+            version,
+        } = self;
+        let data = ipv4_socket(format!("{field}.address"), address)?;
+        if data.port() == 0 {
+            return Err(ConfigError::new(
+                format!("{field}.address"),
+                "needs a port (Motive's data port is 1511)",
+            ));
+        }
+        let interface: std::net::Ipv4Addr = interface.parse().map_err(|_| {
+            ConfigError::new(
+                format!("{field}.interface"),
+                format!("{interface:?} is not an IPv4 address"),
+            )
+        })?;
+        let server = server
+            .as_deref()
+            .map(|s| ipv4_socket(format!("{field}.server"), s))
+            .transpose()?;
+        if *rigid_body < 0 {
+            return Err(ConfigError::new(
+                format!("{field}.rigid_body"),
+                format!("{rigid_body}: a streaming id is at least 0"),
+            ));
+        }
+        let up = match up_axis.as_str() {
+            "y" | "Y" => rumbo_natnet::UpAxis::Y,
+            "z" | "Z" => rumbo_natnet::UpAxis::Z,
+            other => {
+                return Err(ConfigError::new(
+                    format!("{field}.up_axis"),
+                    format!("{other:?}: expected \"y\" or \"z\""),
+                ));
+            }
+        };
+        let axis = rumbo_natnet::Axis::parse(x_axis).ok_or_else(|| {
+            ConfigError::new(
+                format!("{field}.x_axis"),
+                format!("{x_axis:?}: expected x, -x, y, -y, z or -z"),
+            )
+        })?;
+        for (name, v) in [
+            ("offset[0]", offset[0]),
+            ("offset[1]", offset[1]),
+            ("yaw", *yaw),
+        ] {
+            check::finite(&format!("{field}.{name}"), v).map_err(setting)?;
+        }
+        check::positive_at_most(&format!("{field}.timeout"), *timeout, 10.0, "s")
+            .map_err(setting)?;
+        let version = rumbo_natnet::Version::parse(version)
+            .filter(|v| v.is_supported())
+            .ok_or_else(|| {
+                ConfigError::new(
+                    format!("{field}.version"),
+                    format!("{version:?}: NatNet 3.x or 4.x"),
+                )
+            })?;
+        let calibration = rumbo_natnet::Calibration {
+            up,
+            x_axis: axis,
+            offset: *offset,
+            yaw: *yaw,
+        };
+        if calibration.validate().is_err() {
+            return Err(ConfigError::new(
+                format!("{field}.x_axis"),
+                format!("{x_axis:?} is Motive's up axis; it must lie in the ground plane"),
+            ));
+        }
+        Ok(NatnetSpec {
+            receiver: rumbo_natnet::ReceiverConfig {
+                server,
+                version,
+                ..rumbo_natnet::ReceiverConfig::new(data, interface)
+            },
+            rigid_body: *rigid_body,
+            calibration,
+            timeout: std::time::Duration::from_secs_f64(*timeout),
+        })
+    }
 }
 
 fn default_watchdog() -> f64 {
@@ -134,6 +313,16 @@ pub struct ParamsSettings {
     /// Largest wheel motor torque (N·m), positive.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_wheel_torque: Option<f64>,
+    /// Speed limit of the motion profile (m/s), positive.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_speed: Option<f64>,
+    /// Turn-rate limit (rad/s), positive: the pilot never commands more, and a simulated
+    /// robot's firmware caps its turn rate there.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_turn_rate: Option<f64>,
+    /// Acceleration limit of the motion profile (m/s²), positive.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_acceleration: Option<f64>,
 }
 
 impl ParamsSettings {
@@ -148,7 +337,13 @@ impl ParamsSettings {
             half_track,
             max_wheel_speed,
             max_wheel_torque,
+            max_speed,
+            max_turn_rate,
+            max_acceleration,
         } = self;
+        p.max_speed = max_speed.unwrap_or(p.max_speed);
+        p.max_turn_rate = max_turn_rate.unwrap_or(p.max_turn_rate);
+        p.max_accel = max_acceleration.unwrap_or(p.max_accel);
         p.mass = mass.unwrap_or(p.mass);
         p.inertia = inertia.unwrap_or(p.inertia);
         p.com_offset = com_offset.unwrap_or(p.com_offset);
@@ -168,6 +363,9 @@ impl ParamsSettings {
             half_track,
             max_wheel_speed,
             max_wheel_torque,
+            max_speed,
+            max_turn_rate,
+            max_acceleration,
         } = self;
         let positive = [
             ("mass", mass),
@@ -176,6 +374,9 @@ impl ParamsSettings {
             ("half_track", half_track),
             ("max_wheel_speed", max_wheel_speed),
             ("max_wheel_torque", max_wheel_torque),
+            ("max_speed", max_speed),
+            ("max_turn_rate", max_turn_rate),
+            ("max_acceleration", max_acceleration),
         ];
         for (name, value) in positive {
             if let Some(v) = value {
@@ -361,58 +562,46 @@ impl GatewaySettings {
         })
     }
 
-    /// Reads every token (from the setting, the environment or a file). Errors name the
-    /// setting with the `gateway.` prefix.
-    pub fn resolve_tokens(&self) -> Result<Vec<(String, Principal)>, ConfigError> {
-        let mut out: Vec<(String, Principal)> = Vec::new();
-        for (i, t) in self.tokens.iter().enumerate() {
-            let field = format!("gateway.tokens[{i}]");
-            let token = match (&t.token, &t.token_env, &t.token_file) {
-                (Some(token), None, None) => token.clone(),
-                (None, Some(var), None) => std::env::var(var).map_err(|_| {
-                    ConfigError::new(
-                        format!("{field}.token_env"),
-                        format!("environment variable {var:?} is not set"),
-                    )
-                })?,
-                (None, None, Some(path)) => std::fs::read_to_string(path)
-                    .map_err(|e| {
-                        ConfigError::new(format!("{field}.token_file"), format!("{path:?}: {e}"))
-                    })?
-                    .trim()
-                    .to_owned(),
-                _ => {
-                    return Err(ConfigError::new(
-                        field,
-                        "give exactly one of token, token_env, token_file",
-                    ));
-                }
-            };
-            if token.len() < 8 || token.chars().any(|c| c.is_whitespace() || c.is_control()) {
-                return Err(ConfigError::new(
-                    format!("{field}.token"),
-                    "must be at least 8 characters, without spaces or control characters",
-                ));
-            }
-            if out.iter().any(|(known, _)| *known == token) {
-                return Err(ConfigError::new(
-                    format!("{field}.token"),
-                    "the same token is configured twice",
-                ));
-            }
-            let role = match t.role {
-                RoleSetting::Observer => Role::Observer,
-                RoleSetting::Pilot => Role::Pilot,
-            };
-            out.push((
-                token,
-                Principal {
+    /// The `[auth]` table these older `gateway.auth` and `[[gateway.tokens]]` settings
+    /// stand for (the gateway's own spelling before every service had `[auth]`).
+    pub fn legacy_auth(&self) -> AuthSettings {
+        AuthSettings {
+            mode: self.auth.map(|m| match m {
+                AuthMode::Tokens => auth::AuthMode::Tokens,
+                AuthMode::Off => auth::AuthMode::Off,
+            }),
+            tokens: self
+                .tokens
+                .iter()
+                .map(|t| auth::TokenSettings {
                     name: t.name.clone(),
-                    role,
-                },
-            ));
+                    role: match t.role {
+                        RoleSetting::Observer => Role::Observer,
+                        RoleSetting::Pilot => Role::Pilot,
+                    },
+                    token: t.token.clone(),
+                    token_env: t.token_env.clone(),
+                    token_file: t.token_file.clone(),
+                    robots: None,
+                    acts_for: false,
+                })
+                .collect(),
+            certificates: Vec::new(),
         }
-        Ok(out)
+    }
+
+    /// The gateway's authenticator: from `[auth]`, or else from the older `[gateway]`
+    /// settings; both at once is an error naming them.
+    pub fn authenticator(&self, shared: &AuthSettings) -> Result<auth::Authenticator, ConfigError> {
+        let legacy = self.auth.is_some() || !self.tokens.is_empty();
+        match (shared.is_set(), legacy) {
+            (true, true) => Err(ConfigError::new(
+                "gateway.tokens",
+                "give the [auth] table or the older gateway.auth / [[gateway.tokens]], not both",
+            )),
+            (true, false) => shared.authenticator("auth"),
+            (false, _) => self.legacy_auth().authenticator("gateway"),
+        }
     }
 }
 
@@ -458,6 +647,9 @@ impl ServiceConfig for GatewaySettings {
                     .map_err(setting)?;
             }
             r.params.validate(&format!("{field}.params"))?;
+            if let Some(natnet) = &r.natnet {
+                natnet.spec(&format!("{field}.natnet"))?;
+            }
             match r.backend {
                 BackendSetting::Simulator => {
                     let sim = backend_table(
@@ -615,20 +807,118 @@ mod tests {
     fn auth_default_follows_the_tokens() {
         let none = parse("{}").unwrap();
         assert_eq!(none.auth_mode(), AuthMode::Off);
+        let shared = AuthSettings::default();
+        assert!(none.authenticator(&shared).unwrap().is_off());
         let some = parse(r#"{"tokens": [{"name": "a", "role": "pilot", "token": "0123456789"}]}"#)
             .unwrap();
         assert_eq!(some.auth_mode(), AuthMode::Tokens);
-        assert_eq!(some.resolve_tokens().unwrap()[0].1.role, Role::Pilot);
+        assert!(!some.authenticator(&shared).unwrap().is_off());
+        assert_eq!(some.legacy_auth().tokens[0].role, Role::Pilot);
         let off = parse(
             r#"{"auth": "off", "tokens": [{"name": "a", "role": "pilot", "token": "0123456789"}]}"#,
         )
         .unwrap();
         assert_eq!(off.auth_mode(), AuthMode::Off);
+        assert!(off.authenticator(&shared).unwrap().is_off());
         let short =
             parse(r#"{"tokens": [{"name": "a", "role": "pilot", "token": "short"}]}"#).unwrap();
         assert_eq!(
-            short.resolve_tokens().unwrap_err().field,
+            short.authenticator(&shared).unwrap_err().field,
             "gateway.tokens[0].token"
+        );
+        // Both spellings at once: refused.
+        let both = AuthSettings {
+            mode: Some(auth::AuthMode::Off),
+            ..AuthSettings::default()
+        };
+        assert_eq!(
+            some.authenticator(&both).unwrap_err().field,
+            "gateway.tokens"
+        );
+    }
+
+    #[test]
+    fn natnet_errors_name_the_field() {
+        let robot = |natnet: &str| {
+            format!(
+                r#"{{"robots": [{{"id": "a", "backend": "arcos", "arcos": {{"address": "h:8101"}}, "natnet": {natnet}}}]}}"#
+            )
+        };
+        let ok = parse(&robot(
+            r#"{"address": "239.255.42.99:1511", "rigid_body": 3}"#,
+        ))
+        .unwrap();
+        let spec = ok.robots[0].natnet.as_ref().unwrap().spec("n").unwrap();
+        assert_eq!(spec.rigid_body, 3);
+        assert_eq!(spec.timeout, std::time::Duration::from_millis(100));
+        assert_eq!(spec.receiver.version, rumbo_natnet::Version::V4_1);
+        assert_eq!(spec.calibration, rumbo_natnet::Calibration::default());
+        let cases = [
+            (
+                r#"{"address": "mocap:1511", "rigid_body": 3}"#,
+                "robots[0].natnet.address",
+            ),
+            (
+                r#"{"address": "239.255.42.99:0", "rigid_body": 3}"#,
+                "robots[0].natnet.address",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "interface": "lo", "rigid_body": 3}"#,
+                "robots[0].natnet.interface",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "server": "h:1510", "rigid_body": 3}"#,
+                "robots[0].natnet.server",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "rigid_body": -1}"#,
+                "robots[0].natnet.rigid_body",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "rigid_body": 3, "up_axis": "x"}"#,
+                "robots[0].natnet.up_axis",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "rigid_body": 3, "x_axis": "y"}"#,
+                "robots[0].natnet.x_axis",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "rigid_body": 3, "x_axis": "w"}"#,
+                "robots[0].natnet.x_axis",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "rigid_body": 3, "timeout": 0}"#,
+                "robots[0].natnet.timeout",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "rigid_body": 3, "timeout": 11}"#,
+                "robots[0].natnet.timeout",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "rigid_body": 3, "version": "2.9"}"#,
+                "robots[0].natnet.version",
+            ),
+            (
+                r#"{"address": "239.255.42.99:1511", "rigid_body": 3, "version": "four"}"#,
+                "robots[0].natnet.version",
+            ),
+        ];
+        for (natnet, field) in cases {
+            assert_eq!(parse(&robot(natnet)).unwrap_err(), field, "{natnet}");
+        }
+        // Z up: the map's x axis may be Motive's y axis, not its z axis.
+        assert!(
+            parse(&robot(
+                r#"{"address": "127.0.0.1:1511", "rigid_body": 1, "up_axis": "z", "x_axis": "-y"}"#
+            ))
+            .is_ok()
+        );
+        assert_eq!(
+            parse(&robot(
+                r#"{"address": "127.0.0.1:1511", "rigid_body": 1, "up_axis": "z", "x_axis": "z"}"#
+            ))
+            .unwrap_err(),
+            "robots[0].natnet.x_axis"
         );
     }
 

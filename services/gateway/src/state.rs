@@ -44,6 +44,39 @@ pub struct RobotState {
     pub wheel_torques: Option<Wheels>,
     /// Where the pose came from.
     pub source: PoseSource,
+    /// The health of an external pose source (NatNet motion capture), where configured.
+    pub pose_health: Option<PoseHealth>,
+}
+
+/// Why an external pose source is in fallback.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FallbackReason {
+    /// No valid pose of the body since the link came up.
+    NoValidPose,
+    /// No frames arrived for the timeout.
+    NoFrames,
+    /// Frames arrive but the body's tracking-valid flag is clear.
+    NotTracked,
+    /// Frames arrive without the body.
+    NotStreamed,
+    /// The body's pose cannot be turned into a planar pose (degenerate quaternion, or the
+    /// forward axis vertical).
+    Degenerate,
+}
+
+/// How an external pose source (OptiTrack Motive over NatNet, [`crate::backend::natnet`])
+/// is doing, beside each state of its robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseHealth {
+    /// The pose is the backend's, continued from the last external pose, not the external
+    /// source's.
+    pub fallback: Option<FallbackReason>,
+    /// Age (s) of the latest valid external pose at publication (negative before the first).
+    pub age: Real,
+    /// Motive's frame number of that pose (0 before the first).
+    pub frame_number: i64,
+    /// Motive's timestamp of that pose (s).
+    pub frame_timestamp: Real,
 }
 
 /// How the robot's time advances.
@@ -130,6 +163,8 @@ pub struct Health {
     pub lease_holder: String,
     /// The last change, for people.
     pub message: String,
+    /// The last command was beyond the robot's limits and was cut down to them.
+    pub command_limited: bool,
 }
 
 /// One message of a state stream: the latest state (none before the first observation)

@@ -4,14 +4,17 @@
 
 use std::sync::Arc;
 
+use rumbo_geometry::Cancel;
+
 /// A job of the compute stage.
 type Job = Box<dyn FnOnce() + Send>;
 
 /// The compute stage: CPU-bound planner work runs on a few dedicated threads (by default
 /// one per core), at most one job per thread at once; further callers wait in one queue,
 /// served in arrival order. A job whose caller went away while it was queued is dropped,
-/// not run; a job that has started runs to the end. The threads end when the last handle
-/// to the stage is dropped. Why a stage and not `spawn_blocking`: docs/planner.md, "The
+/// not run; a job that has started runs to the end, unless it watches the token of
+/// [`ComputeStage::run_cancellable`]. The threads end when the last handle to the stage is
+/// dropped. Why a stage and not `spawn_blocking`: docs/planner.md, "The
 /// compute stage".
 #[derive(Clone)]
 pub struct ComputeStage {
@@ -58,6 +61,41 @@ impl ComputeStage {
         &self,
         f: impl FnOnce() -> T + Send + 'static,
     ) -> Result<T, JobPanicked> {
+        self.enqueue(f).await.map_err(|_| JobPanicked)
+    }
+
+    /// Runs `f` like [`ComputeStage::run`], giving it a token that is cancelled as soon as
+    /// the caller goes away (this future is dropped), so that long work can stop early.
+    pub async fn run_cancellable<T: Send + 'static>(
+        &self,
+        f: impl FnOnce(&Cancel) -> T + Send + 'static,
+    ) -> Result<T, JobPanicked> {
+        let cancel = Cancel::new();
+        let _gone = CancelOnDrop(cancel.clone());
+        self.enqueue(move || f(&cancel))
+            .await
+            .map_err(|_| JobPanicked)
+    }
+
+    /// Queues `f` with nobody waiting for it (a build that several callers share, which
+    /// watches its own token); a panic is logged and its thread carries on.
+    pub fn submit(&self, f: impl FnOnce() + Send + 'static) {
+        let job: Job = Box::new(move || {
+            if std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).is_err() {
+                tracing::error!("a submitted planner job panicked");
+            }
+        });
+        self.queue
+            .send(job)
+            .expect("the compute threads outlive the stage's handles");
+    }
+
+    /// Queues `f`; the receiver gets its value, or an error when it panicked or was dropped
+    /// because the receiver had gone when its turn came.
+    fn enqueue<T: Send + 'static>(
+        &self,
+        f: impl FnOnce() -> T + Send + 'static,
+    ) -> tokio::sync::oneshot::Receiver<T> {
         let (answer, answered) = tokio::sync::oneshot::channel();
         let job: Job = Box::new(move || {
             if answer.is_closed() {
@@ -71,7 +109,16 @@ impl ComputeStage {
         self.queue
             .send(job)
             .expect("the compute threads outlive the stage's handles");
-        answered.await.map_err(|_| JobPanicked)
+        answered
+    }
+}
+
+/// Cancels its token when dropped: with the future of a call, when the caller goes away.
+struct CancelOnDrop(Cancel);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.cancel();
     }
 }
 
@@ -173,5 +220,37 @@ mod tests {
         let panicked = stage.run(|| -> u32 { panic!("a bug") }).await;
         assert!(matches!(panicked, Err(JobPanicked)));
         assert_eq!(stage.run(|| 3).await.unwrap(), 3);
+    }
+
+    #[tokio::test]
+    async fn a_running_job_sees_its_caller_leave() {
+        let stage = ComputeStage::new(1);
+        let (started, running) = mpsc::channel::<()>();
+        let (stopped, seen) = mpsc::channel::<std::time::Duration>();
+        let mut call = Box::pin(stage.run_cancellable(move |cancel| {
+            started.send(()).unwrap();
+            while !cancel.is_cancelled() {
+                std::thread::yield_now();
+            }
+            let after = cancel.cancelled_at().unwrap().elapsed();
+            stopped.send(after).unwrap();
+        }));
+        assert!(futures::poll!(&mut call).is_pending());
+        running.recv().unwrap();
+        drop(call);
+        let after = seen.recv().unwrap();
+        assert!(after < std::time::Duration::from_secs(1), "{after:?}");
+        // The token of a call that is still waited for stays clear.
+        assert!(!stage.run_cancellable(|c| c.is_cancelled()).await.unwrap());
+    }
+
+    #[tokio::test]
+    async fn a_submitted_job_runs_and_a_panic_spares_the_thread() {
+        let stage = ComputeStage::new(1);
+        let (done, ran) = mpsc::channel();
+        stage.submit(|| panic!("a bug"));
+        stage.submit(move || done.send(5).unwrap());
+        assert_eq!(ran.recv().unwrap(), 5);
+        assert_eq!(stage.run(|| 6).await.unwrap(), 6);
     }
 }

@@ -1,13 +1,13 @@
 //! Conversions between the contract (`rumbo.planner.v1`, `rumbo.common.v1`) and the domain,
 //! with the field-naming checks of the service edge.
 
-use rumbo_geometry::{Algorithm, ConfigSpace, Polygon};
+use rumbo_geometry::{Algorithm, Cancel, ConfigSpace, Polygon};
 use rumbo_math::Point2;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::planner::v1 as pb;
 
 use crate::error::PlannerError;
-use crate::planner::{MapSource, PlanQuery, PlanReport};
+use crate::planner::{MapSource, PlanQuery, PlanReport, Planner, inline_digest};
 use crate::store::MapRecord;
 
 /// The search algorithm (unspecified: A*).
@@ -42,8 +42,25 @@ impl Output {
     }
 }
 
-/// A plan request as a query and what its response carries.
-pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, Output), PlannerError> {
+/// How many vertices a map message has, bounds and obstacles.
+pub fn map_vertices(map: &common::Map) -> usize {
+    let count = |p: &Option<common::Polygon>| p.as_ref().map_or(0, |p| p.points.len());
+    count(&map.bounds)
+        + map
+            .obstacles
+            .iter()
+            .map(|o| count(&o.polygon))
+            .sum::<usize>()
+}
+
+/// A plan request as a query and what its response carries; an inline map of more
+/// vertices than `planner` accepts is refused before it is validated, and its validation
+/// stops once `cancel` is set.
+pub fn plan_query(
+    req: &pb::PlanRequest,
+    planner: &Planner,
+    cancel: &Cancel,
+) -> Result<(PlanQuery, Output), PlannerError> {
     let pb::PlanRequest {
         map_source,
         start,
@@ -54,6 +71,7 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, Output), PlannerE
         omit_inflated_obstacles,
         known_map_version,
     } = req;
+    let footprint = rumbo_edge::footprint(fp.as_ref(), "footprint")?;
     let map = match map_source {
         None => {
             return Err(PlannerError::invalid(
@@ -62,14 +80,31 @@ pub fn plan_query(req: &pb::PlanRequest) -> Result<(PlanQuery, Output), PlannerE
             ));
         }
         Some(pb::plan_request::MapSource::MapId(id)) => MapSource::Stored(id.clone()),
-        Some(pb::plan_request::MapSource::Map(m)) => MapSource::Inline(rumbo_edge::map(m, "map")?),
+        Some(pb::plan_request::MapSource::Map(m)) => {
+            planner.check_map_size("map", map_vertices(m))?;
+            // The same bytes validate the same way: a cached space needs no validation.
+            let digest = inline_digest(&prost::Message::encode_to_vec(m));
+            match planner.cached_inline(&digest, &footprint) {
+                Some(cached) => cached,
+                None => MapSource::Inline(
+                    rumbo_edge::map_until(m, "map", cancel)
+                        .map_err(|e| PlannerError::unless_cancelled(e, cancel))?,
+                    Some(digest),
+                ),
+            }
+        }
     };
     let query = PlanQuery {
         map,
         start: rumbo_edge::point(start.as_ref(), "start")?,
         goal: rumbo_edge::point(goal.as_ref(), "goal")?,
-        footprint: rumbo_edge::footprint(fp.as_ref(), "footprint")?,
+        footprint,
         algorithm: algorithm(*alg)?,
+        escape: 0.0,
+
+        goal_join: 0.0,
+        goal_escape: 0.0,
+        clearance: 0.0,
     };
     Ok((
         query,
@@ -212,5 +247,60 @@ pub fn plan_response(report: &PlanReport, query: &PlanQuery, output: Output) -> 
         }),
         map_version: report.map_version,
         free_bounds: Some(polygon(space.shrunk_bounds())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::MapStore;
+
+    fn square(x: f64, y: f64, side: f64) -> common::Polygon {
+        common::Polygon {
+            points: [(0.0, 0.0), (side, 0.0), (side, side), (0.0, side)]
+                .iter()
+                .map(|&(dx, dy)| common::Vec2 {
+                    x: x + dx,
+                    y: y + dy,
+                })
+                .collect(),
+        }
+    }
+
+    /// An inline map beyond the planner's vertex bound is refused before it is validated.
+    #[test]
+    fn an_inline_map_beyond_the_bound_is_refused() {
+        let map = common::Map {
+            id: String::new(),
+            bounds: Some(square(0.0, 0.0, 10.0)),
+            obstacles: (0..3)
+                .map(|i| common::Obstacle {
+                    id: format!("o{i}"),
+                    polygon: Some(square(1.0 + 2.0 * f64::from(i), 1.0, 1.0)),
+                })
+                .collect(),
+        };
+        assert_eq!(map_vertices(&map), 16);
+        let request = pb::PlanRequest {
+            map_source: Some(pb::plan_request::MapSource::Map(map)),
+            start: Some(common::Vec2 { x: 0.5, y: 0.5 }),
+            goal: Some(common::Vec2 { x: 9.5, y: 9.5 }),
+            ..Default::default()
+        };
+        let planner = Planner::new(MapStore::in_memory(), 1).with_max_map_vertices(15);
+        let err = plan_query(&request, &planner, &Cancel::never()).unwrap_err();
+        assert!(
+            matches!(err, PlannerError::MapTooLarge { ref field, vertices: 16, max: 15 } if field == "map"),
+            "{err:?}"
+        );
+        let planner = planner.with_max_map_vertices(16);
+        assert!(plan_query(&request, &planner, &Cancel::never()).is_ok());
+        // A cancelled validation is the caller's leaving, not a bad map.
+        let gone = Cancel::new();
+        gone.cancel();
+        assert!(matches!(
+            plan_query(&request, &planner, &gone),
+            Err(PlannerError::Cancelled)
+        ));
     }
 }

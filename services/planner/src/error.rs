@@ -2,6 +2,8 @@
 //! planner's ([`PlannerError`]: maps and plans) and the mission's ([`MissionError`]: a
 //! `Navigate` refused at its start, or failed while it runs).
 
+use std::sync::Arc;
+
 use rumbo_geometry::QueryError;
 use rumbo_proto::controller::v1 as ctl;
 use tonic::Status;
@@ -24,15 +26,83 @@ pub enum PlannerError {
     /// Start or goal not usable (outside the bounds, inside a grown obstacle, non-finite).
     #[error("{0}")]
     Query(#[from] QueryError),
+    /// The start or goal is not free and no free point lies within its escape distance.
+    #[error("{reason}, and no free point lies within the escape distance {escape} m")]
+    NotFree {
+        /// Which end.
+        endpoint: rumbo_geometry::Endpoint,
+        /// Why the start is not free.
+        reason: String,
+        /// The escape distance searched (m).
+        escape: f64,
+    },
+    /// The request needs something this planner is not set up for (a recording while it
+    /// has no recording directory): `field` is the request field asking for it.
+    #[error("{field}: {message}")]
+    Precondition {
+        /// The request field.
+        field: String,
+        /// What is missing, and how to configure it.
+        message: String,
+    },
     /// No map is stored under this id.
     #[error("map {0:?} not found")]
     MapNotFound(String),
     /// The data directory failed; details are logged, not sent.
     #[error("storage failure: {0}")]
     Storage(StoreError),
+    /// The map has more vertices than the planner accepts (`planner.max_map_vertices`).
+    #[error(
+        "{field}: {vertices} vertices (bounds and obstacles) exceed this planner's bound of {max} (planner.max_map_vertices)"
+    )]
+    MapTooLarge {
+        /// The map's request field (`map`), or the stored map.
+        field: String,
+        /// How many vertices it has.
+        vertices: usize,
+        /// The bound.
+        max: usize,
+    },
+    /// The work stopped because every caller waiting for it had gone.
+    #[error("cancelled: every caller waiting for this work has gone")]
+    Cancelled,
+    /// A shared build's error, as each of the callers that waited for it gets it.
+    #[error(transparent)]
+    Shared(Arc<PlannerError>),
 }
 
 rumbo_edge::invalid_argument!(PlannerError);
+
+impl PlannerError {
+    /// A refused `recording_path` ([`rumbo_record::Recordings`]): FAILED_PRECONDITION while
+    /// the planner has no recording directory, else INVALID_ARGUMENT; both name the field.
+    pub fn recording(err: rumbo_record::RecordError) -> Self {
+        match err {
+            rumbo_record::RecordError::Off { .. } => Self::Precondition {
+                field: "recording_path".into(),
+                message: err.to_string(),
+            },
+            other => Self::invalid("recording_path", other.to_string()),
+        }
+    }
+
+    /// A validation's error, or [`PlannerError::Cancelled`] when `cancel` stopped it.
+    pub fn unless_cancelled(err: rumbo_edge::FieldError, cancel: &rumbo_geometry::Cancel) -> Self {
+        if cancel.is_cancelled() {
+            Self::Cancelled
+        } else {
+            err.into()
+        }
+    }
+
+    /// The error itself, also when several callers share it ([`PlannerError::Shared`]).
+    pub fn unshared(&self) -> &PlannerError {
+        match self {
+            Self::Shared(inner) => inner.unshared(),
+            other => other,
+        }
+    }
+}
 
 impl From<StoreError> for PlannerError {
     fn from(err: StoreError) -> Self {
@@ -45,16 +115,29 @@ impl From<StoreError> for PlannerError {
 
 impl From<PlannerError> for Status {
     fn from(err: PlannerError) -> Status {
-        match &err {
-            PlannerError::InvalidArgument { .. } | PlannerError::Query(_) => {
-                Status::invalid_argument(err.to_string())
-            }
-            PlannerError::MapNotFound(_) => Status::not_found(err.to_string()),
-            PlannerError::Storage(inner) => {
-                tracing::error!(error = %inner, "map storage failed");
-                Status::internal("the planner's map storage failed; see its log")
-            }
+        status(&err)
+    }
+}
+
+fn status(err: &PlannerError) -> Status {
+    match err {
+        PlannerError::InvalidArgument { .. }
+        | PlannerError::Query(_)
+        | PlannerError::NotFree { .. } => Status::invalid_argument(err.to_string()),
+        PlannerError::MapNotFound(_) => Status::not_found(err.to_string()),
+        PlannerError::Precondition { .. } => Status::failed_precondition(err.to_string()),
+        // The shared store's outage is the caller's to know and retry (it names the store
+        // and its setting, never a secret).
+        PlannerError::Storage(inner @ StoreError::Unavailable { .. }) => {
+            Status::unavailable(inner.to_string())
         }
+        PlannerError::Storage(inner) => {
+            tracing::error!(error = %inner, "map storage failed");
+            Status::internal("the planner's map storage failed; see its log")
+        }
+        PlannerError::MapTooLarge { .. } => Status::resource_exhausted(err.to_string()),
+        PlannerError::Cancelled => Status::cancelled(err.to_string()),
+        PlannerError::Shared(inner) => status(inner),
     }
 }
 
@@ -202,6 +285,19 @@ mod tests {
         );
         assert!(ended.result().is_some());
         assert_eq!(Status::from(ended).code(), Code::FailedPrecondition);
+        let too_large = Status::from(MissionError::Planning(PlannerError::Shared(Arc::new(
+            PlannerError::MapTooLarge {
+                field: "stored map \"floor\"".into(),
+                vertices: 120_004,
+                max: 100_000,
+            },
+        ))));
+        assert_eq!(too_large.code(), Code::ResourceExhausted);
+        assert_eq!(
+            too_large.message(),
+            "stored map \"floor\": 120004 vertices (bounds and obstacles) exceed this \
+             planner's bound of 100000 (planner.max_map_vertices)"
+        );
         let panicked = Status::from(MissionError::PlanningTask(JobPanicked));
         assert_eq!(panicked.code(), Code::Internal);
         assert_eq!(panicked.message(), "planner task failed; see its log");

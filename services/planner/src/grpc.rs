@@ -4,22 +4,29 @@ use std::sync::Arc;
 
 use rumbo_kit::rpc::{BoxStream, joined};
 use rumbo_proto::planner::v1 as pb;
+use rumbo_record::Recordings;
 use tonic::{Request, Response, Status};
 use tracing::Instrument;
+
+use rumbo_kit::auth::{Authenticator, Role, audit};
 
 use crate::compute::ComputeStage;
 use crate::convert;
 use crate::error::{MissionError, PlannerError};
 use crate::mission::{self, MissionClients};
-use crate::planner::Planner;
+use crate::planner::{self, Planner};
 use crate::wire::{self, EncodedObstacles, server};
 
 /// The handler of `rumbo.planner.v1.PlannerService`.
 #[derive(Clone)]
 pub struct Handler {
+    /// Who may call: Plan and map reads need role observer, Navigate pilot, map edits admin.
+    auth: Arc<Authenticator>,
     planner: Arc<Planner>,
     clients: MissionClients,
     max_replans: u32,
+    /// Where a Navigate's `recording_path` goes (`planner.recording_dir`), or off.
+    recordings: Recordings,
     compute: ComputeStage,
     /// The encoded grown obstacles of the cached spaces.
     obstacles: Arc<EncodedObstacles>,
@@ -27,14 +34,22 @@ pub struct Handler {
 
 impl Handler {
     /// `clients` reach the services a mission drives; `max_replans` is the default number
-    /// of re-plans after an abort for deviation. Plans run one per core at most
-    /// ([`ComputeStage::per_core`]).
-    pub fn new(planner: Planner, clients: MissionClients, max_replans: u32) -> Self {
+    /// of re-plans after an abort for deviation; `recordings` where missions' recordings
+    /// go. Plans run one per core at most ([`ComputeStage::per_core`]).
+    pub fn new(
+        planner: Planner,
+        clients: MissionClients,
+        max_replans: u32,
+        auth: Authenticator,
+        recordings: Recordings,
+    ) -> Self {
         Self {
+            auth: Arc::new(auth),
             obstacles: Arc::new(EncodedObstacles::new(planner.cache_capacity())),
             planner: Arc::new(planner),
             clients,
             max_replans,
+            recordings,
             compute: ComputeStage::per_core(),
         }
     }
@@ -49,11 +64,23 @@ impl server::planner_service_server::PlannerService for Handler {
         &self,
         req: Request<pb::PutMapRequest>,
     ) -> Result<Response<pb::PutMapResponse>, Status> {
+        let caller = self.auth.check(&req, Role::Admin)?.principal;
         let pb::PutMapRequest { map } = req.into_inner();
         let map = map.ok_or_else(|| Status::from(PlannerError::invalid("map", "is required")))?;
         let raw = rumbo_edge::RawMap::from(&map);
         let planner = self.planner.clone();
-        let stored = joined(SERVICE, self.compute.run(move || planner.put_map(&raw))).await?;
+        let id = raw.id.clone();
+        // A caller who leaves while a large map is validated stops the validation.
+        let check = self
+            .compute
+            .run_cancellable(move |cancel| planner.check_map_until(&raw, cancel));
+        let stored = match joined(SERVICE, check).await {
+            Ok(record) => self.planner.store_map(record).await.map_err(Status::from),
+            Err(refused) => Err(refused),
+        };
+        let refused = stored.as_ref().err().map(|s| s.message().to_owned());
+        audit(&caller, "put_map", &id, refused.as_deref());
+        let stored = stored?;
         Ok(Response::new(pb::PutMapResponse {
             info: Some(convert::map_info(&stored)),
         }))
@@ -63,6 +90,7 @@ impl server::planner_service_server::PlannerService for Handler {
         &self,
         req: Request<pb::GetMapRequest>,
     ) -> Result<Response<pb::GetMapResponse>, Status> {
+        self.auth.check(&req, Role::Observer)?;
         let pb::GetMapRequest { map_id } = req.into_inner();
         let record = self.planner.get_map(&map_id)?;
         Ok(Response::new(pb::GetMapResponse {
@@ -75,12 +103,13 @@ impl server::planner_service_server::PlannerService for Handler {
         &self,
         req: Request<pb::ListMapsRequest>,
     ) -> Result<Response<pb::ListMapsResponse>, Status> {
+        self.auth.check(&req, Role::Observer)?;
         let pb::ListMapsRequest {} = req.into_inner();
         let maps = self
             .planner
             .list_maps()
             .iter()
-            .map(convert::map_info)
+            .map(|record| convert::map_info(record))
             .collect();
         Ok(Response::new(pb::ListMapsResponse { maps }))
     }
@@ -89,13 +118,12 @@ impl server::planner_service_server::PlannerService for Handler {
         &self,
         req: Request<pb::DeleteMapRequest>,
     ) -> Result<Response<pb::DeleteMapResponse>, Status> {
+        let caller = self.auth.check(&req, Role::Admin)?.principal;
         let pb::DeleteMapRequest { map_id } = req.into_inner();
-        let planner = self.planner.clone();
-        joined(
-            SERVICE,
-            self.compute.run(move || planner.delete_map(&map_id)),
-        )
-        .await?;
+        let deleted = self.planner.delete_map(&map_id).await.map_err(Status::from);
+        let refused = deleted.as_ref().err().map(|s| s.message().to_owned());
+        audit(&caller, "delete_map", &map_id, refused.as_deref());
+        deleted?;
         Ok(Response::new(pb::DeleteMapResponse {}))
     }
 
@@ -103,15 +131,18 @@ impl server::planner_service_server::PlannerService for Handler {
         &self,
         req: Request<pb::PlanRequest>,
     ) -> Result<Response<wire::PlanResponse>, Status> {
+        self.auth.check(&req, Role::Observer)?;
         let req = req.into_inner();
-        let (planner, obstacles) = (self.planner.clone(), self.obstacles.clone());
-        // The global layer's deadline still answers the caller on time, whether the work is
-        // queued (it is then dropped) or running (it then finishes in the background).
-        let work = self.compute.run(move || {
-            let (query, output) = convert::plan_query(&req)?;
-            let report = planner.plan(&query)?;
-            Ok::<_, PlannerError>(wire::plan_response(&report, &query, output, &obstacles))
-        });
+        let obstacles = self.obstacles.clone();
+        // Dropped by the global layer at the deadline, or when the caller cancels or
+        // disconnects: queued work is then dropped and a build stops once no caller of it
+        // is left (docs/planner.md, "Callers who leave").
+        let work = planner::plan_in(
+            &self.planner,
+            &self.compute,
+            move |planner, cancel| convert::plan_query(&req, planner, cancel),
+            move |report, query, output| wire::plan_response(report, query, output, &obstacles),
+        );
         let response = joined(SERVICE, work).await?;
         Ok(Response::new(response))
     }
@@ -121,8 +152,24 @@ impl server::planner_service_server::PlannerService for Handler {
         &self,
         req: Request<pb::NavigateRequest>,
     ) -> Result<Response<Self::NavigateStream>, Status> {
-        let mission = mission::request::check(req.into_inner(), &self.planner, self.max_replans)
-            .map_err(MissionError::Refused)?;
+        let caller = self.auth.check(&req, Role::Pilot)?;
+        let principal = caller.principal.clone();
+        let robot = req.get_ref().robot_id.clone();
+        if let Err(e) = principal.may_drive(&robot) {
+            audit(&principal, "navigate", &robot, Some(&e.to_string()));
+            return Err(e.into());
+        }
+        let mission = mission::request::check(
+            req.into_inner(),
+            &self.planner,
+            self.max_replans,
+            &self.recordings,
+            caller,
+        )
+        .map_err(MissionError::Refused);
+        let refused = mission.as_ref().err().map(ToString::to_string);
+        audit(&principal, "navigate", &robot, refused.as_deref());
+        let mission = mission?;
         let (events, stream) = tokio::sync::mpsc::channel(64);
         tracing::info!(robot = %mission.robot_id, goal = ?(mission.goal.x, mission.goal.y), "mission started");
         // The mission runs in the Navigate call's span: its calls to the navigator, the

@@ -9,7 +9,7 @@ use rumbo_kit::{ServerConfig, ServiceSet};
 use rumbo_planner::grpc::Handler;
 use rumbo_planner::mission::MissionClients;
 use rumbo_planner::planner::Planner;
-use rumbo_planner::settings::PlannerSettings;
+use rumbo_planner::settings::{PlannerSettings, StoreKind};
 use rumbo_planner::store::MapStore;
 use rumbo_planner::wire::server::planner_service_server::PlannerServiceServer;
 use rumbo_proto::controller::v1::controller_service_client::ControllerServiceClient;
@@ -31,15 +31,19 @@ fn main() -> ExitCode {
     };
     rumbo_kit::run::<PlannerSettings, _, _>(descriptor, |ctx| async move {
         let settings = &ctx.config.service;
-        let store = if settings.data_dir.is_empty() {
-            tracing::warn!("planner.data_dir is empty: maps are kept in memory only");
-            MapStore::in_memory()
-        } else {
-            let store = MapStore::open(Path::new(&settings.data_dir))
-                .map_err(|e| ConfigError::new("planner.data_dir", e.to_string()))?;
-            tracing::info!(data_dir = %settings.data_dir, maps = store.list().len(), "map store opened");
-            store
+        let store = match settings.store.kind {
+            StoreKind::Etcd => MapStore::open_etcd(&settings.store)
+                .await
+                .map_err(|e| ConfigError::new("planner.store.endpoints", e.to_string()))?,
+            StoreKind::Files if settings.data_dir.is_empty() => {
+                tracing::warn!("planner.data_dir is empty: maps are kept in memory only");
+                MapStore::in_memory()
+            }
+            StoreKind::Files => MapStore::open_files(Path::new(&settings.data_dir))
+                .map_err(|e| ConfigError::new("planner.data_dir", e.to_string()))?,
         };
+        tracing::info!(store = %store.describe(), maps = store.len(), "map store opened");
+        let store_up = store.up();
         // Every call of a mission carries its trace context (a no-op while traces are off).
         let lazy = |field: &str, address: &str, tls| {
             rumbo_kit::client::connect_lazy(address, tls)
@@ -66,14 +70,33 @@ fn main() -> ExitCode {
             )?),
             gateway_token,
         };
+        let recordings = rumbo_record::Recordings::open(
+            &settings.recording_dir,
+            rumbo_planner::settings::RECORDING_SETTING,
+        )
+        .map_err(|e| ConfigError::new("planner.recording_dir", e.to_string()))?;
+        match recordings.dir() {
+            Some(dir) => tracing::info!(recording_dir = %dir.display(), "missions may record"),
+            None => tracing::info!(
+                "planner.recording_dir is empty: missions are not recorded on the server"
+            ),
+        }
         rumbo_planner::cache::init_metrics();
+        let auth = ctx.config.auth.authenticator("auth")?;
+        ctx.config.auth.announce("rumbo-planner");
+        rumbo_planner::planner::init_metrics();
         let handler = Handler::new(
-            Planner::new(store, settings.cache_capacity),
+            Planner::new(store, settings.cache_capacity)
+                .with_max_map_vertices(settings.max_map_vertices),
             clients,
             settings.max_replans,
+            auth,
+            recordings,
         );
         let server = PlannerServiceServer::new(handler)
             .max_decoding_message_size(ctx.config.server.max_request_bytes);
-        Ok(ServiceSet::new().add(server))
+        Ok(ServiceSet::new()
+            .add(server)
+            .component(rumbo_planner::STORE_HEALTH, store_up))
     })
 }

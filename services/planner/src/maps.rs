@@ -1,12 +1,23 @@
 //! Stored maps ⇄ workspaces. Validation itself is the shared edge's
 //! ([`rumbo_edge::validate_map`]), so that every service accepts the same maps.
 
-use rumbo_edge::{RawMap, validate_map};
-use rumbo_geometry::{Polygon, WorkspaceMap};
+use rumbo_edge::{RawMap, validate_map_until};
+use rumbo_geometry::{Cancel, Polygon, WorkspaceMap};
 use rumbo_math::Point2;
 
 use crate::error::PlannerError;
 use crate::store::{MapRecord, ObstacleRecord};
+
+/// How many vertices a map has, bounds and obstacles (what `planner.max_map_vertices`
+/// bounds).
+pub fn raw_vertices(raw: &RawMap) -> usize {
+    raw.bounds.len() + raw.obstacles.iter().map(|(_, p)| p.len()).sum::<usize>()
+}
+
+/// How many vertices a stored map has, bounds and obstacles.
+pub fn record_vertices(record: &MapRecord) -> usize {
+    record.bounds.len() + record.vertex_count()
+}
 
 /// The stored form of a validated map.
 pub fn to_record(id: &str, map: &WorkspaceMap) -> MapRecord {
@@ -28,6 +39,14 @@ pub fn to_record(id: &str, map: &WorkspaceMap) -> MapRecord {
 
 /// A stored map back as a workspace (re-validated: a file edited by hand is checked too).
 pub fn from_record(record: &MapRecord) -> Result<WorkspaceMap, PlannerError> {
+    from_record_until(record, &Cancel::never())
+}
+
+/// [`from_record`] until `cancel` is set (then [`PlannerError::Cancelled`]).
+pub fn from_record_until(
+    record: &MapRecord,
+    cancel: &Cancel,
+) -> Result<WorkspaceMap, PlannerError> {
     let pts = |v: &[[f64; 2]]| {
         v.iter()
             .map(|&[x, y]| Point2::new(x, y))
@@ -42,12 +61,14 @@ pub fn from_record(record: &MapRecord) -> Result<WorkspaceMap, PlannerError> {
             .map(|o| (o.id.clone(), pts(&o.points)))
             .collect(),
     };
-    Ok(validate_map(&raw, &format!("stored map {:?}", record.id))?)
+    validate_map_until(&raw, &format!("stored map {:?}", record.id), cancel)
+        .map_err(|e| PlannerError::unless_cancelled(e, cancel))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rumbo_edge::validate_map;
 
     #[test]
     fn records_round_trip() {

@@ -1,26 +1,81 @@
 //! The mission planner's domain service: stored maps, the configuration-space cache and
 //! shortest-path queries (thesis section 2.7). No transport types.
 
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, LazyLock};
 use std::time::Instant;
 
-use rumbo_geometry::{Algorithm, ConfigSpace, Footprint, PlanOutcome, WorkspaceMap};
+use rumbo_geometry::{
+    Algorithm, Cancel, ConfigSpace, Endpoint, Footprint, GeometryError, PlanOutcome, QueryError,
+    WorkspaceMap,
+};
+use rumbo_kit::metrics::LabeledCounter;
 use rumbo_math::Point2;
 
-use crate::cache::{SpaceCache, SpaceKey};
+use crate::cache::{FootprintKey, SpaceCache, SpaceKey};
+use crate::compute::{ComputeStage, JobPanicked};
 use crate::error::PlannerError;
+use crate::flight::{Build, Flights, Joined, Waiter};
 use crate::maps;
 use crate::store::{MapRecord, MapStore, check_id};
 use rumbo_edge::RawMap;
+
+/// `rumbo_planner_space_builds_total{result="built"|"cancelled"|"failed"}`.
+static BUILDS: LazyLock<LabeledCounter> = LazyLock::new(|| {
+    LabeledCounter::new(
+        "rumbo_planner_space_builds",
+        "Configuration-space builds (grown obstacles and visibility graph), by how they ended",
+        "result",
+        &["built", "cancelled", "failed"],
+    )
+});
+
+/// Registers the planner's build metrics (so that they are listed before the first build).
+pub fn init_metrics() {
+    LazyLock::force(&BUILDS);
+}
+
+/// How many configuration spaces of inline maps are kept (least recently used first out).
+pub const INLINE_CACHE_CAPACITY: usize = 8;
+
+/// The default of `planner.max_map_vertices`: enough for a building floor.
+pub const DEFAULT_MAX_MAP_VERTICES: usize = 100_000;
 
 /// Which map a query plans on.
 #[derive(Debug, Clone)]
 pub enum MapSource {
     /// A stored map, by id.
     Stored(String),
-    /// A map given with the request (validated, not stored, not cached).
-    Inline(WorkspaceMap),
+    /// A map given with the request (validated, not stored); with its content's digest
+    /// ([`inline_digest`]) its configuration space is cached under it, so that the same
+    /// map sent again is neither validated nor built again ([`MapSource::Cached`]).
+    Inline(WorkspaceMap, Option<MapDigest>),
+    /// A map given with the request whose configuration space for the query's footprint
+    /// was cached (found by [`Planner::cached_inline`] before validation).
+    Cached(Arc<ConfigSpace>, FootprintKey),
+}
+
+/// The SHA-256 of an inline map's encoded message: equal for the same bounds, obstacles
+/// and ids, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct MapDigest(pub [u8; 32]);
+
+/// The digest of an inline map's bytes (its protobuf encoding).
+pub fn inline_digest(encoded: &[u8]) -> MapDigest {
+    use sha2::Digest;
+    MapDigest(sha2::Sha256::digest(encoded).into())
+}
+
+impl MapDigest {
+    /// Its cache key: not a map id (`#` is not allowed in one).
+    fn key(&self, footprint: &Footprint) -> SpaceKey {
+        let hex: String = self.0.iter().map(|b| format!("{b:02x}")).collect();
+        SpaceKey {
+            map_id: format!("#{hex}"),
+            version: 0,
+            footprint: footprint.into(),
+        }
+    }
 }
 
 /// A validated plan request.
@@ -36,7 +91,60 @@ pub struct PlanQuery {
     pub footprint: Footprint,
     /// The graph search: Dijkstra or A*.
     pub algorithm: Algorithm,
+    /// How far (m) a start that is not free may be moved to the nearest free point, the
+    /// path then beginning with that short move (0: a start that is not free is an error).
+    pub escape: f64,
+    /// How far (m) a goal that is not free may be moved to the nearest free point, where
+    /// the path then ends (0: a goal that is not free is an error).
+    pub goal_escape: f64,
+    /// Room (m) the path should keep from the obstacles grown by the footprint: the plan is
+    /// made with the footprint's margin this much larger, a start or goal inside that room
+    /// joined by a short straight move; where no such path exists, without it
+    /// ([`PlanQuery::passes`]).
+    pub clearance: f64,
+    /// How deep (m) inside the grown obstacles a goal may be and still be reached, by a
+    /// straight last move from the nearest free point (set by [`PlanQuery::passes`] for the
+    /// pass with the clearance: the room itself).
+    pub goal_join: f64,
 }
+
+impl PlanQuery {
+    /// The passes a plan makes, each tried while the one before finds no path: with the
+    /// clearance (the footprint's margin grown by it; a start or goal inside that room
+    /// joined straight; the query's goal_escape not applied), then without; only the
+    /// latter when the clearance is 0.
+    pub fn passes(&self) -> Vec<PlanQuery> {
+        let bare = PlanQuery {
+            clearance: 0.0,
+            goal_join: 0.0,
+            ..self.clone()
+        };
+        if self.clearance <= 0.0 {
+            return vec![bare];
+        }
+        let room = self.clearance + ESCAPE_CLEARANCE + 1e-3;
+        let wide = PlanQuery {
+            footprint: self
+                .footprint
+                .clone()
+                .with_margin(self.footprint.margin + self.clearance),
+            escape: self.escape + room,
+            goal_escape: 0.0,
+            goal_join: self.clearance,
+            ..self.clone()
+        };
+        vec![wide, bare]
+    }
+}
+
+/// The clearance (m) an escaped start is given: enough for the visibility graph to see
+/// out of it.
+pub const ESCAPE_CLEARANCE: f64 = 0.005;
+
+/// The clearance (m) an escaped goal is given: the collision guard looks one control
+/// period ahead at the commanded speed before braking (0.03 m at 0.3 m/s and 10 Hz), so a
+/// goal on the boundary would be stopped short of.
+pub const GOAL_ESCAPE_CLEARANCE: f64 = 0.03;
 
 /// The answer to a plan request.
 #[derive(Debug, Clone)]
@@ -53,103 +161,294 @@ pub struct PlanReport {
     pub build_time: f64,
     /// Seconds spent connecting start and goal and searching.
     pub search_time: f64,
+    /// The room (m) the path keeps from the obstacles grown by the footprint: the query's
+    /// clearance, or 0 where no path keeps it.
+    pub clearance: f64,
+}
+
+/// A stored map's configuration space as a build hands it to every caller that waited.
+#[derive(Clone)]
+pub struct Built {
+    space: Arc<ConfigSpace>,
+    version: u64,
+    build_time: f64,
+}
+
+/// What a shared build gives its waiters.
+type Shared = Result<Built, Arc<PlannerError>>;
+
+/// The build of a stored map's configuration space that one caller runs for all.
+pub type SpaceBuild = Build<SpaceKey, Shared>;
+
+/// One caller's wait for a shared build.
+pub type SpaceWaiter = Waiter<SpaceKey, Shared>;
+
+/// A plan's configuration space and where it came from.
+#[derive(Clone)]
+pub struct SpaceInfo {
+    /// The configuration space.
+    pub space: Arc<ConfigSpace>,
+    /// The map's version (0 for an inline map).
+    pub map_version: u64,
+    /// Whether it came from the cache.
+    pub cache_hit: bool,
+    /// Seconds its build took (0 on a cache hit).
+    pub build_time: f64,
+}
+
+/// Where a plan's configuration space is ([`Planner::resolve`]).
+pub enum Resolved {
+    /// Ready: cached, or (an inline map) built.
+    Ready(SpaceInfo),
+    /// Being built for another caller too: wait for it.
+    Waiting(SpaceWaiter),
+    /// Not built yet: run the build ([`Planner::run_build`]) and wait for it.
+    Leader(SpaceBuild, SpaceWaiter),
+}
+
+/// How the configuration-space builds of one planner ended so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BuildStats {
+    /// Builds started.
+    pub started: usize,
+    /// Builds that finished.
+    pub built: usize,
+    /// Builds stopped because every caller had gone.
+    pub cancelled: usize,
+    /// Builds refused by the geometry (bounds, footprint).
+    pub failed: usize,
+}
+
+#[derive(Default)]
+struct BuildCounters {
+    started: AtomicUsize,
+    built: AtomicUsize,
+    cancelled: AtomicUsize,
+    failed: AtomicUsize,
 }
 
 /// See the module documentation.
 pub struct Planner {
     store: MapStore,
     cache: SpaceCache,
-    /// The current version of every stored map, so that a plan on a cached configuration
-    /// space does not copy the map's record out of the store just to learn its version.
-    /// The store is private to the planner, so `put_map` and `delete_map` are its only
-    /// writers; they run one at a time (`writes`) and update this index before returning.
-    versions: RwLock<HashMap<String, u64>>,
-    writes: Mutex<()>,
+    /// Configuration spaces of inline maps, by content digest and footprint (its own LRU,
+    /// so that inline maps never evict a stored map's space).
+    inline_cache: SpaceCache,
+    /// Builds of stored maps in flight, shared by their concurrent callers.
+    flights: Flights<SpaceKey, Shared>,
+    /// The most vertices (bounds and obstacles) a map may have.
+    max_map_vertices: usize,
+    builds: BuildCounters,
 }
 
 impl Planner {
     /// A planner over `store`'s maps, caching at most `cache_capacity` configuration spaces
     /// (at least one).
     pub fn new(store: MapStore, cache_capacity: usize) -> Self {
-        let versions = store
-            .list()
-            .into_iter()
-            .map(|r| (r.id, r.version))
-            .collect();
         Self {
             store,
             cache: SpaceCache::new(cache_capacity),
-            versions: RwLock::new(versions),
-            writes: Mutex::new(()),
+            inline_cache: SpaceCache::new(INLINE_CACHE_CAPACITY),
+            flights: Flights::new(),
+            max_map_vertices: DEFAULT_MAX_MAP_VERTICES,
+            builds: BuildCounters::default(),
         }
+    }
+
+    /// Refuses maps of more than `max` vertices (bounds and obstacles) from now on.
+    pub fn with_max_map_vertices(mut self, max: usize) -> Self {
+        self.max_map_vertices = max;
+        self
+    }
+
+    /// The most vertices (bounds and obstacles) a map may have.
+    pub fn max_map_vertices(&self) -> usize {
+        self.max_map_vertices
+    }
+
+    /// RESOURCE_EXHAUSTED (naming `field`, the count and the bound) for a map of more than
+    /// [`Planner::max_map_vertices`] vertices. Checked before a map is validated, since
+    /// validation and growth cost grows with the vertices (and the graph with their square).
+    pub fn check_map_size(&self, field: &str, vertices: usize) -> Result<(), PlannerError> {
+        if vertices > self.max_map_vertices {
+            return Err(PlannerError::MapTooLarge {
+                field: field.to_owned(),
+                vertices,
+                max: self.max_map_vertices,
+            });
+        }
+        Ok(())
+    }
+
+    /// How this planner's configuration-space builds have ended so far.
+    pub fn build_stats(&self) -> BuildStats {
+        let b = &self.builds;
+        BuildStats {
+            started: b.started.load(Ordering::Relaxed),
+            built: b.built.load(Ordering::Relaxed),
+            cancelled: b.cancelled.load(Ordering::Relaxed),
+            failed: b.failed.load(Ordering::Relaxed),
+        }
+    }
+
+    /// How many builds of stored maps are in flight.
+    pub fn builds_in_flight(&self) -> usize {
+        self.flights.len()
+    }
+
+    /// A receiver that wakes on every change of the stored maps (a put or delete through
+    /// any replica, a resynchronisation; its value: the store's revision); a mission then
+    /// reads its own map's version with [`Planner::get_map`].
+    pub fn watch_maps(&self) -> tokio::sync::watch::Receiver<u64> {
+        self.store.watch()
+    }
+
+    /// The cached configuration space of an inline map with this digest, grown by
+    /// `footprint`, if a plan built it lately ([`MapSource::Inline`]); a hit skips the
+    /// map's validation and build.
+    pub fn cached_inline(&self, digest: &MapDigest, footprint: &Footprint) -> Option<MapSource> {
+        let space = self.inline_cache.get(&digest.key(footprint))?;
+        Some(MapSource::Cached(space, footprint.into()))
+    }
+
+    /// The map store (health, description).
+    pub fn store(&self) -> &MapStore {
+        &self.store
     }
 
     /// The current version of a stored map.
     fn version(&self, id: &str) -> Result<u64, PlannerError> {
-        let versions = self.versions.read().expect("versions lock");
-        versions
-            .get(id)
-            .copied()
+        self.store
+            .version(id)
             .ok_or_else(|| PlannerError::MapNotFound(id.to_owned()))
     }
 
-    /// Validates and stores a map under a new version.
-    pub fn put_map(&self, raw: &RawMap) -> Result<MapRecord, PlannerError> {
+    /// Validates and stores a map under a new version ([`Planner::check_map_until`], then
+    /// [`Planner::store_map`]).
+    pub async fn put_map(&self, raw: &RawMap) -> Result<Arc<MapRecord>, PlannerError> {
+        let record = self.check_map_until(raw, &Cancel::never())?;
+        self.store_map(record).await
+    }
+
+    /// Checks a map to be stored (its id, its size, its geometry) and returns it in its
+    /// stored form, unless `cancel` is set while it is validated (then
+    /// [`PlannerError::Cancelled`]). CPU-bound: run it on the compute stage.
+    pub fn check_map_until(
+        &self,
+        raw: &RawMap,
+        cancel: &Cancel,
+    ) -> Result<MapRecord, PlannerError> {
         check_id(&raw.id)?;
-        let map = rumbo_edge::validate_map(raw, "map")?;
-        let record = maps::to_record(&raw.id, &map);
-        let stored = {
-            let _write = self.writes.lock().expect("writes lock");
-            let stored = self.store.put(record)?;
-            self.versions
-                .write()
-                .expect("versions lock")
-                .insert(stored.id.clone(), stored.version);
-            stored
-        };
+        self.check_map_size("map", maps::raw_vertices(raw))?;
+        let map = rumbo_edge::validate_map_until(raw, "map", cancel)
+            .map_err(|e| PlannerError::unless_cancelled(e, cancel))?;
+        Ok(maps::to_record(&raw.id, &map))
+    }
+
+    /// Stores a checked map under a new version; returns once this replica serves it.
+    pub async fn store_map(&self, record: MapRecord) -> Result<Arc<MapRecord>, PlannerError> {
+        let stored = self.store.put(record).await?;
         tracing::info!(map = %stored.id, version = stored.version, obstacles = stored.obstacles.len(), "map stored");
         Ok(stored)
     }
 
     /// The stored map with this id, or a not-found error.
-    pub fn get_map(&self, id: &str) -> Result<MapRecord, PlannerError> {
+    pub fn get_map(&self, id: &str) -> Result<Arc<MapRecord>, PlannerError> {
         Ok(self.store.get(id)?)
     }
 
     /// Every stored map, by id.
-    pub fn list_maps(&self) -> Vec<MapRecord> {
+    pub fn list_maps(&self) -> Vec<Arc<MapRecord>> {
         self.store.list()
     }
 
-    /// Deletes a stored map and forgets its cached configuration spaces.
-    pub fn delete_map(&self, id: &str) -> Result<(), PlannerError> {
-        {
-            let _write = self.writes.lock().expect("writes lock");
-            self.store.delete(id)?;
-            self.versions.write().expect("versions lock").remove(id);
-        }
+    /// Deletes a stored map and forgets its cached configuration spaces (another
+    /// replica's delete leaves them to age out of the cache: no plan can reach them).
+    pub async fn delete_map(&self, id: &str) -> Result<(), PlannerError> {
+        self.store.delete(id).await?;
         self.cache.forget_map(id);
         tracing::info!(map = %id, "map deleted");
         Ok(())
     }
 
-    /// The configuration space of a map source and footprint: from the cache for a stored
-    /// map when possible, else built (and cached for a stored map).
-    fn space(
+    /// Grows `map` by `footprint` and builds its visibility graph on every core, until
+    /// `cancel` is set (then [`PlannerError::Cancelled`]); counted and timed.
+    fn build_space(
+        &self,
+        map: &WorkspaceMap,
+        footprint: &Footprint,
+        cancel: &Cancel,
+    ) -> Result<(Arc<ConfigSpace>, f64), PlannerError> {
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        self.builds.started.fetch_add(1, Ordering::Relaxed);
+        let started = Instant::now();
+        let built = ConfigSpace::build_cancellable(map, footprint, threads, cancel);
+        let seconds = started.elapsed().as_secs_f64();
+        match built {
+            Ok(space) => {
+                self.builds.built.fetch_add(1, Ordering::Relaxed);
+                BUILDS.inc("built");
+                Ok((Arc::new(space), seconds))
+            }
+            Err(GeometryError::Cancelled) => {
+                self.builds.cancelled.fetch_add(1, Ordering::Relaxed);
+                BUILDS.inc("cancelled");
+                let stopped_ms = cancel
+                    .cancelled_at()
+                    .map_or(0.0, |at| at.elapsed().as_secs_f64() * 1e3);
+                tracing::info!(
+                    after_s = seconds,
+                    stopped_ms,
+                    "configuration-space build cancelled: every caller has gone"
+                );
+                Err(PlannerError::Cancelled)
+            }
+            Err(e) => {
+                self.builds.failed.fetch_add(1, Ordering::Relaxed);
+                BUILDS.inc("failed");
+                Err(rumbo_edge::geometry_error(e, "map", "footprint").into())
+            }
+        }
+    }
+
+    /// Where the configuration space of a map source and footprint is: an inline map's is
+    /// built here (stopping once `cancel` is set); a stored map's comes from the cache, or
+    /// from the build of its (id, version, footprint) in flight, or else from a build the
+    /// caller is to run ([`Resolved::Leader`]), which every caller of the same key that
+    /// comes meanwhile waits for and which is cancelled when all of them have gone.
+    pub fn resolve(
         &self,
         source: &MapSource,
         footprint: &Footprint,
-    ) -> Result<(Arc<ConfigSpace>, u64, bool, f64), PlannerError> {
-        let build = |map: &WorkspaceMap| -> Result<(Arc<ConfigSpace>, f64), PlannerError> {
-            let started = Instant::now();
-            let space = ConfigSpace::build(map, footprint)
-                .map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
-            Ok((Arc::new(space), started.elapsed().as_secs_f64()))
-        };
+        cancel: &Cancel,
+    ) -> Result<Resolved, PlannerError> {
         match source {
-            MapSource::Inline(map) => {
-                let (space, t) = build(map)?;
-                Ok((space, 0, false, t))
+            MapSource::Inline(map, digest) => {
+                let (space, build_time) = self.build_space(map, footprint, cancel)?;
+                if let Some(digest) = digest {
+                    self.inline_cache
+                        .insert(digest.key(footprint), space.clone());
+                }
+                Ok(Resolved::Ready(SpaceInfo {
+                    space,
+                    map_version: 0,
+                    cache_hit: false,
+                    build_time,
+                }))
+            }
+            MapSource::Cached(space, key) => {
+                if *key != FootprintKey::from(footprint) {
+                    return Err(PlannerError::invalid(
+                        "footprint",
+                        "differs from the one the cached inline map was looked up for",
+                    ));
+                }
+                Ok(Resolved::Ready(SpaceInfo {
+                    space: space.clone(),
+                    map_version: 0,
+                    cache_hit: true,
+                    build_time: 0.0,
+                }))
             }
             MapSource::Stored(id) => {
                 let version = self.version(id)?;
@@ -158,23 +457,67 @@ impl Planner {
                     version,
                     footprint: footprint.into(),
                 };
-                if let Some(space) = self.cache.get(&key) {
-                    return Ok((space, version, true, 0.0));
-                }
-                // A miss builds from the record itself (which may be newer than `version`
-                // if a put raced this plan: then the space is cached under its own version).
-                let record = self.store.get(id)?;
-                let key = SpaceKey {
-                    version: record.version,
-                    ..key
+                let lookup = || {
+                    self.cache.get(&key).map(|space| {
+                        Ok(Built {
+                            space,
+                            version,
+                            build_time: 0.0,
+                        })
+                    })
                 };
-                let map = maps::from_record(&record)?;
-                let (space, t) = build(&map)?;
-                self.cache.insert(key, space.clone());
-                tracing::debug!(map = %id, version = record.version, build_s = t, "configuration space built");
-                Ok((space, record.version, false, t))
+                Ok(match self.flights.join(&key, lookup) {
+                    Joined::Ready(Ok(built)) => Resolved::Ready(SpaceInfo {
+                        space: built.space,
+                        map_version: built.version,
+                        cache_hit: true,
+                        build_time: 0.0,
+                    }),
+                    Joined::Ready(Err(e)) => return Err(shared(e)),
+                    Joined::Waiting(waiter) => Resolved::Waiting(waiter),
+                    Joined::Leader(build, waiter) => Resolved::Leader(build, waiter),
+                })
             }
         }
+    }
+
+    /// Runs a shared build of a stored map's configuration space (grown by `footprint`,
+    /// whose key it is) and hands the space, cached first, or the error to its waiters.
+    pub fn run_build(&self, build: SpaceBuild, footprint: &Footprint) {
+        let result = self.build_stored(&build.key().map_id, footprint, build.cancel());
+        build.finish(result.map_err(Arc::new));
+    }
+
+    fn build_stored(
+        &self,
+        id: &str,
+        footprint: &Footprint,
+        cancel: &Cancel,
+    ) -> Result<Built, PlannerError> {
+        if cancel.is_cancelled() {
+            return Err(PlannerError::Cancelled); // every caller left while it was queued
+        }
+        // From the record itself, which may be newer than the version the callers saw if a
+        // put raced them: then the space is cached under its own version.
+        let record = self.store.get(id)?;
+        self.check_map_size(
+            &format!("stored map {id:?}"),
+            maps::record_vertices(&record),
+        )?;
+        let map = maps::from_record_until(&record, cancel)?;
+        let (space, build_time) = self.build_space(&map, footprint, cancel)?;
+        let key = SpaceKey {
+            map_id: id.to_owned(),
+            version: record.version,
+            footprint: footprint.into(),
+        };
+        self.cache.insert(key, space.clone());
+        tracing::debug!(map = %id, version = record.version, build_s = build_time, "configuration space built");
+        Ok(Built {
+            space,
+            version: record.version,
+            build_time,
+        })
     }
 
     /// How many configuration spaces it keeps at most.
@@ -183,12 +526,61 @@ impl Planner {
     }
 
     /// Plans the shortest collision-free path (a NO_PATH outcome is an answer, not an
-    /// error).
+    /// error) on this thread: builds the space here when no other caller is building it,
+    /// else blocks until that build ends (so not on a compute thread, which the build may be
+    /// queued behind: jobs use [`plan_in`]).
     pub fn plan(&self, query: &PlanQuery) -> Result<PlanReport, PlannerError> {
-        let (space, map_version, cache_hit, build_time) =
-            self.space(&query.map, &query.footprint)?;
+        let passes = query.passes();
+        let mut result = self.plan_pass(&passes[0]);
+        for pass in &passes[1..] {
+            if !next_pass(result.as_ref()) {
+                break;
+            }
+            result = self.plan_pass(pass);
+        }
+        result
+    }
+
+    /// One of a plan's passes ([`PlanQuery::passes`]), on this thread.
+    fn plan_pass(&self, query: &PlanQuery) -> Result<PlanReport, PlannerError> {
+        let info = match self.resolve(&query.map, &query.footprint, &Cancel::never())? {
+            Resolved::Ready(info) => info,
+            Resolved::Leader(build, mut waiter) => {
+                self.run_build(build, &query.footprint);
+                waited(futures::executor::block_on(waiter.wait()))?
+            }
+            Resolved::Waiting(mut waiter) => waited(futures::executor::block_on(waiter.wait()))?,
+        };
+        self.search(query, info, &Cancel::never())
+    }
+
+    /// Connects start and goal to a ready configuration space and searches, until `cancel`
+    /// is set (then [`PlannerError::Cancelled`]).
+    pub fn search(
+        &self,
+        query: &PlanQuery,
+        info: SpaceInfo,
+        cancel: &Cancel,
+    ) -> Result<PlanReport, PlannerError> {
+        let SpaceInfo {
+            space,
+            map_version,
+            cache_hit,
+            build_time,
+        } = info;
         let started = Instant::now();
-        let outcome = space.plan(query.start, query.goal, query.algorithm)?;
+        let goal = if query.goal_join > 0.0 {
+            join(&space, query.goal, query.goal_join)?
+        } else {
+            Target::At(resolve(
+                &space,
+                query.goal,
+                Endpoint::Goal,
+                query.goal_escape,
+                GOAL_ESCAPE_CLEARANCE,
+            )?)
+        };
+        let outcome = search_in(&space, query, goal, cancel)?;
         let search_time = started.elapsed().as_secs_f64();
         Ok(PlanReport {
             outcome,
@@ -197,8 +589,224 @@ impl Planner {
             cache_hit,
             build_time,
             search_time,
+            clearance: query.clearance,
         })
     }
+}
+
+/// Whether a pass's result leaves the next pass (without the clearance) to try: no path,
+/// or a start or goal too deep in the room the pass kept clear.
+pub fn next_pass(result: Result<&PlanReport, &PlannerError>) -> bool {
+    let again = match result {
+        Ok(report) => !matches!(report.outcome, PlanOutcome::Found { .. }),
+        Err(e) => matches!(
+            e.unshared(),
+            PlannerError::Query(_) | PlannerError::NotFree { .. }
+        ),
+    };
+    if again {
+        tracing::info!("no path keeps the clearance: planning without it");
+    }
+    again
+}
+
+/// Where a search ends.
+enum Target {
+    /// At this point.
+    At(Point2),
+    /// At the first point, then straight on to the second (a goal inside the room a pass
+    /// keeps clear).
+    Joined(Point2, Point2),
+}
+
+/// The goal of a pass with a clearance: itself if free; within `depth` (m) of the free
+/// space, the nearest free point joined straight to it; deeper, the error (and the next
+/// pass plans without the clearance).
+fn join(space: &ConfigSpace, goal: Point2, depth: f64) -> Result<Target, PlannerError> {
+    match space.check_endpoint(Endpoint::Goal, goal) {
+        Ok(()) => Ok(Target::At(goal)),
+        Err(e) if space.signed_distance(goal) < -depth => Err(e.into()),
+        Err(e) => match space.nearest_free(goal, depth + ESCAPE_CLEARANCE + 1e-3, ESCAPE_CLEARANCE)
+        {
+            Some(free) => Ok(Target::Joined(free, goal)),
+            None => Err(e.into()),
+        },
+    }
+}
+
+/// `p` if it is free in `space`, else the nearest point within `escape` (m; 0: none
+/// sought, the search names what is wrong with `p`) free with `spare` (m) to spare.
+fn resolve(
+    space: &ConfigSpace,
+    p: Point2,
+    endpoint: Endpoint,
+    escape: f64,
+    spare: f64,
+) -> Result<Point2, PlannerError> {
+    match space.check_endpoint(endpoint, p) {
+        Ok(()) => Ok(p),
+        Err(e @ QueryError::NotFinite { .. }) => Err(e.into()),
+        Err(e) if escape <= 0.0 => Err(e.into()),
+        Err(e) => space
+            .nearest_free(p, escape, spare)
+            .inspect(|free| tracing::info!(?endpoint, from = ?(p.x, p.y), to = ?(free.x, free.y), "not free: escaping"))
+            .ok_or(PlannerError::NotFree {
+                endpoint,
+                reason: e.to_string(),
+                escape,
+            }),
+    }
+}
+
+/// The shortest path from the query's start (moved to the nearest free point within its
+/// escape distance if it is not free, joined straight) to `goal`, until `cancel` is set.
+fn search_in(
+    space: &ConfigSpace,
+    query: &PlanQuery,
+    goal: Target,
+    cancel: &Cancel,
+) -> Result<PlanOutcome, PlannerError> {
+    let start = query.start;
+    let from = resolve(
+        space,
+        start,
+        Endpoint::Start,
+        query.escape,
+        ESCAPE_CLEARANCE,
+    )?;
+    let (to, then) = match goal {
+        Target::At(p) => (p, None),
+        Target::Joined(p, goal) => (p, Some(goal)),
+    };
+    let outcome = space
+        .plan_until(from, to, query.algorithm, cancel)
+        .map_err(|e| match e {
+            QueryError::Cancelled => PlannerError::Cancelled,
+            other => PlannerError::Query(other),
+        })?;
+    Ok(match outcome {
+        PlanOutcome::Found {
+            mut waypoints,
+            mut length,
+            expanded,
+        } => {
+            if from != start {
+                waypoints.insert(0, start);
+                length += (from - start).norm();
+            }
+            if let Some(goal) = then {
+                waypoints.push(goal);
+                length += (goal - to).norm();
+            }
+            PlanOutcome::Found {
+                length,
+                waypoints,
+                expanded,
+            }
+        }
+        other => other,
+    })
+}
+
+/// A shared build's error as one waiter's.
+fn shared(e: Arc<PlannerError>) -> PlannerError {
+    Arc::try_unwrap(e).unwrap_or_else(PlannerError::Shared)
+}
+
+/// What a wait for a shared build gives; `None` (the build panicked) stays a panic on a
+/// thread that plans synchronously.
+fn waited(value: Option<Shared>) -> Result<SpaceInfo, PlannerError> {
+    match value.expect("the shared configuration-space build panicked") {
+        Ok(built) => Ok(built.into()),
+        Err(e) => Err(shared(e)),
+    }
+}
+
+impl From<Built> for SpaceInfo {
+    /// A space a waiter got from a build (not from the cache).
+    fn from(built: Built) -> Self {
+        SpaceInfo {
+            space: built.space,
+            map_version: built.version,
+            cache_hit: false,
+            build_time: built.build_time,
+        }
+    }
+}
+
+/// One plan's first job stopped before searching: the space is being built.
+struct Pending<X, R> {
+    waiter: SpaceWaiter,
+    query: PlanQuery,
+    extra: X,
+    respond: R,
+}
+
+/// Plans through the compute stage, sharing builds with concurrent callers and stopping
+/// work for callers who have gone (docs/planner.md, "Callers who leave"). A first job runs
+/// `prepare` (the request's conversion: it gives the query and what `respond` needs
+/// besides the report; its token is set when this future is dropped) and resolves the space: on a cache hit it also searches and
+/// responds, so a repeated plan is one job. Otherwise an inline map is built in that job,
+/// which stops when this future is dropped; a stored map's build is its own job, shared
+/// by every concurrent caller of its (id, version, footprint) and cancelled when the last
+/// of them has gone; the search and `respond` are then a second job.
+pub async fn plan_in<X, T>(
+    planner: &Arc<Planner>,
+    compute: &ComputeStage,
+    prepare: impl FnOnce(&Planner, &Cancel) -> Result<(PlanQuery, X), PlannerError> + Send + 'static,
+    respond: impl FnOnce(&PlanReport, &PlanQuery, X) -> T + Send + 'static,
+) -> Result<Result<T, PlannerError>, JobPanicked>
+where
+    X: Send + 'static,
+    T: Send + 'static,
+{
+    let (first_planner, stage) = (planner.clone(), compute.clone());
+    let first = compute
+        .run_cancellable(move |cancel| {
+            let planner = first_planner;
+            let (query, extra) = prepare(&planner, cancel)?;
+            let waiter = match planner.resolve(&query.map, &query.footprint, cancel)? {
+                Resolved::Ready(info) => {
+                    let report = planner.search(&query, info, cancel)?;
+                    return Ok(Ok(respond(&report, &query, extra)));
+                }
+                Resolved::Waiting(waiter) => waiter,
+                Resolved::Leader(build, waiter) => {
+                    let (builder, footprint) = (planner.clone(), query.footprint.clone());
+                    stage.submit(move || builder.run_build(build, &footprint));
+                    waiter
+                }
+            };
+            Ok(Err(Pending {
+                waiter,
+                query,
+                extra,
+                respond,
+            }))
+        })
+        .await?;
+    let Pending {
+        mut waiter,
+        query,
+        extra,
+        respond,
+    } = match first {
+        Err(e) => return Ok(Err(e)),
+        Ok(Ok(answer)) => return Ok(Ok(answer)),
+        Ok(Err(pending)) => pending,
+    };
+    let info = match waiter.wait().await.ok_or(JobPanicked)? {
+        Ok(built) => SpaceInfo::from(built),
+        Err(e) => return Ok(Err(shared(e))),
+    };
+    drop(waiter);
+    let planner = planner.clone();
+    compute
+        .run_cancellable(move |cancel| {
+            let report = planner.search(&query, info, cancel)?;
+            Ok(respond(&report, &query, extra))
+        })
+        .await
 }
 
 #[cfg(test)]
@@ -233,13 +841,78 @@ mod tests {
             goal: p(-1.0, 0.0),
             footprint: Footprint::point(),
             algorithm: Algorithm::AStar,
+            escape: 0.0,
+
+            goal_escape: 0.0,
+
+            clearance: 0.0,
+
+            goal_join: 0.0,
         }
     }
 
-    #[test]
-    fn a_repeated_plan_hits_the_cache_until_the_map_changes() {
+    /// Issue #18: a start inside a grown obstacle (a robot pushed into it) or outside the
+    /// shrunk bounds (parked against a wall) plans a first short move to the nearest free
+    /// point within the escape distance; beyond it the error names the distance.
+    #[tokio::test]
+    async fn a_start_that_is_not_free_escapes_within_one_footprint() {
         let planner = Planner::new(MapStore::in_memory(), 4);
-        planner.put_map(&thesis_map()).unwrap();
+        planner.put_map(&thesis_map()).await.unwrap();
+        let footprint = Footprint::disc(0.18);
+        for start in [p(0.2, 0.0), p(1.9, 0.0), p(-1.9, -1.9)] {
+            let mut q = query(MapSource::Stored("thesis".into()));
+            q.start = start;
+            q.footprint = footprint.clone();
+            let Err(PlannerError::Query(_)) = planner.plan(&q) else {
+                panic!("{start:?} should not be free")
+            };
+            q.escape = footprint.reach();
+            let report = planner.plan(&q).unwrap();
+            let PlanOutcome::Found {
+                waypoints, length, ..
+            } = &report.outcome
+            else {
+                panic!("{:?}", report.outcome)
+            };
+            assert_eq!(waypoints[0], start);
+            let first = waypoints[1];
+            assert!(report.space.is_free(first), "{first:?}");
+            let moved = (first - start).norm();
+            assert!(moved <= q.escape, "{moved}");
+            let total: f64 = waypoints.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            assert!((total - length).abs() < 1e-9);
+            // Nearest: no free point closer on a finer ring search, beyond the search's
+            // resolution (its 5 mm clearance and ring step, 4.4 % of the radius between its
+            // 72 directions).
+            let slack = ESCAPE_CLEARANCE + 0.005 + 0.045 * moved;
+            let closer = (1..=200).any(|k| {
+                let r = moved * f64::from(k) / 200.0 - slack;
+                (0..720).any(|i| {
+                    let a = std::f64::consts::TAU * f64::from(i) / 720.0;
+                    r > 0.0
+                        && report
+                            .space
+                            .is_free(p(start.x + r * a.cos(), start.y + r * a.sin()))
+                })
+            });
+            assert!(
+                !closer,
+                "{start:?}: a free point nearer than {moved} - {slack}"
+            );
+        }
+        // Too deep: the error says so, naming the distance.
+        let mut q = query(MapSource::Stored("thesis".into()));
+        q.start = p(0.45, -0.05);
+        q.footprint = Footprint::disc(0.18);
+        q.escape = 0.02;
+        let err = planner.plan(&q).unwrap_err();
+        assert!(err.to_string().contains("escape distance 0.02 m"), "{err}");
+    }
+
+    #[tokio::test]
+    async fn a_repeated_plan_hits_the_cache_until_the_map_changes() {
+        let planner = Planner::new(MapStore::in_memory(), 4);
+        planner.put_map(&thesis_map()).await.unwrap();
         let first = planner
             .plan(&query(MapSource::Stored("thesis".into())))
             .unwrap();
@@ -253,7 +926,7 @@ mod tests {
             panic!()
         };
         assert!((length - 2.2994373774267745).abs() < 1e-12);
-        planner.put_map(&thesis_map()).unwrap();
+        planner.put_map(&thesis_map()).await.unwrap();
         let third = planner
             .plan(&query(MapSource::Stored("thesis".into())))
             .unwrap();
@@ -264,36 +937,36 @@ mod tests {
         assert!(third.map_version > second.map_version);
     }
 
-    #[test]
-    fn maps_already_in_the_store_are_planned_on_and_deleted_maps_are_not() {
+    #[tokio::test]
+    async fn maps_already_in_the_store_are_planned_on_and_deleted_maps_are_not() {
         let store = MapStore::in_memory();
         let map = rumbo_edge::validate_map(&thesis_map(), "map").unwrap();
-        let stored = store.put(maps::to_record("thesis", &map)).unwrap();
+        let stored = store.put(maps::to_record("thesis", &map)).await.unwrap();
         let planner = Planner::new(store, 4);
         let stored_query = query(MapSource::Stored("thesis".into()));
         let report = planner.plan(&stored_query).unwrap();
         assert_eq!(report.map_version, stored.version);
         assert!(planner.plan(&stored_query).unwrap().cache_hit);
-        planner.delete_map("thesis").unwrap();
+        planner.delete_map("thesis").await.unwrap();
         assert!(matches!(
             planner.plan(&stored_query),
             Err(PlannerError::MapNotFound(_))
         ));
-        let again = planner.put_map(&thesis_map()).unwrap();
+        let again = planner.put_map(&thesis_map()).await.unwrap();
         let report = planner.plan(&stored_query).unwrap();
         assert_eq!(report.map_version, again.version);
         assert!(!report.cache_hit);
     }
 
-    #[test]
-    fn unknown_maps_are_not_found() {
+    #[tokio::test]
+    async fn unknown_maps_are_not_found() {
         let planner = Planner::new(MapStore::in_memory(), 4);
         assert!(matches!(
             planner.plan(&query(MapSource::Stored("nope".into()))),
             Err(PlannerError::MapNotFound(_))
         ));
         assert!(matches!(
-            planner.delete_map("nope"),
+            planner.delete_map("nope").await,
             Err(PlannerError::MapNotFound(_))
         ));
     }
@@ -302,12 +975,373 @@ mod tests {
     fn a_goal_inside_an_obstacle_names_it() {
         let planner = Planner::new(MapStore::in_memory(), 4);
         let map = rumbo_edge::validate_map(&thesis_map(), "map").unwrap();
-        let mut q = query(MapSource::Inline(map));
+        let mut q = query(MapSource::Inline(map, None));
         q.goal = p(0.45, 0.0);
         let err = planner.plan(&q).unwrap_err();
         assert!(
             err.to_string().contains("goal") && err.to_string().contains("\"a\""),
             "{err}"
         );
+    }
+
+    /// A stored form of a workspace.
+    fn raw(id: &str, map: &WorkspaceMap) -> RawMap {
+        RawMap {
+            id: id.into(),
+            bounds: map.bounds.vertices().to_vec(),
+            obstacles: map
+                .obstacles
+                .iter()
+                .map(|(i, p)| (i.clone(), p.vertices().to_vec()))
+                .collect(),
+        }
+    }
+
+    /// A plan on the stored square grid "grid" from its lower-left to its upper-right corner.
+    fn grid_query(columns: usize, rows: usize) -> PlanQuery {
+        PlanQuery {
+            map: MapSource::Stored("grid".into()),
+            start: p(0.1, 0.1),
+            goal: p(columns as f64 - 0.1, rows as f64 - 0.1),
+            footprint: Footprint::disc(0.05),
+            algorithm: Algorithm::AStar,
+            escape: 0.0,
+
+            goal_escape: 0.0,
+
+            clearance: 0.0,
+
+            goal_join: 0.0,
+        }
+    }
+
+    /// A plan through the compute stage answering (cache hit, path length).
+    fn plan_future(
+        planner: &Arc<Planner>,
+        stage: &ComputeStage,
+        query: &PlanQuery,
+    ) -> impl Future<Output = Result<Result<(bool, f64), PlannerError>, JobPanicked>> + use<> {
+        let (planner, stage, query) = (planner.clone(), stage.clone(), query.clone());
+        async move {
+            plan_in(
+                &planner,
+                &stage,
+                move |_, _| Ok((query, ())),
+                |report, _, ()| match report.outcome {
+                    PlanOutcome::Found { length, .. } => (report.cache_hit, length),
+                    PlanOutcome::NoPath { .. } => (report.cache_hit, f64::NAN),
+                },
+            )
+            .await
+        }
+    }
+
+    /// Issue #19: concurrent plans of one (map, version, footprint) wait for one build.
+    #[tokio::test]
+    async fn concurrent_plans_of_one_map_share_one_build() {
+        let planner = Arc::new(Planner::new(MapStore::in_memory(), 4));
+        planner
+            .put_map(&raw("grid", &rumbo_geometry::rooms::square_grid(12, 10)))
+            .await
+            .unwrap();
+        let query = grid_query(12, 10);
+        // One compute thread, held: every plan's first job is queued before the build.
+        let stage = ComputeStage::new(1);
+        let (release, held) = std::sync::mpsc::channel::<()>();
+        let mut holder = Box::pin(stage.run(move || held.recv().unwrap()));
+        assert!(futures::poll!(&mut holder).is_pending());
+        let mut plans: Vec<_> = (0..4)
+            .map(|_| Box::pin(plan_future(&planner, &stage, &query)))
+            .collect();
+        for plan in &mut plans {
+            assert!(futures::poll!(plan).is_pending());
+        }
+        release.send(()).unwrap();
+        holder.await.unwrap();
+        let answers: Vec<(bool, f64)> = futures::future::join_all(plans)
+            .await
+            .into_iter()
+            .map(|a| a.unwrap().unwrap())
+            .collect();
+        assert_eq!(
+            planner.build_stats(),
+            BuildStats {
+                started: 1,
+                built: 1,
+                ..Default::default()
+            }
+        );
+        assert!(answers.iter().all(|&(hit, _)| !hit), "{answers:?}");
+        assert!(answers[0].1.is_finite());
+        assert!(
+            answers.iter().all(|&(_, l)| l == answers[0].1),
+            "{answers:?}"
+        );
+        assert_eq!(planner.builds_in_flight(), 0);
+        // The build filled the cache for the next plan.
+        let (hit, length) = plan_future(&planner, &stage, &query)
+            .await
+            .unwrap()
+            .unwrap();
+        assert!(hit);
+        assert_eq!(length, answers[0].1);
+        assert_eq!(planner.build_stats().started, 1);
+    }
+
+    /// Issue #19: a shared build goes on while one caller waits, and stops within
+    /// milliseconds once the last has gone (asserted under 1 s; the figure is printed).
+    #[tokio::test]
+    async fn a_build_stops_when_every_caller_has_gone() {
+        let planner = Arc::new(Planner::new(MapStore::in_memory(), 4));
+        // 14,400 vertices: most of a minute of visibility graph.
+        planner
+            .put_map(&raw("grid", &rumbo_geometry::rooms::square_grid(60, 60)))
+            .await
+            .unwrap();
+        let query = grid_query(60, 60);
+        let stage = ComputeStage::new(2);
+        let mut first = Box::pin(plan_future(&planner, &stage, &query));
+        let mut second = Box::pin(plan_future(&planner, &stage, &query));
+        assert!(futures::poll!(&mut first).is_pending());
+        assert!(futures::poll!(&mut second).is_pending());
+        let waited = Instant::now();
+        while planner.build_stats().started == 0 {
+            assert!(waited.elapsed().as_secs() < 20, "the build never started");
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+        drop(first);
+        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+        assert_eq!(planner.build_stats().cancelled, 0, "one caller still waits");
+        assert_eq!(planner.builds_in_flight(), 1);
+        drop(second);
+        let left = Instant::now();
+        while planner.build_stats().cancelled == 0 {
+            assert!(left.elapsed().as_secs() < 20, "the build did not stop");
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
+        let stopped = left.elapsed();
+        eprintln!("the shared build stopped {stopped:?} after its last caller left");
+        assert!(stopped < std::time::Duration::from_secs(1), "{stopped:?}");
+        assert_eq!(
+            planner.build_stats(),
+            BuildStats {
+                started: 1,
+                cancelled: 1,
+                ..Default::default()
+            }
+        );
+        assert_eq!(planner.builds_in_flight(), 0);
+        // Both compute threads are free again.
+        let (a, b) = tokio::join!(stage.run(|| 1), stage.run(|| 2));
+        assert_eq!((a.unwrap(), b.unwrap()), (1, 2));
+    }
+
+    /// An inline map's build runs in its caller's job and stops when that caller goes.
+    #[tokio::test]
+    async fn an_inline_build_stops_when_its_caller_has_gone() {
+        let planner = Arc::new(Planner::new(MapStore::in_memory(), 4));
+        let mut query = grid_query(60, 60);
+        query.map = MapSource::Inline(rumbo_geometry::rooms::square_grid(60, 60), None);
+        let stage = ComputeStage::new(1);
+        let mut plan = Box::pin(plan_future(&planner, &stage, &query));
+        assert!(futures::poll!(&mut plan).is_pending());
+        let waited = Instant::now();
+        while planner.build_stats().started == 0 {
+            assert!(waited.elapsed().as_secs() < 20, "the build never started");
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
+        drop(plan);
+        let left = Instant::now();
+        // The thread is free once the build has stopped.
+        assert_eq!(stage.run(|| 3).await.unwrap(), 3);
+        let stopped = left.elapsed();
+        eprintln!("the inline build stopped {stopped:?} after its caller left");
+        assert!(stopped < std::time::Duration::from_secs(1), "{stopped:?}");
+        assert_eq!(planner.build_stats().cancelled, 1);
+    }
+
+    /// A put whose caller has gone while its map is validated checks nothing more (and so
+    /// stores nothing: the handler stores only a checked map).
+    #[test]
+    fn a_cancelled_put_stores_nothing() {
+        let planner = Planner::new(MapStore::in_memory(), 4);
+        let gone = Cancel::new();
+        gone.cancel();
+        let grid = raw("grid", &rumbo_geometry::rooms::square_grid(5, 5));
+        assert!(matches!(
+            planner.check_map_until(&grid, &gone),
+            Err(PlannerError::Cancelled)
+        ));
+        assert!(planner.list_maps().is_empty());
+        assert!(planner.check_map_until(&grid, &Cancel::new()).is_ok());
+    }
+
+    /// Issue #19: maps of more vertices than the bound are refused wherever they enter the
+    /// planner, naming the bound and the count (RESOURCE_EXHAUSTED: `error.rs`); a map at
+    /// the bound is accepted.
+    #[tokio::test]
+    async fn maps_beyond_the_vertex_bound_are_refused() {
+        // 25 squares and the bounds: 104 vertices.
+        let grid = raw("grid", &rumbo_geometry::rooms::square_grid(5, 5));
+        let expect = |err: PlannerError, field: &str| {
+            assert!(
+                matches!(
+                    err.unshared(),
+                    PlannerError::MapTooLarge {
+                        vertices: 104,
+                        max: 103,
+                        ..
+                    }
+                ),
+                "{err:?}"
+            );
+            assert_eq!(
+                err.to_string(),
+                format!(
+                    "{field}: 104 vertices (bounds and obstacles) exceed this planner's bound \
+                     of 103 (planner.max_map_vertices)"
+                )
+            );
+        };
+        let planner = Planner::new(MapStore::in_memory(), 4).with_max_map_vertices(103);
+        expect(planner.put_map(&grid).await.unwrap_err(), "map");
+        assert!(planner.list_maps().is_empty());
+        // A map stored before the bound was lowered is refused when it is planned on.
+        let store = MapStore::in_memory();
+        let valid = rumbo_edge::validate_map(&grid, "map").unwrap();
+        store.put(maps::to_record("grid", &valid)).await.unwrap();
+        let planner = Planner::new(store, 4).with_max_map_vertices(103);
+        expect(
+            planner.plan(&grid_query(5, 5)).unwrap_err(),
+            "stored map \"grid\"",
+        );
+        assert_eq!(planner.build_stats().started, 0, "refused before building");
+        // At the bound: accepted.
+        let planner = planner.with_max_map_vertices(104);
+        assert!(planner.plan(&grid_query(5, 5)).is_ok());
+        planner.put_map(&grid).await.unwrap();
+    }
+
+    fn waypoints(report: &PlanReport) -> &[Point2] {
+        match &report.outcome {
+            PlanOutcome::Found { waypoints, .. } => waypoints,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Every centimetre of the path keeps at least `room` (m) from the obstacles of `space`
+    /// (signed distance), except within `skip` of its ends.
+    fn min_room(space: &ConfigSpace, path: &[Point2], skip: f64) -> f64 {
+        let (a, b) = (path[0], path[path.len() - 1]);
+        path.windows(2)
+            .flat_map(|w| {
+                let n = ((w[1] - w[0]).norm() / 0.01).ceil().max(1.0) as usize;
+                (0..=n).map(move |k| w[0] + (w[1] - w[0]) * (k as f64 / n as f64))
+            })
+            .filter(|q| (q - a).norm() > skip && (q - b).norm() > skip)
+            .map(|q| space.signed_distance(q))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Issue #18: a mission's plan keeps its clearance from the obstacles grown by the
+    /// footprint where a path can; through a gap too narrow for it, it plans without; a
+    /// goal inside the room (free for the footprint) is joined by a short straight move.
+    #[tokio::test]
+    async fn a_plan_keeps_its_clearance_where_it_can() {
+        let planner = Planner::new(MapStore::in_memory(), 8);
+        planner.put_map(&thesis_map()).await.unwrap();
+        let footprint = Footprint::disc(0.18);
+        let bare = ConfigSpace::build(
+            &rumbo_edge::validate_map(&thesis_map(), "map").unwrap(),
+            &footprint,
+        )
+        .unwrap();
+        let mut q = query(MapSource::Stored("thesis".into()));
+        q.footprint = footprint.clone();
+        let tight = planner.plan(&q).unwrap();
+        q.clearance = 0.05;
+        let roomy = planner.plan(&q).unwrap();
+        assert_eq!(roomy.clearance, 0.05);
+        assert!(
+            min_room(&bare, waypoints(&tight), 0.0) < 1e-6,
+            "the thesis's path touches"
+        );
+        // Within the discs' polygon approximations (at most 1 % of the radius each).
+        let room = min_room(&bare, waypoints(&roomy), 0.0);
+        assert!(room >= 0.05 - 0.003, "{room}");
+        // A goal 2 cm from the wall (free for the disc, inside the room): joined straight.
+        q.goal = p(-1.80, 0.5);
+        let near = planner.plan(&q).unwrap();
+        assert_eq!(near.clearance, 0.05);
+        let w = waypoints(&near);
+        assert_eq!(*w.last().unwrap(), q.goal);
+        assert!((w[w.len() - 2] - q.goal).norm() <= 0.05 + ESCAPE_CLEARANCE + 2e-3);
+        assert!(min_room(&bare, w, 0.06) >= 0.05 - 0.003);
+
+        // A gap of 0.40 m: the disc (0.36 m) passes, not with 2 x 0.05 m more.
+        let gap = RawMap {
+            id: "gap".into(),
+            bounds: vec![p(-2.0, -1.0), p(2.0, -1.0), p(2.0, 1.0), p(-2.0, 1.0)],
+            obstacles: vec![
+                (
+                    "low".into(),
+                    vec![p(-0.1, -1.0), p(0.1, -1.0), p(0.1, -0.2), p(-0.1, -0.2)],
+                ),
+                (
+                    "high".into(),
+                    vec![p(-0.1, 0.2), p(0.1, 0.2), p(0.1, 1.0), p(-0.1, 1.0)],
+                ),
+            ],
+        };
+        planner.put_map(&gap).await.unwrap();
+        let mut q = query(MapSource::Stored("gap".into()));
+        q.footprint = footprint;
+        q.start = p(-1.0, 0.0);
+        q.goal = p(1.0, 0.0);
+        q.clearance = 0.05;
+        let through = planner.plan(&q).unwrap();
+        assert_eq!(through.clearance, 0.0);
+        assert!(matches!(through.outcome, PlanOutcome::Found { .. }));
+    }
+
+    /// Issue #18: a goal a little inside a grown obstacle or outside the shrunk bounds
+    /// moves to the nearest free point within goal_escape, where the path ends; beyond it,
+    /// the error names the goal and the distance.
+    #[tokio::test]
+    async fn a_goal_that_is_not_free_escapes_within_goal_escape() {
+        let planner = Planner::new(MapStore::in_memory(), 4);
+        planner.put_map(&thesis_map()).await.unwrap();
+        let mut q = query(MapSource::Stored("thesis".into()));
+        q.footprint = Footprint::disc(0.18);
+        q.goal = p(-1.9, 0.0); // 8 cm beyond the bounds shrunk by the disc
+        let Err(PlannerError::Query(e)) = planner.plan(&q) else {
+            panic!("the goal is not free")
+        };
+        assert!(e.to_string().starts_with("goal"), "{e}");
+        q.goal_escape = 0.02;
+        let err = planner.plan(&q).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                PlannerError::NotFree {
+                    endpoint: Endpoint::Goal,
+                    ..
+                }
+            ) && err.to_string().contains("escape distance 0.02 m"),
+            "{err}"
+        );
+        q.goal_escape = 0.2;
+        for clearance in [0.0, 0.05] {
+            q.clearance = clearance;
+            let report = planner.plan(&q).unwrap();
+            let end = *waypoints(&report).last().unwrap();
+            // Free with GOAL_ESCAPE_CLEARANCE to spare, within the ring search's 5 mm.
+            assert!(end.x >= -1.79 - 1e-9 && end.x <= -1.785, "{end:?}");
+            assert!((end.y - 0.0).abs() < 0.01, "{end:?}");
+            // A goal moved by goal_escape is planned without the clearance (the pass that
+            // keeps it joins only goals free for the footprint itself).
+            assert_eq!(report.clearance, 0.0);
+        }
     }
 }

@@ -96,10 +96,14 @@ impl EncodedObstacles {
         }
     }
 
-    /// The encoded grown obstacles of `space`, encoded now if not held.
+    /// The encoded grown obstacles of `space`, encoded now if not held. An entry is used
+    /// only while its space is alive and is this one (an address can be reused after a
+    /// space is dropped).
     pub fn of(&self, space: &Arc<ConfigSpace>) -> Bytes {
         let key = Arc::as_ptr(space) as usize;
-        if let Some((_, bytes)) = self.entries.lock().expect("wire cache lock").get(&key) {
+        if let Some((held, bytes)) = self.entries.lock().expect("wire cache lock").get(&key)
+            && held.upgrade().is_some_and(|h| Arc::ptr_eq(&h, space))
+        {
             return bytes.clone();
         }
         let bytes = encode(space);
@@ -112,7 +116,7 @@ impl EncodedObstacles {
 }
 
 /// The answer to a plan, as `convert::plan_response` builds it, with the grown obstacles
-/// from `cache` for a stored map (an inline map's space is used once: encoded directly).
+/// from `cache` (stored maps' spaces and inline maps' spaces cached by content alike).
 pub fn plan_response(
     report: &PlanReport,
     query: &PlanQuery,
@@ -128,10 +132,10 @@ pub fn plan_response(
             ..output
         },
     );
-    let inflated_obstacles = match (carries, report.map_version) {
-        (false, _) => Bytes::new(),
-        (true, 0) => encode(&report.space),
-        (true, _) => cache.of(&report.space),
+    let inflated_obstacles = if carries {
+        cache.of(&report.space)
+    } else {
+        Bytes::new()
     };
     PlanResponse {
         message,
@@ -177,9 +181,9 @@ mod tests {
         }
     }
 
-    fn planner() -> Planner {
+    async fn planner() -> Planner {
         let planner = Planner::new(MapStore::in_memory(), 4);
-        planner.put_map(&two()).unwrap();
+        planner.put_map(&two()).await.unwrap();
         planner
     }
 
@@ -194,6 +198,11 @@ mod tests {
                 max_circle_error: 0.01,
             },
             algorithm: Algorithm::AStar,
+            escape: 0.0,
+
+            goal_join: 0.0,
+            goal_escape: 0.0,
+            clearance: 0.0,
         }
     }
 
@@ -207,13 +216,13 @@ mod tests {
 
     /// The bytes sent decode to the message `convert::plan_response` builds, field for
     /// field, for stored and inline maps, with and without the obstacles.
-    #[test]
-    fn the_wire_answer_decodes_to_the_contract_message() {
-        let planner = planner();
+    #[tokio::test]
+    async fn the_wire_answer_decodes_to_the_contract_message() {
+        let planner = planner().await;
         let stored = query(MapSource::Stored("two".into()), 0.2);
         let record = planner.get_map("two").unwrap();
         let inline = query(
-            MapSource::Inline(crate::maps::from_record(&record).unwrap()),
+            MapSource::Inline(crate::maps::from_record(&record).unwrap(), None),
             0.2,
         );
         let cache = EncodedObstacles::new(4);
@@ -250,9 +259,9 @@ mod tests {
 
     /// One encoding per configuration space: the same space's bytes are shared; another
     /// footprint's or a new map version's space gets its own.
-    #[test]
-    fn obstacles_are_encoded_once_per_configuration_space() {
-        let planner = planner();
+    #[tokio::test]
+    async fn obstacles_are_encoded_once_per_configuration_space() {
+        let planner = planner().await;
         let cache = EncodedObstacles::new(4);
         let q = query(MapSource::Stored("two".into()), 0.2);
         let a = planner.plan(&q).unwrap();
@@ -270,7 +279,7 @@ mod tests {
         assert_ne!(ea.as_ptr(), eo.as_ptr());
         assert_ne!(ea, eo, "a larger footprint grows the obstacles further");
         // A new version of the map: a new space, new bytes.
-        planner.put_map(&two()).unwrap();
+        planner.put_map(&two()).await.unwrap();
         let newer = planner.plan(&q).unwrap();
         assert!(!Arc::ptr_eq(&a.space, &newer.space));
         assert_ne!(cache.of(&newer.space).as_ptr(), ea.as_ptr());

@@ -280,6 +280,7 @@ pub fn observation(robot_id: &str, r: &Report) -> pb::ConnectResponse {
                 right: w.right,
             }),
             source: source(r.obs.source) as i32,
+            pose_health: None,
         }),
         collided: r.collided,
     }
@@ -318,6 +319,7 @@ pub fn robot_info(info: &RobotInfo) -> pb::RobotInfo {
                 right: s.torques.right,
             }),
             source: common::PoseSource::Truth as i32,
+            pose_health: None,
         }),
         collided: info.collided,
     }

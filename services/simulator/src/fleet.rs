@@ -59,8 +59,8 @@ enum ToOutbound {
     /// Only change whether TRUTH is streamed.
     Truth(String, bool),
     Unsubscribe(String),
-    /// A refusal to report.
-    Error(pb::FleetObservation),
+    /// A refusal to report (boxed: an observation is large and refusals are rare).
+    Error(Box<pb::FleetObservation>),
 }
 
 struct Session {
@@ -173,7 +173,7 @@ impl Session {
     fn refuse(&self, robot_id: String, error: Error) {
         let _ = self
             .outbound
-            .send(ToOutbound::Error(refusal(robot_id, error)));
+            .send(ToOutbound::Error(Box::new(refusal(robot_id, error))));
     }
 }
 
@@ -234,7 +234,7 @@ impl batch::Outbound for Outbound {
             ToOutbound::Unsubscribe(id) => {
                 self.robots.remove(&id);
             }
-            ToOutbound::Error(update) => batch.push(update),
+            ToOutbound::Error(update) => batch.push(*update),
         }
     }
 

@@ -81,6 +81,7 @@ fn main() {
         wheel_speed_max: Some(10.0),
         wheel_radius: Some(0.05),
         half_track: Some(0.09),
+        alpha_max: None,
     };
     println!(
         "Generate on random_200's shortest path ({} vertices, disc footprint 0.18 m), limits timing, clamped, 100 Hz",
@@ -106,6 +107,8 @@ fn main() {
             duplicates: Duplicates::Reject,
             sample_period: 0.01,
             clearance,
+            start_heading: None,
+            end_heading: None,
         };
         let runs = if n >= 1000 { 5 } else { 21 };
         let mut plain = Vec::new();
@@ -122,6 +125,7 @@ fn main() {
                 &query(Some(ClearanceCheck {
                     space,
                     policy: ClearancePolicy::Repair,
+                    margin: 0.0,
                 })),
                 10_000_000,
                 1e-4,

@@ -3,14 +3,14 @@
 
 use rumbo_curve::{Duplicates, EndCondition, Limits, Spacing, Timing};
 use rumbo_edge::check;
-use rumbo_edge::trajectory::{sample_pb, segments_pb};
+use rumbo_edge::trajectory::{pieces_pb, sample_pb, segments_pb};
 use rumbo_geometry::FreeSpace;
 use rumbo_math::Real;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::trajectory::v1 as pb;
 
 use crate::error::NavigatorError;
-use crate::navigator::{ClearanceCheck, ClearancePolicy, GenerateQuery, Generated, Summary};
+use crate::navigator::{ClearanceCheck, ClearancePolicy, Exact, GenerateQuery, Generated, Summary};
 
 /// The longest duration (s) a request may ask for: a day.
 pub const MAX_DURATION: Real = 86_400.0;
@@ -51,6 +51,7 @@ pub fn limits(l: &pb::Limits) -> Result<Limits, NavigatorError> {
         max_wheel_speed,
         wheel_radius,
         half_track,
+        max_angular_acceleration,
     } = *l;
     let limits = Limits {
         v_max: limit(max_speed, "limits.max_speed")?,
@@ -59,6 +60,7 @@ pub fn limits(l: &pb::Limits) -> Result<Limits, NavigatorError> {
         wheel_speed_max: limit(max_wheel_speed, "limits.max_wheel_speed")?,
         wheel_radius: limit(wheel_radius, "limits.wheel_radius")?,
         half_track: limit(half_track, "limits.half_track")?,
+        alpha_max: limit(max_angular_acceleration, "limits.max_angular_acceleration")?,
     };
     if limits.v_max.is_none()
         && limits.a_max.is_none()
@@ -86,6 +88,8 @@ pub fn generate_query(req: &pb::GenerateRequest) -> Result<GenerateQuery, Naviga
         footprint,
         clearance_policy,
         merge_repeated_waypoints,
+        start_heading,
+        end_heading,
     } = req;
     let waypoints = rumbo_edge::points_of(waypoints, "waypoints")?;
     let spacing = match pb::KnotSpacing::try_from(*knot_spacing) {
@@ -151,7 +155,11 @@ pub fn generate_query(req: &pb::GenerateRequest) -> Result<GenerateQuery, Naviga
             let footprint = rumbo_edge::footprint(footprint.as_ref(), "footprint")?;
             let space = FreeSpace::build(&map, &footprint)
                 .map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
-            Some(ClearanceCheck { space, policy })
+            Some(ClearanceCheck {
+                space,
+                policy,
+                margin: footprint.margin,
+            })
         }
     };
     Ok(GenerateQuery {
@@ -165,7 +173,17 @@ pub fn generate_query(req: &pb::GenerateRequest) -> Result<GenerateQuery, Naviga
         },
         sample_period: sample_period(*period)?,
         clearance,
+        start_heading: heading(*start_heading, "start_heading")?,
+        end_heading: heading(*end_heading, "end_heading")?,
     })
+}
+
+/// An optional heading (rad): finite when given.
+fn heading(value: Option<Real>, field: &str) -> Result<Option<Real>, NavigatorError> {
+    value
+        .map(|v| check::finite(field, v))
+        .transpose()
+        .map_err(Into::into)
 }
 
 /// The summary as the contract's message.
@@ -193,7 +211,14 @@ pub fn generate_response(g: &Generated) -> pb::GenerateResponse {
     pb::GenerateResponse {
         trajectory: Some(common::Trajectory {
             samples: g.samples.iter().map(sample_pb).collect(),
-            segments: segments_pb(&g.curve),
+            segments: match &g.exact {
+                Exact::Segments(c) => segments_pb(c),
+                Exact::Pieces(_) => Vec::new(),
+            },
+            pieces: match &g.exact {
+                Exact::Segments(_) => Vec::new(),
+                Exact::Pieces(p) => pieces_pb(p),
+            },
             summary: Some(summary_pb(&g.summary)),
             curve: None,
         }),

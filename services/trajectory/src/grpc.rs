@@ -8,17 +8,24 @@ use crate::convert;
 use crate::error::NavigatorError;
 use crate::navigator;
 use crate::settings::TrajectorySettings;
+use rumbo_kit::auth::{Authenticator, Role};
 
 /// The handler of `rumbo.trajectory.v1.TrajectoryService`.
 #[derive(Debug, Clone)]
 pub struct Handler {
     settings: TrajectorySettings,
+    /// Who may call (role observer: the navigator computes, it drives nothing).
+    auth: std::sync::Arc<Authenticator>,
 }
 
 impl Handler {
-    /// A handler generating with `settings` (the sample limit and the clearance tolerance).
-    pub fn new(settings: TrajectorySettings) -> Self {
-        Self { settings }
+    /// A handler generating with `settings` (the sample limit and the clearance tolerance),
+    /// checking callers with `auth`.
+    pub fn new(settings: TrajectorySettings, auth: Authenticator) -> Self {
+        Self {
+            settings,
+            auth: std::sync::Arc::new(auth),
+        }
     }
 }
 
@@ -60,6 +67,7 @@ pub fn reference(
                 .map(rumbo_edge::trajectory::sample_pb)
                 .collect(),
             segments: Vec::new(),
+            pieces: Vec::new(),
             summary: Some(convert::summary_pb(&summary)),
             curve,
         }),
@@ -72,6 +80,7 @@ impl pb::trajectory_service_server::TrajectoryService for Handler {
         &self,
         req: Request<pb::GenerateRequest>,
     ) -> Result<Response<pb::GenerateResponse>, Status> {
+        self.auth.check(&req, Role::Observer)?;
         let req = req.into_inner();
         let settings = self.settings.clone();
         let response = blocking(SERVICE, move || generate(&req, &settings)).await?;
@@ -82,6 +91,7 @@ impl pb::trajectory_service_server::TrajectoryService for Handler {
         &self,
         req: Request<pb::ReferenceRequest>,
     ) -> Result<Response<pb::ReferenceResponse>, Status> {
+        self.auth.check(&req, Role::Observer)?;
         let req = req.into_inner();
         let max_samples = self.settings.max_samples;
         let response = blocking(SERVICE, move || reference(req, max_samples)).await?;

@@ -22,7 +22,9 @@ fn main() -> ExitCode {
         },
     };
     rumbo_kit::run::<TrajectorySettings, _, _>(descriptor, |ctx| async move {
-        let handler = Handler::new(ctx.config.service.clone());
+        let auth = ctx.config.auth.authenticator("auth")?;
+        ctx.config.auth.announce("rumbo-trajectory");
+        let handler = Handler::new(ctx.config.service.clone(), auth);
         let server = TrajectoryServiceServer::new(handler)
             .max_decoding_message_size(ctx.config.server.max_request_bytes);
         Ok(ServiceSet::new().add(server))

@@ -6,8 +6,9 @@
 //! the obstacles the planner avoided (docs/design.md, "Equations and corrections").
 
 use rumbo_curve::{
-    Curve, Duplicates, EndCondition, PiecewiseCubic, RepairOptions, Sample, Timing, fit_timed,
-    min_clearance, peaks, repair,
+    Curve, Duplicates, EndCondition, Motion, OptimalOptions, Piece, Pieces, PiecewiseCubic,
+    RepairOptions, Sample, Timing, fit_timed, min_clearance, peaks, repair, time_optimal,
+    turn_in_place,
 };
 use rumbo_geometry::FreeSpace;
 use rumbo_math::{Point2, Real};
@@ -32,6 +33,9 @@ pub struct ClearanceCheck {
     pub space: FreeSpace,
     /// What to do when the curve enters them.
     pub policy: ClearancePolicy,
+    /// The footprint's margin (m): an end waypoint at most this deep in the grown obstacles
+    /// (free for the footprint without it) is forgiven its own overlap.
+    pub margin: Real,
 }
 
 /// A validated Generate request.
@@ -48,6 +52,11 @@ pub struct GenerateQuery {
     pub sample_period: Real,
     /// The obstacles to check the curve against; none: no check.
     pub clearance: Option<ClearanceCheck>,
+    /// The robot's heading at the start (rad): it first turns in place to the curve's
+    /// direction. Needs limits timing.
+    pub start_heading: Option<Real>,
+    /// The heading to end with (rad): it turns in place at the end. Needs limits timing.
+    pub end_heading: Option<Real>,
 }
 
 /// Summary figures, on the continuous curve.
@@ -68,10 +77,29 @@ pub struct Summary {
     pub min_clearance: Option<Real>,
 }
 
+/// The exact form of a generated trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Exact {
+    /// A spline timed by a duration (the thesis's timing): one cubic per knot interval.
+    Segments(PiecewiseCubic),
+    /// A path timed by its limits, with any in-place turns.
+    Pieces(Pieces),
+}
+
+impl Exact {
+    /// The curve to sample and track.
+    pub fn curve(&self) -> &dyn Curve {
+        match self {
+            Exact::Segments(c) => c,
+            Exact::Pieces(p) => p,
+        }
+    }
+}
+
 /// A generated trajectory.
 pub struct Generated {
-    /// The timed spline, after any repair, in the map frame (m) over time (s).
-    pub curve: PiecewiseCubic,
+    /// The trajectory, after any repair, in the map frame (m) over time (s).
+    pub exact: Exact,
     /// The curve sampled every `sample_period` s, the last sample at its end.
     pub samples: Vec<Sample>,
     /// Duration, length, peaks and clearance of the continuous curve.
@@ -94,111 +122,212 @@ pub const REPAIR_ROUNDS: usize = 24;
 /// Fits, times, checks and samples (see the module documentation). `max_samples` and
 /// `tolerance` (m, of the certified clearance) come from the configuration.
 ///
-/// Cost: O(n) for the fit, the certified peaks and clearance are O(n) per refinement, and
-/// sampling is O(duration / sample_period).
+/// Cost: O(n) for the fit, the certified peaks and clearance are O(n) per refinement, the
+/// time-optimal timing O(path length / grid step) per round, and sampling is
+/// O(duration / sample_period).
 pub fn generate(
     query: &GenerateQuery,
     max_samples: usize,
     tolerance: Real,
 ) -> Result<Generated, NavigatorError> {
+    let (curve, min_clear, unrepaired, repair_knots) = clear_curve(query, tolerance)?;
+    let (exact, summary) = match &query.timing {
+        Timing::Duration { .. } => {
+            for (field, heading) in [
+                ("start_heading", query.start_heading),
+                ("end_heading", query.end_heading),
+            ] {
+                if heading.is_some() {
+                    return Err(NavigatorError::invalid(
+                        field,
+                        "needs limits timing: an in-place turn takes the time its limits allow",
+                    ));
+                }
+            }
+            let p = peaks(&curve, None);
+            let summary = Summary {
+                duration: curve.t_end() - curve.t_start(),
+                length: curve.arc_length(),
+                max_speed: p.speed.attained,
+                max_turn_rate: p.turn_rate.attained,
+                max_acceleration: p.acceleration.attained,
+                min_clearance: min_clear,
+            };
+            (Exact::Segments(curve), summary)
+        }
+        Timing::Limits { limits, .. } => {
+            let timed = time_optimal(&curve, limits, &OptimalOptions::default())?;
+            tracing::debug!(
+                intervals = timed.intervals,
+                rounds = timed.rounds,
+                "time-optimal timing"
+            );
+            let ends = (curve.eval(curve.t_start()), curve.eval(curve.t_end()));
+            let mut pieces: Vec<Piece> = Vec::new();
+            let mut turn_rate: Real = 0.0;
+            if let Some(h) = query.start_heading {
+                let turn = limits.turn()?;
+                pieces = turn_in_place(0.0, ends.0.position(), h, ends.0.theta, turn);
+                turn_rate = turn_rate.max(peak_turn(&pieces));
+            }
+            let offset = pieces.last().map_or(0.0, |p| p.t1);
+            pieces.extend(timed.pieces.pieces().iter().map(|p| p.shifted(offset)));
+            if let Some(h) = query.end_heading {
+                let turn = limits.turn()?;
+                let t = pieces.last().map_or(0.0, |p| p.t1);
+                let end_turn = turn_in_place(t, ends.1.position(), ends.1.theta, h, turn);
+                turn_rate = turn_rate.max(peak_turn(&end_turn));
+                pieces.extend(end_turn);
+            }
+            let pieces = Pieces::new(pieces)?;
+            let summary = Summary {
+                duration: pieces.t_end() - pieces.t_start(),
+                length: curve.arc_length(),
+                max_speed: timed.attained.speed,
+                max_turn_rate: timed.attained.turn_rate.max(turn_rate),
+                max_acceleration: timed.attained.acceleration,
+                min_clearance: min_clear,
+            };
+            (Exact::Pieces(pieces), summary)
+        }
+    };
+    let samples = exact.curve().sample(query.sample_period, max_samples)?;
+    let coefficients_finite = match &exact {
+        Exact::Segments(c) => c
+            .segments()
+            .iter()
+            .all(|s| s.cx.iter().chain(&s.cy).all(|c| c.is_finite())),
+        // Pieces::new refuses non-finite coefficients.
+        Exact::Pieces(_) => true,
+    };
+    check_finite(&samples, &summary, coefficients_finite, "timing")?;
+    Ok(Generated {
+        exact,
+        samples,
+        summary,
+        repair_knots,
+        unrepaired_min_clearance: unrepaired,
+    })
+}
+
+/// The largest |ω| of in-place turns: ω is linear on each piece, so at a piece's end.
+fn peak_turn(pieces: &[Piece]) -> Real {
+    pieces
+        .iter()
+        .map(|p| match p.motion {
+            Motion::Turn { heading, .. } => heading[1]
+                .abs()
+                .max((heading[1] + 2.0 * heading[2] * p.duration()).abs()),
+            Motion::Move { .. } => 0.0,
+        })
+        .fold(0.0, Real::max)
+}
+
+/// The spline through the waypoints (timed, or the geometry that limits timing runs
+/// along), checked and repaired against the clearance: (curve, its clearance, the plain
+/// spline's clearance, knots added).
+fn clear_curve(
+    query: &GenerateQuery,
+    tolerance: Real,
+) -> Result<(PiecewiseCubic, Option<Real>, Option<Real>, usize), NavigatorError> {
     let plain = fit_timed(
         &query.waypoints,
         &query.timing,
         &query.end,
         query.duplicates,
     )?;
-    let (curve, min_clear, unrepaired, repair_knots) = match &query.clearance {
-        None => (plain.curve, None, None, 0),
-        Some(check) => {
-            let field = |p: Point2| check.space.signed_distance(p);
-            let before = min_clearance(&plain.curve, &field, tolerance)?;
-            let clear = before.min_clearance >= REQUIRED_CLEARANCE;
-            match check.policy {
-                _ if clear => (
-                    plain.curve,
-                    Some(before.min_clearance),
-                    Some(before.min_clearance),
-                    0,
-                ),
-                ClearancePolicy::Report => (
-                    plain.curve,
-                    Some(before.min_clearance),
-                    Some(before.min_clearance),
-                    0,
-                ),
-                ClearancePolicy::Reject => {
-                    return Err(NavigatorError::NotClear(format!(
-                        "the smoothed curve enters a grown obstacle by {:.4} m at t = {:.3} s, ({:.4}, {:.4}) (clearance_policy REJECT)",
-                        -before.min_clearance, before.at_t, before.point.x, before.point.y
-                    )));
-                }
-                ClearancePolicy::Repair => {
-                    // The curve passes through every waypoint: one that is not free cannot
-                    // be repaired around (and 24 rounds of trying took seconds: found by
-                    // the `trajectory_request` fuzz target).
-                    if let Some((i, w)) = query
-                        .waypoints
-                        .iter()
-                        .enumerate()
-                        .find(|&(_, &w)| field(w) < REQUIRED_CLEARANCE)
-                    {
-                        return Err(NavigatorError::NotClear(format!(
-                            "waypoints[{i}] ({}, {}) is not in the free space (clearance {:.4} m), so no curve through it is clear (clearance_policy REPAIR)",
-                            w.x,
-                            w.y,
-                            field(*w)
-                        )));
-                    }
-                    let options = RepairOptions {
-                        required_clearance: REQUIRED_CLEARANCE,
-                        tolerance,
-                        max_rounds: REPAIR_ROUNDS,
-                    };
-                    let repaired = repair(
-                        &query.waypoints,
-                        &query.timing,
-                        &query.end,
-                        query.duplicates,
-                        &field,
-                        &options,
-                    )?;
-                    tracing::debug!(
-                        rounds = repaired.rounds,
-                        added = repaired.added_waypoints,
-                        "clearance repaired"
-                    );
-                    (
-                        repaired.timed.curve,
-                        Some(repaired.clearance.min_clearance),
-                        Some(before.min_clearance),
-                        repaired.added_waypoints,
-                    )
-                }
-            }
+    let Some(check) = &query.clearance else {
+        return Ok((plain.curve, None, None, 0));
+    };
+    // A start that is not free (a robot parked against a wall or pushed into a grown
+    // obstacle, which the planner's path first moves out of) is forgiven its own overlap:
+    // the clearance is max(d(p), r0 − |p − w0|) with r0 the start's depth, still a
+    // 1-Lipschitz field, so the escape move is not refused while the rest is checked. The
+    // same for an end inside the footprint's margin (a goal inside the room a mission's
+    // plan keeps clear, joined by a short straight move).
+    let w0 = query.waypoints[0];
+    let wn = query.waypoints[query.waypoints.len() - 1];
+    let depth = |w: Point2| (-check.space.signed_distance(w)).max(0.0);
+    let d0 = depth(w0);
+    // Deeper than the margin, the end is not forgiven (and is refused below).
+    let dn = Some(depth(wn))
+        .filter(|&d| d <= check.margin)
+        .unwrap_or(Real::NEG_INFINITY);
+    let field = move |p: Point2| {
+        check
+            .space
+            .signed_distance(p)
+            .max(d0 - (p - w0).norm())
+            .max(dn - (p - wn).norm())
+    };
+    let before = min_clearance(&plain.curve, &field, tolerance)?;
+    let clear = before.min_clearance >= REQUIRED_CLEARANCE;
+    match check.policy {
+        _ if clear => Ok((
+            plain.curve,
+            Some(before.min_clearance),
+            Some(before.min_clearance),
+            0,
+        )),
+        ClearancePolicy::Report => Ok((
+            plain.curve,
+            Some(before.min_clearance),
+            Some(before.min_clearance),
+            0,
+        )),
+        ClearancePolicy::Reject => {
+            let at = match query.timing {
+                Timing::Duration { .. } => format!("t = {:.3} s", before.at_t),
+                Timing::Limits { .. } => format!("{:.3} m along the path", before.at_t),
+            };
+            Err(NavigatorError::NotClear(format!(
+                "the smoothed curve enters a grown obstacle by {:.4} m at {at}, ({:.4}, {:.4}) (clearance_policy REJECT)",
+                -before.min_clearance, before.point.x, before.point.y
+            )))
         }
-    };
-    let samples = curve.sample(query.sample_period, max_samples)?;
-    let p = peaks(&curve, None);
-    let summary = Summary {
-        duration: curve.t_end() - curve.t_start(),
-        length: curve.arc_length(),
-        max_speed: p.speed.attained,
-        max_turn_rate: p.turn_rate.attained,
-        max_acceleration: p.acceleration.attained,
-        min_clearance: min_clear,
-    };
-    let coefficients_finite = curve
-        .segments()
-        .iter()
-        .all(|s| s.cx.iter().chain(&s.cy).all(|c| c.is_finite()));
-    check_finite(&samples, &summary, coefficients_finite, "timing")?;
-    Ok(Generated {
-        curve,
-        samples,
-        summary,
-        repair_knots,
-        unrepaired_min_clearance: unrepaired,
-    })
+        ClearancePolicy::Repair => {
+            // The curve passes through every waypoint: one that is not free cannot be
+            // repaired around (and 24 rounds of trying took seconds: found by the
+            // `trajectory_request` fuzz target).
+            if let Some((i, w)) = query
+                .waypoints
+                .iter()
+                .enumerate()
+                .find(|&(_, &w)| field(w) < REQUIRED_CLEARANCE)
+            {
+                return Err(NavigatorError::NotClear(format!(
+                    "waypoints[{i}] ({}, {}) is not in the free space (clearance {:.4} m), so no curve through it is clear (clearance_policy REPAIR)",
+                    w.x,
+                    w.y,
+                    field(*w)
+                )));
+            }
+            let options = RepairOptions {
+                required_clearance: REQUIRED_CLEARANCE,
+                tolerance,
+                max_rounds: REPAIR_ROUNDS,
+            };
+            let repaired = repair(
+                &query.waypoints,
+                &query.timing,
+                &query.end,
+                query.duplicates,
+                &field,
+                &options,
+            )?;
+            tracing::debug!(
+                rounds = repaired.rounds,
+                added = repaired.added_waypoints,
+                "clearance repaired"
+            );
+            Ok((
+                repaired.timed.curve,
+                Some(repaired.clearance.min_clearance),
+                Some(before.min_clearance),
+                repaired.added_waypoints,
+            ))
+        }
+    }
 }
 
 /// Refuses a trajectory with a number that is not finite (derivatives that overflow: the
@@ -353,7 +482,10 @@ mod tests {
             clearance: Some(ClearanceCheck {
                 space: e3_space(),
                 policy,
+                margin: 0.0,
             }),
+            start_heading: None,
+            end_heading: None,
         }
     }
 
@@ -376,7 +508,8 @@ mod tests {
         // Independent check on dense samples of the repaired curve.
         let space = e3_space();
         let worst = repaired
-            .curve
+            .exact
+            .curve()
             .sample(0.001, 100_000)
             .unwrap()
             .iter()
@@ -456,6 +589,8 @@ mod tests {
             duplicates: Duplicates::Reject,
             sample_period: 0.1,
             clearance: None,
+            start_heading: None,
+            end_heading: None,
         };
         let Err(err) = generate(&q, 1000, 1e-4) else {
             panic!("refused")

@@ -14,6 +14,10 @@ and is a context manager):
   :meth:`Simulator.reset`, :meth:`Simulator.delete_robot`, :meth:`Simulator.connect`
   (a :class:`LockstepSession`)
 
+:meth:`Planner.navigate` takes ``record="mission.mcap"`` to write the mission's MCAP
+recording on this machine from its events (:class:`MissionRecording`, with the ``record``
+extra).
+
 Failed calls raise a :class:`RumboError` subclass named after the gRPC status code
 (:class:`InvalidArgument`, :class:`NotFound`, ...). The generated protobuf modules are
 importable as ``rumbo.<service>.v1.<file>_pb2`` (e.g. ``from rumbo.common.v1 import
@@ -52,6 +56,7 @@ from rumbo._trajectory import Limits, Trajectory
 from rumbo.errors import *  # noqa: F403
 from rumbo.errors import RumboError, from_rpc_error, from_status
 from rumbo.maps import BenchMap, load_bench_map
+from rumbo.recording import MissionRecording
 from rumbo.server import Server, start_server
 from rumbo.types import (
     Circle,
@@ -84,6 +89,6 @@ __all__ = [
     "Simulator", "SimRobotInfo", "PoseNoise", "Slope", "LockstepSession", "SimStep",
     "AMIGOBOT",
     "Map", "Obstacle", "Footprint", "Point", "Pose", "RobotState", "Command",
-    "BenchMap", "load_bench_map", "Server", "start_server",
+    "BenchMap", "load_bench_map", "Server", "start_server", "MissionRecording",
     "RumboError", "from_rpc_error", *_errors.__all__,
 ]  # fmt: skip

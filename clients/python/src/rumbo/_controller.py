@@ -164,6 +164,10 @@ class Controller(Client):
         control step and, last, the :class:`FollowResult`. Zero values mean the server's
         defaults (10 Hz, 5 cm, ...). Leaving the loop early cancels the call (the robot
         is stopped). ``timeout`` bounds the whole run (default: no deadline).
+
+        ``recording_path`` asks the pilot to record the run on its host: a plain file name
+        inside its ``controller.recording_dir`` (FailedPrecondition when it has none,
+        InvalidArgument for an absolute path, ``..`` or an existing file).
         """
         req = controller_pb2.FollowRequest(
             robot_id=robot_id,

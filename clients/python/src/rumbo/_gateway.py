@@ -59,6 +59,8 @@ class Health:
     collided: bool
     lease_holder: str
     message: str
+    #: The last command was beyond the robot's limits and the gateway cut it down to them.
+    command_limited: bool = False
 
     @classmethod
     def from_proto(cls, h: gateway_pb2.RobotHealth) -> "Health":
@@ -68,6 +70,7 @@ class Health:
             collided=h.collided,
             lease_holder=h.lease_holder,
             message=h.message,
+            command_limited=h.command_limited,
         )
 
 

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Optional, Union
 
 from rumbo._base import Client, call, enum_name, enum_value, stream
+from rumbo.errors import RumboError
 from rumbo.common.v1 import geometry_pb2
 from rumbo.controller.v1 import controller_pb2
 from rumbo.planner.v1 import planner_pb2, planner_pb2_grpc
@@ -264,11 +266,27 @@ class Planner(Client):
         max_replans: Optional[int] = None,
         recording_path: str = "",
         *,
+        goal_heading: Optional[float] = None,
+        heading_tolerance: Optional[float] = None,
+        clearance: Optional[float] = None,
+        goal_escape: float = 0.0,
+        record: Optional[Union[str, "os.PathLike[str]"]] = None,
         timeout: Optional[float] = None,
     ) -> Iterator[MissionEvent]:
         """Sends ``robot_id`` to ``goal`` and yields the mission's events until it arrives
-        or fails. Zero values mean the server's defaults. Leaving the loop early (or
+        or fails. Zero values mean the server's defaults. With ``goal_heading`` (rad) the
+        robot ends with an in-place turn and arrives within ``heading_tolerance`` (rad,
+        default 0.05) of it. ``clearance`` (m) is the room the path keeps from the grown
+        obstacles where it can (server default 0.05); ``goal_escape`` (m) how far a goal
+        inside a grown obstacle may move to the nearest free point. Leaving the loop early (or
         closing the iterator) cancels the call, which stops the robot.
+
+        ``record``: a file on this machine to write the mission's MCAP recording to, from
+        the events (:class:`~rumbo.recording.MissionRecording`; needs
+        ``rumbo-client[record]``); complete when the iteration ends, however it ends.
+        ``recording_path`` instead asks the planner to record on its host: a plain file
+        name inside its ``planner.recording_dir`` (FailedPrecondition when it has none,
+        InvalidArgument for an absolute path, ``..`` or an existing file).
 
         ``timeout`` bounds the whole mission (default: no deadline).
         """
@@ -290,10 +308,42 @@ class Planner(Client):
             req.controller.CopyFrom(controller)
         if max_replans is not None:
             req.max_replans = max_replans
-        opts = {"timeout": timeout, "metadata": self._opts(None)["metadata"]}
-        responses = call(self._stub.Navigate, req, **opts)
-        for r in stream(responses):
-            yield MissionEvent.from_proto(r.event)
+        if goal_heading is not None:
+            req.goal_heading = goal_heading
+        if heading_tolerance is not None:
+            req.heading_tolerance = heading_tolerance
+        if clearance is not None:
+            req.clearance = clearance
+        req.goal_escape = goal_escape
+        recording = None
+        if record is not None:
+            from rumbo.recording import MissionRecording
+
+            recording = MissionRecording(record, map=self._map_for_recording(req))
+        try:
+            opts = {"timeout": timeout, "metadata": self._opts(None)["metadata"]}
+            responses = call(self._stub.Navigate, req, **opts)
+            for r in stream(responses):
+                event = MissionEvent.from_proto(r.event)
+                if recording is not None:
+                    recording.write(event)
+                yield event
+        finally:
+            if recording is not None:
+                recording.close()
+
+    def _map_for_recording(self, req: planner_pb2.NavigateRequest) -> Optional[geometry_pb2.Map]:
+        """The mission's map: the inline one, or the stored one (None if the planner has no
+        map by that id: Navigate then says so)."""
+        if req.HasField("map"):
+            return req.map
+        try:
+            got = call(
+                self._stub.GetMap, planner_pb2.GetMapRequest(map_id=req.map_id), **self._opts(None)
+            )
+        except RumboError:
+            return None
+        return got.map
 
 
 def _set_map_source(

@@ -23,8 +23,10 @@ from rumbo.types import (
 
 @dataclass(frozen=True)
 class Limits:
-    """Motion limits (0 = unset); the trajectory gets the shortest duration that respects
-    every limit set. ``max_wheel_speed`` (rad/s) needs ``wheel_radius`` and ``half_track``."""
+    """Motion limits (0 = unset); the trajectory gets the fastest timing along its path that
+    respects every limit set, from rest to rest (``max_acceleration`` is required).
+    ``max_wheel_speed`` (rad/s) needs ``wheel_radius`` and ``half_track``;
+    ``max_angular_acceleration`` (rad/s²) bounds in-place turns."""
 
     max_speed: float = 0.0
     max_acceleration: float = 0.0
@@ -32,6 +34,7 @@ class Limits:
     max_wheel_speed: float = 0.0
     wheel_radius: float = 0.0
     half_track: float = 0.0
+    max_angular_acceleration: float = 0.0
 
     def to_proto(self) -> trajectory_pb2.Limits:
         return trajectory_pb2.Limits(
@@ -41,6 +44,7 @@ class Limits:
             max_wheel_speed=self.max_wheel_speed,
             wheel_radius=self.wheel_radius,
             half_track=self.half_track,
+            max_angular_acceleration=self.max_angular_acceleration,
         )
 
 
@@ -67,13 +71,17 @@ class Trajectory(Client):
         knot_spacing: str = "chord_length",
         clearance_policy: str = "repair",
         merge_repeated_waypoints: bool = False,
+        start_heading: Optional[float] = None,
+        end_heading: Optional[float] = None,
         timeout: Optional[float] = None,
     ) -> TrajectoryResult:
         """Fits a cubic spline through ``waypoints`` (m) and times it.
 
         Give exactly one of ``duration`` (s) or ``limits``. ``spline`` is ``"clamped"``
         (at rest at both ends), ``"natural"`` or ``"not_a_knot"``. With ``map`` (and
-        ``footprint``) the curve's clearance is checked, and by default repaired.
+        ``footprint``) the curve's clearance is checked, and by default repaired. With
+        ``limits``, ``start_heading`` and ``end_heading`` (rad) add in-place turns at the ends,
+        and the result's exact form is ``pieces`` instead of ``segments``.
 
         Raises:
             InvalidArgument: too few or repeated waypoints, bad timing, period, map...
@@ -93,6 +101,10 @@ class Trajectory(Client):
             ),
             merge_repeated_waypoints=merge_repeated_waypoints,
         )
+        if start_heading is not None:
+            req.start_heading = start_heading
+        if end_heading is not None:
+            req.end_heading = end_heading
         if duration is not None:
             req.duration = duration
         else:

@@ -186,6 +186,30 @@ class Segment:
 
 
 @dataclass(frozen=True)
+class Piece:
+    """One piece of a trajectory timed by limits on ``[t0, t1]``: a motion (``x(t) = sum
+    cx[k] s^k``, ``s = t - t0``, degree ≤ 6) or, when ``ctheta`` is not empty, an in-place
+    turn at ``(cx[0], cy[0])`` with heading ``sum ctheta[k] s^k``."""
+
+    t0: float
+    t1: float
+    cx: tuple[float, ...]
+    cy: tuple[float, ...]
+    ctheta: tuple[float, ...] = ()
+
+    @property
+    def is_turn(self) -> bool:
+        return bool(self.ctheta)
+
+    def position(self, t: float) -> Point:
+        s = t - self.t0
+        return (
+            sum(c * s**k for k, c in enumerate(self.cx)),
+            sum(c * s**k for k, c in enumerate(self.cy)),
+        )
+
+
+@dataclass(frozen=True)
 class TrajectorySummary:
     """Figures of the continuous curve; ``min_clearance`` only when a map was given."""
 
@@ -210,7 +234,8 @@ class TrajectorySummary:
 
 @dataclass
 class TrajectoryResult:
-    """A time-parametrised reference: samples, exact segments (splines) and summary.
+    """A time-parametrised reference: samples, its exact form (``segments`` for a spline timed
+    by a duration, ``pieces`` for one timed by limits) and summary.
 
     Pass it (or ``raw``) to :meth:`rumbo.Controller.follow`.
     """
@@ -218,6 +243,7 @@ class TrajectoryResult:
     samples: list[Sample]
     segments: list[Segment]
     summary: TrajectorySummary
+    pieces: list[Piece] = field(default_factory=list)
     repair_knots: int = 0
     unrepaired_min_clearance: Optional[float] = None
     raw: trajectory_pb2.Trajectory = field(default_factory=trajectory_pb2.Trajectory, repr=False)
@@ -228,6 +254,7 @@ class TrajectoryResult:
             samples=[Sample.from_proto(s) for s in t.samples],
             segments=[Segment(g.t0, g.t1, tuple(g.cx), tuple(g.cy)) for g in t.segments],
             summary=TrajectorySummary.from_proto(t.summary),
+            pieces=[Piece(p.t0, p.t1, tuple(p.cx), tuple(p.cy), tuple(p.ctheta)) for p in t.pieces],
             raw=t,
             **extra,
         )

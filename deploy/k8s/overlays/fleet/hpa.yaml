@@ -1,5 +1,5 @@
-# Planner and trajectory are stateless per request (a stored map lives in the pod that
-# stored it, see deploy/README.md): scale them on CPU.
+# Planner and trajectory are stateless per request (the planners' stored maps live in the
+# shared etcd, etcd.yaml; a new planner pod loads them at start): scale them on CPU.
 apiVersion: autoscaling/v2
 kind: HorizontalPodAutoscaler
 metadata:

@@ -1,6 +1,7 @@
-# A fleet: planner and trajectory scaled by HorizontalPodAutoscalers (CPU), four
-# controller replicas in a StatefulSet with stable names, one gateway (it holds the
-# leases and the watchdogs of its robots) and one simulator with eight robots.
+# A fleet: planner and trajectory scaled by HorizontalPodAutoscalers (CPU), the planners
+# sharing their maps through a 3-member etcd (etcd.yaml, planner.toml), four controller
+# replicas in a StatefulSet with stable names, one gateway (it holds the leases and the
+# watchdogs of its robots) and one simulator with eight robots.
 # How robots are assigned to controllers: deploy/README.md, "Fleet".
 # Render: kubectl kustomize deploy/k8s/overlays/fleet
 apiVersion: kustomize.config.k8s.io/v1beta1
@@ -22,6 +23,7 @@ resources:
   - controller-statefulset.yaml
   - services.yaml
   - pdb.yaml
+  - etcd.yaml
 
 patches:
   # The controller runs as the StatefulSet of controller-statefulset.yaml instead.
@@ -49,3 +51,7 @@ configMapGenerator:
   - name: rumbo-gateway-config
     behavior: replace
     files: [gateway.toml]
+  # The base's planner settings plus [planner.store] kind = "etcd".
+  - name: rumbo-planner-config
+    behavior: replace
+    files: [planner.toml]

@@ -1,8 +1,9 @@
-# Headless Services: one DNS name per pod, for callers that pick a replica themselves.
-#   rumbo-controller-<k>.rumbo-controller-shards:50053  (k = 0..3, the StatefulSet's pods)
-#   rumbo-planner-pods resolves to every planner pod's address (to store a map on each).
-# The ClusterIP Services of the base (rumbo-controller, rumbo-planner) stay for callers
-# that do not care which replica answers.
+# Headless Service: one DNS name per controller pod, for callers that pick a replica
+# themselves: rumbo-controller-<k>.rumbo-controller-shards:50053 (k = 0..3, the
+# StatefulSet's pods). The ClusterIP Service of the base (rumbo-controller) stays for
+# callers that do not care which replica answers. The planners need no such Service: they
+# share their maps through etcd (etcd.yaml), so any replica behind rumbo-planner serves
+# every stored map.
 apiVersion: v1
 kind: Service
 metadata:
@@ -18,24 +19,6 @@ spec:
   ports:
     - name: grpc
       port: 50053
-      targetPort: grpc
-      protocol: TCP
-      appProtocol: grpc
----
-apiVersion: v1
-kind: Service
-metadata:
-  name: rumbo-planner-pods
-  labels:
-    app.kubernetes.io/name: rumbo-planner
-    app.kubernetes.io/component: planner
-spec:
-  clusterIP: None
-  selector:
-    app.kubernetes.io/name: rumbo-planner
-  ports:
-    - name: grpc
-      port: 50051
       targetPort: grpc
       protocol: TCP
       appProtocol: grpc

@@ -126,6 +126,7 @@ impl Session {
             }),
             wheel_torques: None,
             source: PoseSource::Odometry,
+            pose_health: None,
         }
     }
 

@@ -5,9 +5,10 @@
 //! channels driven by a task of the backend: commands in (each answered through its own
 //! reply channel), states out. When the link drops, the task sends [`LinkEvent::Down`]
 //! and drops both channels, so every pending reply fails at once. Nothing here names
-//! tonic or prost types.
+//! tonic or prost types. [`natnet`] wraps either backend with a motion-capture pose.
 
 pub mod arcos;
+pub mod natnet;
 pub mod simulator;
 pub mod simulator_fleet;
 

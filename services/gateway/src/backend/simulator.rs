@@ -262,15 +262,7 @@ impl SimulatorBackend {
         let p = &self.params;
         let mut request = tonic::Request::new(sim::SpawnRobotRequest {
             robot_id: self.robot_id.clone(),
-            params: Some(common::RobotParams {
-                mass: p.mass,
-                inertia: p.inertia,
-                com_offset: p.com_offset,
-                wheel_radius: p.wheel_radius,
-                half_track: p.half_track,
-                max_wheel_speed: p.max_wheel_speed,
-                max_wheel_torque: p.max_wheel_torque,
-            }),
+            params: Some(rumbo_edge::robot::robot_params_pb(p)),
             initial_pose: Some(common::Pose2 {
                 x: spawn.initial_pose.x,
                 y: spawn.initial_pose.y,
@@ -369,6 +361,7 @@ impl Merger {
             wheel_speeds: measured.wheel_speeds,
             wheel_torques: measured.wheel_torques,
             source: pose.source,
+            pose_health: None,
         })
     }
 }
@@ -383,6 +376,7 @@ fn observation(o: common::RobotState) -> RobotState {
         wheel_speeds,
         wheel_torques,
         source,
+        pose_health: _,
     } = o;
     let pose = pose
         .map(|p| Pose2::new(p.x, p.y, p.theta))
@@ -406,6 +400,7 @@ fn observation(o: common::RobotState) -> RobotState {
             Ok(common::PoseSource::Truth) => PoseSource::Truth,
             _ => PoseSource::Unknown,
         },
+        pose_health: None,
     }
 }
 
@@ -505,7 +500,8 @@ impl Session {
                 let message = sim::ConnectRequest {
                     robot_id: String::new(),
                     command: Some(command),
-                    include_truth: false,
+                    // Each message sets it again (the simulator's contract).
+                    include_truth: self.end_source == PoseSource::Truth,
                 };
                 match tokio::time::timeout(CALL_TIMEOUT, out.send(message)).await {
                     Ok(Ok(())) => {}

@@ -50,5 +50,6 @@ pub fn default_limits() -> traj::Limits {
         max_wheel_speed: 10.0,
         wheel_radius: 0.05,
         half_track: 0.09,
+        ..Default::default()
     }
 }

@@ -21,14 +21,17 @@ use super::{Mission, MissionClients};
 use crate::compute::ComputeStage;
 use crate::convert;
 use crate::error::{MissionError, PoseError};
-use crate::planner::{PlanQuery, Planner};
+use crate::planner::{self, MapSource, PlanQuery, Planner};
 
 /// How long the gateway has to give the robot's pose.
 const POSE_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// Why the pilot's abort allows a re-plan: the robot deviated (not a lost link).
+/// Why the pilot's abort allows a re-plan: the robot deviated, or the collision guard
+/// stopped it before a contact (not a lost link).
 pub fn is_deviation(result: &ctl::FollowResult) -> bool {
-    result.status() == ctl::FollowStatus::Aborted && result.reason.starts_with("tracking error")
+    result.status() == ctl::FollowStatus::Aborted
+        && (result.reason.starts_with("tracking error")
+            || result.reason.starts_with("collision guard"))
 }
 
 /// Runs a mission to its end, sending events as they happen, and finishes its recording.
@@ -40,13 +43,22 @@ pub async fn run(
     sender: Sender,
 ) {
     let recorder = mission.recorder.take();
+    let map_version = match &mission.map {
+        MapSource::Stored(id) => planner.get_map(id).ok().map(|r| r.version),
+        MapSource::Inline(..) | MapSource::Cached(..) => None,
+    };
+    let maps = map_version.map(|_| planner.watch_maps());
+    let footprint_pb = mission.footprint_pb.clone();
     let mut run = Run {
+        footprint_pb,
         planner,
         compute,
         clients,
         mission,
         events: Events::new(sender),
         recorder,
+        map_version,
+        maps,
     };
     match run.attempts().await {
         Ok(()) | Err(Stop::CallerGone) => {}
@@ -82,6 +94,15 @@ impl From<CallerGone> for Stop {
     }
 }
 
+/// How a follow ended.
+enum Followed {
+    /// The pilot's result.
+    Result(ctl::FollowResult),
+    /// A new version of the mission's map blocks the path ahead: the follow was dropped
+    /// (which stops the robot) and the mission plans again; the reason names the version.
+    MapChanged { reason: String },
+}
+
 /// What the pilot's result leads to.
 enum Next {
     /// The robot arrived: the mission succeeds with this result.
@@ -101,17 +122,61 @@ struct Run {
     mission: Mission,
     events: Events,
     recorder: Option<Recorder>,
+    /// The version of the stored map the current plan was made on (none: inline map).
+    map_version: Option<u64>,
+    /// Wakes when any map is stored (none: inline map, nothing to watch).
+    maps: Option<tokio::sync::watch::Receiver<u64>>,
+    /// The footprint the current plan kept clear (the mission's, its margin grown by the
+    /// clearance the plan kept), as the navigator and the pilot's guard receive it.
+    footprint_pb: common::Footprint,
+}
+
+/// Waits for the next stored map; forever without a receiver (or once the planner is
+/// gone).
+async fn map_stored(maps: &mut Option<tokio::sync::watch::Receiver<u64>>) {
+    if let Some(rx) = maps
+        && rx.changed().await.is_ok()
+    {
+        return;
+    }
+    std::future::pending().await
 }
 
 impl Run {
+    /// A call of the mission for its caller: the caller's credentials passed on (or the
+    /// planner's own gateway token naming the caller, for a caller known by certificate;
+    /// docs/security.md) and the trace context.
+    fn for_caller<T>(&self, message: T) -> tonic::Request<T> {
+        let mut request = rumbo_kit::client::authorized(message, None, None);
+        self.mission
+            .caller
+            .authorize(&mut request, self.clients.gateway_token.as_ref());
+        request
+    }
+
     /// Plan, generate, follow; again after each deviation, until arrival or failure.
     async fn attempts(&mut self) -> Result<(), Stop> {
         let mut attempt = 0;
+        let mut deviations = 0;
         loop {
-            let path = self.plan(attempt).await?;
-            let trajectory = self.trajectory(&path).await?;
-            let result = self.follow(trajectory).await?;
-            match self.next(result, attempt) {
+            let (path, heading) = self.plan(attempt).await?;
+            let trajectory = self.trajectory(&path, heading).await?;
+            let result = match self.follow(trajectory).await? {
+                Followed::Result(result) => result,
+                Followed::MapChanged { reason } => {
+                    attempt += 1;
+                    let replan = pb::MissionReplanning {
+                        reason,
+                        pose: None,
+                        attempt,
+                    };
+                    self.events
+                        .send(pb::mission_event::Event::Replanning(replan))
+                        .await?;
+                    continue;
+                }
+            };
+            match self.next(result, deviations) {
                 Next::Arrived(result) => {
                     self.events
                         .send(pb::mission_event::Event::Arrived(pb::MissionArrived {
@@ -122,6 +187,7 @@ impl Run {
                 }
                 Next::Replan { reason } => {
                     attempt += 1;
+                    deviations += 1;
                     let replan = pb::MissionReplanning {
                         reason,
                         pose: None,
@@ -136,8 +202,9 @@ impl Run {
         }
     }
 
-    /// Step 1: a path from where the robot is, recorded and announced.
-    async fn plan(&mut self, attempt: u32) -> Result<pb::Path, Stop> {
+    /// Step 1: a path from where the robot is, recorded and announced, and the robot's
+    /// heading (rad) there.
+    async fn plan(&mut self, attempt: u32) -> Result<(pb::Path, f64), Stop> {
         let (pose, t_pose) = self.locate().await?;
         let query = PlanQuery {
             map: self.mission.map.clone(),
@@ -145,21 +212,43 @@ impl Run {
             goal: self.mission.goal,
             footprint: self.mission.footprint.clone(),
             algorithm: self.mission.algorithm,
+            // A robot parked against a wall or pushed into a grown obstacle first moves out,
+            // by up to one footprint.
+            escape: self.mission.footprint.reach(),
+            goal_escape: self.mission.goal_escape,
+            clearance: self.mission.clearance,
+            goal_join: 0.0,
         };
-        let planner = self.planner.clone();
-        let (response, outcome) = self
-            .compute
-            .run(move || {
-                planner.plan(&query).map(|r| {
-                    (
-                        convert::plan_response(&r, &query, convert::Output::default()),
-                        r.outcome,
-                    )
-                })
-            })
-            .await
-            .map_err(MissionError::PlanningTask)?
+        // Each pass shared with concurrent plans of the same stored map and footprint;
+        // dropping the mission stops a build once no other caller waits for it.
+        let passes = query.passes();
+        let mut planned: Option<Result<(pb::PlanResponse, planner::PlanReport), _>> = None;
+        for pass in passes {
+            if let Some(result) = &planned
+                && !planner::next_pass(result.as_ref().map(|(_, report)| report))
+            {
+                break;
+            }
+            planned = Some(
+                planner::plan_in(
+                    &self.planner,
+                    &self.compute,
+                    move |_, _| Ok((pass, ())),
+                    |r, query, ()| {
+                        (
+                            convert::plan_response(r, query, convert::Output::default()),
+                            r.clone(),
+                        )
+                    },
+                )
+                .await
+                .map_err(MissionError::PlanningTask)?,
+            );
+        }
+        let (response, report) = planned
+            .expect("at least one pass")
             .map_err(MissionError::Planning)?;
+        let (outcome, clearance) = (report.outcome, report.clearance);
         if let Some(recorder) = self.recorder.as_mut() {
             if attempt == 0 {
                 rumbo_record::proto::map(recorder, t_pose, &self.mission.map_pb);
@@ -170,6 +259,11 @@ impl Run {
             PlanOutcome::Found { .. } => response.path.expect("a found plan has a path"),
             PlanOutcome::NoPath { reason } => return Err(MissionError::NoPath(reason).into()),
         };
+        // The navigator and the guard keep the trajectory out of what the plan kept clear.
+        self.footprint_pb = common::Footprint {
+            margin: self.mission.footprint_pb.margin + clearance,
+            ..self.mission.footprint_pb.clone()
+        };
         if let Some(recorder) = self.recorder.as_mut() {
             rumbo_record::proto::path(recorder, t_pose, &path.waypoints);
         }
@@ -178,9 +272,10 @@ impl Run {
                 path: Some(path.clone()),
                 stats: response.stats,
                 attempt,
+                clearance,
             }))
             .await?;
-        Ok(path)
+        Ok((path, pose.theta))
     }
 
     /// The robot's current pose and its time, from the gateway, within [`POSE_TIMEOUT`].
@@ -208,16 +303,11 @@ impl Run {
     /// produces the state after a short stop.
     async fn gateway_pose(&self) -> Result<(common::Pose2, f64), PoseError> {
         let mut gateway = self.clients.gateway.clone();
-        let token = self.clients.gateway_token.as_ref();
         let id = &self.mission.robot_id;
         let robots = gateway
-            .list_robots(rumbo_kit::client::authorized(
-                gw::ListRobotsRequest {
-                    robot_ids: vec![id.clone()],
-                },
-                token,
-                None,
-            ))
+            .list_robots(self.for_caller(gw::ListRobotsRequest {
+                robot_ids: vec![id.clone()],
+            }))
             .await?
             .into_inner()
             .robots;
@@ -227,25 +317,17 @@ impl Run {
         // A Stop makes a lock-step robot report a fresh state (its clock advances by the
         // stop's hold); a real-time robot is asked only if no state comes by itself.
         let stop = || {
-            rumbo_kit::client::authorized(
-                gw::StopRequest {
-                    robot_id: id.clone(),
-                },
-                token,
-                None,
-            )
+            self.for_caller(gw::StopRequest {
+                robot_id: id.clone(),
+            })
         };
         if lockstep {
             gateway.stop(stop()).await?;
         }
         let mut states = gateway
-            .stream_state(rumbo_kit::client::authorized(
-                gw::StreamStateRequest {
-                    robot_id: id.clone(),
-                },
-                token,
-                None,
-            ))
+            .stream_state(self.for_caller(gw::StreamStateRequest {
+                robot_id: id.clone(),
+            }))
             .await?
             .into_inner();
         let mut asked = lockstep;
@@ -264,8 +346,8 @@ impl Run {
     }
 
     /// Step 2: a clamped, limit-respecting, clearance-checked trajectory along `path`,
-    /// announced.
-    async fn trajectory(&self, path: &pb::Path) -> Result<common::Trajectory, Stop> {
+    /// announced; it first turns in place from the robot's `heading` (rad) to the path.
+    async fn trajectory(&self, path: &pb::Path, heading: f64) -> Result<common::Trajectory, Stop> {
         let generate = traj::GenerateRequest {
             waypoints: path.waypoints.clone(),
             timing: Some(traj::generate_request::Timing::Limits(self.mission.limits)),
@@ -273,15 +355,17 @@ impl Run {
             knot_spacing: traj::KnotSpacing::ChordLength as i32,
             sample_period: self.mission.sample_period,
             map: Some(self.mission.map_pb.clone()),
-            footprint: Some(self.mission.footprint_pb.clone()),
+            footprint: Some(self.footprint_pb.clone()),
             clearance_policy: traj::ClearancePolicy::Repair as i32,
             merge_repeated_waypoints: true,
+            start_heading: Some(heading),
+            end_heading: self.mission.goal_heading.map(|(h, _)| h),
         };
         let generated = self
             .clients
             .trajectory
             .clone()
-            .generate(generate)
+            .generate(self.for_caller(generate))
             .await
             .map_err(MissionError::Navigator)?
             .into_inner();
@@ -299,7 +383,10 @@ impl Run {
     /// Step 3: the pilot follows `trajectory`; its feedback is recorded and passed on, and
     /// its result returned. If the caller goes away, returning drops the pilot's stream,
     /// cancelling its Follow, which stops the robot and releases its lease.
-    async fn follow(&mut self, trajectory: common::Trajectory) -> Result<ctl::FollowResult, Stop> {
+    async fn follow(&mut self, trajectory: common::Trajectory) -> Result<Followed, Stop> {
+        let samples = trajectory.samples.clone();
+        let duration = trajectory.summary.as_ref().map_or(0.0, |s| s.duration);
+        let mut progress = 0.0;
         let follow = ctl::FollowRequest {
             robot_id: self.mission.robot_id.clone(),
             trajectory: Some(trajectory),
@@ -307,19 +394,29 @@ impl Run {
             rate_hz: self.mission.rate_hz,
             goal_tolerance: self.mission.goal_tolerance,
             max_position_error: self.mission.max_position_error,
+            heading_tolerance: self.mission.goal_heading.map(|(_, t)| t),
+            map: Some(self.mission.map_pb.clone()),
+            footprint: Some(self.footprint_pb.clone()),
             ..Default::default()
         };
         let mut feedback = self
             .clients
             .controller
             .clone()
-            .follow(follow)
+            .follow(self.for_caller(follow))
             .await
             .map_err(MissionError::PilotRefused)?
             .into_inner();
         loop {
             let msg = tokio::select! {
                 _ = self.events.gone() => return Err(Stop::CallerGone),
+                () = map_stored(&mut self.maps) => {
+                    if let Some(reason) = self.blocked_by_new_map(&samples, progress * duration) {
+                        // Dropping the pilot's stream cancels its Follow: the robot stops.
+                        return Ok(Followed::MapChanged { reason });
+                    }
+                    continue;
+                }
                 item = feedback.next() => match item {
                     None => return Err(MissionError::NoResult.into()),
                     Some(Err(status)) => return Err(MissionError::PilotStream(status).into()),
@@ -330,22 +427,64 @@ impl Run {
                 rumbo_record::proto::feedback(recorder, fb);
             }
             if let Some(fb) = msg.feedback {
+                progress = fb.progress;
                 let following = pb::MissionFollowing { feedback: Some(fb) };
                 self.events
                     .send(pb::mission_event::Event::Following(following))
                     .await?;
             }
             if let Some(result) = msg.result {
-                return Ok(result);
+                return Ok(Followed::Result(result));
             }
         }
     }
 
-    /// Step 4: arrival, a re-plan (a deviation, with re-plans left), or failure.
-    fn next(&self, result: ctl::FollowResult, attempt: u32) -> Next {
+    /// After a map was stored: if it is a new version of the mission's map, adopt it (the
+    /// navigator's clearance check uses it from now on) and say whether it blocks the rest
+    /// of the trajectory (from trajectory time `t`): its positions, every centimetre, against
+    /// the new map's obstacles grown by the footprint. O(remaining length / 1 cm) plus
+    /// growing the map.
+    fn blocked_by_new_map(
+        &mut self,
+        samples: &[common::TrajectorySample],
+        t: f64,
+    ) -> Option<String> {
+        let MapSource::Stored(id) = &self.mission.map else {
+            return None;
+        };
+        let record = self.planner.get_map(id).ok()?;
+        if Some(record.version) == self.map_version {
+            return None;
+        }
+        self.map_version = Some(record.version);
+        let map_pb = convert::map(&record);
+        let map = rumbo_edge::map(&map_pb, "map").ok()?;
+        self.mission.map_pb = map_pb;
+        let space = rumbo_geometry::FreeSpace::build(&map, &self.mission.footprint).ok()?;
+        let ahead: Vec<Point2> = samples
+            .iter()
+            .filter(|s| s.t >= t)
+            .map(|s| Point2::new(s.x, s.y))
+            .collect();
+        let blocked = ahead.windows(2).find_map(|w| {
+            let steps = ((w[1] - w[0]).norm() / 0.01).ceil().max(1.0) as usize;
+            (0..=steps)
+                .map(|k| w[0] + (w[1] - w[0]) * (k as f64 / steps as f64))
+                .find(|&p| space.signed_distance(p) < -1e-6)
+        })?;
+        tracing::info!(map = %id, version = record.version, "the new map blocks the path: re-planning");
+        Some(format!(
+            "map {id:?} changed to version {}: the path ahead is blocked at ({:.3}, {:.3})",
+            record.version, blocked.x, blocked.y
+        ))
+    }
+
+    /// Step 4: arrival, a re-plan (a deviation, with re-plans left after `deviations`),
+    /// or failure.
+    fn next(&self, result: ctl::FollowResult, deviations: u32) -> Next {
         match result.status() {
             ctl::FollowStatus::Arrived => Next::Arrived(result),
-            _ if is_deviation(&result) && attempt < self.mission.max_replans => Next::Replan {
+            _ if is_deviation(&result) && deviations < self.mission.max_replans => Next::Replan {
                 reason: result.reason,
             },
             _ => Next::Ended(result),

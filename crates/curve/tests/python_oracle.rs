@@ -1,9 +1,14 @@
-//! Oracle test: rumbo's splines against SciPy's `CubicSpline` (natural, not-a-knot,
-//! clamped) on random knots and values, positions and first and second derivatives to
-//! 1e-9 relative. The interpreter is `$RUMBO_PYTHON`, else the venv made by
-//! `scripts/oracle-venv.sh`; without SciPy the test fails (it never passes silently).
+//! Oracle tests in Python: rumbo's splines against SciPy's `CubicSpline` (natural,
+//! not-a-knot, clamped) on random knots and values, positions and first and second
+//! derivatives to 1e-9 relative; and the time-optimal timing's durations against an
+//! independent forward–backward pass on the speed along arc length in numpy
+//! (`oracle/time_optimal.py`). The interpreter is `$RUMBO_PYTHON`, else the venv made by
+//! `scripts/oracle-venv.sh`; without SciPy the tests fail (they never pass silently).
 
-use rumbo_curve::{Curve, EndCondition, fit};
+use rumbo_curve::{
+    Curve, Duplicates, EndCondition, Limits, OptimalOptions, Spacing, Timing, fit, fit_timed,
+    time_optimal,
+};
 use rumbo_math::{Point2, Real, Vec2};
 use serde_json::{Value, json};
 use std::path::PathBuf;
@@ -120,28 +125,13 @@ fn scipy_case(case: &Case, axis: usize) -> Value {
 
 #[test]
 fn splines_match_scipy_cubic_spline() {
-    let python = python();
     let cases = cases();
     let requests: Vec<Value> = cases
         .iter()
         .flat_map(|c| [scipy_case(c, 0), scipy_case(c, 1)])
         .collect();
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
-    let (input, output) = (
-        dir.join("scipy_spline_cases.json"),
-        dir.join("scipy_spline_out.json"),
-    );
-    std::fs::write(&input, serde_json::to_vec(&requests).unwrap()).unwrap();
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/oracle/scipy_spline.py");
-    let status = Command::new(&python)
-        .arg(script)
-        .arg(&input)
-        .arg(&output)
-        .status()
-        .unwrap();
-    assert!(status.success(), "the oracle script failed: {status}");
-    let answers: Vec<Value> = serde_json::from_slice(&std::fs::read(&output).unwrap()).unwrap();
-    assert_eq!(answers.len(), requests.len());
+    let answers = run_oracle(script, "scipy_spline", &requests);
     let mut compared = 0;
     for (k, case) in cases.iter().enumerate() {
         let curve = fit(&case.times, &case.points, &case.end).unwrap();
@@ -175,4 +165,122 @@ fn splines_match_scipy_cubic_spline() {
         assert!(s.x.is_finite() && s.theta.is_finite());
     }
     assert!(compared > 10_000, "only {compared} values compared");
+}
+
+/// Runs `script` on `requests` (a JSON file in, one out) and returns its answers.
+fn run_oracle(script: &str, name: &str, requests: &[Value]) -> Vec<Value> {
+    let python = python();
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let (input, output) = (
+        dir.join(format!("{name}_cases.json")),
+        dir.join(format!("{name}_out.json")),
+    );
+    std::fs::write(&input, serde_json::to_vec(requests).unwrap()).unwrap();
+    let status = Command::new(&python)
+        .arg(script)
+        .arg(&input)
+        .arg(&output)
+        .status()
+        .unwrap();
+    assert!(status.success(), "the oracle script failed: {status}");
+    let answers: Vec<Value> = serde_json::from_slice(&std::fs::read(&output).unwrap()).unwrap();
+    assert_eq!(answers.len(), requests.len());
+    answers
+}
+
+/// Random polylines through a 6 m × 5 m room (3 to 12 vertices, turns of any angle) and
+/// two paths with a sharp corner, timed under the AmigoBot's limits and under each limit
+/// alone (with an acceleration bound, which timing by limits needs).
+#[test]
+fn time_optimal_durations_match_an_independent_forward_backward_pass() {
+    let mut rng = Rng(0x7077_2026);
+    let mut paths: Vec<Vec<Point2>> = vec![
+        vec![
+            Point2::new(0.0, 0.0),
+            Point2::new(2.0, 0.0),
+            Point2::new(2.0, 0.3),
+        ],
+        vec![
+            Point2::new(0.0, 0.0),
+            Point2::new(1.0, 0.0),
+            Point2::new(0.2, 0.1),
+        ],
+    ];
+    for n in [3usize, 4, 5, 6, 8, 12] {
+        for _ in 0..3 {
+            paths.push(
+                (0..n)
+                    .map(|_| Point2::new(rng.range(0.0, 6.0), rng.range(0.0, 5.0)))
+                    .collect(),
+            );
+        }
+    }
+    let amigo = Limits {
+        v_max: Some(0.3),
+        a_max: Some(0.3),
+        omega_max: Some(0.87),
+        wheel_speed_max: Some(10.0),
+        wheel_radius: Some(0.05),
+        half_track: Some(0.09),
+        alpha_max: None,
+    };
+    let sets = [
+        amigo,
+        Limits {
+            v_max: Some(0.8),
+            a_max: Some(0.5),
+            ..Limits::default()
+        },
+        Limits {
+            omega_max: Some(0.5),
+            a_max: Some(1.0),
+            ..Limits::default()
+        },
+        Limits {
+            a_max: Some(0.2),
+            ..Limits::default()
+        },
+    ];
+    let mut requests = Vec::new();
+    let mut ours = Vec::new();
+    for path in &paths {
+        for limits in sets {
+            let timing = Timing::Limits {
+                limits,
+                spacing: Spacing::ChordLength,
+            };
+            let geometry = fit_timed(path, &timing, &EndCondition::at_rest(), Duplicates::Merge)
+                .unwrap()
+                .curve;
+            let timed = time_optimal(&geometry, &limits, &OptimalOptions::default()).unwrap();
+            let segments: Vec<Value> = geometry
+                .segments()
+                .iter()
+                .map(|s| json!([s.t0, s.t1, s.cx, s.cy]))
+                .collect();
+            requests.push(json!({
+                "segments": segments,
+                "limits": {
+                    "v_max": limits.v_max, "a_max": limits.a_max, "omega_max": limits.omega_max,
+                    "wheel_speed_max": limits.wheel_speed_max,
+                    "wheel_radius": limits.wheel_radius, "half_track": limits.half_track,
+                },
+            }));
+            ours.push((timed.duration, path.len(), limits));
+        }
+    }
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/oracle/time_optimal.py");
+    let answers = run_oracle(script, "time_optimal", &requests);
+    let mut worst: Real = 0.0;
+    for (k, ((t, n, limits), star)) in ours.iter().zip(&answers).enumerate() {
+        let star = star.as_f64().unwrap();
+        let ratio = t / star;
+        worst = worst.max(ratio);
+        // Not faster than the optimum (that would break a limit), and within 5 % of it.
+        assert!(
+            (0.995..=1.05).contains(&ratio),
+            "case {k} ({n} vertices, {limits:?}): T = {t} s, oracle T* = {star} s, ratio {ratio}"
+        );
+    }
+    println!("{} timings: worst T/T* {worst:.4}", ours.len());
 }
