@@ -112,8 +112,12 @@ async fn plan_on_the_thesis_map_prints_json_and_draws_the_workspace() {
         .sum();
     assert!((walked - length).abs() < 1e-9, "{walked} vs {length}");
     assert_eq!(doc["inflated_obstacles"].as_array().unwrap().len(), 2);
+    // The mesh searched; the figure asked for the graph, so it was built too.
+    assert_eq!(doc["algorithm"], "mesh");
+    assert_eq!(doc["stats"]["algorithm"], "mesh");
+    assert!(doc["stats"]["mesh_triangles"].as_u64().unwrap() > 0);
     assert!(doc["stats"]["nodes"].as_u64().unwrap() >= 6);
-    assert_eq!(doc["algorithm"], "a-star");
+    assert!(doc["stats"]["graph_time"].as_f64().unwrap() > 0.0);
 
     let svg = std::fs::read_to_string(&svg_path).expect("the SVG was written");
     let texts = svg_texts(&svg);
@@ -134,12 +138,12 @@ async fn plan_on_the_thesis_map_prints_json_and_draws_the_workspace() {
 }
 
 #[tokio::test]
-async fn plan_prints_text_and_both_algorithms_agree() {
+async fn plan_prints_text_and_the_three_algorithms_agree() {
     let dir = tempfile::tempdir().unwrap();
     let server = planner(dir.path()).await;
     let map = thesis_map();
     let mut lengths = Vec::new();
-    for algorithm in ["dijkstra", "a-star"] {
+    for algorithm in ["mesh", "dijkstra", "a-star"] {
         let out = rumbo(&[
             "plan",
             "--map",
@@ -174,9 +178,15 @@ async fn plan_prints_text_and_both_algorithms_agree() {
             "{}",
             out.stdout
         );
+        assert!(
+            out.stdout.contains(&format!("expanded by {algorithm}")),
+            "{}",
+            out.stdout
+        );
         lengths.push(length);
     }
-    assert!((lengths[0] - lengths[1]).abs() < 1e-6, "{lengths:?}");
+    assert!((lengths[0] - lengths[1]).abs() < 1e-9, "{lengths:?}");
+    assert!((lengths[0] - lengths[2]).abs() < 1e-9, "{lengths:?}");
     assert!(
         lengths[0] > THESIS_LENGTH,
         "a grown robot takes a longer way: {lengths:?}"

@@ -379,12 +379,18 @@ async fn every_validation_error_names_its_field() {
 }
 
 #[tokio::test]
-async fn plans_the_thesis_map_with_both_algorithms_and_the_graph() {
+async fn plans_the_thesis_map_with_every_algorithm_and_the_graph() {
     let dir = tempfile::tempdir().unwrap();
     let server = planner_in(dir.path()).await;
     let mut c = client(server.channel());
     let thesis = bench_map("thesis");
-    for algorithm in [pb::Algorithm::Dijkstra, pb::Algorithm::AStar] {
+    let algorithms = [
+        pb::Algorithm::Unspecified,
+        pb::Algorithm::Dijkstra,
+        pb::Algorithm::AStar,
+        pb::Algorithm::Mesh,
+    ];
+    for (k, algorithm) in algorithms.into_iter().enumerate() {
         let reply = c
             .plan(pb::PlanRequest {
                 map_source: Some(pb::plan_request::MapSource::Map(thesis.map.clone())),
@@ -433,6 +439,27 @@ async fn plans_the_thesis_map_with_both_algorithms_and_the_graph() {
         assert_eq!(reply.inflated_obstacles.len(), 2);
         assert_eq!(reply.map_version, 0, "inline map");
         assert!(stats.expanded > 0);
+        let ran = match algorithm {
+            pb::Algorithm::Unspecified => pb::Algorithm::Mesh,
+            other => other,
+        };
+        assert_eq!(stats.algorithm(), ran);
+        assert!(
+            stats.mesh_vertices >= 10 && stats.mesh_triangles > 0,
+            "{stats:?}"
+        );
+        assert!(stats.memory_bytes > 0);
+        // The first plan grew, triangulated and (for the graph) built the graph; the later
+        // ones found all of it cached by the inline map's content.
+        if k == 0 {
+            assert!(!stats.cache_hit);
+            assert!(stats.grow_time > 0.0 && stats.mesh_time > 0.0 && stats.graph_time > 0.0);
+            let sum = stats.grow_time + stats.mesh_time + stats.graph_time;
+            assert!((stats.build_time - sum).abs() < 1e-12, "{stats:?}");
+        } else {
+            assert!(stats.cache_hit);
+            assert_eq!(stats.build_time, 0.0, "{stats:?}");
+        }
     }
 }
 

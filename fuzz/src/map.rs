@@ -29,7 +29,7 @@ pub struct PlanSpec {
     pub start: Option<P>,
     pub goal: Option<P>,
     pub footprint: Option<FootprintSpec>,
-    /// 0..=2 are the known algorithms; others must be refused.
+    /// 0..=3 are the known algorithms; others must be refused.
     pub algorithm: u8,
     pub include_graph: bool,
     pub omit_inflated_obstacles: bool,
@@ -50,7 +50,7 @@ impl PlanSpec {
             goal: self.goal.map(P::vec2),
             footprint,
             algorithm: if self.algorithm < 250 {
-                i32::from(self.algorithm % 3)
+                i32::from(self.algorithm % 4)
             } else {
                 i32::from(self.algorithm)
             },
@@ -147,7 +147,7 @@ fn handle(planner: &Planner, req: &pb::PlanRequest) -> Option<PlanReport> {
         }
     };
     let response = plan_response(&report, &query, output);
-    let space = &report.space;
+    let space = report.space.free();
     match &report.outcome {
         PlanOutcome::Found {
             waypoints, length, ..

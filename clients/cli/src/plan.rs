@@ -21,16 +21,20 @@ pub(crate) const DEFAULT_PLANNER: &str = "127.0.0.1:50051";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum Algorithm {
-    /// Dijkstra's algorithm (thesis algorithm 1).
+    /// The exact interval search on a navigation mesh (the server's default): the same
+    /// lengths without building the visibility graph.
+    Mesh,
+    /// Dijkstra's algorithm (thesis algorithm 1) on the visibility graph.
     Dijkstra,
-    /// A* with the Euclidean heuristic (thesis algorithm 2); the same lengths, fewer
-    /// expansions.
+    /// A* with the Euclidean heuristic (thesis algorithm 2) on the visibility graph; the
+    /// same lengths as Dijkstra, fewer expansions.
     AStar,
 }
 
 impl Algorithm {
     fn to_proto(self) -> pb::Algorithm {
         match self {
+            Algorithm::Mesh => pb::Algorithm::Mesh,
             Algorithm::Dijkstra => pb::Algorithm::Dijkstra,
             Algorithm::AStar => pb::Algorithm::AStar,
         }
@@ -38,9 +42,19 @@ impl Algorithm {
 
     fn name(self) -> &'static str {
         match self {
+            Algorithm::Mesh => "mesh",
             Algorithm::Dijkstra => "dijkstra",
             Algorithm::AStar => "a-star",
         }
+    }
+}
+
+/// The search that ran, as the server reports it (a map without a mesh is searched by A*).
+fn ran(stats: &pb::PlanStats) -> Algorithm {
+    match stats.algorithm() {
+        pb::Algorithm::Dijkstra => Algorithm::Dijkstra,
+        pb::Algorithm::AStar => Algorithm::AStar,
+        pb::Algorithm::Mesh | pb::Algorithm::Unspecified => Algorithm::Mesh,
     }
 }
 
@@ -98,7 +112,7 @@ pub(crate) struct PlanArgs {
     #[arg(long, value_name = "M", default_value_t = 0.0)]
     margin: f64,
     /// Search algorithm.
-    #[arg(long, value_enum, default_value_t = Algorithm::AStar)]
+    #[arg(long, value_enum, default_value_t = Algorithm::Mesh)]
     algorithm: Algorithm,
     /// Also draw the workspace, grown obstacles, visibility graph and path to this SVG file
     /// (thesis figures 4.8-4.9).
@@ -292,11 +306,18 @@ fn document(
             "parts": o.parts.iter().map(|p| xys(p).iter().map(|&(x, y)| json!([x, y])).collect::<Vec<_>>()).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
         "stats": {
+            "algorithm": ran(&stats).name(),
             "nodes": stats.nodes,
             "edges": stats.edges,
+            "mesh_vertices": stats.mesh_vertices,
+            "mesh_triangles": stats.mesh_triangles,
             "expanded": stats.expanded,
             "build_time": stats.build_time,
+            "grow_time": stats.grow_time,
+            "mesh_time": stats.mesh_time,
+            "graph_time": stats.graph_time,
             "search_time": stats.search_time,
+            "memory_bytes": stats.memory_bytes,
             "cache_hit": stats.cache_hit,
         },
         "svg": args.svg.as_ref().map(|p| p.display().to_string()),
@@ -338,14 +359,24 @@ fn print_text(
     } else {
         outln!("no path: {}", r.reason)?;
     }
+    let ms = |s: f64| format!("{:.3} ms", s * 1e3);
+    let structure = match ran(&stats) {
+        Algorithm::Mesh => format!(
+            "mesh: {} vertices, {} triangles",
+            stats.mesh_vertices, stats.mesh_triangles
+        ),
+        _ => format!("graph: {} nodes, {} edges", stats.nodes, stats.edges),
+    };
     outln!(
-        "graph: {} nodes, {} edges; {} expanded; build {:.3} ms{}, search {:.3} ms",
-        stats.nodes,
-        stats.edges,
+        "{structure}; {} expanded by {}; build {}{} (grow {}, mesh {}, graph {}), search {}",
         stats.expanded,
-        stats.build_time * 1e3,
+        ran(&stats).name(),
+        ms(stats.build_time),
         if stats.cache_hit { " (cached)" } else { "" },
-        stats.search_time * 1e3
+        ms(stats.grow_time),
+        ms(stats.mesh_time),
+        ms(stats.graph_time),
+        ms(stats.search_time)
     )?;
     if let Some(svg) = &args.svg {
         outln!("figure: {}", svg.display())?;

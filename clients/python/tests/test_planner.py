@@ -25,14 +25,23 @@ def unique(prefix: str) -> str:
 
 
 def test_plan_thesis_map_inline(planner: rumbo.Planner, thesis: rumbo.BenchMap) -> None:
-    result = planner.plan(thesis.map, thesis.start, thesis.goal)
+    # A map id of its own: no other test's plan has cached this inline map's space.
+    inline = rumbo.Map(unique("thesis"), thesis.map.bounds, thesis.map.obstacles)
+    result = planner.plan(inline, thesis.start, thesis.goal)
     assert result.found and result.outcome == "FOUND", result.reason
     assert result.length == pytest.approx(THESIS_LENGTH, abs=1e-9)
     assert_path(result.path, THESIS_PATH)
     assert result.map_version == 0  # inline maps are not stored
     assert result.graph is None
     assert set(result.inflated_obstacles) == {"obstacle-0", "obstacle-1"}
-    assert result.stats.nodes > 0 and result.stats.edges > 0
+    # The mesh searched; no plan asked for the visibility graph, so none was built.
+    assert result.stats.algorithm == "mesh"
+    assert result.stats.mesh_vertices > 0 and result.stats.mesh_triangles > 0
+    assert result.stats.nodes == 0 and result.stats.edges == 0
+    graph = planner.plan(inline, thesis.start, thesis.goal, algorithm="a_star")
+    assert graph.stats.algorithm == "a_star" and graph.stats.cache_hit
+    assert graph.stats.nodes > 0 and graph.stats.edges > 0 and graph.stats.graph_time > 0
+    assert graph.length == pytest.approx(result.length, abs=1e-12)
 
 
 def test_plan_by_id_dijkstra_with_graph(planner: rumbo.Planner, thesis: rumbo.BenchMap) -> None:

@@ -246,6 +246,38 @@ impl ConfigSpace {
         }
         let (lo, hi) = bounds.aabb();
         let obstacles = Obstacles::new(parts, lo, hi);
+        Self::with_graph(grown, bounds, obstacles, threads, graph, cancel)
+    }
+
+    /// The visibility graph of a free space already grown (its obstacles copied, O(n)
+    /// besides the graph's O(n²) work), on `threads` threads until `cancel` is set: the
+    /// same space as [`ConfigSpace::build_cancellable`] of the map it was grown from.
+    pub fn from_free_space(
+        free: &FreeSpace,
+        threads: usize,
+        cancel: &Cancel,
+    ) -> Result<ConfigSpace, GeometryError> {
+        let cs = &free.0;
+        Self::with_graph(
+            cs.grown.clone(),
+            cs.bounds.clone(),
+            cs.obstacles.clone(),
+            threads,
+            true,
+            cancel,
+        )
+    }
+
+    /// The space of grown obstacles, shrunk bounds and index, with the visibility graph
+    /// when `graph`.
+    fn with_graph(
+        grown: Vec<GrownObstacle>,
+        bounds: Polygon,
+        obstacles: Obstacles,
+        threads: usize,
+        graph: bool,
+        cancel: &Cancel,
+    ) -> Result<ConfigSpace, GeometryError> {
         // Nodes: distinct grown vertices inside the closed shrunk bounds, not interior.
         let mut index: HashMap<(u64, u64), ()> = HashMap::new();
         let mut nodes = Vec::new();
@@ -574,6 +606,16 @@ impl FreeSpace {
     /// See [`ConfigSpace::is_free`].
     pub fn is_free(&self, p: Point2) -> bool {
         self.0.is_free(p)
+    }
+
+    /// See [`ConfigSpace::nearest_free`].
+    pub fn nearest_free(&self, p: Point2, max_distance: Real, clearance: Real) -> Option<Point2> {
+        self.0.nearest_free(p, max_distance, clearance)
+    }
+
+    /// See [`ConfigSpace::stats`] (no graph: 0 nodes and edges).
+    pub fn stats(&self) -> ConfigSpaceStats {
+        self.0.stats()
     }
 
     /// See [`ConfigSpace::segment_is_free`].
@@ -979,5 +1021,22 @@ mod tests {
             cs.plan_until(a, b, Algorithm::Dijkstra, &cancel),
             Err(QueryError::Cancelled)
         );
+    }
+
+    #[test]
+    fn a_graph_over_a_grown_free_space_is_the_graph_of_a_build() {
+        let mut rng = crate::rooms::Rng(7);
+        let spec = crate::rooms::RoomSpec::default();
+        let room = crate::rooms::room(&mut rng, &spec);
+        for footprint in [Footprint::point(), Footprint::disc(0.18)] {
+            let built = ConfigSpace::build(&room, &footprint).unwrap();
+            let free = FreeSpace::build(&room, &footprint).unwrap();
+            let later = ConfigSpace::from_free_space(&free, 2, &Cancel::never()).unwrap();
+            assert_eq!(built.nodes(), later.nodes());
+            assert_eq!(built.edges(), later.edges());
+            assert_eq!(built.grown_obstacles(), later.grown_obstacles());
+            assert_eq!(free.stats().edges, 0);
+            assert_eq!(built.stats(), later.stats());
+        }
     }
 }

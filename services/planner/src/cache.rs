@@ -5,7 +5,9 @@ use std::num::NonZeroUsize;
 use std::sync::{Arc, LazyLock, Mutex};
 
 use lru::LruCache;
-use rumbo_geometry::{ConfigSpace, Footprint, FootprintShape};
+use rumbo_geometry::{Footprint, FootprintShape};
+
+use crate::space::Space;
 use rumbo_kit::metrics::LabeledCounter;
 
 /// `rumbo_planner_cache_lookups_total{result="hit"|"miss"}`.
@@ -60,7 +62,7 @@ pub struct SpaceKey {
 
 /// Least-recently-used cache of shared configuration spaces.
 pub struct SpaceCache {
-    inner: Mutex<LruCache<SpaceKey, Arc<ConfigSpace>>>,
+    inner: Mutex<LruCache<SpaceKey, Arc<Space>>>,
 }
 
 impl SpaceCache {
@@ -78,14 +80,14 @@ impl SpaceCache {
     }
 
     /// The space cached under `key`, marked most recently used; counts a hit or a miss.
-    pub fn get(&self, key: &SpaceKey) -> Option<Arc<ConfigSpace>> {
+    pub fn get(&self, key: &SpaceKey) -> Option<Arc<Space>> {
         let found = self.inner.lock().expect("cache lock").get(key).cloned();
         LOOKUPS.inc(if found.is_some() { "hit" } else { "miss" });
         found
     }
 
     /// Caches `space` under `key`, evicting the least recently used entry when full.
-    pub fn insert(&self, key: SpaceKey, space: Arc<ConfigSpace>) {
+    pub fn insert(&self, key: SpaceKey, space: Arc<Space>) {
         self.inner.lock().expect("cache lock").put(key, space);
     }
 

@@ -1,20 +1,22 @@
 //! Conversions between the contract (`rumbo.planner.v1`, `rumbo.common.v1`) and the domain,
 //! with the field-naming checks of the service edge.
 
-use rumbo_geometry::{Algorithm, Cancel, ConfigSpace, Polygon};
+use rumbo_geometry::{Algorithm, Cancel, FreeSpace, Polygon};
 use rumbo_math::Point2;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::planner::v1 as pb;
 
 use crate::error::PlannerError;
 use crate::planner::{MapSource, PlanQuery, PlanReport, Planner, inline_digest};
+use crate::space::Method;
 use crate::store::MapRecord;
 
-/// The search algorithm (unspecified: A*).
-pub fn algorithm(value: i32) -> Result<Algorithm, PlannerError> {
+/// The search (unspecified: the mesh).
+pub fn algorithm(value: i32) -> Result<Method, PlannerError> {
     match pb::Algorithm::try_from(value) {
-        Ok(pb::Algorithm::Unspecified | pb::Algorithm::AStar) => Ok(Algorithm::AStar),
-        Ok(pb::Algorithm::Dijkstra) => Ok(Algorithm::Dijkstra),
+        Ok(pb::Algorithm::Unspecified | pb::Algorithm::Mesh) => Ok(Method::Mesh),
+        Ok(pb::Algorithm::AStar) => Ok(Method::Graph(Algorithm::AStar)),
+        Ok(pb::Algorithm::Dijkstra) => Ok(Method::Graph(Algorithm::Dijkstra)),
         Err(_) => Err(PlannerError::invalid(
             "algorithm",
             format!("{value} is not a known Algorithm"),
@@ -99,7 +101,8 @@ pub fn plan_query(
         start: rumbo_edge::point(start.as_ref(), "start")?,
         goal: rumbo_edge::point(goal.as_ref(), "goal")?,
         footprint,
-        algorithm: algorithm(*alg)?,
+        method: algorithm(*alg)?,
+        graph: *include_graph,
         escape: 0.0,
 
         goal_join: 0.0,
@@ -120,8 +123,17 @@ fn vec2(p: Point2) -> common::Vec2 {
     common::Vec2 { x: p.x, y: p.y }
 }
 
+/// The search as the contract names it.
+fn algorithm_of(method: Method) -> pb::Algorithm {
+    match method {
+        Method::Mesh => pb::Algorithm::Mesh,
+        Method::Graph(Algorithm::AStar) => pb::Algorithm::AStar,
+        Method::Graph(Algorithm::Dijkstra) => pb::Algorithm::Dijkstra,
+    }
+}
+
 /// The grown obstacles of a configuration space, as a response carries them.
-pub fn inflated_obstacles(space: &ConfigSpace) -> Vec<pb::InflatedObstacle> {
+pub fn inflated_obstacles(space: &FreeSpace) -> Vec<pb::InflatedObstacle> {
     space
         .grown_obstacles()
         .iter()
@@ -170,10 +182,13 @@ pub fn map(record: &MapRecord) -> common::Map {
     }
 }
 
-/// The response of a plan.
+/// The response of a plan (with `output.graph`, the visibility graph the plan built for
+/// it: [`PlanQuery::graph`]).
 pub fn plan_response(report: &PlanReport, query: &PlanQuery, output: Output) -> pb::PlanResponse {
-    let space = &report.space;
-    let stats = space.stats();
+    let free = report.space.free();
+    let graph = report.space.graph_if_built();
+    let stats = graph.as_ref().map(|g| g.stats());
+    let mesh = report.space.mesh_stats();
     let (outcome, reason, path, expanded) = match &report.outcome {
         rumbo_geometry::PlanOutcome::Found {
             waypoints,
@@ -192,7 +207,7 @@ pub fn plan_response(report: &PlanReport, query: &PlanQuery, output: Output) -> 
             (pb::PlanOutcome::NoPath, reason.clone(), None, 0)
         }
     };
-    let graph = output.graph.then(|| {
+    let graph = graph.filter(|_| output.graph).map(|space| {
         let mut nodes: Vec<common::Vec2> = space.nodes().iter().map(|&p| vec2(p)).collect();
         let mut edges: Vec<pb::GraphEdge> = space
             .edges()
@@ -227,26 +242,34 @@ pub fn plan_response(report: &PlanReport, query: &PlanQuery, output: Output) -> 
         }
         pb::Graph { nodes, edges }
     });
+    let built = report.built;
     pb::PlanResponse {
         outcome: outcome as i32,
         reason,
         path,
         inflated_obstacles: if output.carries_inflated_obstacles(report.map_version) {
-            inflated_obstacles(space)
+            inflated_obstacles(free)
         } else {
             Vec::new()
         },
         graph,
         stats: Some(pb::PlanStats {
-            nodes: stats.nodes as u32,
-            edges: stats.edges as u32,
+            nodes: stats.map_or(0, |s| s.nodes as u32),
+            edges: stats.map_or(0, |s| s.edges as u32),
             expanded: expanded as u32,
-            build_time: report.build_time,
+            build_time: built.total(),
             search_time: report.search_time,
             cache_hit: report.cache_hit,
+            grow_time: built.grow,
+            mesh_time: built.mesh,
+            graph_time: built.graph,
+            mesh_vertices: mesh.map_or(0, |m| m.vertices as u32),
+            mesh_triangles: mesh.map_or(0, |m| m.triangles as u32),
+            algorithm: algorithm_of(report.method) as i32,
+            memory_bytes: report.space.memory_bytes() as u64,
         }),
         map_version: report.map_version,
-        free_bounds: Some(polygon(space.shrunk_bounds())),
+        free_bounds: Some(polygon(free.shrunk_bounds())),
     }
 }
 

@@ -95,6 +95,11 @@ impl PlannerError {
         }
     }
 
+    /// A shared build's error as one waiter's: itself when no other waiter holds it.
+    pub fn from_shared(e: Arc<PlannerError>) -> Self {
+        Arc::try_unwrap(e).unwrap_or_else(Self::Shared)
+    }
+
     /// The error itself, also when several callers share it ([`PlannerError::Shared`]).
     pub fn unshared(&self) -> &PlannerError {
         match self {

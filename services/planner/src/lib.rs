@@ -12,6 +12,7 @@ pub mod maps;
 pub mod mission;
 pub mod planner;
 pub mod settings;
+pub mod space;
 pub mod store;
 pub mod wire;
 

@@ -6,8 +6,7 @@ use std::sync::{Arc, LazyLock};
 use std::time::Instant;
 
 use rumbo_geometry::{
-    Algorithm, Cancel, ConfigSpace, Endpoint, Footprint, GeometryError, PlanOutcome, QueryError,
-    WorkspaceMap,
+    Cancel, Endpoint, Footprint, FreeSpace, GeometryError, PlanOutcome, QueryError, WorkspaceMap,
 };
 use rumbo_kit::metrics::LabeledCounter;
 use rumbo_math::Point2;
@@ -17,6 +16,7 @@ use crate::compute::{ComputeStage, JobPanicked};
 use crate::error::PlannerError;
 use crate::flight::{Build, Flights, Joined, Waiter};
 use crate::maps;
+use crate::space::{BuildTimes, GraphBuild, GraphShared, GraphWaiter, Method, Space};
 use crate::store::{MapRecord, MapStore, check_id};
 use rumbo_edge::RawMap;
 
@@ -24,15 +24,26 @@ use rumbo_edge::RawMap;
 static BUILDS: LazyLock<LabeledCounter> = LazyLock::new(|| {
     LabeledCounter::new(
         "rumbo_planner_space_builds",
-        "Configuration-space builds (grown obstacles and visibility graph), by how they ended",
+        "Configuration-space builds (grown obstacles and navigation mesh), by how they ended",
         "result",
         &["built", "cancelled", "failed"],
+    )
+});
+
+/// `rumbo_planner_graph_builds_total{result="built"|"cancelled"}`.
+static GRAPH_BUILDS: LazyLock<LabeledCounter> = LazyLock::new(|| {
+    LabeledCounter::new(
+        "rumbo_planner_graph_builds",
+        "Visibility-graph builds (for Dijkstra, A* or include_graph), by how they ended",
+        "result",
+        &["built", "cancelled"],
     )
 });
 
 /// Registers the planner's build metrics (so that they are listed before the first build).
 pub fn init_metrics() {
     LazyLock::force(&BUILDS);
+    LazyLock::force(&GRAPH_BUILDS);
 }
 
 /// How many configuration spaces of inline maps are kept (least recently used first out).
@@ -52,7 +63,7 @@ pub enum MapSource {
     Inline(WorkspaceMap, Option<MapDigest>),
     /// A map given with the request whose configuration space for the query's footprint
     /// was cached (found by [`Planner::cached_inline`] before validation).
-    Cached(Arc<ConfigSpace>, FootprintKey),
+    Cached(Arc<Space>, FootprintKey),
 }
 
 /// The SHA-256 of an inline map's encoded message: equal for the same bounds, obstacles
@@ -89,8 +100,11 @@ pub struct PlanQuery {
     pub goal: Point2,
     /// The robot's shape, by which the obstacles are grown.
     pub footprint: Footprint,
-    /// The graph search: Dijkstra or A*.
-    pub algorithm: Algorithm,
+    /// The search: on the navigation mesh, or Dijkstra or A* on the visibility graph.
+    pub method: Method,
+    /// Whether the response is to carry the visibility graph: the plan builds it if no plan
+    /// on the space has.
+    pub graph: bool,
     /// How far (m) a start that is not free may be moved to the nearest free point, the
     /// path then beginning with that short move (0: a start that is not free is an error).
     pub escape: f64,
@@ -137,8 +151,8 @@ impl PlanQuery {
     }
 }
 
-/// The clearance (m) an escaped start is given: enough for the visibility graph to see
-/// out of it.
+/// The clearance (m) an escaped start is given: enough for a search to leave it (the
+/// visibility graph's segment tests see out of it).
 pub const ESCAPE_CLEARANCE: f64 = 0.005;
 
 /// The clearance (m) an escaped goal is given: the collision guard looks one control
@@ -151,16 +165,19 @@ pub const GOAL_ESCAPE_CLEARANCE: f64 = 0.03;
 pub struct PlanReport {
     /// The shortest path (corners in the map frame, m, and its length), or why there is none.
     pub outcome: PlanOutcome,
-    /// The configuration space the plan was made in (grown obstacles, graph).
-    pub space: Arc<ConfigSpace>,
+    /// The configuration space the plan was made in (grown obstacles, mesh, graph if built).
+    pub space: Arc<Space>,
     /// The map's version (0 for an inline map).
     pub map_version: u64,
     /// Whether the configuration space came from the cache.
     pub cache_hit: bool,
-    /// Seconds spent growing obstacles and building the graph (0 on a cache hit).
-    pub build_time: f64,
+    /// Seconds this plan spent growing obstacles, triangulating and building the graph (0
+    /// on a cache hit that needed nothing new).
+    pub built: BuildTimes,
     /// Seconds spent connecting start and goal and searching.
     pub search_time: f64,
+    /// How it searched (the graph's A* where the space has no mesh).
+    pub method: Method,
     /// The room (m) the path keeps from the obstacles grown by the footprint: the query's
     /// clearance, or 0 where no path keeps it.
     pub clearance: f64,
@@ -169,9 +186,8 @@ pub struct PlanReport {
 /// A stored map's configuration space as a build hands it to every caller that waited.
 #[derive(Clone)]
 pub struct Built {
-    space: Arc<ConfigSpace>,
+    space: Arc<Space>,
     version: u64,
-    build_time: f64,
 }
 
 /// What a shared build gives its waiters.
@@ -187,13 +203,13 @@ pub type SpaceWaiter = Waiter<SpaceKey, Shared>;
 #[derive(Clone)]
 pub struct SpaceInfo {
     /// The configuration space.
-    pub space: Arc<ConfigSpace>,
+    pub space: Arc<Space>,
     /// The map's version (0 for an inline map).
     pub map_version: u64,
     /// Whether it came from the cache.
     pub cache_hit: bool,
-    /// Seconds its build took (0 on a cache hit).
-    pub build_time: f64,
+    /// Seconds the build of its visibility graph took, when the plan waited for one.
+    pub graph_time: f64,
 }
 
 /// Where a plan's configuration space is ([`Planner::resolve`]).
@@ -217,6 +233,10 @@ pub struct BuildStats {
     pub cancelled: usize,
     /// Builds refused by the geometry (bounds, footprint).
     pub failed: usize,
+    /// Builds of a visibility graph started (for a graph search or `include_graph`).
+    pub graphs_started: usize,
+    /// Of those, stopped because every caller had gone.
+    pub graphs_cancelled: usize,
 }
 
 #[derive(Default)]
@@ -225,6 +245,8 @@ struct BuildCounters {
     built: AtomicUsize,
     cancelled: AtomicUsize,
     failed: AtomicUsize,
+    graphs_started: AtomicUsize,
+    graphs_cancelled: AtomicUsize,
 }
 
 /// See the module documentation.
@@ -288,6 +310,8 @@ impl Planner {
             built: b.built.load(Ordering::Relaxed),
             cancelled: b.cancelled.load(Ordering::Relaxed),
             failed: b.failed.load(Ordering::Relaxed),
+            graphs_started: b.graphs_started.load(Ordering::Relaxed),
+            graphs_cancelled: b.graphs_cancelled.load(Ordering::Relaxed),
         }
     }
 
@@ -371,24 +395,24 @@ impl Planner {
         Ok(())
     }
 
-    /// Grows `map` by `footprint` and builds its visibility graph on every core, until
-    /// `cancel` is set (then [`PlannerError::Cancelled`]); counted and timed.
+    /// Grows `map` by `footprint` and triangulates its free space, until `cancel` is set
+    /// (then [`PlannerError::Cancelled`]); counted and timed. The visibility graph waits for
+    /// a plan that asks for it ([`Space::graph`]).
     fn build_space(
         &self,
         map: &WorkspaceMap,
         footprint: &Footprint,
         cancel: &Cancel,
-    ) -> Result<(Arc<ConfigSpace>, f64), PlannerError> {
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    ) -> Result<Arc<Space>, PlannerError> {
         self.builds.started.fetch_add(1, Ordering::Relaxed);
         let started = Instant::now();
-        let built = ConfigSpace::build_cancellable(map, footprint, threads, cancel);
+        let built = Space::build(map, footprint, cancel);
         let seconds = started.elapsed().as_secs_f64();
         match built {
             Ok(space) => {
                 self.builds.built.fetch_add(1, Ordering::Relaxed);
                 BUILDS.inc("built");
-                Ok((Arc::new(space), seconds))
+                Ok(Arc::new(space))
             }
             Err(GeometryError::Cancelled) => {
                 self.builds.cancelled.fetch_add(1, Ordering::Relaxed);
@@ -424,7 +448,7 @@ impl Planner {
     ) -> Result<Resolved, PlannerError> {
         match source {
             MapSource::Inline(map, digest) => {
-                let (space, build_time) = self.build_space(map, footprint, cancel)?;
+                let space = self.build_space(map, footprint, cancel)?;
                 if let Some(digest) = digest {
                     self.inline_cache
                         .insert(digest.key(footprint), space.clone());
@@ -433,7 +457,7 @@ impl Planner {
                     space,
                     map_version: 0,
                     cache_hit: false,
-                    build_time,
+                    graph_time: 0.0,
                 }))
             }
             MapSource::Cached(space, key) => {
@@ -447,7 +471,7 @@ impl Planner {
                     space: space.clone(),
                     map_version: 0,
                     cache_hit: true,
-                    build_time: 0.0,
+                    graph_time: 0.0,
                 }))
             }
             MapSource::Stored(id) => {
@@ -458,22 +482,18 @@ impl Planner {
                     footprint: footprint.into(),
                 };
                 let lookup = || {
-                    self.cache.get(&key).map(|space| {
-                        Ok(Built {
-                            space,
-                            version,
-                            build_time: 0.0,
-                        })
-                    })
+                    self.cache
+                        .get(&key)
+                        .map(|space| Ok(Built { space, version }))
                 };
                 Ok(match self.flights.join(&key, lookup) {
                     Joined::Ready(Ok(built)) => Resolved::Ready(SpaceInfo {
                         space: built.space,
                         map_version: built.version,
                         cache_hit: true,
-                        build_time: 0.0,
+                        graph_time: 0.0,
                     }),
-                    Joined::Ready(Err(e)) => return Err(shared(e)),
+                    Joined::Ready(Err(e)) => return Err(PlannerError::from_shared(e)),
                     Joined::Waiting(waiter) => Resolved::Waiting(waiter),
                     Joined::Leader(build, waiter) => Resolved::Leader(build, waiter),
                 })
@@ -505,19 +525,78 @@ impl Planner {
             maps::record_vertices(&record),
         )?;
         let map = maps::from_record_until(&record, cancel)?;
-        let (space, build_time) = self.build_space(&map, footprint, cancel)?;
+        let space = self.build_space(&map, footprint, cancel)?;
         let key = SpaceKey {
             map_id: id.to_owned(),
             version: record.version,
             footprint: footprint.into(),
         };
         self.cache.insert(key, space.clone());
-        tracing::debug!(map = %id, version = record.version, build_s = build_time, "configuration space built");
+        tracing::debug!(map = %id, version = record.version, build_s = space.built.total(), "configuration space built");
         Ok(Built {
             space,
             version: record.version,
-            build_time,
         })
+    }
+
+    /// Runs a shared build of `space`'s visibility graph ([`Space::build_graph`]), counted.
+    pub fn run_graph_build(&self, space: &Space, build: GraphBuild) -> GraphShared {
+        self.builds.graphs_started.fetch_add(1, Ordering::Relaxed);
+        let result = space.build_graph(build);
+        match &result {
+            Ok((graph, seconds)) => {
+                GRAPH_BUILDS.inc("built");
+                tracing::info!(
+                    nodes = graph.stats().nodes,
+                    edges = graph.stats().edges,
+                    build_s = seconds,
+                    "visibility graph built"
+                );
+            }
+            Err(_) => {
+                self.builds.graphs_cancelled.fetch_add(1, Ordering::Relaxed);
+                GRAPH_BUILDS.inc("cancelled");
+                tracing::info!("visibility-graph build cancelled: every caller has gone");
+            }
+        }
+        result
+    }
+
+    /// Where a plan by `query` on `space` stands with the visibility graph: `None` when it
+    /// needs none or it is built; else the wait for its build, which the caller's `stage`
+    /// runs when no other plan is running it.
+    fn graph_wait(
+        self: &Arc<Self>,
+        space: &Arc<Space>,
+        query: &PlanQuery,
+        stage: &ComputeStage,
+    ) -> Option<GraphWaiter> {
+        if !space.needs_graph(query.method, query.graph) {
+            return None;
+        }
+        match space.join_graph() {
+            Joined::Ready(_) => None,
+            Joined::Waiting(waiter) => Some(waiter),
+            Joined::Leader(build, waiter) => {
+                let (planner, space) = (self.clone(), space.clone());
+                // The waiters get the result.
+                stage.submit(move || drop(planner.run_graph_build(&space, build)));
+                Some(waiter)
+            }
+        }
+    }
+
+    /// The seconds a build of `space`'s visibility graph took, run on this thread when no
+    /// other plan runs it, else waited for (blocking: not on a compute thread the build may
+    /// be queued behind); 0 when it was built before.
+    fn graph_blocking(&self, space: &Space) -> Result<f64, PlannerError> {
+        let shared = match space.join_graph() {
+            Joined::Ready(value) => value,
+            Joined::Leader(build, _waiter) => self.run_graph_build(space, build),
+            Joined::Waiting(mut waiter) => futures::executor::block_on(waiter.wait())
+                .expect("the shared visibility-graph build panicked"),
+        };
+        Ok(shared.map_err(PlannerError::from_shared)?.1)
     }
 
     /// How many configuration spaces it keeps at most.
@@ -566,29 +645,39 @@ impl Planner {
             space,
             map_version,
             cache_hit,
-            build_time,
+            mut graph_time,
         } = info;
+        if space.needs_graph(query.method, query.graph) {
+            graph_time += self.graph_blocking(&space)?;
+        }
         let started = Instant::now();
         let goal = if query.goal_join > 0.0 {
-            join(&space, query.goal, query.goal_join)?
+            join(space.free(), query.goal, query.goal_join)?
         } else {
             Target::At(resolve(
-                &space,
+                space.free(),
                 query.goal,
                 Endpoint::Goal,
                 query.goal_escape,
                 GOAL_ESCAPE_CLEARANCE,
             )?)
         };
-        let outcome = search_in(&space, query, goal, cancel)?;
+        let (outcome, method) = search_in(&space, query, goal, cancel)?;
         let search_time = started.elapsed().as_secs_f64();
+        let mut built = if cache_hit {
+            BuildTimes::default()
+        } else {
+            space.built
+        };
+        built.graph = graph_time;
         Ok(PlanReport {
             outcome,
             space,
             map_version,
             cache_hit,
-            build_time,
+            built,
             search_time,
+            method,
             clearance: query.clearance,
         })
     }
@@ -622,7 +711,7 @@ enum Target {
 /// The goal of a pass with a clearance: itself if free; within `depth` (m) of the free
 /// space, the nearest free point joined straight to it; deeper, the error (and the next
 /// pass plans without the clearance).
-fn join(space: &ConfigSpace, goal: Point2, depth: f64) -> Result<Target, PlannerError> {
+fn join(space: &FreeSpace, goal: Point2, depth: f64) -> Result<Target, PlannerError> {
     match space.check_endpoint(Endpoint::Goal, goal) {
         Ok(()) => Ok(Target::At(goal)),
         Err(e) if space.signed_distance(goal) < -depth => Err(e.into()),
@@ -637,7 +726,7 @@ fn join(space: &ConfigSpace, goal: Point2, depth: f64) -> Result<Target, Planner
 /// `p` if it is free in `space`, else the nearest point within `escape` (m; 0: none
 /// sought, the search names what is wrong with `p`) free with `spare` (m) to spare.
 fn resolve(
-    space: &ConfigSpace,
+    space: &FreeSpace,
     p: Point2,
     endpoint: Endpoint,
     escape: f64,
@@ -659,16 +748,17 @@ fn resolve(
 }
 
 /// The shortest path from the query's start (moved to the nearest free point within its
-/// escape distance if it is not free, joined straight) to `goal`, until `cancel` is set.
+/// escape distance if it is not free, joined straight) to `goal`, until `cancel` is set;
+/// with the method used.
 fn search_in(
-    space: &ConfigSpace,
+    space: &Space,
     query: &PlanQuery,
     goal: Target,
     cancel: &Cancel,
-) -> Result<PlanOutcome, PlannerError> {
+) -> Result<(PlanOutcome, Method), PlannerError> {
     let start = query.start;
     let from = resolve(
-        space,
+        space.free(),
         start,
         Endpoint::Start,
         query.escape,
@@ -678,13 +768,8 @@ fn search_in(
         Target::At(p) => (p, None),
         Target::Joined(p, goal) => (p, Some(goal)),
     };
-    let outcome = space
-        .plan_until(from, to, query.algorithm, cancel)
-        .map_err(|e| match e {
-            QueryError::Cancelled => PlannerError::Cancelled,
-            other => PlannerError::Query(other),
-        })?;
-    Ok(match outcome {
+    let (outcome, method) = space.plan_until(from, to, query.method, cancel)?;
+    let outcome = match outcome {
         PlanOutcome::Found {
             mut waypoints,
             mut length,
@@ -705,12 +790,8 @@ fn search_in(
             }
         }
         other => other,
-    })
-}
-
-/// A shared build's error as one waiter's.
-fn shared(e: Arc<PlannerError>) -> PlannerError {
-    Arc::try_unwrap(e).unwrap_or_else(PlannerError::Shared)
+    };
+    Ok((outcome, method))
 }
 
 /// What a wait for a shared build gives; `None` (the build panicked) stays a panic on a
@@ -718,7 +799,7 @@ fn shared(e: Arc<PlannerError>) -> PlannerError {
 fn waited(value: Option<Shared>) -> Result<SpaceInfo, PlannerError> {
     match value.expect("the shared configuration-space build panicked") {
         Ok(built) => Ok(built.into()),
-        Err(e) => Err(shared(e)),
+        Err(e) => Err(PlannerError::from_shared(e)),
     }
 }
 
@@ -729,14 +810,22 @@ impl From<Built> for SpaceInfo {
             space: built.space,
             map_version: built.version,
             cache_hit: false,
-            build_time: built.build_time,
+            graph_time: 0.0,
         }
     }
 }
 
-/// One plan's first job stopped before searching: the space is being built.
+/// What one plan's first job stopped for before searching.
+enum Wait {
+    /// The space, being built.
+    Space(SpaceWaiter),
+    /// The space's visibility graph, being built.
+    Graph(SpaceInfo, GraphWaiter),
+}
+
+/// One plan's first job stopped before searching.
 struct Pending<X, R> {
-    waiter: SpaceWaiter,
+    wait: Wait,
     query: PlanQuery,
     extra: X,
     respond: R,
@@ -745,11 +834,13 @@ struct Pending<X, R> {
 /// Plans through the compute stage, sharing builds with concurrent callers and stopping
 /// work for callers who have gone (docs/planner.md, "Callers who leave"). A first job runs
 /// `prepare` (the request's conversion: it gives the query and what `respond` needs
-/// besides the report; its token is set when this future is dropped) and resolves the space: on a cache hit it also searches and
-/// responds, so a repeated plan is one job. Otherwise an inline map is built in that job,
-/// which stops when this future is dropped; a stored map's build is its own job, shared
-/// by every concurrent caller of its (id, version, footprint) and cancelled when the last
-/// of them has gone; the search and `respond` are then a second job.
+/// besides the report; its token is set when this future is dropped) and resolves the
+/// space: on a cache hit it also searches and responds, so a repeated plan is one job.
+/// Otherwise an inline map is built in that job, which stops when this future is dropped;
+/// a stored map's build is its own job, shared by every concurrent caller of its (id,
+/// version, footprint) and cancelled when the last of them has gone; so is the build of a
+/// space's visibility graph when the plan needs it (a graph search, `include_graph`); the
+/// search and `respond` are then a last job.
 pub async fn plan_in<X, T>(
     planner: &Arc<Planner>,
     compute: &ComputeStage,
@@ -765,20 +856,23 @@ where
         .run_cancellable(move |cancel| {
             let planner = first_planner;
             let (query, extra) = prepare(&planner, cancel)?;
-            let waiter = match planner.resolve(&query.map, &query.footprint, cancel)? {
-                Resolved::Ready(info) => {
-                    let report = planner.search(&query, info, cancel)?;
-                    return Ok(Ok(respond(&report, &query, extra)));
-                }
-                Resolved::Waiting(waiter) => waiter,
+            let wait = match planner.resolve(&query.map, &query.footprint, cancel)? {
+                Resolved::Ready(info) => match planner.graph_wait(&info.space, &query, &stage) {
+                    None => {
+                        let report = planner.search(&query, info, cancel)?;
+                        return Ok(Ok(respond(&report, &query, extra)));
+                    }
+                    Some(waiter) => Wait::Graph(info, waiter),
+                },
+                Resolved::Waiting(waiter) => Wait::Space(waiter),
                 Resolved::Leader(build, waiter) => {
                     let (builder, footprint) = (planner.clone(), query.footprint.clone());
                     stage.submit(move || builder.run_build(build, &footprint));
-                    waiter
+                    Wait::Space(waiter)
                 }
             };
             Ok(Err(Pending {
-                waiter,
+                wait,
                 query,
                 extra,
                 respond,
@@ -786,7 +880,7 @@ where
         })
         .await?;
     let Pending {
-        mut waiter,
+        wait,
         query,
         extra,
         respond,
@@ -795,11 +889,28 @@ where
         Ok(Ok(answer)) => return Ok(Ok(answer)),
         Ok(Err(pending)) => pending,
     };
-    let info = match waiter.wait().await.ok_or(JobPanicked)? {
-        Ok(built) => SpaceInfo::from(built),
-        Err(e) => return Ok(Err(shared(e))),
+    let graph_wait = match wait {
+        Wait::Space(mut waiter) => {
+            let info = match waiter.wait().await.ok_or(JobPanicked)? {
+                Ok(built) => SpaceInfo::from(built),
+                Err(e) => return Ok(Err(PlannerError::from_shared(e))),
+            };
+            drop(waiter);
+            let graph = planner.graph_wait(&info.space, &query, compute);
+            (info, graph)
+        }
+        Wait::Graph(info, waiter) => (info, Some(waiter)),
     };
-    drop(waiter);
+    let info = match graph_wait {
+        (info, None) => info,
+        (mut info, Some(mut waiter)) => {
+            match waiter.wait().await.ok_or(JobPanicked)? {
+                Ok((_, seconds)) => info.graph_time = seconds,
+                Err(e) => return Ok(Err(PlannerError::from_shared(e))),
+            }
+            info
+        }
+    };
     let planner = planner.clone();
     compute
         .run_cancellable(move |cancel| {
@@ -840,7 +951,8 @@ mod tests {
             start: p(1.2, 0.0),
             goal: p(-1.0, 0.0),
             footprint: Footprint::point(),
-            algorithm: Algorithm::AStar,
+            method: Method::Mesh,
+            graph: false,
             escape: 0.0,
 
             goal_escape: 0.0,
@@ -876,7 +988,7 @@ mod tests {
             };
             assert_eq!(waypoints[0], start);
             let first = waypoints[1];
-            assert!(report.space.is_free(first), "{first:?}");
+            assert!(report.space.free().is_free(first), "{first:?}");
             let moved = (first - start).norm();
             assert!(moved <= q.escape, "{moved}");
             let total: f64 = waypoints.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
@@ -892,6 +1004,7 @@ mod tests {
                     r > 0.0
                         && report
                             .space
+                            .free()
                             .is_free(p(start.x + r * a.cos(), start.y + r * a.sin()))
                 })
             });
@@ -921,7 +1034,7 @@ mod tests {
             .plan(&query(MapSource::Stored("thesis".into())))
             .unwrap();
         assert!(second.cache_hit);
-        assert_eq!(second.build_time, 0.0);
+        assert_eq!(second.built, BuildTimes::default());
         let PlanOutcome::Found { length, .. } = second.outcome else {
             panic!()
         };
@@ -1004,7 +1117,8 @@ mod tests {
             start: p(0.1, 0.1),
             goal: p(columns as f64 - 0.1, rows as f64 - 0.1),
             footprint: Footprint::disc(0.05),
-            algorithm: Algorithm::AStar,
+            method: Method::Mesh,
+            graph: false,
             escape: 0.0,
 
             goal_escape: 0.0,
@@ -1089,45 +1203,56 @@ mod tests {
     }
 
     /// Issue #19: a shared build goes on while one caller waits, and stops within
-    /// milliseconds once the last has gone (asserted under 1 s; the figure is printed).
+    /// milliseconds once the last has gone (asserted under 1 s; the figure is printed): the
+    /// visibility graph a graph search needs (most of a minute on 14,400 vertices; the
+    /// space's own build, the mesh, is over in well under a second).
     #[tokio::test]
     async fn a_build_stops_when_every_caller_has_gone() {
         let planner = Arc::new(Planner::new(MapStore::in_memory(), 4));
-        // 14,400 vertices: most of a minute of visibility graph.
         planner
             .put_map(&raw("grid", &rumbo_geometry::rooms::square_grid(60, 60)))
             .await
             .unwrap();
-        let query = grid_query(60, 60);
+        let mut query = grid_query(60, 60);
+        query.method = Method::Graph(rumbo_geometry::Algorithm::AStar);
         let stage = ComputeStage::new(2);
         let mut first = Box::pin(plan_future(&planner, &stage, &query));
         let mut second = Box::pin(plan_future(&planner, &stage, &query));
-        assert!(futures::poll!(&mut first).is_pending());
-        assert!(futures::poll!(&mut second).is_pending());
         let waited = Instant::now();
-        while planner.build_stats().started == 0 {
-            assert!(waited.elapsed().as_secs() < 20, "the build never started");
+        while planner.build_stats().graphs_started == 0 {
+            assert!(futures::poll!(&mut first).is_pending());
+            assert!(futures::poll!(&mut second).is_pending());
+            assert!(
+                waited.elapsed().as_secs() < 20,
+                "the graph build never started"
+            );
             tokio::time::sleep(std::time::Duration::from_millis(1)).await;
         }
         tokio::time::sleep(std::time::Duration::from_millis(200)).await;
         drop(first);
         tokio::time::sleep(std::time::Duration::from_millis(200)).await;
-        assert_eq!(planner.build_stats().cancelled, 0, "one caller still waits");
-        assert_eq!(planner.builds_in_flight(), 1);
+        assert!(futures::poll!(&mut second).is_pending());
+        assert_eq!(
+            planner.build_stats().graphs_cancelled,
+            0,
+            "one caller still waits"
+        );
         drop(second);
         let left = Instant::now();
-        while planner.build_stats().cancelled == 0 {
+        while planner.build_stats().graphs_cancelled == 0 {
             assert!(left.elapsed().as_secs() < 20, "the build did not stop");
             tokio::time::sleep(std::time::Duration::from_millis(1)).await;
         }
         let stopped = left.elapsed();
-        eprintln!("the shared build stopped {stopped:?} after its last caller left");
+        eprintln!("the shared graph build stopped {stopped:?} after its last caller left");
         assert!(stopped < std::time::Duration::from_secs(1), "{stopped:?}");
         assert_eq!(
             planner.build_stats(),
             BuildStats {
                 started: 1,
-                cancelled: 1,
+                built: 1,
+                graphs_started: 1,
+                graphs_cancelled: 1,
                 ..Default::default()
             }
         );
@@ -1137,18 +1262,24 @@ mod tests {
         assert_eq!((a.unwrap(), b.unwrap()), (1, 2));
     }
 
-    /// An inline map's build runs in its caller's job and stops when that caller goes.
+    /// An inline map's build runs in its caller's job, its graph in a job of its own, which
+    /// stops when that caller goes.
     #[tokio::test]
     async fn an_inline_build_stops_when_its_caller_has_gone() {
         let planner = Arc::new(Planner::new(MapStore::in_memory(), 4));
         let mut query = grid_query(60, 60);
         query.map = MapSource::Inline(rumbo_geometry::rooms::square_grid(60, 60), None);
+        // The graph (most of a minute) for the response, on a mesh search.
+        query.graph = true;
         let stage = ComputeStage::new(1);
         let mut plan = Box::pin(plan_future(&planner, &stage, &query));
-        assert!(futures::poll!(&mut plan).is_pending());
         let waited = Instant::now();
-        while planner.build_stats().started == 0 {
-            assert!(waited.elapsed().as_secs() < 20, "the build never started");
+        while planner.build_stats().graphs_started == 0 {
+            assert!(futures::poll!(&mut plan).is_pending());
+            assert!(
+                waited.elapsed().as_secs() < 20,
+                "the graph build never started"
+            );
             tokio::time::sleep(std::time::Duration::from_millis(1)).await;
         }
         drop(plan);
@@ -1156,9 +1287,14 @@ mod tests {
         // The thread is free once the build has stopped.
         assert_eq!(stage.run(|| 3).await.unwrap(), 3);
         let stopped = left.elapsed();
-        eprintln!("the inline build stopped {stopped:?} after its caller left");
+        eprintln!("the inline map's graph build stopped {stopped:?} after its caller left");
         assert!(stopped < std::time::Duration::from_secs(1), "{stopped:?}");
-        assert_eq!(planner.build_stats().cancelled, 1);
+        assert_eq!(planner.build_stats().graphs_cancelled, 1);
+        assert_eq!(
+            planner.build_stats().cancelled,
+            0,
+            "the space itself was built"
+        );
     }
 
     /// A put whose caller has gone while its map is validated checks nothing more (and so
@@ -1232,7 +1368,7 @@ mod tests {
 
     /// Every centimetre of the path keeps at least `room` (m) from the obstacles of `space`
     /// (signed distance), except within `skip` of its ends.
-    fn min_room(space: &ConfigSpace, path: &[Point2], skip: f64) -> f64 {
+    fn min_room(space: &FreeSpace, path: &[Point2], skip: f64) -> f64 {
         let (a, b) = (path[0], path[path.len() - 1]);
         path.windows(2)
             .flat_map(|w| {
@@ -1252,7 +1388,7 @@ mod tests {
         let planner = Planner::new(MapStore::in_memory(), 8);
         planner.put_map(&thesis_map()).await.unwrap();
         let footprint = Footprint::disc(0.18);
-        let bare = ConfigSpace::build(
+        let bare = FreeSpace::build(
             &rumbo_edge::validate_map(&thesis_map(), "map").unwrap(),
             &footprint,
         )

@@ -44,7 +44,9 @@ class MapInfo:
 
 @dataclass(frozen=True)
 class PlanStats:
-    """How a plan was computed: graph size, nodes expanded, times (s), cache hit."""
+    """How a plan was computed: the search that ran (``"mesh"``, ``"dijkstra"`` or
+    ``"a_star"``), graph and mesh sizes (the graph's 0 until a plan asks for it), nodes
+    expanded, times (s: the build is grow + mesh + graph), cache hit, memory (bytes)."""
 
     nodes: int
     edges: int
@@ -52,10 +54,32 @@ class PlanStats:
     build_time: float
     search_time: float
     cache_hit: bool
+    algorithm: str = "mesh"
+    grow_time: float = 0.0
+    mesh_time: float = 0.0
+    graph_time: float = 0.0
+    mesh_vertices: int = 0
+    mesh_triangles: int = 0
+    memory_bytes: int = 0
 
     @classmethod
     def from_proto(cls, s: planner_pb2.PlanStats) -> "PlanStats":
-        return cls(s.nodes, s.edges, s.expanded, s.build_time, s.search_time, s.cache_hit)
+        name = planner_pb2.Algorithm.Name(s.algorithm)[len("ALGORITHM_"):].lower()
+        return cls(
+            s.nodes,
+            s.edges,
+            s.expanded,
+            s.build_time,
+            s.search_time,
+            s.cache_hit,
+            "mesh" if name == "unspecified" else name,
+            s.grow_time,
+            s.mesh_time,
+            s.graph_time,
+            s.mesh_vertices,
+            s.mesh_triangles,
+            s.memory_bytes,
+        )
 
 
 @dataclass(frozen=True)
@@ -212,7 +236,7 @@ class Planner(Client):
         start: PointLike,
         goal: PointLike,
         footprint: Optional[FootprintLike] = None,
-        algorithm: str = "a_star",
+        algorithm: str = "mesh",
         include_graph: bool = False,
         *,
         omit_inflated_obstacles: bool = False,
@@ -225,8 +249,11 @@ class Planner(Client):
             map: a stored map's id, or an inline :class:`~rumbo.Map` (or ``Map`` message).
             footprint: the robot's footprint (a :class:`~rumbo.Footprint`, a radius in m,
                 or a message); None is a point robot.
-            algorithm: ``"a_star"`` or ``"dijkstra"``.
-            include_graph: also return the visibility graph.
+            algorithm: ``"mesh"`` (the navigation mesh's exact search, no visibility
+                graph), ``"a_star"`` or ``"dijkstra"`` (on the visibility graph, the thesis's
+                algorithms 2 and 1); the same lengths.
+            include_graph: also return the visibility graph (built by the first plan on
+                the map and footprint that asks: O(n²) in the grown vertices).
             omit_inflated_obstacles: leave the grown obstacles out of the answer.
             known_map_version: the ``map_version`` of an earlier answer on this stored map
                 and footprint whose ``inflated_obstacles`` the caller keeps: while the map

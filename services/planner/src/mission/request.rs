@@ -1,7 +1,7 @@
 //! A `NavigateRequest` checked at the edge: every field validated or defaulted, the map
 //! resolved, and the recording file created last (so a refused request leaves no file).
 
-use rumbo_geometry::{Algorithm, Footprint};
+use rumbo_geometry::Footprint;
 use rumbo_math::Point2;
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::controller::v1 as ctl;
@@ -13,6 +13,7 @@ use super::default_limits;
 use crate::convert;
 use crate::error::PlannerError;
 use crate::planner::{MapSource, Planner};
+use crate::space::Method;
 
 /// The room (m) a mission's path keeps from the grown obstacles unless the request says
 /// otherwise: twice the pilot's worst tracking error in the mission benchmark (2.6 cm), so
@@ -34,8 +35,8 @@ pub struct Mission {
     pub footprint: Footprint,
     /// The same footprint as the navigator receives it.
     pub footprint_pb: common::Footprint,
-    /// The graph search of every plan.
-    pub algorithm: Algorithm,
+    /// The search of every plan.
+    pub method: Method,
     /// The navigator's motion limits (m/s, m/s², rad/s; default [`default_limits`]).
     pub limits: traj::Limits,
     /// Time between the trajectory's samples (s; default 0.1).
@@ -110,7 +111,7 @@ pub fn check(
         goal,
         footprint: rumbo_edge::footprint(Some(&footprint_pb), "footprint")?,
         footprint_pb,
-        algorithm: convert::algorithm(algorithm)?,
+        method: convert::algorithm(algorithm)?,
         limits: limits.unwrap_or_else(default_limits),
         sample_period: positive_or(sample_period, 0.1, "sample_period", 10.0)?,
         controller,

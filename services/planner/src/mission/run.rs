@@ -211,7 +211,8 @@ impl Run {
             start: Point2::new(pose.x, pose.y),
             goal: self.mission.goal,
             footprint: self.mission.footprint.clone(),
-            algorithm: self.mission.algorithm,
+            method: self.mission.method,
+            graph: false,
             // A robot parked against a wall or pushed into a grown obstacle first moves out,
             // by up to one footprint.
             escape: self.mission.footprint.reach(),
