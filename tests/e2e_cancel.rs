@@ -1,5 +1,7 @@
 //! Issue #19, "no work for callers who left", through the real planner binary: on the
-//! 32,400-vertex square grid (a minute of build on two cores), a `Plan` whose deadline
+//! 32,400-vertex square grid, whose visibility graph an A* plan needs (a minute of build on
+//! two cores; the default mesh search needs none and is done in a fraction of a second),
+//! a `Plan` whose deadline
 //! passes leaves the planner idle within a moment (its CPU time, from /proc, over the
 //! following second), two callers of one stored map share one build that stops only when
 //! both have left, and a `PutMap` of one 30,000-vertex polygon (8 s of O(n²) validation)
@@ -18,7 +20,7 @@ use tonic::Code;
 const BIN: &str = "rumbo-planner";
 
 /// What the planner logs when a build stops for callers who left.
-const CANCELLED: &str = "configuration-space build cancelled";
+const CANCELLED: &str = "visibility-graph build cancelled";
 
 /// The planner's CPU over the second after the caller left must stay below this (CPU-s):
 /// a build still running on two cores would use up to 2.
@@ -84,13 +86,14 @@ async fn planner_with_floor() -> Server {
     server
 }
 
-/// A plan across the floor with a `grpc-timeout` only the server enforces.
+/// An A* plan across the floor with a `grpc-timeout` only the server enforces.
 async fn plan_with_deadline(server: &Server, timeout: &str) -> tonic::Status {
     let (raw, origin) = raw_channel(server.address());
     let request = pb::PlanRequest {
         map_source: Some(pb::plan_request::MapSource::MapId("floor".into())),
         start: Some(v(0.1, 0.1)),
         goal: Some(v(89.9, 89.9)),
+        algorithm: pb::Algorithm::AStar as i32,
         ..Default::default()
     };
     pb::planner_service_client::PlannerServiceClient::with_origin(raw, origin)

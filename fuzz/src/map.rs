@@ -137,7 +137,8 @@ pub fn plan(req: &pb::PlanRequest, stored: bool) {
 
 /// One `Plan` call: the report when the request is valid.
 fn handle(planner: &Planner, req: &pb::PlanRequest) -> Option<PlanReport> {
-    let (query, output) = plan_query(req, planner, &rumbo_geometry::Cancel::never()).ok()?;
+    let wire = rumbo_planner::wire::PlanRequest::from(req.clone());
+    let (query, output) = plan_query(&wire, planner, &rumbo_geometry::Cancel::never()).ok()?;
     let report = match planner.plan(&query) {
         Ok(r) => r,
         Err(e) => {

@@ -1,7 +1,7 @@
 //! Generates the planner's own copy of the `rumbo.planner.v1.PlannerService` server, in
-//! which `Plan` answers with [`wire::PlanResponse`](src/wire.rs) (the same message on the
-//! wire, with its grown obstacles pre-encoded) instead of the contract crate's
-//! `PlanResponse`. Every other type is the contract crate's (`rumbo_proto`).
+//! which `Plan` takes a [`wire::PlanRequest`](src/wire.rs) (an inline map kept encoded)
+//! and answers with a `wire::PlanResponse` (its grown obstacles pre-encoded): the same
+//! messages on the wire as the contract crate's. Every other type is `rumbo_proto`'s.
 
 use std::path::PathBuf;
 
@@ -23,6 +23,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ".rumbo.planner.v1.PlanResponse",
             "crate::wire::PlanResponse",
         )
+        .extern_path(".rumbo.planner.v1.PlanRequest", "crate::wire::PlanRequest")
         .compile_fds(fds)?;
     Ok(())
 }

@@ -8,6 +8,7 @@
 
 mod load;
 mod maps;
+mod mesh;
 mod missions;
 mod peers;
 mod polyanya_peer;
@@ -52,6 +53,9 @@ enum Cmd {
     /// Navigate missions in generated rooms (issue #18): arrivals, collisions, deviations,
     /// the largest commands and the time to goal.
     Missions(missions::MissionsArgs),
+    /// The planner's default search (the navigation mesh) over gRPC against Polyanya in
+    /// process (issue #21): first and repeated plans, lengths, peak memory.
+    Mesh(mesh::MeshArgs),
     /// Planner replicas sharing one etcd map store (issue #20): how soon every replica
     /// sees a change, Plan-by-id latency against the file store, PutMap time.
     Store(store::StoreArgs),
@@ -419,6 +423,7 @@ async fn main() -> ExitCode {
         Cmd::Load(args) => load(args).await,
         Cmd::Missions(args) => missions::run(args).await,
         Cmd::Store(args) => store::run(args).await,
+        Cmd::Mesh(args) => mesh::run(args).await,
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

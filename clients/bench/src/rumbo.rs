@@ -237,6 +237,14 @@ impl PlannerProcess {
         })
     }
 
+    /// The planner's peak resident memory so far (bytes; `VmHWM` of /proc), if readable.
+    pub(crate) fn peak_rss_bytes(&self) -> Option<u64> {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()?)).ok()?;
+        let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+        let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some(kb * 1024)
+    }
+
     /// Stops the planner (SIGKILL to our own child) and waits for it.
     pub(crate) async fn stop(mut self) {
         let _ = self.child.kill().await;
@@ -297,14 +305,16 @@ pub(crate) fn request(map: &BenchMap, source: pb::plan_request::MapSource) -> pb
     }
 }
 
-struct Reply {
-    seconds: f64,
-    length: f64,
-    waypoints: usize,
-    stats: pb::PlanStats,
+/// One timed `Plan` answer (FOUND).
+pub(crate) struct Reply {
+    pub seconds: f64,
+    pub length: f64,
+    pub waypoints: usize,
+    pub stats: pb::PlanStats,
 }
 
-async fn timed_plan(
+/// Sends `req` and times it to the answer; anything but FOUND is an error naming `map`.
+pub(crate) async fn timed_plan(
     client: &mut PlannerServiceClient<Channel>,
     req: pb::PlanRequest,
     map: &str,
@@ -329,7 +339,10 @@ async fn timed_plan(
 }
 
 /// `map` under another id (the same geometry, another content digest).
-fn pb_map_named(map: &rumbo_proto::common::v1::Map, id: String) -> rumbo_proto::common::v1::Map {
+pub(crate) fn pb_map_named(
+    map: &rumbo_proto::common::v1::Map,
+    id: String,
+) -> rumbo_proto::common::v1::Map {
     rumbo_proto::common::v1::Map { id, ..map.clone() }
 }
 

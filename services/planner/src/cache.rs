@@ -63,15 +63,26 @@ pub struct SpaceKey {
 /// Least-recently-used cache of shared configuration spaces.
 pub struct SpaceCache {
     inner: Mutex<LruCache<SpaceKey, Arc<Space>>>,
+    /// The most bytes its spaces may hold together ([`Space::memory_bytes`], checked when
+    /// a space is inserted); the newest space stays whatever its size.
+    max_bytes: usize,
 }
 
 impl SpaceCache {
-    /// An empty cache of at most `capacity` spaces (0 is taken as 1).
+    /// An empty cache of at most `capacity` spaces (0 is taken as 1), of any size.
     pub fn new(capacity: usize) -> Self {
         let capacity = NonZeroUsize::new(capacity).unwrap_or(NonZeroUsize::MIN);
         Self {
             inner: Mutex::new(LruCache::new(capacity)),
+            max_bytes: usize::MAX,
         }
+    }
+
+    /// The same cache holding at most `max_bytes` of spaces together: inserting a space
+    /// evicts the least recently used others until they fit.
+    pub fn with_max_bytes(mut self, max_bytes: usize) -> Self {
+        self.max_bytes = max_bytes;
+        self
     }
 
     /// How many spaces it holds at most.
@@ -86,9 +97,16 @@ impl SpaceCache {
         found
     }
 
-    /// Caches `space` under `key`, evicting the least recently used entry when full.
+    /// Caches `space` under `key`, evicting the least recently used entry when full, and
+    /// more while the spaces together hold more than the cache's bytes.
     pub fn insert(&self, key: SpaceKey, space: Arc<Space>) {
-        self.inner.lock().expect("cache lock").put(key, space);
+        let mut inner = self.inner.lock().expect("cache lock");
+        inner.put(key, space);
+        let mut bytes: usize = inner.iter().map(|(_, s)| s.memory_bytes()).sum();
+        while bytes > self.max_bytes && inner.len() > 1 {
+            let (_, evicted) = inner.pop_lru().expect("more than one entry");
+            bytes -= evicted.memory_bytes();
+        }
     }
 
     /// Drops every entry of a map (all versions), e.g. when it is deleted.

@@ -10,6 +10,7 @@ use crate::error::PlannerError;
 use crate::planner::{MapSource, PlanQuery, PlanReport, Planner, inline_digest};
 use crate::space::Method;
 use crate::store::MapRecord;
+use crate::wire;
 
 /// The search (unspecified: the mesh).
 pub fn algorithm(value: i32) -> Result<Method, PlannerError> {
@@ -55,14 +56,19 @@ pub fn map_vertices(map: &common::Map) -> usize {
             .sum::<usize>()
 }
 
-/// A plan request as a query and what its response carries; an inline map of more
-/// vertices than `planner` accepts is refused before it is validated, and its validation
-/// stops once `cancel` is set.
+/// A plan request as a query and what its response carries. An inline map is looked up in
+/// the cache by the digest of its bytes first (a hit is neither decoded nor validated);
+/// otherwise one of more vertices than `planner` accepts is refused before it is
+/// validated, and its validation stops once `cancel` is set.
 pub fn plan_query(
-    req: &pb::PlanRequest,
+    req: &wire::PlanRequest,
     planner: &Planner,
     cancel: &Cancel,
 ) -> Result<(PlanQuery, Output), PlannerError> {
+    let wire::PlanRequest {
+        message: req,
+        inline_map,
+    } = req;
     let pb::PlanRequest {
         map_source,
         start,
@@ -74,26 +80,19 @@ pub fn plan_query(
         known_map_version,
     } = req;
     let footprint = rumbo_edge::footprint(fp.as_ref(), "footprint")?;
-    let map = match map_source {
-        None => {
+    let map = match (inline_map, map_source) {
+        (Some(raw), _) => inline_source(raw, &footprint, planner, cancel)?,
+        (None, Some(pb::plan_request::MapSource::Map(m))) => {
+            // Built in process rather than decoded: the same bytes as on the wire.
+            let raw = bytes::Bytes::from(prost::Message::encode_to_vec(m));
+            inline_source(&raw, &footprint, planner, cancel)?
+        }
+        (None, Some(pb::plan_request::MapSource::MapId(id))) => MapSource::Stored(id.clone()),
+        (None, None) => {
             return Err(PlannerError::invalid(
                 "map_source",
                 "one of map_id or map is required",
             ));
-        }
-        Some(pb::plan_request::MapSource::MapId(id)) => MapSource::Stored(id.clone()),
-        Some(pb::plan_request::MapSource::Map(m)) => {
-            planner.check_map_size("map", map_vertices(m))?;
-            // The same bytes validate the same way: a cached space needs no validation.
-            let digest = inline_digest(&prost::Message::encode_to_vec(m));
-            match planner.cached_inline(&digest, &footprint) {
-                Some(cached) => cached,
-                None => MapSource::Inline(
-                    rumbo_edge::map_until(m, "map", cancel)
-                        .map_err(|e| PlannerError::unless_cancelled(e, cancel))?,
-                    Some(digest),
-                ),
-            }
         }
     };
     let query = PlanQuery {
@@ -117,6 +116,27 @@ pub fn plan_query(
             known_map_version: *known_map_version,
         },
     ))
+}
+
+/// An inline map by its encoding: the cached space of the same bytes and footprint, else
+/// the map decoded, bounded and validated (the same bytes validate the same way, so a
+/// cached space needs no validation).
+fn inline_source(
+    raw: &bytes::Bytes,
+    footprint: &rumbo_geometry::Footprint,
+    planner: &Planner,
+    cancel: &Cancel,
+) -> Result<MapSource, PlannerError> {
+    let digest = inline_digest(raw);
+    if let Some(cached) = planner.cached_inline(&digest, footprint) {
+        return Ok(cached);
+    }
+    let m = <common::Map as prost::Message>::decode(raw.clone())
+        .map_err(|e| PlannerError::invalid("map", format!("is not a rumbo.common.v1.Map: {e}")))?;
+    planner.check_map_size("map", map_vertices(&m))?;
+    let map = rumbo_edge::map_until(&m, "map", cancel)
+        .map_err(|e| PlannerError::unless_cancelled(e, cancel))?;
+    Ok(MapSource::Inline(map, Some(digest)))
 }
 
 fn vec2(p: Point2) -> common::Vec2 {
@@ -304,12 +324,12 @@ mod tests {
                 .collect(),
         };
         assert_eq!(map_vertices(&map), 16);
-        let request = pb::PlanRequest {
+        let request = wire::PlanRequest::from(pb::PlanRequest {
             map_source: Some(pb::plan_request::MapSource::Map(map)),
             start: Some(common::Vec2 { x: 0.5, y: 0.5 }),
             goal: Some(common::Vec2 { x: 9.5, y: 9.5 }),
             ..Default::default()
-        };
+        });
         let planner = Planner::new(MapStore::in_memory(), 1).with_max_map_vertices(15);
         let err = plan_query(&request, &planner, &Cancel::never()).unwrap_err();
         assert!(
@@ -325,5 +345,28 @@ mod tests {
             plan_query(&request, &planner, &gone),
             Err(PlannerError::Cancelled)
         ));
+    }
+
+    /// Bytes in the map field that are not a map are refused naming the field.
+    #[test]
+    fn an_inline_map_that_does_not_decode_is_refused_naming_it() {
+        let request = wire::PlanRequest {
+            message: pb::PlanRequest {
+                start: Some(common::Vec2 { x: 0.5, y: 0.5 }),
+                goal: Some(common::Vec2 { x: 9.5, y: 9.5 }),
+                ..Default::default()
+            },
+            inline_map: Some(bytes::Bytes::from_static(&[0x0a, 0x05, 0x01])),
+        };
+        let planner = Planner::new(MapStore::in_memory(), 1);
+        let err = plan_query(&request, &planner, &Cancel::never()).unwrap_err();
+        assert!(
+            err.to_string().contains("map") && err.to_string().contains("rumbo.common.v1.Map"),
+            "{err}"
+        );
+        assert_eq!(
+            tonic::Status::from(err).code(),
+            tonic::Code::InvalidArgument
+        );
     }
 }

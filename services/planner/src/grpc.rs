@@ -129,7 +129,7 @@ impl server::planner_service_server::PlannerService for Handler {
 
     async fn plan(
         &self,
-        req: Request<pb::PlanRequest>,
+        req: Request<wire::PlanRequest>,
     ) -> Result<Response<wire::PlanResponse>, Status> {
         self.auth.check(&req, Role::Observer)?;
         let req = req.into_inner();

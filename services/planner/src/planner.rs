@@ -49,6 +49,11 @@ pub fn init_metrics() {
 /// How many configuration spaces of inline maps are kept (least recently used first out).
 pub const INLINE_CACHE_CAPACITY: usize = 8;
 
+/// The most memory the configuration spaces of inline maps keep together (bytes, by
+/// [`Space::memory_bytes`]): 64 MiB, a dozen spaces of a 32,400-vertex floor for a point
+/// robot, one for a disc; the newest is kept whatever its size.
+pub const INLINE_CACHE_BYTES: usize = 64 << 20;
+
 /// The default of `planner.max_map_vertices`: enough for a building floor.
 pub const DEFAULT_MAX_MAP_VERTICES: usize = 100_000;
 
@@ -270,7 +275,7 @@ impl Planner {
         Self {
             store,
             cache: SpaceCache::new(cache_capacity),
-            inline_cache: SpaceCache::new(INLINE_CACHE_CAPACITY),
+            inline_cache: SpaceCache::new(INLINE_CACHE_CAPACITY).with_max_bytes(INLINE_CACHE_BYTES),
             flights: Flights::new(),
             max_map_vertices: DEFAULT_MAX_MAP_VERTICES,
             builds: BuildCounters::default(),
@@ -542,6 +547,8 @@ impl Planner {
     /// Runs a shared build of `space`'s visibility graph ([`Space::build_graph`]), counted.
     pub fn run_graph_build(&self, space: &Space, build: GraphBuild) -> GraphShared {
         self.builds.graphs_started.fetch_add(1, Ordering::Relaxed);
+        let cancel = build.cancel().clone();
+        let started = Instant::now();
         let result = space.build_graph(build);
         match &result {
             Ok((graph, seconds)) => {
@@ -556,7 +563,14 @@ impl Planner {
             Err(_) => {
                 self.builds.graphs_cancelled.fetch_add(1, Ordering::Relaxed);
                 GRAPH_BUILDS.inc("cancelled");
-                tracing::info!("visibility-graph build cancelled: every caller has gone");
+                let stopped_ms = cancel
+                    .cancelled_at()
+                    .map_or(0.0, |at| at.elapsed().as_secs_f64() * 1e3);
+                tracing::info!(
+                    after_s = started.elapsed().as_secs_f64(),
+                    stopped_ms,
+                    "visibility-graph build cancelled: every caller has gone"
+                );
             }
         }
         result

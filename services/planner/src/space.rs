@@ -62,6 +62,8 @@ pub struct Space {
     graph_flight: Flights<(), GraphShared>,
     /// What building it took.
     pub built: BuildTimes,
+    /// The mesh's and free space's estimated heap memory (bytes).
+    mesh_bytes: usize,
 }
 
 impl std::fmt::Debug for Space {
@@ -76,7 +78,10 @@ impl std::fmt::Debug for Space {
     }
 }
 
-#[allow(clippy::large_enum_variant, reason = "one per cached space, inside an Arc")]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one per cached space, inside an Arc"
+)]
 enum Core {
     Mesh(NavMesh),
     /// The mesh could not be built (a coordinate spade cannot take, or its triangulation
@@ -107,7 +112,12 @@ impl Space {
             }
         };
         let mesh = meshed.elapsed().as_secs_f64();
+        let mesh_bytes = match &core {
+            Core::Mesh(m) => m.stats().memory_bytes,
+            Core::Free(f) => free_bytes(f),
+        };
         Ok(Space {
+            mesh_bytes,
             core,
             graph: OnceLock::new(),
             graph_flight: Flights::new(),
@@ -201,15 +211,24 @@ impl Space {
         }
     }
 
-    /// An estimate of its heap memory (bytes): the mesh and free space, and the graph's
-    /// adjacency when built.
+    /// An estimate of its heap memory (bytes): the mesh and free space, and the
+    /// visibility graph when built (its edge list and adjacency, its nodes, and its own copy
+    /// of the grown parts). O(1).
     pub fn memory_bytes(&self) -> usize {
-        let mesh = self.mesh_stats().map_or(0, |s| s.memory_bytes);
-        let graph = self
-            .graph_if_built()
-            .map_or(0, |g| g.stats().edges * 2 * 12 + g.stats().nodes * 40);
-        mesh + graph
+        let graph = self.graph.get().map_or(0, |g| {
+            let edge = size_of::<(u32, u32)>() + 2 * size_of::<(u32, f64)>();
+            let node = size_of::<Point2>() + size_of::<u32>() + 64;
+            g.edges().len() * edge + g.nodes().len() * node + self.mesh_bytes / 2
+        });
+        self.mesh_bytes + graph
     }
+}
+
+/// A free space's estimated heap memory (bytes): its grown parts' vertices (about three
+/// copies: parts, obstacles, index).
+fn free_bytes(free: &FreeSpace) -> usize {
+    let stats = free.stats();
+    3 * size_of::<Point2>() * stats.grown_vertices + 64 * stats.grown_parts
 }
 
 #[cfg(test)]

@@ -1,12 +1,14 @@
-//! The planner's `Plan` answer on the wire, with the grown obstacles encoded once per
+//! The planner's `Plan` on the wire. The answer, with the grown obstacles encoded once per
 //! configuration space: [`PlanResponse`] is the message without its `inflated_obstacles`,
-//! followed by those entries already encoded ([`EncodedObstacles`] keeps them). Why and
-//! why it decodes the same: docs/planner.md, "The wire splice".
+//! followed by those entries already encoded ([`EncodedObstacles`] keeps them). The
+//! request, with an inline map kept as its bytes ([`PlanRequest`]), so that a map sent
+//! again is found in the cache by their digest without being decoded. Why and why both
+//! are the same messages on the wire: docs/planner.md, "The wire splice".
 
 use std::num::NonZeroUsize;
 use std::sync::{Arc, Mutex, Weak};
 
-use bytes::{Buf, BufMut, Bytes};
+use bytes::{Buf, BufMut, Bytes, BytesMut};
 use lru::LruCache;
 use prost::Message;
 use prost::encoding::{DecodeContext, WireType};
@@ -25,6 +27,96 @@ pub mod server {
 
 /// The field number of `PlanResponse.inflated_obstacles`.
 const INFLATED_OBSTACLES: u32 = 4;
+
+/// The field numbers of `PlanRequest.map_id` and `PlanRequest.map` (one oneof).
+const MAP_ID: u32 = 1;
+const INLINE_MAP: u32 = 2;
+
+/// `rumbo.planner.v1.PlanRequest` as the planner decodes it: an inline map (`map`, field 2)
+/// is kept as its encoded bytes, decoded only when its digest is not in the cache
+/// ([`crate::convert::plan_query`]). The same message on the wire.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlanRequest {
+    /// Every other field; its `map_source` is `map_id` or unset, never `map`.
+    pub message: pb::PlanRequest,
+    /// The inline map's encoding (a `rumbo.common.v1.Map`) when `map_source` is `map`.
+    pub inline_map: Option<Bytes>,
+}
+
+impl From<pb::PlanRequest> for PlanRequest {
+    /// The request as it arrives on the wire (an inline map encoded).
+    fn from(mut message: pb::PlanRequest) -> Self {
+        let inline_map = match message.map_source.take() {
+            Some(pb::plan_request::MapSource::Map(m)) => Some(Bytes::from(m.encode_to_vec())),
+            other => {
+                message.map_source = other;
+                None
+            }
+        };
+        PlanRequest {
+            message,
+            inline_map,
+        }
+    }
+}
+
+impl Message for PlanRequest {
+    fn encode_raw(&self, buf: &mut impl BufMut) {
+        self.message.encode_raw(buf);
+        if let Some(map) = &self.inline_map {
+            prost::encoding::encode_key(INLINE_MAP, WireType::LengthDelimited, buf);
+            prost::encoding::encode_varint(map.len() as u64, buf);
+            buf.put_slice(map);
+        }
+    }
+
+    fn merge_field(
+        &mut self,
+        tag: u32,
+        wire_type: WireType,
+        buf: &mut impl Buf,
+        ctx: DecodeContext,
+    ) -> Result<(), prost::DecodeError> {
+        match tag {
+            INLINE_MAP => {
+                let mut bytes = Bytes::new();
+                prost::encoding::bytes::merge(wire_type, &mut bytes, buf, ctx)?;
+                // The oneof's last field wins; a message field seen twice merges, which
+                // is what its encodings one after the other decode to.
+                self.message.map_source = None;
+                self.inline_map = Some(match self.inline_map.take() {
+                    None => bytes,
+                    Some(before) => {
+                        let mut both = BytesMut::with_capacity(before.len() + bytes.len());
+                        both.extend_from_slice(&before);
+                        both.extend_from_slice(&bytes);
+                        both.freeze()
+                    }
+                });
+                Ok(())
+            }
+            MAP_ID => {
+                self.inline_map = None;
+                self.message.merge_field(tag, wire_type, buf, ctx)
+            }
+            _ => self.message.merge_field(tag, wire_type, buf, ctx),
+        }
+    }
+
+    fn encoded_len(&self) -> usize {
+        self.message.encoded_len()
+            + self.inline_map.as_ref().map_or(0, |m| {
+                prost::encoding::key_len(INLINE_MAP)
+                    + prost::encoding::encoded_len_varint(m.len() as u64)
+                    + m.len()
+            })
+    }
+
+    fn clear(&mut self) {
+        self.message.clear();
+        self.inline_map = None;
+    }
+}
 
 /// `rumbo.planner.v1.PlanResponse` with its grown obstacles pre-encoded.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -285,5 +377,98 @@ mod tests {
         let newer = planner.plan(&q).unwrap();
         assert!(!Arc::ptr_eq(&a.space, &newer.space));
         assert_ne!(cache.of(&newer.space).as_ptr(), ea.as_ptr());
+    }
+
+    fn inline(id: &str) -> rumbo_proto::common::v1::Map {
+        let v = |x, y| rumbo_proto::common::v1::Vec2 { x, y };
+        rumbo_proto::common::v1::Map {
+            id: id.into(),
+            bounds: Some(rumbo_proto::common::v1::Polygon {
+                points: vec![v(0.0, 0.0), v(4.0, 0.0), v(4.0, 3.0), v(0.0, 3.0)],
+            }),
+            obstacles: vec![rumbo_proto::common::v1::Obstacle {
+                id: "box".into(),
+                polygon: Some(rumbo_proto::common::v1::Polygon {
+                    points: vec![v(1.0, 1.0), v(2.0, 1.0), v(2.0, 2.0)],
+                }),
+            }],
+        }
+    }
+
+    /// The request decodes to the same message as the contract's, an inline map kept as
+    /// the bytes it came in, and encodes back to bytes that decode the same.
+    #[test]
+    fn a_request_decodes_as_the_contract_s_with_its_inline_map_kept_encoded() {
+        let plain = pb::PlanRequest {
+            map_source: Some(pb::plan_request::MapSource::Map(inline("m"))),
+            start: Some(rumbo_proto::common::v1::Vec2 { x: 0.5, y: 0.5 }),
+            goal: Some(rumbo_proto::common::v1::Vec2 { x: 3.5, y: 2.5 }),
+            algorithm: pb::Algorithm::Dijkstra as i32,
+            include_graph: true,
+            ..Default::default()
+        };
+        let bytes = plain.encode_to_vec();
+        let ours = PlanRequest::decode(bytes.as_slice()).unwrap();
+        assert_eq!(ours.message.map_source, None);
+        assert_eq!(
+            ours.inline_map.as_deref(),
+            Some(&inline("m").encode_to_vec()[..])
+        );
+        assert_eq!(ours, PlanRequest::from(plain.clone()));
+        assert_eq!(ours.encoded_len(), bytes.len());
+        let again = pb::PlanRequest::decode(ours.encode_to_vec().as_slice()).unwrap();
+        assert_eq!(again, plain);
+    }
+
+    /// The oneof's last field wins either way; a map field twice merges as protobuf does.
+    #[test]
+    fn the_map_source_oneof_and_a_repeated_map_decode_as_protobuf_says() {
+        let by_id = pb::PlanRequest {
+            map_source: Some(pb::plan_request::MapSource::MapId("stored".into())),
+            ..Default::default()
+        }
+        .encode_to_vec();
+        let with_map = |m| {
+            pb::PlanRequest {
+                map_source: Some(pb::plan_request::MapSource::Map(m)),
+                ..Default::default()
+            }
+            .encode_to_vec()
+        };
+        for (first, second) in [
+            (by_id.clone(), with_map(inline("a"))),
+            (with_map(inline("a")), by_id.clone()),
+            (with_map(inline("a")), with_map(inline("b"))),
+        ] {
+            let both = [first, second].concat();
+            let plain = pb::PlanRequest::decode(both.as_slice()).unwrap();
+            let ours = PlanRequest::decode(both.as_slice()).unwrap();
+            assert_eq!(
+                ours.clone().canonical(),
+                PlanRequest::from(plain.clone()),
+                "{plain:?}"
+            );
+            let back = pb::PlanRequest::decode(ours.encode_to_vec().as_slice()).unwrap();
+            assert_eq!(back, plain);
+        }
+        // A map field cut short is a decode error, not a panic.
+        let mut cut = with_map(inline("a"));
+        cut.truncate(cut.len() - 3);
+        assert!(PlanRequest::decode(cut.as_slice()).is_err());
+    }
+
+    impl PlanRequest {
+        /// With its inline map re-encoded from its decoded form (two merged map fields are
+        /// two encodings one after the other on the wire, one after decoding).
+        fn canonical(self) -> PlanRequest {
+            let map = self.inline_map.map(|b| {
+                let m = rumbo_proto::common::v1::Map::decode(b).unwrap();
+                Bytes::from(m.encode_to_vec())
+            });
+            PlanRequest {
+                inline_map: map,
+                ..self
+            }
+        }
     }
 }
