@@ -115,22 +115,13 @@ pub(crate) async fn run(args: MeshArgs) -> Result<()> {
             let row = measure(&map, radius, &bin, &args)
                 .await
                 .with_context(|| format!("{} with a disc of {radius} m", map.name))?;
+            eprintln!("{}", row_line(&row));
             eprintln!(
-                "{} r={}: first {} (polyanya {}), repeated inline {} (path only {}; client codec {}, {} + {} bytes), stored {} (polyanya {} + rtt {}), peak {} after the first plan, {} after the run",
-                row.map,
-                row.radius,
-                secs(row.first_grpc_s.median),
-                secs(row.polyanya_first_s.median),
-                secs(row.repeated_inline_s.median),
+                "  repeated inline, path only {}; the client's encoding and decoding {} ({} + {} bytes)",
                 secs(row.repeated_inline_path_only_s.median),
                 secs(row.client_codec_s),
                 row.request_bytes,
-                row.response_bytes,
-                secs(row.repeated_stored_s.median),
-                secs(row.polyanya_repeated_s.median),
-                secs(row.rtt_s),
-                row.first_plan_peak_rss_bytes.map_or("-".into(), mb),
-                row.peak_rss_bytes.map_or("-".into(), mb)
+                row.response_bytes
             );
             rows.push(row);
         }
@@ -442,34 +433,40 @@ fn table(rows: &[Row]) -> String {
          |---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
-        let robot = if r.radius > 0.0 {
-            format!("disc {} m", r.radius)
-        } else {
-            "point".into()
-        };
-        let length = match r.graph_length {
-            Some(_) => format!("{:.6} (= graph)", r.length),
-            None => format!("{:.6}", r.length),
-        };
-        let memory = format!(
-            "{}, {}",
-            r.first_plan_peak_rss_bytes.map_or("-".into(), mb),
-            r.peak_rss_bytes.map_or("-".into(), mb)
-        );
-        out.push_str(&format!(
-            "| {} | {} | {robot} | {} ({} + {}) | {} | {:.2} | {} | {} | {} | {length} (polyanya {:.6}) | {memory} |\n",
-            r.map,
-            r.vertices,
-            secs(r.first_grpc_s.median),
-            secs(r.grow_s.median),
-            secs(r.mesh_s.median),
-            secs(r.polyanya_first_s.median),
-            r.first_grpc_s.median / r.polyanya_first_s.median,
-            secs(r.repeated_inline_s.median),
-            secs(r.repeated_stored_s.median),
-            secs(r.polyanya_repeated_s.median + r.rtt_s),
-            r.polyanya_length,
-        ));
+        out.push_str(&row_line(r));
+        out.push('\n');
     }
     out
+}
+
+/// One map and footprint's row of the table.
+fn row_line(r: &Row) -> String {
+    let robot = if r.radius > 0.0 {
+        format!("disc {} m", r.radius)
+    } else {
+        "point".into()
+    };
+    let length = match r.graph_length {
+        Some(_) => format!("{:.6} (= graph)", r.length),
+        None => format!("{:.6}", r.length),
+    };
+    let memory = format!(
+        "{}, {}",
+        r.first_plan_peak_rss_bytes.map_or("-".into(), mb),
+        r.peak_rss_bytes.map_or("-".into(), mb)
+    );
+    format!(
+        "| {} | {} | {robot} | {} ({} + {}) | {} | {:.2} | {} | {} | {} | {length} (polyanya {:.6}) | {memory} |",
+        r.map,
+        r.vertices,
+        secs(r.first_grpc_s.median),
+        secs(r.grow_s.median),
+        secs(r.mesh_s.median),
+        secs(r.polyanya_first_s.median),
+        r.first_grpc_s.median / r.polyanya_first_s.median,
+        secs(r.repeated_inline_s.median),
+        secs(r.repeated_stored_s.median),
+        secs(r.polyanya_repeated_s.median + r.rtt_s),
+        r.polyanya_length,
+    )
 }

@@ -62,6 +62,8 @@ pub struct Space {
     graph_flight: Flights<(), GraphShared>,
     /// What building it took.
     pub built: BuildTimes,
+    /// The mesh's sizes (taken once: they walk every part).
+    mesh_stats: Option<NavMeshStats>,
     /// The mesh's and free space's estimated heap memory (bytes).
     mesh_bytes: usize,
 }
@@ -112,11 +114,16 @@ impl Space {
             }
         };
         let mesh = meshed.elapsed().as_secs_f64();
+        let mesh_stats = match &core {
+            Core::Mesh(m) => Some(m.stats()),
+            Core::Free(_) => None,
+        };
         let mesh_bytes = match &core {
-            Core::Mesh(m) => m.stats().memory_bytes,
-            Core::Free(f) => free_bytes(f),
+            Core::Mesh(_) => mesh_stats.map_or(0, |m| m.memory_bytes),
+            Core::Free(free) => free_bytes(free),
         };
         Ok(Space {
+            mesh_stats,
             mesh_bytes,
             core,
             graph: OnceLock::new(),
@@ -139,10 +146,7 @@ impl Space {
 
     /// The navigation mesh's sizes, if it has one.
     pub fn mesh_stats(&self) -> Option<NavMeshStats> {
-        match &self.core {
-            Core::Mesh(mesh) => Some(mesh.stats()),
-            Core::Free(_) => None,
-        }
+        self.mesh_stats
     }
 
     /// The visibility graph if a plan has built it.
