@@ -372,17 +372,86 @@ async fn robots_lists_the_gateways_robots() {
     // Auth on, with an observer token from the environment.
     let config = "[[gateway.robots]]\nid = \"amigo-1\"\nbackend = \"simulator\"\n\
                   [gateway.robots.simulator]\naddress = \"127.0.0.1:1\"\n\
-                  [[gateway.tokens]]\nname = \"viewer\"\nrole = \"observer\"\ntoken_env = \"RUMBO_TEST_OBSERVER_TOKEN\"\n";
+                  [[gateway.tokens]]\nname = \"viewer\"\nrole = \"observer\"\ntoken_env = \"RUMBO_TEST_OBSERVER_TOKEN\"\n\
+                  [[gateway.tokens]]\nname = \"alice\"\nrole = \"pilot\"\ntoken_env = \"RUMBO_TEST_PILOT_TOKEN\"\n";
     let server = Server::start_with(
         "rumbo-gateway",
         StartOptions {
             config_toml: Some(config.into()),
-            env: vec![("RUMBO_TEST_OBSERVER_TOKEN".into(), "observer-s3cret".into())],
+            env: vec![
+                ("RUMBO_TEST_OBSERVER_TOKEN".into(), "observer-s3cret".into()),
+                ("RUMBO_TEST_PILOT_TOKEN".into(), "pilot-s3cret".into()),
+            ],
             ..Default::default()
         },
     )
     .await;
     let addr = server.address();
+
+    // The failed connects are told: the last error, with its age.
+    let mut last_error = serde_json::Value::Null;
+    for _ in 0..50 {
+        let out = rumbo(&[
+            "robots",
+            "--gateway",
+            addr,
+            "--token",
+            "observer-s3cret",
+            "--json",
+        ])
+        .await;
+        let doc: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+        last_error = doc["robots"][0]["last_error"].clone();
+        if !last_error.is_null() {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    assert!(
+        last_error["message"]
+            .as_str()
+            .is_some_and(|m| !m.is_empty())
+            && last_error["age"].as_f64().unwrap() >= 0.0,
+        "{last_error}"
+    );
+    let out = rumbo(&["robots", "--gateway", addr, "--token", "observer-s3cret"]).await;
+    assert!(out.stdout.contains("last error"), "{}", out.stdout);
+
+    // set-pose: a simulated robot's pose is its world's; an observer may not; X,Y,THETA.
+    let set_pose = |pose: &'static str, token: &'static str| {
+        let addr = addr.to_owned();
+        async move {
+            rumbo(&[
+                "robots",
+                "set-pose",
+                "amigo-1",
+                pose,
+                "--gateway",
+                &addr,
+                "--token",
+                token,
+            ])
+            .await
+        }
+    };
+    let out = set_pose("1,-2,0.5", "pilot-s3cret").await;
+    assert!(
+        !out.ok && out.stderr.contains("FailedPrecondition"),
+        "{}",
+        out.stderr
+    );
+    let out = set_pose("-1,2,0.5", "observer-s3cret").await;
+    assert!(
+        !out.ok && out.stderr.contains("PermissionDenied"),
+        "{}",
+        out.stderr
+    );
+    let out = set_pose("1,2", "pilot-s3cret").await;
+    assert!(
+        !out.ok && out.stderr.contains("X,Y,THETA"),
+        "{}",
+        out.stderr
+    );
 
     let out = rumbo(&[
         "robots",

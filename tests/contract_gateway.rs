@@ -954,6 +954,191 @@ async fn stop_rpc(f: &Fixture) {
     }
 }
 
+fn set_pose_request(robot: &str, x: f64, y: f64, theta: f64) -> pb::SetPoseRequest {
+    pb::SetPoseRequest {
+        robot_id: robot.into(),
+        pose: Some(common::Pose2 { x, y, theta }),
+    }
+}
+
+/// Issue #22: SetPose places an ARCOS robot in the map (its next states carry the pose,
+/// `pose_frame.placed`); a simulated robot's pose is its world's (FAILED_PRECONDITION).
+/// Bad input names the field; an observer may not place a robot.
+async fn set_pose(f: &Fixture) {
+    let mut c = f.client();
+    let refused = |r: Result<tonic::Response<pb::SetPoseResponse>, Status>| r.unwrap_err();
+    let bad = refused(
+        c.set_pose(authed(set_pose_request(ROBOT, f64::NAN, 0.0, 0.0), PILOT))
+            .await,
+    );
+    assert_eq!(bad.code(), Code::InvalidArgument);
+    assert!(bad.message().contains("pose.x"), "{bad:?}");
+    let bad = refused(
+        c.set_pose(authed(
+            set_pose_request(ROBOT, 0.0, 0.0, f64::INFINITY),
+            PILOT,
+        ))
+        .await,
+    );
+    assert!(bad.message().contains("pose.theta"), "{bad:?}");
+    let unset = refused(
+        c.set_pose(authed(
+            pb::SetPoseRequest {
+                robot_id: ROBOT.into(),
+                pose: None,
+            },
+            PILOT,
+        ))
+        .await,
+    );
+    assert_eq!(unset.code(), Code::InvalidArgument);
+    assert!(unset.message().starts_with("pose"), "{unset:?}");
+    let unknown = refused(
+        c.set_pose(authed(set_pose_request("nobody", 0.0, 0.0, 0.0), PILOT))
+            .await,
+    );
+    assert_eq!(unknown.code(), Code::NotFound);
+    let observer = refused(
+        c.set_pose(authed(set_pose_request(ROBOT, 0.0, 0.0, 0.0), OBSERVER))
+            .await,
+    );
+    assert_eq!(observer.code(), Code::PermissionDenied);
+    let placed = c
+        .set_pose(authed(set_pose_request(ROBOT, 2.0, -1.0, 0.5), PILOT))
+        .await;
+    if f.kind != Kind::Arcos {
+        let refused = placed.unwrap_err();
+        assert_eq!(refused.code(), Code::FailedPrecondition, "{refused:?}");
+        return;
+    }
+    placed.unwrap();
+    let mut states = f.subscribe(OBSERVER).await.unwrap();
+    let at = next_matching(&mut states, |m| {
+        m.state
+            .as_ref()
+            .and_then(|s| s.pose_frame)
+            .is_some_and(|p| p.placed)
+    })
+    .await
+    .expect("a state placed in the map");
+    let pose = at.state.unwrap().pose.unwrap();
+    assert!(
+        (pose.x - 2.0).abs() < 1e-3
+            && (pose.y + 1.0).abs() < 1e-3
+            && (pose.theta - 0.5).abs() < 1e-3,
+        "{pose:?}"
+    );
+}
+
+/// The robot's map pose a test expects: placed at `placed` when the emulator's world pose
+/// was `w0`, the world's motion since (`w`) composed on it (m, rad).
+fn expected_map_pose(
+    placed: (f64, f64, f64),
+    w0: (f64, f64, f64),
+    w: (f64, f64, f64),
+) -> (f64, f64, f64) {
+    // Motion in the robot's frame at w0 (world in mm).
+    let (s0, c0) = w0.2.sin_cos();
+    let (dx, dy) = ((w.0 - w0.0) / 1000.0, (w.1 - w0.1) / 1000.0);
+    let local = (c0 * dx + s0 * dy, -s0 * dx + c0 * dy, w.2 - w0.2);
+    let (s, c) = placed.2.sin_cos();
+    (
+        placed.0 + c * local.0 - s * local.1,
+        placed.1 + s * local.0 + c * local.1,
+        placed.2 + local.2,
+    )
+}
+
+/// The robot's latest state once it has been still for a few SIPs.
+async fn settled(states: &mut Streaming<pb::StreamStateResponse>) -> common::RobotState {
+    let mut still = 0;
+    loop {
+        let m = tokio::time::timeout(WAIT, states.message())
+            .await
+            .expect("a state within the wait")
+            .unwrap()
+            .expect("the stream goes on");
+        let Some(state) = m.state else { continue };
+        still = if state.v == 0.0 && state.omega == 0.0 {
+            still + 1
+        } else {
+            0
+        };
+        if still >= 3 {
+            return state;
+        }
+    }
+}
+
+/// Twists for 0.8 s, one every 0.1 s held 0.3 s (the robot then stops by itself).
+async fn drive(pilot: &mut Pilot, lease: &str, v: f64, omega: f64) {
+    for _ in 0..8 {
+        pilot.send(lease, twist(v, omega, 0.3)).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// Issue #22's number: after a link cut and a reconnect (the firmware's odometry restarts
+/// at zero), the map-frame pose continues within 0.01 m of where the robot is.
+#[tokio::test]
+async fn arcos_map_pose_continues_across_a_reconnect() {
+    let f = Fixture::start(Kind::Arcos).await;
+    let mut c = f.client();
+    let placed = (2.0, -1.0, 0.5);
+    let w0 = f.emulator().world_pose();
+    c.set_pose(authed(
+        set_pose_request(ROBOT, placed.0, placed.1, placed.2),
+        PILOT,
+    ))
+    .await
+    .unwrap();
+    let lease = f.acquire(PILOT, "alice", 60.0).await.unwrap();
+    let mut states = f.subscribe(OBSERVER).await.unwrap();
+    let mut pilot = f.pilot(PILOT).await.unwrap();
+    drive(&mut pilot, &lease.token, 0.2, 0.4).await;
+    let before = settled(&mut states).await;
+    let check = |state: &common::RobotState, what: &str| {
+        let want = expected_map_pose(placed, w0, f.emulator().world_pose());
+        let p = state.pose.unwrap();
+        let off = (p.x - want.0).hypot(p.y - want.1);
+        eprintln!(
+            "{what}: map pose ({:.4}, {:.4}, {:.4}), the robot at ({:.4}, {:.4}, {:.4}): {off:.4} m off",
+            p.x, p.y, p.theta, want.0, want.1, want.2
+        );
+        assert!(off < 0.01, "{what}: {off} m from where the robot is");
+        let turn = (p.theta - want.2 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        assert!(turn.abs() < 0.01, "{what}: heading {turn} rad off");
+    };
+    check(&before, "driven");
+    assert!(before.pose_frame.unwrap().placed);
+    assert_eq!(before.pose_frame.unwrap().reconnects, 0);
+    drop(pilot);
+    // The link drops; the next connection's odometry starts at zero.
+    f.emulator().drop_connection();
+    next_matching(&mut states, |m| {
+        health(m).link() == pb::LinkStatus::Unavailable
+    })
+    .await
+    .expect("the link loss is seen");
+    next_matching(&mut states, |m| {
+        health(m).link() == pb::LinkStatus::Connected
+    })
+    .await
+    .expect("the gateway reconnects");
+    assert_eq!(f.emulator().connections(), 2);
+    let after = settled(&mut states).await;
+    check(&after, "reconnected");
+    assert_eq!(
+        after.pose_frame.unwrap().reconnects,
+        1,
+        "dead-reckoned across one reconnect"
+    );
+    let mut pilot = f.pilot(PILOT).await.unwrap();
+    drive(&mut pilot, &lease.token, 0.15, -0.5).await;
+    check(&settled(&mut states).await, "driven after the reconnect");
+}
+
 /// Kills the backend: UNAVAILABLE in the state stream and on commands; a new backend at
 /// the same address: the gateway reconnects and commands work again.
 async fn survives_a_backend_restart(mut f: Fixture) {
@@ -1251,6 +1436,10 @@ macro_rules! suite {
                 super::stop_rpc(&Fixture::start($kind).await).await;
             }
             #[tokio::test]
+            async fn set_pose() {
+                super::set_pose(&Fixture::start($kind).await).await;
+            }
+            #[tokio::test]
             async fn survives_a_backend_restart() {
                 super::survives_a_backend_restart(Fixture::start($kind).await).await;
             }
@@ -1359,6 +1548,7 @@ mod service {
                 "Control",
                 "ControlFleet",
                 "Stop",
+                "SetPose",
             ],
         )
         .await;

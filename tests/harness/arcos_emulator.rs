@@ -120,8 +120,11 @@ struct Shared {
     /// Motion halted by the watchdog (until the next motion command).
     halted: bool,
     watchdog_trips: u32,
-    /// Odometry, mm and rad.
+    /// Odometry, mm and rad: restarts at `start_odometry_mm` and heading 0 on every
+    /// connection, as the firmware's does.
     pose: (f64, f64, f64),
+    /// Where the robot really is (mm, rad, in the emulator's world), across connections.
+    world: (f64, f64, f64),
     sips_sent: u64,
     open: bool,
 }
@@ -173,6 +176,7 @@ impl ArcosEmulator {
             halted: false,
             watchdog_trips: 0,
             pose: (0.0, 0.0, 0.0),
+            world: (0.0, 0.0, 0.0),
             sips_sent: 0,
             open: false,
         }));
@@ -264,6 +268,12 @@ impl ArcosEmulator {
     /// Odometry (mm, mm, rad) of the current connection.
     pub fn pose(&self) -> (f64, f64, f64) {
         self.shared.lock().unwrap().pose
+    }
+
+    /// Where the robot really is (mm, mm, rad): its motion over every connection, from
+    /// (0, 0, 0) when the emulator started.
+    pub fn world_pose(&self) -> (f64, f64, f64) {
+        self.shared.lock().unwrap().world
     }
 
     /// SIPs sent so far, on all connections.
@@ -531,6 +541,9 @@ async fn serve(
                     let (x, y, th) = s.pose;
                     let th = th + w * dt;
                     s.pose = (x + v * th.cos() * dt, y + v * th.sin() * dt, th);
+                    let (x, y, th) = s.world;
+                    let th = th + w * dt;
+                    s.world = (x + v * th.cos() * dt, y + v * th.sin() * dt, th);
                     if !s.options.send_sips {
                         None
                     } else {

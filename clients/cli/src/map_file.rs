@@ -357,23 +357,32 @@ pub(crate) fn xys(polygon: &common::Polygon) -> Vec<Xy> {
 
 /// Parses `X,Y` (m).
 pub(crate) fn parse_point(text: &str) -> Result<Xy, String> {
+    parse_numbers::<2>(text, "X,Y", "1.2,0").map(|[x, y]| (x, y))
+}
+
+/// `N` finite numbers separated by commas, named `names` (e.g. `X,Y,THETA`) in errors,
+/// with `example`.
+pub(crate) fn parse_numbers<const N: usize>(
+    text: &str,
+    names: &str,
+    example: &str,
+) -> Result<[f64; N], String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    let [x, y] = parts.as_slice() else {
+    if parts.len() != N {
         return Err(format!(
-            "expected X,Y (two numbers, e.g. 1.2,0), found {text:?}"
+            "expected {names} ({N} numbers, e.g. {example}), found {text:?}"
         ));
-    };
-    let parse = |s: &str| -> Result<f64, String> {
-        let v: f64 = s
+    }
+    let mut values = [0.0_f64; N];
+    for (v, s) in values.iter_mut().zip(parts) {
+        *v = s
             .parse()
-            .map_err(|_| format!("{s:?} is not a number (expected X,Y, e.g. 1.2,0)"))?;
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(format!("{s:?} is not finite"))
+            .map_err(|_| format!("{s:?} is not a number (expected {names}, e.g. {example})"))?;
+        if !v.is_finite() {
+            return Err(format!("{s:?} is not finite"));
         }
-    };
-    Ok((parse(x)?, parse(y)?))
+    }
+    Ok(values)
 }
 
 /// The robot's shape for planning, from `--footprint`.

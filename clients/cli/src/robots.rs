@@ -19,28 +19,50 @@ Examples:
   rumbo robots                                   # the local gateway (`rumbo up` starts one)
   rumbo robots --gateway 10.0.0.5:50054 --token \"$RUMBO_TOKEN\"
   rumbo robots --json
+  rumbo robots set-pose amigo 1.2,-0.5,1.5708     # the ARCOS robot stands there now
 
 Columns: ID; BACKEND (simulator or arcos, a real robot); LINK (connected, connecting,
 unavailable); CLOCK (realtime, or lockstep: time advances only with commands); LEASE (the
 pilot that holds the robot, `-` when free); WATCHDOG (s without commands before the
-gateway stops a real-time robot). A gateway with tokens configured needs --token (role
-observer or pilot).";
+gateway stops a real-time robot); COLLIDED; LIMITS (speed, turn rate, wheel speed);
+COMMANDS (the modes it takes). Under a robot whose link ever failed, the last error and its
+age. A gateway with tokens configured needs --token (role observer; pilot for set-pose).";
 
 #[derive(Debug, Args)]
 #[command(after_help = ROBOTS_EXAMPLES)]
 pub(crate) struct RobotsArgs {
+    /// Something to do to a robot (without one: list the robots).
+    #[command(subcommand)]
+    action: Option<RobotsAction>,
     /// Address of the robot gateway.
-    #[arg(long, value_name = "ADDR", default_value = DEFAULT_GATEWAY, env = "RUMBO_GATEWAY")]
+    #[arg(long, value_name = "ADDR", default_value = DEFAULT_GATEWAY, env = "RUMBO_GATEWAY", global = true)]
     gateway: String,
     /// Bearer token for the gateway (sent as `authorization: Bearer <token>`).
-    #[arg(long, env = "RUMBO_TOKEN", hide_env_values = true)]
+    #[arg(long, env = "RUMBO_TOKEN", hide_env_values = true, global = true)]
     token: Option<String>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
     /// How long to try to reach the gateway (s).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, global = true)]
     timeout: f64,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum RobotsAction {
+    /// Places a robot in the map: it stands at X,Y (m) heading THETA (rad) now, and its
+    /// odometry continues from there (an ARCOS robot; the gateway's SetPose, role pilot).
+    SetPose {
+        /// The robot's id.
+        robot: String,
+        /// Where it stands: X,Y,THETA (m, m, rad).
+        #[arg(value_name = "X,Y,THETA", allow_hyphen_values = true, value_parser = parse_pose)]
+        pose: [f64; 3],
+    },
+}
+
+fn parse_pose(text: &str) -> Result<[f64; 3], String> {
+    crate::map_file::parse_numbers::<3>(text, "X,Y,THETA", "1.2,-0.5,1.5708")
 }
 
 fn backend(b: i32) -> &'static str {
@@ -80,6 +102,22 @@ fn mode(m: i32) -> &'static str {
 pub(crate) async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
     let channel = connect::channel("gateway", "--gateway", &args.gateway, args.timeout).await?;
     let mut client = RobotGatewayServiceClient::new(channel);
+    if let Some(RobotsAction::SetPose { robot, pose }) = &args.action {
+        let [x, y, theta] = *pose;
+        let request = connect::with_token(
+            tonic::Request::new(pb::SetPoseRequest {
+                robot_id: robot.clone(),
+                pose: Some(common::Pose2 { x, y, theta }),
+            }),
+            args.token.as_deref(),
+        )?;
+        client
+            .set_pose(request)
+            .await
+            .map_err(|s| connect::status("gateway", s))?;
+        outln!("{robot} placed at ({x}, {y}) heading {theta} rad")?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let request = connect::with_token(
         tonic::Request::new(pb::ListRobotsRequest::default()),
         args.token.as_deref(),
@@ -113,6 +151,10 @@ pub(crate) async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
                         "wheel_speed": q.wheel_speed,
                         "speed": q.speed,
                         "turn_rate": q.turn_rate,
+                    })),
+                    "last_error": (!r.last_error.is_empty()).then(|| json!({
+                        "message": r.last_error,
+                        "age": r.last_error_age,
                     })),
                 })
             })
@@ -157,6 +199,14 @@ pub(crate) async fn run(args: RobotsArgs) -> anyhow::Result<ExitCode> {
             limits,
             modes.join(",")
         )?;
+        if !r.last_error.is_empty() {
+            outln!(
+                "{:<20} last error {:.0} s ago: {}",
+                "",
+                r.last_error_age,
+                r.last_error
+            )?;
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

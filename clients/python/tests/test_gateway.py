@@ -149,6 +149,21 @@ def test_control_refusals_name_the_field_and_the_holder(pilot: rumbo.Gateway) ->
         pilot.release_lease(lease)  # no longer current
 
 
+def test_set_pose_is_for_odometry_robots_and_names_a_bad_field(
+    pilot: rumbo.Gateway, gateway: rumbo.Gateway
+) -> None:
+    # A simulated robot's pose is its world's: only an ARCOS robot is placed.
+    with pytest.raises(rumbo.FailedPrecondition):
+        pilot.set_pose("amigo-2", (1.0, 2.0, 0.5))
+    with pytest.raises(rumbo.InvalidArgument) as bad:
+        pilot.set_pose("amigo-2", (float("nan"), 0.0, 0.0))
+    assert "pose.x" in str(bad.value)
+    with pytest.raises(rumbo.PermissionDenied):
+        gateway.set_pose("amigo-2", (0.0, 0.0, 0.0))  # an observer may not
+    with pytest.raises(rumbo.NotFound):
+        pilot.set_pose("no-such-robot", (0.0, 0.0, 0.0))
+
+
 def test_stop_needs_a_pilot_and_no_lease(pilot: rumbo.Gateway, gateway: rumbo.Gateway) -> None:
     pilot.stop("amigo-2")
     with pytest.raises(rumbo.PermissionDenied):

@@ -23,7 +23,7 @@ SERVICES = {
     "rumbo.controller.v1.ControllerService": {"Follow", "Step"},
     "rumbo.gateway.v1.RobotGatewayService": {
         "ListRobots", "AcquireLease", "ReleaseLease", "StreamState", "Control", "Stop",
-        "ControlFleet",
+        "ControlFleet", "SetPose",
     },
     "rumbo.simulator.v1.SimulatorService": {
         "SpawnRobot", "DeleteRobot", "ListRobots", "Reset", "Connect", "ConnectFleet",

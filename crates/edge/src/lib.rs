@@ -179,6 +179,17 @@ pub fn point(v: Option<&common::Vec2>, field: &str) -> Result<Point2, FieldError
     Ok(p)
 }
 
+/// A required pose with finite coordinates and heading (`field.x`, `field.y`,
+/// `field.theta` named on error; `field` when unset).
+pub fn pose(p: Option<&common::Pose2>, field: &str) -> Result<rumbo_math::Pose2, FieldError> {
+    let &common::Pose2 { x, y, theta } = p.ok_or_else(|| FieldError::new(field, "is required"))?;
+    Ok(rumbo_math::Pose2::new(
+        check::finite(&format!("{field}.x"), x)?,
+        check::finite(&format!("{field}.y"), y)?,
+        check::finite(&format!("{field}.theta"), theta)?,
+    ))
+}
+
 /// Finite points of a repeated field (`waypoints[3]` named on error).
 pub fn points_of(values: &[common::Vec2], field: &str) -> Result<Vec<Point2>, FieldError> {
     values

@@ -241,6 +241,7 @@ pub fn measurement(r: Option<&common::RobotState>) -> Result<Measurement, Contro
         wheel_torques: _,
         source: _,
         pose_health: _,
+        pose_frame: _,
     }) = r
     else {
         return Err(ControllerError::invalid("robot", "is required"));
@@ -570,6 +571,7 @@ pub fn observation(s: &common::RobotState) -> Option<Observation> {
         wheel_torques,
         source: _,
         pose_health: _,
+        pose_frame: _,
     } = s;
     let p = pose.as_ref()?;
     let values = [*t, p.x, p.y, p.theta, *v, *omega];

@@ -46,6 +46,8 @@ impl From<&gw::RobotInfo> for GatewayRobot {
             collided,
             // The pilot's laws are continuous; the steps are for people (rumbo robots).
             resolution: _,
+            last_error: _,
+            last_error_age: _,
         } = info;
         let link = gw::LinkStatus::try_from(*link).unwrap_or(gw::LinkStatus::Unspecified);
         let clock = gw::ClockMode::try_from(*clock).unwrap_or(gw::ClockMode::Unspecified);

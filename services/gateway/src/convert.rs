@@ -90,6 +90,7 @@ pub fn state(robot_id: &str, s: &RobotState) -> common::RobotState {
         wheel_torques,
         source,
         pose_health,
+        frame,
     } = *s;
     common::RobotState {
         robot_id: robot_id.to_owned(),
@@ -110,6 +111,11 @@ pub fn state(robot_id: &str, s: &RobotState) -> common::RobotState {
             PoseSource::Truth => common::PoseSource::Truth,
         } as i32,
         pose_health: pose_health.map(pose_health_pb),
+        pose_frame: frame.map(|f| common::PoseFrame {
+            placed: f.placed,
+            reconnects: f.reconnects,
+            since_placed: f.since_placed,
+        }),
     }
 }
 
@@ -212,6 +218,7 @@ pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
         watchdog,
         collided,
         resolution,
+        last_error,
     } = i;
     pb::RobotInfo {
         robot_id: id.clone(),
@@ -245,6 +252,13 @@ pub fn robot_info(i: &RobotInfo) -> pb::RobotInfo {
             speed: resolution.speed,
             turn_rate: resolution.turn_rate,
         }),
+        last_error: last_error
+            .as_ref()
+            .map(|(m, _)| m.clone())
+            .unwrap_or_default(),
+        last_error_age: last_error
+            .as_ref()
+            .map_or(0.0, |(_, at)| at.elapsed().as_secs_f64()),
     }
 }
 

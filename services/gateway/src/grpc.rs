@@ -184,6 +184,25 @@ impl pb::robot_gateway_service_server::RobotGatewayService for Handler {
             .await?;
         Ok(Response::new(pb::StopResponse {}))
     }
+
+    async fn set_pose(
+        &self,
+        request: Request<pb::SetPoseRequest>,
+    ) -> Result<Response<pb::SetPoseResponse>, Status> {
+        let principal = self.authorize(&request, Role::Pilot)?;
+        let pb::SetPoseRequest { robot_id, pose } = request.into_inner();
+        let robot = self.robot(&robot_id)?;
+        let pose = rumbo_edge::pose(pose.as_ref(), "pose").map_err(GatewayError::from)?;
+        if let Err(e) = principal.may_drive(&robot_id) {
+            rumbo_kit::auth::audit(&principal, "set_pose", &robot_id, Some(&e.to_string()));
+            return Err(GatewayError::from(e).into());
+        }
+        let placed = robot.set_pose(pose);
+        let refused = placed.as_ref().err().map(ToString::to_string);
+        rumbo_kit::auth::audit(&principal, "set_pose", &robot_id, refused.as_deref());
+        placed?;
+        Ok(Response::new(pb::SetPoseResponse {}))
+    }
 }
 
 /// The holder a lease records: with auth on, the principal it was granted to (with the

@@ -133,6 +133,9 @@ fn build(r: &RobotSettings, channels: &Channels) -> (RobotSpec, Arc<dyn Backend>
                 arcos.address.clone(),
                 units,
                 params.wheel_radius,
+                arcos
+                    .initial_pose
+                    .map(|[x, y, theta]| Pose2::new(x, y, theta)),
             ))
         }
     };

@@ -87,11 +87,14 @@ pub struct RobotInfo {
     pub collided: bool,
     /// The steps its commands resolve.
     pub resolution: Resolution,
+    /// Why its link last failed or ended, and when (kept after the link comes back).
+    pub last_error: Option<(String, Instant)>,
 }
 
 struct Shared {
     link: Link,
     message: String,
+    last_error: Option<(String, Instant)>,
     clock: Option<ClockMode>,
     capabilities: Vec<CommandMode>,
     commands: Option<mpsc::Sender<LinkRequest>>,
@@ -106,6 +109,8 @@ struct Shared {
 /// One robot.
 pub struct Robot {
     spec: RobotSpec,
+    /// Its backend, once started.
+    backend: std::sync::OnceLock<Arc<dyn Backend>>,
     shared: Mutex<Shared>,
     updates: broadcast::Sender<Update>,
     wake: Notify,
@@ -126,9 +131,11 @@ impl Robot {
         let (updates, _) = broadcast::channel(BROADCAST_CAPACITY);
         Arc::new(Self {
             spec,
+            backend: std::sync::OnceLock::new(),
             shared: Mutex::new(Shared {
                 link: Link::Connecting,
                 message: "connecting".into(),
+                last_error: None,
                 clock: None,
                 capabilities: Vec::new(),
                 commands: None,
@@ -145,6 +152,7 @@ impl Robot {
 
     /// Starts the supervisor and the guard; both end with `shutdown`.
     pub fn start(self: &Arc<Self>, backend: Arc<dyn Backend>, shutdown: Shutdown) {
+        let _ = self.backend.set(backend.clone());
         tokio::spawn(self.clone().supervise(backend, shutdown.clone()));
         tokio::spawn(self.clone().guard(shutdown));
     }
@@ -152,6 +160,26 @@ impl Robot {
     /// The robot's id.
     pub fn id(&self) -> &str {
         &self.spec.id
+    }
+
+    /// Places the robot in the map: its current pose is `pose` from now on (its next state
+    /// shows it). [`GatewayError::Precondition`] when its backend's pose is not the
+    /// gateway's to place.
+    pub fn set_pose(&self, pose: rumbo_math::Pose2) -> Result<(), GatewayError> {
+        let backend = self
+            .backend
+            .get()
+            .ok_or_else(|| GatewayError::unavailable(&self.spec.id, "not started"))?;
+        backend.set_pose(pose).map_err(|e| match e {
+            BackendError::Rejected(message) | BackendError::Unavailable(message) => {
+                GatewayError::Precondition {
+                    robot: self.spec.id.clone(),
+                    message,
+                }
+            }
+        })?;
+        tracing::info!(robot = %self.spec.id, x = pose.x, y = pose.y, theta = pose.theta, "robot placed in the map");
+        Ok(())
     }
 
     fn lock(&self) -> MutexGuard<'_, Shared> {
@@ -192,6 +220,7 @@ impl Robot {
             watchdog: self.spec.watchdog,
             collided: s.collided,
             resolution: self.spec.resolution,
+            last_error: s.last_error.clone(),
         }
     }
 
@@ -481,6 +510,7 @@ impl Robot {
     fn link_down(&self, link: Link, message: String) {
         let mut s = self.lock();
         s.link = link;
+        s.last_error = Some((message.clone(), Instant::now()));
         s.message = message;
         s.commands = None;
         self.publish(&s);

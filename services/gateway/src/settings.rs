@@ -497,6 +497,10 @@ pub struct ArcosSettings {
     /// Only `odometry` (the SIP pose) for now.
     #[serde(default = "default_arcos_pose")]
     pub pose_source: PoseSourceSetting,
+    /// Where the robot stands in the map when the gateway starts, `[x, y, theta]` (m, m,
+    /// rad): its first link's odometry starts there. Unset: at the map's origin, not
+    /// placed (`SetPose` places it).
+    pub initial_pose: Option<[f64; 3]>,
 }
 
 fn default_units() -> String {
@@ -696,6 +700,10 @@ impl ServiceConfig for GatewaySettings {
                             format!("{field}.arcos.pose_source"),
                             "only \"odometry\" is supported for ARCOS robots",
                         ));
+                    }
+                    for (k, v) in arcos.initial_pose.iter().flatten().enumerate() {
+                        check::finite(&format!("{field}.arcos.initial_pose[{k}]"), *v)
+                            .map_err(setting)?;
                     }
                 }
             }

@@ -46,6 +46,22 @@ pub struct RobotState {
     pub source: PoseSource,
     /// The health of an external pose source (NatNet motion capture), where configured.
     pub pose_health: Option<PoseHealth>,
+    /// How an odometry robot's map frame stands (ARCOS robots; `None` where the pose is
+    /// already in the map frame).
+    pub frame: Option<FrameStatus>,
+}
+
+/// How an odometry robot's map-frame pose stands ([`crate::backend::map_frame`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrameStatus {
+    /// The robot was placed in the map (the configured initial pose or `SetPose`); false:
+    /// the pose is its first link's odometry, from (0, 0, 0).
+    pub placed: bool,
+    /// Links re-established since it was placed (or since the first): the pose is
+    /// dead-reckoned across them, from where each link left the robot.
+    pub reconnects: u32,
+    /// Time (s) since it was placed (0 when it never was).
+    pub since_placed: Real,
 }
 
 /// Why an external pose source is in fallback.

@@ -37,14 +37,7 @@ pub fn params(p: Option<&common::RobotParams>, bandwidth: Real) -> Result<RobotP
 
 /// A required-or-defaulted pose; `field` names it.
 pub fn pose(p: Option<&common::Pose2>, field: &str) -> Result<Option<Pose2>, Error> {
-    let Some(&common::Pose2 { x, y, theta }) = p else {
-        return Ok(None);
-    };
-    Ok(Some(Pose2::new(
-        check::finite(&format!("{field}.x"), x)?,
-        check::finite(&format!("{field}.y"), y)?,
-        check::finite(&format!("{field}.theta"), theta)?,
-    )))
+    Ok(p.map(|p| rumbo_edge::pose(Some(p), field)).transpose()?)
 }
 
 /// The motion-capture model (unset: exact at 120 Hz) and the matching odometry.
@@ -281,6 +274,7 @@ pub fn observation(robot_id: &str, r: &Report) -> pb::ConnectResponse {
             }),
             source: source(r.obs.source) as i32,
             pose_health: None,
+            pose_frame: None,
         }),
         collided: r.collided,
     }
@@ -320,6 +314,7 @@ pub fn robot_info(info: &RobotInfo) -> pb::RobotInfo {
             }),
             source: common::PoseSource::Truth as i32,
             pose_health: None,
+            pose_frame: None,
         }),
         collided: info.collided,
     }

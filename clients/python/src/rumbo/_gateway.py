@@ -13,6 +13,7 @@ from typing import Any, Optional, Union
 import grpc
 
 from rumbo._base import Client, Requests, call, enum_name, stream
+from rumbo._simulator import PoseLike, pose_proto
 from rumbo.common.v1 import robot_pb2
 from rumbo.errors import DeadlineExceeded, RumboError, from_rpc_error, from_status
 from rumbo.gateway.v1 import gateway_pb2, gateway_pb2_grpc
@@ -515,6 +516,15 @@ class Gateway(Client):
         """Stops the robot now (a pilot may, lease or not); returns once the robot has
         taken the stop. Unavailable while its link is down."""
         call(self._stub.Stop, gateway_pb2.StopRequest(robot_id=robot_id), **self._opts(timeout))
+
+    def set_pose(self, robot_id: str, pose: PoseLike, *, timeout: Optional[float] = None) -> None:
+        """Places a robot in the map: it stands at ``pose`` (m, rad) now, and its odometry
+        continues from there (an ARCOS robot; its states' ``pose_frame`` says it was
+        placed). Role ``pilot``. FailedPrecondition for a robot whose pose is not the
+        gateway's (a simulated or motion-capture one); InvalidArgument naming ``pose.x``,
+        ``pose.y`` or ``pose.theta`` when not finite."""
+        req = gateway_pb2.SetPoseRequest(robot_id=robot_id, pose=pose_proto(pose))
+        call(self._stub.SetPose, req, **self._opts(timeout))
 
     def control(self, lease: Lease, *, timeout: Optional[float] = None) -> ControlSession:
         """Opens a ``Control`` stream for the lease's robot: use it as a context manager

@@ -3,20 +3,24 @@
 //!
 //! The robot runs in real time and reports its odometry in every SIP (~10 Hz): each SIP
 //! becomes a state (pose source ODOMETRY; `t` counts from the backend's creation, so it
-//! keeps increasing across reconnects; the pose restarts at (0, 0, 0) on each connection,
-//! as the firmware's odometry does). Wheel speeds go out as VEL2, twists as VEL + RVEL;
+//! keeps increasing across reconnects). The firmware's odometry restarts at (0, 0, 0) on
+//! each connection; the published pose is in the map frame ([`MapFrame`]): from the
+//! configured initial pose or the last `SetPose`, continued across reconnects. Wheel speeds go out as VEL2, twists as VEL + RVEL;
 //! torques are refused (an ARCOS robot closes its own wheel-speed loop). As on the
 //! simulator, a command stays valid for its hold: when the hold passes without a newer
 //! command the link task sends STOP.
 
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use futures::FutureExt;
 use futures::future::BoxFuture;
+use rumbo_math::Pose2;
 use rumbo_robot::Actuation;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 
+use super::map_frame::MapFrame;
 use super::{Backend, BackendError, Link, LinkEvent, LinkRequest};
 use crate::arcos::{ArcosConfig, ArcosError, ArcosRobot, ArcosUnits, SipState};
 use crate::state::{BackendKind, ClockMode, Command, CommandMode, PoseSource, RobotState, Wheels};
@@ -32,17 +36,30 @@ pub struct ArcosBackend {
     pub wheel_radius: f64,
     /// Time zero of the robot's clock in the published states.
     pub epoch: std::time::Instant,
+    /// Where the robot is in the map, kept across links.
+    pub frame: Arc<Mutex<MapFrame>>,
 }
 
 impl ArcosBackend {
-    /// A backend for the robot at `address`, its clock starting now.
-    pub fn new(address: String, units: ArcosUnits, wheel_radius: f64) -> Self {
+    /// A backend for the robot at `address`, its clock starting now, placed at `initial`
+    /// in the map (else its first link's odometry is the map pose).
+    pub fn new(
+        address: String,
+        units: ArcosUnits,
+        wheel_radius: f64,
+        initial: Option<Pose2>,
+    ) -> Self {
         Self {
             address,
             units,
             wheel_radius,
             epoch: std::time::Instant::now(),
+            frame: Arc::new(Mutex::new(MapFrame::new(initial))),
         }
+    }
+
+    fn frame(&self) -> std::sync::MutexGuard<'_, MapFrame> {
+        self.frame.lock().unwrap_or_else(|p| p.into_inner())
     }
 }
 
@@ -56,6 +73,11 @@ fn backend_error(e: ArcosError) -> BackendError {
 impl Backend for ArcosBackend {
     fn kind(&self) -> BackendKind {
         BackendKind::Arcos
+    }
+
+    fn set_pose(&self, pose: Pose2) -> Result<(), BackendError> {
+        self.frame().place(pose);
+        Ok(())
     }
 
     fn connect(&self) -> BoxFuture<'_, Result<Link, BackendError>> {
@@ -77,6 +99,7 @@ impl Backend for ArcosBackend {
                 ))
             })?
             .map_err(backend_error)?;
+            self.frame().link_up();
             let identity = robot.identity().clone();
             let (cmd_tx, cmd_rx) = mpsc::channel(64);
             let (ev_tx, ev_rx) = mpsc::channel(1024);
@@ -112,12 +135,16 @@ struct Session {
 impl Session {
     fn state(&self, sip: &SipState) -> RobotState {
         let r = self.backend.wheel_radius;
+        let (pose, frame) = {
+            let mut frame = self.backend.frame();
+            (frame.pose(sip.pose), frame.status())
+        };
         RobotState {
             t: sip
                 .received_at
                 .saturating_duration_since(self.backend.epoch)
                 .as_secs_f64(),
-            pose: sip.pose,
+            pose,
             v: sip.v,
             omega: sip.omega,
             wheel_speeds: Some(Wheels {
@@ -127,6 +154,7 @@ impl Session {
             wheel_torques: None,
             source: PoseSource::Odometry,
             pose_health: None,
+            frame: Some(frame),
         }
     }
 
@@ -189,6 +217,7 @@ impl Session {
                 e = robot.closed() => break format!("arcos: {e}"),
             }
         };
+        self.backend.frame().link_down();
         tracing::warn!(address = %self.backend.address, %reason, "arcos link down");
         let _ = self.events.send(LinkEvent::Down(reason)).await;
         let _ = tokio::time::timeout(Duration::from_secs(2), robot.close()).await;

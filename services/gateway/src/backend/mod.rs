@@ -8,11 +8,13 @@
 //! tonic or prost types. [`natnet`] wraps either backend with a motion-capture pose.
 
 pub mod arcos;
+pub mod map_frame;
 pub mod natnet;
 pub mod simulator;
 pub mod simulator_fleet;
 
 use futures::future::BoxFuture;
+use rumbo_math::Pose2;
 use tokio::sync::{mpsc, oneshot};
 
 use crate::state::{BackendKind, ClockMode, Command, CommandMode, RobotState};
@@ -79,4 +81,15 @@ pub trait Backend: Send + Sync + 'static {
     fn kind(&self) -> BackendKind;
     /// Opens one link. Must finish (or fail) within a bounded time.
     fn connect(&self) -> BoxFuture<'_, Result<Link, BackendError>>;
+
+    /// Places the robot in the map: its current pose is `pose` from now on
+    /// ([`map_frame::MapFrame::place`]). [`BackendError::Rejected`] by a backend whose
+    /// pose is not the gateway's to place (the default).
+    fn set_pose(&self, pose: Pose2) -> Result<(), BackendError> {
+        let _ = pose;
+        Err(BackendError::Rejected(format!(
+            "a {:?} robot's pose is not the gateway's to place",
+            self.kind()
+        )))
+    }
 }

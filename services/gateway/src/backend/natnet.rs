@@ -278,6 +278,14 @@ impl Backend for NatnetBackend {
         self.inner.kind()
     }
 
+    fn set_pose(&self, _pose: rumbo_math::Pose2) -> Result<(), BackendError> {
+        Err(BackendError::Rejected(format!(
+            "the pose comes from motion capture (NatNet rigid body {}), not from odometry \
+             the gateway places",
+            self.spec.rigid_body
+        )))
+    }
+
     fn connect(&self) -> BoxFuture<'_, Result<Link, BackendError>> {
         async move {
             let receiver = self.receivers.get(&self.spec.receiver).map_err(|e| {

@@ -362,6 +362,7 @@ impl Merger {
             wheel_torques: measured.wheel_torques,
             source: pose.source,
             pose_health: None,
+            frame: None,
         })
     }
 }
@@ -377,6 +378,7 @@ fn observation(o: common::RobotState) -> RobotState {
         wheel_torques,
         source,
         pose_health: _,
+        pose_frame: _,
     } = o;
     let pose = pose
         .map(|p| Pose2::new(p.x, p.y, p.theta))
@@ -401,6 +403,7 @@ fn observation(o: common::RobotState) -> RobotState {
             _ => PoseSource::Unknown,
         },
         pose_health: None,
+        frame: None,
     }
 }
 
