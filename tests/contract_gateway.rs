@@ -1070,6 +1070,61 @@ async fn settled(states: &mut Streaming<pb::StreamStateResponse>) -> common::Rob
     }
 }
 
+/// Issue #22 item 4: the AmigoBot's sonars in the robot's state, each where it sits on the
+/// robot (ARIA's amigo-sh ring), its range in metres with its own time (a SIP carries
+/// only some of them).
+#[tokio::test]
+async fn arcos_sonars_are_in_the_state() {
+    let options = EmulatorOptions {
+        sonars: vec![(0, 800), (2, 1500), (3, 1510), (7, 5000)],
+        ..EmulatorOptions::default()
+    };
+    let emulator = ArcosEmulator::start(options).await;
+    let config = format!(
+        "[gateway]\n{TOKENS}\n{}",
+        arcos_robot(&emulator.addr().to_string())
+    );
+    let gateway = Server::start_with(
+        "rumbo-gateway",
+        StartOptions {
+            config_toml: Some(config),
+            ..Default::default()
+        },
+    )
+    .await;
+    let mut states = Client::new(gateway.channel())
+        .stream_state(authed(
+            pb::StreamStateRequest {
+                robot_id: ROBOT.into(),
+            },
+            OBSERVER,
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    let all = next_matching(&mut states, |m| {
+        m.state.as_ref().is_some_and(|s| s.ranges.len() == 4)
+    })
+    .await
+    .unwrap_or_else(|| panic!("four sonars never reported; stderr:\n{}", gateway.stderr()));
+    let ranges = all.state.unwrap().ranges;
+    let by = |n: u32| ranges.iter().find(|r| r.sensor == n).unwrap();
+    let (left, front, back) = (by(0), by(2), by(7));
+    assert_eq!(
+        (left.range, front.range, by(3).range, back.range),
+        (0.8, 1.5, 1.51, 5.0)
+    );
+    let at = |r: &common::RangeReading| r.position.map(|p| (p.x, p.y)).unwrap();
+    assert_eq!(at(left), (0.070, 0.100));
+    assert_eq!(at(front), (0.144, 0.030));
+    assert_eq!(at(back), (-0.146, 0.058));
+    assert!((left.angle - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    assert!((back.angle - 145f64.to_radians()).abs() < 1e-12);
+    assert!(ranges.iter().all(|r| r.max_range == 5.0 && r.t > 0.0));
+    // The SIPs carry half the sonars each: the readings have their own times.
+    assert_ne!(left.t, front.t, "{ranges:?}");
+}
+
 /// Twists for 0.8 s, one every 0.1 s held 0.3 s (the robot then stops by itself).
 async fn drive(pilot: &mut Pilot, lease: &str, v: f64, omega: f64) {
     for _ in 0..8 {

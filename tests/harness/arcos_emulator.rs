@@ -57,6 +57,9 @@ pub struct EmulatorOptions {
     pub start_odometry_mm: (f64, f64),
     /// Optional trailing SIP fields to append (newer firmware).
     pub sip_trailer: Vec<u8>,
+    /// Sonar readings `(number, range units)`: each SIP carries every other one in turn,
+    /// as the firmware sends only the sonars that fired since the last SIP.
+    pub sonars: Vec<(u8, u16)>,
 }
 
 impl Default for EmulatorOptions {
@@ -76,6 +79,7 @@ impl Default for EmulatorOptions {
             half_track_mm: 1.0 / 0.011,
             start_odometry_mm: (0.0, 0.0),
             sip_trailer: Vec::new(),
+            sonars: Vec::new(),
         }
     }
 }
@@ -582,7 +586,20 @@ fn encode_sip(s: &Shared, l: f64, r: f64) -> Vec<u8> {
     d.extend(0i16.to_le_bytes()); // control
     d.extend(u16::from(s.motors_enabled).to_le_bytes()); // flags
     d.push(0); // compass
-    d.push(0); // no sonar readings
+    // Half the sonars in each SIP, alternately.
+    let half = s.sips_sent % 2;
+    let fired: Vec<&(u8, u16)> = o
+        .sonars
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| *k as u64 % 2 == half)
+        .map(|(_, r)| r)
+        .collect();
+    d.push(fired.len() as u8);
+    for &&(number, range) in &fired {
+        d.push(number);
+        d.extend(range.to_le_bytes());
+    }
     d.extend_from_slice(&o.sip_trailer);
     let moving = l != 0.0 || r != 0.0;
     emu_frame(if moving { 0x33 } else { 0x32 }, &d)

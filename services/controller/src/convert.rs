@@ -242,6 +242,7 @@ pub fn measurement(r: Option<&common::RobotState>) -> Result<Measurement, Contro
         source: _,
         pose_health: _,
         pose_frame: _,
+        ranges: _,
     }) = r
     else {
         return Err(ControllerError::invalid("robot", "is required"));
@@ -572,6 +573,7 @@ pub fn observation(s: &common::RobotState) -> Option<Observation> {
         source: _,
         pose_health: _,
         pose_frame: _,
+        ranges: _,
     } = s;
     let p = pose.as_ref()?;
     let values = [*t, p.x, p.y, p.theta, *v, *omega];

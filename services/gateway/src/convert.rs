@@ -116,6 +116,7 @@ pub fn state(robot_id: &str, s: &RobotState) -> common::RobotState {
             reconnects: f.reconnects,
             since_placed: f.since_placed,
         }),
+        ranges: Vec::new(),
     }
 }
 
@@ -177,10 +178,32 @@ pub fn health(h: &Health) -> pb::RobotHealth {
     }
 }
 
+/// An update's state on the contract, with the range sensors' latest readings.
+fn update_state(robot_id: &str, u: &Update) -> Option<common::RobotState> {
+    let mut message = state(robot_id, u.state.as_ref()?);
+    message.ranges = u
+        .ranges
+        .iter()
+        .flat_map(|r| r.iter())
+        .map(|r| common::RangeReading {
+            sensor: u32::from(r.sensor),
+            position: Some(common::Vec2 {
+                x: r.position.0,
+                y: r.position.1,
+            }),
+            angle: r.angle,
+            range: r.range,
+            max_range: r.max_range,
+            t: r.t,
+        })
+        .collect();
+    Some(message)
+}
+
 /// One StreamState message: the state (when there is one yet) and the health.
 pub fn stream_update(robot_id: &str, u: &Update) -> pb::StreamStateResponse {
     pb::StreamStateResponse {
-        state: u.state.as_ref().map(|s| state(robot_id, s)),
+        state: update_state(robot_id, u),
         health: Some(health(&u.health)),
     }
 }
@@ -190,7 +213,7 @@ pub fn stream_update(robot_id: &str, u: &Update) -> pb::StreamStateResponse {
 pub fn fleet_update(robot_id: &str, u: &Update) -> pb::FleetUpdate {
     pb::FleetUpdate {
         robot_id: robot_id.to_owned(),
-        state: u.state.as_ref().map(|s| state(robot_id, s)),
+        state: update_state(robot_id, u),
         health: Some(health(&u.health)),
         error: None,
     }
@@ -199,7 +222,7 @@ pub fn fleet_update(robot_id: &str, u: &Update) -> pb::FleetUpdate {
 /// One Control reply: the state after the command (when there is one yet) and the health.
 pub fn control_update(robot_id: &str, u: &Update) -> pb::ControlResponse {
     pb::ControlResponse {
-        state: u.state.as_ref().map(|s| state(robot_id, s)),
+        state: update_state(robot_id, u),
         health: Some(health(&u.health)),
     }
 }

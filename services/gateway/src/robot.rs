@@ -94,6 +94,8 @@ pub struct RobotInfo {
 struct Shared {
     link: Link,
     message: String,
+    /// The latest reading of each range sensor.
+    ranges: Option<Arc<[crate::state::RangeReading]>>,
     last_error: Option<(String, Instant)>,
     clock: Option<ClockMode>,
     capabilities: Vec<CommandMode>,
@@ -135,6 +137,7 @@ impl Robot {
             shared: Mutex::new(Shared {
                 link: Link::Connecting,
                 message: "connecting".into(),
+                ranges: None,
                 last_error: None,
                 clock: None,
                 capabilities: Vec::new(),
@@ -202,6 +205,7 @@ impl Robot {
     fn publish(&self, s: &Shared) {
         let _ = self.updates.send(Update {
             state: s.latest,
+            ranges: s.ranges.clone(),
             health: Self::health(s),
         });
     }
@@ -231,6 +235,7 @@ impl Robot {
         (
             Update {
                 state: s.latest,
+                ranges: s.ranges.clone(),
                 health: Self::health(&s),
             },
             rx,
@@ -409,6 +414,7 @@ impl Robot {
         let s = self.lock();
         Ok(Update {
             state: Some(state),
+            ranges: s.ranges.clone(),
             health: Self::health(&s),
         })
     }
@@ -547,12 +553,13 @@ impl Robot {
                     let reason = loop {
                         tokio::select! {
                             event = link.events.recv() => match event {
-                                Some(LinkEvent::State { state, collided }) => {
+                                Some(LinkEvent::State { state, collided, ranges }) => {
                                     let mut s = self.lock();
                                     if collided && !s.collided {
                                         s.message = "collided; stopped".into();
                                     }
                                     s.latest = Some(state);
+                                    s.ranges = ranges;
                                     s.collided = collided;
                                     self.publish(&s);
                                 }

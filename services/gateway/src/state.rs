@@ -1,5 +1,7 @@
 //! The gateway's domain types: robot states, commands and health, free of transport types.
 
+use std::sync::Arc;
+
 use rumbo_math::{Pose2, Real};
 use rumbo_robot::Actuation;
 
@@ -189,6 +191,25 @@ pub struct Health {
 pub struct Update {
     /// The latest state (none before the first observation).
     pub state: Option<RobotState>,
+    /// The latest reading of each range sensor (none for robots without any).
+    pub ranges: Option<Arc<[RangeReading]>>,
     /// The conditions beside it.
     pub health: Health,
+}
+
+/// One range sensor's latest reading (an ARCOS robot's sonar).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeReading {
+    /// The sensor's number on the robot.
+    pub sensor: u8,
+    /// Where it sits (m, robot frame: x forward, y left).
+    pub position: (Real, Real),
+    /// Where it points, from the robot's x axis (rad).
+    pub angle: Real,
+    /// The range to the echo (m).
+    pub range: Real,
+    /// The farthest range it reports (m).
+    pub max_range: Real,
+    /// Time (s, robot clock) of the reading.
+    pub t: Real,
 }

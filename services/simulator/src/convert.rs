@@ -275,6 +275,7 @@ pub fn observation(robot_id: &str, r: &Report) -> pb::ConnectResponse {
             source: source(r.obs.source) as i32,
             pose_health: None,
             pose_frame: None,
+            ranges: Vec::new(),
         }),
         collided: r.collided,
     }
@@ -315,6 +316,7 @@ pub fn robot_info(info: &RobotInfo) -> pb::RobotInfo {
             source: common::PoseSource::Truth as i32,
             pose_health: None,
             pose_frame: None,
+            ranges: Vec::new(),
         }),
         collided: info.collided,
     }

@@ -13,6 +13,7 @@
 pub mod client;
 pub mod codec;
 pub mod sip;
+pub mod sonar;
 
 pub use client::{
     ArcosCommander, ArcosConfig, ArcosError, ArcosRobot, ArcosSupervisor, Backoff, LinkStatus,

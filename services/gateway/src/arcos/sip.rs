@@ -24,6 +24,10 @@ pub struct ArcosUnits {
     /// rad per mm of wheel-speed difference over two (DiffConvFactor = 1 / half track in
     /// mm): ω = (right − left) / 2 × DiffConv.
     pub diff_conv_per_mm: f64,
+    /// mm per sonar range unit (RangeConvFactor).
+    pub range_conv_mm: f64,
+    /// The sonar ring.
+    pub sonars: &'static [super::sonar::SonarMount],
 }
 
 impl ArcosUnits {
@@ -37,6 +41,8 @@ impl ArcosUnits {
             angle_conv_rad: 0.001534,
             vel2_divisor_mm_s: 20.0,
             diff_conv_per_mm: 0.011,
+            range_conv_mm: 1.0,
+            sonars: &super::sonar::AMIGO,
         }
     }
 
@@ -48,6 +54,8 @@ impl ArcosUnits {
             angle_conv_rad: 0.001534,
             vel2_divisor_mm_s: 20.0,
             diff_conv_per_mm: 0.011,
+            range_conv_mm: 1.0,
+            sonars: &super::sonar::AMIGO_SH,
         }
     }
 

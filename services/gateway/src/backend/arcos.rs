@@ -22,6 +22,7 @@ use tokio::time::Instant;
 
 use super::map_frame::MapFrame;
 use super::{Backend, BackendError, Link, LinkEvent, LinkRequest};
+use crate::arcos::sonar::SonarRing;
 use crate::arcos::{ArcosConfig, ArcosError, ArcosRobot, ArcosUnits, SipState};
 use crate::state::{BackendKind, ClockMode, Command, CommandMode, PoseSource, RobotState, Wheels};
 
@@ -108,6 +109,7 @@ impl Backend for ArcosBackend {
                 events: ev_tx,
                 hold_until: None,
                 latest: None,
+                sonar: SonarRing::new(self.units.sonars, self.units.range_conv_mm),
             };
             tokio::spawn(session.run(robot, cmd_rx));
             Ok(Link {
@@ -130,6 +132,8 @@ struct Session {
     events: mpsc::Sender<LinkEvent>,
     hold_until: Option<Instant>,
     latest: Option<RobotState>,
+    /// This link's sonar readings.
+    sonar: SonarRing,
 }
 
 impl Session {
@@ -195,8 +199,10 @@ impl Session {
                     if let Some(sip) = sip {
                         let state = self.state(&sip);
                         self.latest = Some(state);
+                        self.sonar.update(&sip.raw.sonars, state.t);
                         let collided = sip.bumpers != 0;
-                        let _ = self.events.send(LinkEvent::State { state, collided }).await;
+                        let ranges = self.sonar.readings();
+                        let _ = self.events.send(LinkEvent::State { state, collided, ranges }).await;
                     }
                 }
                 request = commands.recv() => match request {

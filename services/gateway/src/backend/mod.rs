@@ -17,7 +17,9 @@ use futures::future::BoxFuture;
 use rumbo_math::Pose2;
 use tokio::sync::{mpsc, oneshot};
 
-use crate::state::{BackendKind, ClockMode, Command, CommandMode, RobotState};
+use std::sync::Arc;
+
+use crate::state::{BackendKind, ClockMode, Command, CommandMode, RangeReading, RobotState};
 
 /// Why a backend operation failed.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -55,6 +57,8 @@ pub enum LinkEvent {
         state: RobotState,
         /// Whether the robot has collided.
         collided: bool,
+        /// The latest reading of each range sensor, where the robot has any.
+        ranges: Option<Arc<[RangeReading]>>,
     },
     /// The link has ended; the reason is for people.
     Down(String),

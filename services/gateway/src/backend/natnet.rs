@@ -353,6 +353,7 @@ async fn merge_states(
     let mut frames = receiver.subscribe();
     frames.mark_unchanged();
     let mut collided = false;
+    let mut ranges = None;
     loop {
         let deadline = lock(&merger).deadline();
         let timeout = async {
@@ -363,9 +364,10 @@ async fn merge_states(
         };
         let publish = tokio::select! {
             event = inner.recv() => match event {
-                Some(LinkEvent::State { state, collided: c }) => {
+                Some(LinkEvent::State { state, collided: c, ranges: r }) => {
                     let changed = c != collided;
                     collided = c;
+                    ranges = r;
                     let mut m = lock(&merger);
                     let now = Instant::now();
                     match m.on_backend(state, now) {
@@ -393,7 +395,11 @@ async fn merge_states(
         };
         if let Some(state) = publish
             && out
-                .send(LinkEvent::State { state, collided })
+                .send(LinkEvent::State {
+                    state,
+                    collided,
+                    ranges: ranges.clone(),
+                })
                 .await
                 .is_err()
         {

@@ -379,6 +379,7 @@ fn observation(o: common::RobotState) -> RobotState {
         source,
         pose_health: _,
         pose_frame: _,
+        ranges: _,
     } = o;
     let pose = pose
         .map(|p| Pose2::new(p.x, p.y, p.theta))
@@ -541,7 +542,14 @@ impl Session {
         let Some(obs) = obs else { return };
         let obs = observation(obs);
         if let Some(state) = self.merger.observe(obs) {
-            let _ = self.events.send(LinkEvent::State { state, collided }).await;
+            let _ = self
+                .events
+                .send(LinkEvent::State {
+                    state,
+                    collided,
+                    ranges: None,
+                })
+                .await;
         }
         if self.clock == ClockMode::Lockstep
             && obs.source == self.end_source
