@@ -6,7 +6,9 @@
 //! on the offset of every point (fills included), and the time the planner's
 //! validation (`Polygon::new_validated`, O(n²) per obstacle) takes on the result.
 //!
-//! `cargo run --release -p rumbo-gridmap --example gridbench` (`-- --runs N`).
+//! `cargo run --release -p rumbo-gridmap --example gridbench` (`-- --runs N`; `--write DIR`
+//! also writes the generated warehouse and a 36 m × 25 m office floor at 0.05 m there as
+//! map_server maps, for timing `rumbo plan --map DIR/warehouse.yaml` cold).
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -46,6 +48,22 @@ fn main() {
         warehouse(1006, 1674, 0.03, 23),
         None,
     ));
+    if let Some(dir) = args
+        .iter()
+        .position(|a| a == "--write")
+        .and_then(|k| args.get(k + 1))
+    {
+        let dir = PathBuf::from(dir);
+        std::fs::create_dir_all(&dir).expect("the output folder");
+        for (name, grid) in [
+            ("warehouse", warehouse(1006, 1674, 0.03, 23)),
+            ("office", warehouse(720, 500, 0.05, 7)),
+        ] {
+            let yaml = dir.join(format!("{name}.yaml"));
+            rumbo_gridmap::write_map(&grid, &yaml).expect("writes");
+            println!("wrote {}", yaml.display());
+        }
+    }
 
     println!(
         "rumbo-gridmap import, default options (unknown = occupied, simplify = 1 cell, no specks dropped, holes under 0.01 m² filled), median of {runs} runs\n"
