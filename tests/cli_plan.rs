@@ -388,8 +388,8 @@ async fn robots_lists_the_gateways_robots() {
     .await;
     let addr = server.address();
 
-    // The failed connects are told: the last error, with its age.
-    let mut last_error = serde_json::Value::Null;
+    // Listed with its link down, and the failed connects told: the last error, its age.
+    let mut doc = serde_json::Value::Null;
     for _ in 0..50 {
         let out = rumbo(&[
             "robots",
@@ -400,22 +400,26 @@ async fn robots_lists_the_gateways_robots() {
             "--json",
         ])
         .await;
-        let doc: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
-        last_error = doc["robots"][0]["last_error"].clone();
-        if !last_error.is_null() {
+        assert!(out.ok, "{}\n{}", out.stderr, server.stderr());
+        doc = serde_json::from_str(&out.stdout).unwrap();
+        if !doc["robots"][0]["last_error"].is_null() {
             break;
         }
         tokio::time::sleep(std::time::Duration::from_millis(100)).await;
     }
+    let robot = &doc["robots"][0];
+    assert_eq!(robot["robot_id"], "amigo-1", "{doc}");
+    assert_eq!(robot["backend"], "simulator", "{doc}");
+    assert_ne!(robot["link"], "connected", "{doc}");
+    assert_eq!(robot["lease_holder"], "", "{doc}");
+    let last_error = &robot["last_error"];
     assert!(
         last_error["message"]
             .as_str()
             .is_some_and(|m| !m.is_empty())
             && last_error["age"].as_f64().unwrap() >= 0.0,
-        "{last_error}"
+        "{doc}"
     );
-    let out = rumbo(&["robots", "--gateway", addr, "--token", "observer-s3cret"]).await;
-    assert!(out.stdout.contains("last error"), "{}", out.stdout);
 
     // set-pose: a simulated robot's pose is its world's; an observer may not; X,Y,THETA.
     let set_pose = |pose: &'static str, token: &'static str| {
@@ -453,23 +457,6 @@ async fn robots_lists_the_gateways_robots() {
         out.stderr
     );
 
-    let out = rumbo(&[
-        "robots",
-        "--gateway",
-        addr,
-        "--token",
-        "observer-s3cret",
-        "--json",
-    ])
-    .await;
-    assert!(out.ok, "{}\n{}", out.stderr, server.stderr());
-    let doc: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
-    let robot = &doc["robots"][0];
-    assert_eq!(robot["robot_id"], "amigo-1", "{doc}");
-    assert_eq!(robot["backend"], "simulator", "{doc}");
-    assert_ne!(robot["link"], "connected", "{doc}");
-    assert_eq!(robot["lease_holder"], "", "{doc}");
-
     let out = rumbo(&["robots", "--gateway", addr, "--token", "observer-s3cret"]).await;
     assert!(out.ok, "{}", out.stderr);
     let row = out
@@ -478,6 +465,7 @@ async fn robots_lists_the_gateways_robots() {
         .find(|l| l.starts_with("amigo-1"))
         .unwrap_or_else(|| panic!("{}", out.stdout));
     assert!(row.contains("simulator") && row.contains(" - "), "{row}");
+    assert!(out.stdout.contains("last error"), "{}", out.stdout);
 
     let out = rumbo(&["robots", "--gateway", addr]).await;
     assert!(

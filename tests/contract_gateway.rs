@@ -116,13 +116,22 @@ impl Fixture {
                 let robot = sim_robot(&address, clock, pose_source);
                 (Peer::Simulator(simulator), address, robot)
             }
-            Kind::Arcos => {
-                let emulator = ArcosEmulator::start(EmulatorOptions::default()).await;
-                let address = emulator.addr().to_string();
-                let robot = arcos_robot(&address);
-                (Peer::Arcos(emulator), address, robot)
-            }
+            Kind::Arcos => return Self::start_arcos(EmulatorOptions::default()).await,
         };
+        Self::launch(kind, peer, address, robot).await
+    }
+
+    /// An ARCOS fixture whose emulator behaves as `options` say.
+    async fn start_arcos(options: EmulatorOptions) -> Fixture {
+        let emulator = ArcosEmulator::start(options).await;
+        let address = emulator.addr().to_string();
+        let robot = arcos_robot(&address);
+        Self::launch(Kind::Arcos, Peer::Arcos(emulator), address, robot).await
+    }
+
+    /// A gateway serving `robot` (its configuration table) of `peer` at `address`, once its
+    /// link is up.
+    async fn launch(kind: Kind, peer: Peer, address: String, robot: String) -> Fixture {
         let config = format!("[gateway]\n{TOKENS}\n{robot}");
         let gateway = Server::start_with(
             "rumbo-gateway",
@@ -1079,34 +1088,18 @@ async fn arcos_sonars_are_in_the_state() {
         sonars: vec![(0, 800), (2, 1500), (3, 1510), (7, 5000)],
         ..EmulatorOptions::default()
     };
-    let emulator = ArcosEmulator::start(options).await;
-    let config = format!(
-        "[gateway]\n{TOKENS}\n{}",
-        arcos_robot(&emulator.addr().to_string())
-    );
-    let gateway = Server::start_with(
-        "rumbo-gateway",
-        StartOptions {
-            config_toml: Some(config),
-            ..Default::default()
-        },
-    )
-    .await;
-    let mut states = Client::new(gateway.channel())
-        .stream_state(authed(
-            pb::StreamStateRequest {
-                robot_id: ROBOT.into(),
-            },
-            OBSERVER,
-        ))
-        .await
-        .unwrap()
-        .into_inner();
+    let f = Fixture::start_arcos(options).await;
+    let mut states = f.subscribe(OBSERVER).await.unwrap();
     let all = next_matching(&mut states, |m| {
         m.state.as_ref().is_some_and(|s| s.ranges.len() == 4)
     })
     .await
-    .unwrap_or_else(|| panic!("four sonars never reported; stderr:\n{}", gateway.stderr()));
+    .unwrap_or_else(|| {
+        panic!(
+            "four sonars never reported; stderr:\n{}",
+            f.gateway.stderr()
+        )
+    });
     let ranges = all.state.unwrap().ranges;
     let by = |n: u32| ranges.iter().find(|r| r.sensor == n).unwrap();
     let (left, front, back) = (by(0), by(2), by(7));
