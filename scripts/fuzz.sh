@@ -21,7 +21,7 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 fuzz="$root/fuzz"
 triple=$(rustc -vV | sed -n 's/^host: //p')
-targets=(map_plan arcos_decode trajectory_request natnet_decode)
+targets=(map_plan arcos_decode trajectory_request natnet_decode gridmap_load)
 
 ensure_cargo_fuzz() {
   if ! cargo fuzz --version >/dev/null 2>&1; then

@@ -2,11 +2,13 @@
 //! [`map`] (`map_plan`: a `PlanRequest` as the planner's `Plan` and `PutMap` run it),
 //! [`arcos`] (`arcos_decode`: bytes through the gateway's ARCOS decoder and SIP parsing),
 //! [`trajectory`] (`trajectory_request`: `GenerateRequest`/`ReferenceRequest` as the trajectory
-//! service runs them), [`natnet`] (`natnet_decode`: a datagram through the NatNet decoders).
+//! service runs them), [`natnet`] (`natnet_decode`: a datagram through the NatNet decoders),
+//! [`gridmap`] (`gridmap_load`: a ROS map_server YAML and image through the import).
 //! Each takes its input as encoded protobuf (raw bytes for `natnet_decode`) or as an
 //! `arbitrary` structure on a coarse grid (first byte chooses); sizes are bounded. More: docs/testing.md, "Fuzzing".
 
 pub mod arcos;
+pub mod gridmap;
 pub mod map;
 pub mod natnet;
 pub mod spec;

@@ -4,8 +4,6 @@
 //! from the *bottom* (image row `height - 1 - j`), covering `[i, i+1] × [j, j+1]` in cell
 //! units; the map frame is `origin + R(yaw) · resolution · (x, y)`.
 
-use std::path::Path;
-
 use image::{DynamicImage, ImageDecoder, ImageReader, Limits};
 use rumbo_math::{Point2, Pose2};
 
@@ -147,7 +145,31 @@ impl OccupancyGrid {
     /// mode: a pixel that is not opaque is unknown. Raw mode: the gray value v is the
     /// occupancy in percent (v > 100 unknown), thresholded as v / 100.
     pub fn from_yaml(yaml: &MapYaml, max_cells: usize) -> Result<OccupancyGrid, GridMapError> {
-        let image = read_image(&yaml.image, &yaml.image_as_written, max_cells)?;
+        let shown = format!("{:?} ({})", yaml.image_as_written, yaml.image.display());
+        let reader = ImageReader::open(&yaml.image)
+            .map_err(|e| GridMapError::value("image", &shown, format!("cannot be read: {e}")))?;
+        Self::decoded(yaml, reader, &shown, max_cells)
+    }
+
+    /// [`OccupancyGrid::from_yaml`] with the image's file given as bytes (received rather
+    /// than read: `yaml.image` is only named in errors).
+    pub fn from_yaml_and_image(
+        yaml: &MapYaml,
+        image: &[u8],
+        max_cells: usize,
+    ) -> Result<OccupancyGrid, GridMapError> {
+        let shown = format!("{:?}", yaml.image_as_written);
+        let reader = ImageReader::new(std::io::Cursor::new(image));
+        Self::decoded(yaml, reader, &shown, max_cells)
+    }
+
+    fn decoded<R: std::io::BufRead + std::io::Seek>(
+        yaml: &MapYaml,
+        reader: ImageReader<R>,
+        shown: &str,
+        max_cells: usize,
+    ) -> Result<OccupancyGrid, GridMapError> {
+        let image = decode_image(reader, shown, max_cells)?;
         let (width, height) = (image.width() as usize, image.height() as usize);
         let classify = Classifier::new(yaml);
         let mut cells = vec![Cell::Unknown; width * height];
@@ -252,11 +274,15 @@ impl Classifier {
 
 /// Decodes the image at `path` (PGM P2/P5 or PNG, by content), refusing one of more than
 /// `max_cells` cells from its header. `written` is the YAML's `image` value, for errors.
-fn read_image(path: &Path, written: &str, max_cells: usize) -> Result<DynamicImage, GridMapError> {
-    let shown = format!("{written:?} ({})", path.display());
-    let bad = |reason: String| GridMapError::value("image", &shown, reason);
-    let reader = ImageReader::open(path)
-        .map_err(|e| bad(format!("cannot be read: {e}")))?
+/// The image behind `reader` (named `shown` in errors), its size checked against `max_cells`
+/// before its pixels are decoded.
+fn decode_image<R: std::io::BufRead + std::io::Seek>(
+    reader: ImageReader<R>,
+    shown: &str,
+    max_cells: usize,
+) -> Result<DynamicImage, GridMapError> {
+    let bad = |reason: String| GridMapError::value("image", shown, reason);
+    let reader = reader
         .with_guessed_format()
         .map_err(|e| bad(format!("cannot be read: {e}")))?;
     let mut decoder = reader

@@ -277,3 +277,21 @@ fn bad_input_names_the_key_and_the_value() {
         assert!(e.to_string().contains(needle), "{e} (expected {needle})");
     }
 }
+
+/// The image given as bytes (as a server would receive it) reads as the same grid as the
+/// file; bytes that are no image are refused naming `image`.
+#[test]
+fn an_image_given_as_bytes_is_the_file_s_grid() {
+    for name in ["depot", "tb3_sandbox"] {
+        let yaml = MapYaml::load(&maps().join(format!("{name}.yaml"))).unwrap();
+        let from_file = OccupancyGrid::from_yaml(&yaml, 1 << 24).unwrap();
+        let bytes = std::fs::read(&yaml.image).unwrap();
+        let from_bytes = OccupancyGrid::from_yaml_and_image(&yaml, &bytes, 1 << 24).unwrap();
+        assert_eq!(from_file, from_bytes, "{name}");
+        let too_small = OccupancyGrid::from_yaml_and_image(&yaml, &bytes, 1000).unwrap_err();
+        assert_eq!(too_small.key(), Some("image"), "{too_small}");
+    }
+    let yaml = MapYaml::load(&maps().join("depot.yaml")).unwrap();
+    let junk = OccupancyGrid::from_yaml_and_image(&yaml, b"not an image", 1 << 24).unwrap_err();
+    assert_eq!(junk.key(), Some("image"), "{junk}");
+}
