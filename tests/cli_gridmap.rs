@@ -2,13 +2,10 @@
 //! put | export | convert` against a real `rumbo-planner`, and `rumbo up` + `rumbo navigate`
 //! on the Nav2 depot (scenarios/maps/ros). The import runs in the CLI (docs/rosmap.md).
 
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::Stdio;
 use std::time::Duration;
 
-use rumbo_contract_tests::{Server, StartOptions, binary};
-use tokio::io::{AsyncBufReadExt, BufReader};
+use rumbo_contract_tests::{Server, StartOptions, binary, free_base_port, rumbo_up};
 use tokio::process::Command;
 
 fn ros_map(name: &str) -> PathBuf {
@@ -351,57 +348,21 @@ async fn bad_yaml_maps_are_refused_with_the_key_and_the_value() {
     );
 }
 
-/// A base port P such that P..P+4 are free now.
-fn free_base_port() -> u16 {
-    for _ in 0..200 {
-        let probe = TcpListener::bind("127.0.0.1:0").unwrap();
-        let base = probe.local_addr().unwrap().port();
-        drop(probe);
-        if base > 65530 {
-            continue;
-        }
-        if (0..5).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok()) {
-            return base;
-        }
-    }
-    panic!("no 5 consecutive free ports");
-}
-
 #[tokio::test]
 #[allow(unsafe_code)]
 async fn up_and_navigate_on_the_depot() {
     let base = free_base_port();
     let depot = ros_map("depot");
-    let mut up = Command::new(binary("rumbo"))
-        .args([
-            "up",
-            "--base-port",
-            &base.to_string(),
-            "--start",
-            "2,2",
-            "--map",
-        ])
-        .arg(&depot)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .kill_on_drop(true)
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(up.stdout.take().unwrap()).lines();
-    let mut seen = String::new();
-    tokio::time::timeout(Duration::from_secs(60), async {
-        while let Ok(Some(line)) = lines.next_line().await {
-            seen.push_str(&line);
-            seen.push('\n');
-            if line.starts_with("Ctrl-C stops all") {
-                return;
-            }
-        }
-        panic!("rumbo up ended before it was up:\n{seen}");
-    })
-    .await
-    .unwrap_or_else(|_| panic!("rumbo up was not up within 60 s"));
-    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+    let base_port = base.to_string();
+    let (mut up, _) = rumbo_up([
+        std::ffi::OsStr::new("--base-port"),
+        base_port.as_ref(),
+        "--start".as_ref(),
+        "2,2".as_ref(),
+        "--map".as_ref(),
+        depot.as_os_str(),
+    ])
+    .await;
 
     // The lab's map is the imported depot.
     let planner = format!("127.0.0.1:{base}");

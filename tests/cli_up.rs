@@ -1,29 +1,9 @@
 //! `rumbo up` and `rumbo status` through the real binaries.
 
-use std::net::TcpListener;
-use std::process::Stdio;
 use std::time::Duration;
 
-use rumbo_contract_tests::binary;
-use tokio::io::{AsyncBufReadExt, BufReader};
+use rumbo_contract_tests::{binary, free_base_port, rumbo_up};
 use tokio::process::Command;
-
-/// A base port P such that P..P+4 are free now.
-fn free_base_port() -> u16 {
-    for _ in 0..200 {
-        let probe = TcpListener::bind("127.0.0.1:0").unwrap();
-        let base = probe.local_addr().unwrap().port();
-        drop(probe);
-        if base > 65530 {
-            continue;
-        }
-        let all_free = (0..5).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok());
-        if all_free {
-            return base;
-        }
-    }
-    panic!("no 5 consecutive free ports");
-}
 
 async fn status(base: u16) -> (bool, String) {
     let out = Command::new(binary("rumbo"))
@@ -56,28 +36,14 @@ async fn up_starts_all_five_and_stops_them_on_sigterm() {
     // Server-side recordings on, into a directory the services create.
     let work = tempfile::tempdir().unwrap();
     let recordings = work.path().join("recordings");
-    let mut up = Command::new(binary("rumbo"))
-        .args(["up", "--base-port", &base.to_string(), "--recording-dir"])
-        .arg(&recordings)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .kill_on_drop(true)
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(up.stdout.take().unwrap()).lines();
-    let mut seen = String::new();
-    tokio::time::timeout(Duration::from_secs(60), async {
-        while let Ok(Some(line)) = lines.next_line().await {
-            seen.push_str(&line);
-            seen.push('\n');
-            if line.starts_with("Ctrl-C stops all") {
-                return;
-            }
-        }
-        panic!("rumbo up ended before it was up:\n{seen}");
-    })
-    .await
-    .unwrap_or_else(|_| panic!("rumbo up was not up within 60 s"));
+    let base_port = base.to_string();
+    let (mut up, seen) = rumbo_up([
+        std::ffi::OsStr::new("--base-port"),
+        base_port.as_ref(),
+        "--recording-dir".as_ref(),
+        recordings.as_os_str(),
+    ])
+    .await;
     for (i, name) in [
         "planner",
         "trajectory",
@@ -94,7 +60,6 @@ async fn up_starts_all_five_and_stops_them_on_sigterm() {
             "{name} at {line} not listed:\n{seen}"
         );
     }
-    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
     assert!(
         seen.lines()
             .any(|l| l.contains("recordings:") && l.contains(&recordings.display().to_string())),

@@ -404,3 +404,54 @@ pub async fn rumbo_cli(args: &[&str]) -> CliOutput {
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
     }
 }
+
+/// The first of 5 consecutive free ports on 127.0.0.1 (`rumbo up --base-port`).
+pub fn free_base_port() -> u16 {
+    use std::net::TcpListener;
+    for _ in 0..200 {
+        let probe = TcpListener::bind("127.0.0.1:0").unwrap();
+        let base = probe.local_addr().unwrap().port();
+        drop(probe);
+        if base > 65530 {
+            continue;
+        }
+        if (0..5).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok()) {
+            return base;
+        }
+    }
+    panic!("no 5 consecutive free ports");
+}
+
+/// `rumbo up` with `args` (killed on drop), once it has said it is up (within 60 s), and
+/// what it printed until then; the rest of its output is drained.
+pub async fn rumbo_up<I, S>(args: I) -> (tokio::process::Child, String)
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    use tokio::io::{AsyncBufReadExt, BufReader};
+    let mut up = tokio::process::Command::new(crate::binary("rumbo"))
+        .arg("up")
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(up.stdout.take().unwrap()).lines();
+    let mut seen = String::new();
+    tokio::time::timeout(Duration::from_secs(60), async {
+        while let Ok(Some(line)) = lines.next_line().await {
+            seen.push_str(&line);
+            seen.push('\n');
+            if line.starts_with("Ctrl-C stops all") {
+                return;
+            }
+        }
+        panic!("rumbo up ended before it was up:\n{seen}");
+    })
+    .await
+    .unwrap_or_else(|_| panic!("rumbo up was not up within 60 s"));
+    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+    (up, seen)
+}
