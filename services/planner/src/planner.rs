@@ -1242,10 +1242,18 @@ mod tests {
             );
             tokio::time::sleep(std::time::Duration::from_millis(1)).await;
         }
-        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+        // Both callers keep being polled, so that the second one, which waited for the
+        // space's build, joins the graph's flight too before the first one leaves.
+        for _ in 0..200 {
+            assert!(futures::poll!(&mut first).is_pending());
+            assert!(futures::poll!(&mut second).is_pending());
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
         drop(first);
-        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
-        assert!(futures::poll!(&mut second).is_pending());
+        for _ in 0..200 {
+            assert!(futures::poll!(&mut second).is_pending());
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
         assert_eq!(
             planner.build_stats().graphs_cancelled,
             0,
