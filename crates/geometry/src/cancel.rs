@@ -9,8 +9,9 @@ use std::time::Instant;
 use crate::config_space::GeometryError;
 
 /// A cancellation token: clones share one flag. [`Cancel::new`] makes a token that
-/// [`Cancel::cancel`] sets; [`Cancel::never`] (also the default) is never cancelled and
-/// costs nothing to check.
+/// [`Cancel::cancel`] sets; [`Cancel::until`] one that is also cancelled once a deadline
+/// has passed (a budget for work tried on a thread that must not wait long);
+/// [`Cancel::never`] (also the default) is never cancelled and costs nothing to check.
 #[derive(Debug, Clone, Default)]
 pub struct Cancel(Option<Arc<Flag>>);
 
@@ -18,12 +19,24 @@ pub struct Cancel(Option<Arc<Flag>>);
 struct Flag {
     set: AtomicBool,
     at: OnceLock<Instant>,
+    /// Cancelled from then on, as if [`Cancel::cancel`] had been called (checked, not
+    /// recorded: [`Cancel::cancelled_at`] keeps only an explicit cancel's time).
+    deadline: Option<Instant>,
 }
 
 impl Cancel {
     /// A token that is not cancelled yet.
     pub fn new() -> Self {
         Self(Some(Arc::default()))
+    }
+
+    /// A token that is not cancelled yet, and is from `deadline` on (each check then reads
+    /// the clock).
+    pub fn until(deadline: Instant) -> Self {
+        Self(Some(Arc::new(Flag {
+            deadline: Some(deadline),
+            ..Flag::default()
+        })))
     }
 
     /// A token that is never cancelled ([`Cancel::cancel`] does nothing to it).
@@ -42,9 +55,12 @@ impl Cancel {
     /// Whether the token has been cancelled.
     #[inline]
     pub fn is_cancelled(&self) -> bool {
-        self.0
-            .as_ref()
-            .is_some_and(|flag| flag.set.load(Ordering::Relaxed))
+        self.0.as_ref().is_some_and(|flag| {
+            flag.set.load(Ordering::Relaxed)
+                || flag
+                    .deadline
+                    .is_some_and(|deadline| Instant::now() >= deadline)
+        })
     }
 
     /// When it was first cancelled, if it has been.
@@ -82,5 +98,20 @@ mod tests {
         never.cancel();
         assert!(!never.is_cancelled() && never.check().is_ok());
         assert!(!Cancel::default().is_cancelled());
+    }
+
+    #[test]
+    fn a_deadline_cancels_once_passed_and_cancel_still_works_before() {
+        let now = Instant::now();
+        let passed = Cancel::until(now);
+        assert!(passed.is_cancelled() && passed.check().is_err());
+        assert!(
+            passed.cancelled_at().is_none(),
+            "a deadline is not an explicit cancel"
+        );
+        let later = Cancel::until(now + std::time::Duration::from_secs(3600));
+        assert!(!later.is_cancelled());
+        later.clone().cancel();
+        assert!(later.is_cancelled() && later.cancelled_at().is_some());
     }
 }

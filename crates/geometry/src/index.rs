@@ -105,11 +105,11 @@ impl Grid {
     }
 
     fn col(&self, x: Real) -> isize {
-        ((x - self.origin.x) / self.cell).floor() as isize
+        floor_index((x - self.origin.x) / self.cell)
     }
 
     fn row(&self, y: Real) -> isize {
-        ((y - self.origin.y) / self.cell).floor() as isize
+        floor_index((y - self.origin.y) / self.cell)
     }
 
     fn clamp_x(&self, c: isize) -> usize {
@@ -238,6 +238,15 @@ impl Grid {
     }
 }
 
+/// `t.floor() as isize` (saturating; NaN is 0) without the call to libm's `floor` that the
+/// baseline x86-64 target makes of it: a cast truncates towards zero, then one step down
+/// for a negative non-integer.
+#[inline]
+fn floor_index(t: Real) -> isize {
+    let i = t as isize;
+    i.saturating_sub(isize::from(t < i as Real))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -269,5 +278,28 @@ mod tests {
             false
         });
         assert_eq!(first, Some(99));
+    }
+
+    #[test]
+    fn floor_index_is_floor_as_isize() {
+        for t in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999,
+            -2.999,
+            1e300,
+            -1e300,
+            Real::INFINITY,
+            Real::NEG_INFINITY,
+            Real::NAN,
+            4503599627370495.5,
+            -4503599627370495.5,
+        ] {
+            assert_eq!(floor_index(t), t.floor() as isize, "{t}");
+        }
     }
 }

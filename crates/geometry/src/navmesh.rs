@@ -411,7 +411,7 @@ impl Mesh {
 
 /// The fewest kept part vertices for which the triangulation runs in two halves (below, a
 /// thread costs more than half a triangulation saves).
-const SPLIT_MIN: usize = 1_000;
+const SPLIT_MIN: usize = 4_000;
 
 /// Where to cut the triangulation in two: a vertical line x = m strictly inside the bounds
 /// and through none of their vertices, that no kept part meets, with at least a quarter of

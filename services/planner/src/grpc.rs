@@ -2,6 +2,7 @@
 
 use std::sync::Arc;
 
+use rumbo_geometry::Cancel;
 use rumbo_kit::rpc::{BoxStream, joined};
 use rumbo_proto::planner::v1 as pb;
 use rumbo_record::Recordings;
@@ -134,16 +135,27 @@ impl server::planner_service_server::PlannerService for Handler {
         self.auth.check(&req, Role::Observer)?;
         let req = req.into_inner();
         let obstacles = self.obstacles.clone();
+        let respond = move |report: &_, query: &_, output| {
+            wire::plan_response(report, query, output, &obstacles)
+        };
         // Dropped by the global layer at the deadline, or when the caller cancels or
         // disconnects: queued work is then dropped and a build stops once no caller of it
         // is left (docs/planner.md, "Callers who leave").
-        let work = planner::plan_in(
-            &self.planner,
-            &self.compute,
-            move |planner, cancel| convert::plan_query(&req, planner, cancel),
-            move |report, query, output| wire::plan_response(report, query, output, &obstacles),
-        );
-        let response = joined(SERVICE, work).await?;
+        let response = if req.on_stored_map() {
+            // Converted here, and searched here too when its space is cached and the search
+            // is short (docs/planner.md, "Quick plans").
+            let (query, output) = convert::plan_query(&req, &self.planner, &Cancel::never())?;
+            let work = planner::plan_prepared(&self.planner, &self.compute, query, output, respond);
+            joined(SERVICE, work).await?
+        } else {
+            let work = planner::plan_in(
+                &self.planner,
+                &self.compute,
+                move |planner, cancel| convert::plan_query(&req, planner, cancel),
+                respond,
+            );
+            joined(SERVICE, work).await?
+        };
         Ok(Response::new(response))
     }
 

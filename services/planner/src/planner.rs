@@ -3,7 +3,7 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, LazyLock};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rumbo_geometry::{
     Cancel, Endpoint, Footprint, FreeSpace, GeometryError, PlanOutcome, QueryError, WorkspaceMap,
@@ -242,6 +242,11 @@ pub struct BuildStats {
     pub graphs_started: usize,
     /// Of those, stopped because every caller had gone.
     pub graphs_cancelled: usize,
+    /// Plans answered on the caller's own thread ([`plan_prepared`]).
+    pub quick: usize,
+    /// Plans tried there that ran over the budget ([`Planner::with_quick_budget`]) and were
+    /// searched again on the compute stage.
+    pub quick_over_budget: usize,
 }
 
 #[derive(Default)]
@@ -252,6 +257,8 @@ struct BuildCounters {
     failed: AtomicUsize,
     graphs_started: AtomicUsize,
     graphs_cancelled: AtomicUsize,
+    quick: AtomicUsize,
+    quick_over_budget: AtomicUsize,
 }
 
 /// See the module documentation.
@@ -265,6 +272,8 @@ pub struct Planner {
     flights: Flights<SpaceKey, Shared>,
     /// The most vertices (bounds and obstacles) a map may have.
     max_map_vertices: usize,
+    /// How long a plan may search on the caller's thread ([`plan_prepared`]).
+    quick_budget: Duration,
     builds: BuildCounters,
 }
 
@@ -278,8 +287,16 @@ impl Planner {
             inline_cache: SpaceCache::new(INLINE_CACHE_CAPACITY).with_max_bytes(INLINE_CACHE_BYTES),
             flights: Flights::new(),
             max_map_vertices: DEFAULT_MAX_MAP_VERTICES,
+            quick_budget: QUICK_BUDGET,
             builds: BuildCounters::default(),
         }
+    }
+
+    /// Lets a plan search on the caller's own thread for at most `budget` ([`plan_prepared`];
+    /// zero: never), instead of [`QUICK_BUDGET`].
+    pub fn with_quick_budget(mut self, budget: Duration) -> Self {
+        self.quick_budget = budget;
+        self
     }
 
     /// Refuses maps of more than `max` vertices (bounds and obstacles) from now on.
@@ -317,6 +334,8 @@ impl Planner {
             failed: b.failed.load(Ordering::Relaxed),
             graphs_started: b.graphs_started.load(Ordering::Relaxed),
             graphs_cancelled: b.graphs_cancelled.load(Ordering::Relaxed),
+            quick: b.quick.load(Ordering::Relaxed),
+            quick_over_budget: b.quick_over_budget.load(Ordering::Relaxed),
         }
     }
 
@@ -506,6 +525,33 @@ impl Planner {
         }
     }
 
+    /// The space of `source` grown by `footprint` when a cache holds it already (a stored
+    /// map's current version, or an inline map found by [`Planner::cached_inline`]); starts
+    /// no build and joins no flight.
+    fn built_space(&self, source: &MapSource, footprint: &Footprint) -> Option<SpaceInfo> {
+        let (space, map_version) = match source {
+            MapSource::Inline(..) => return None,
+            MapSource::Cached(space, key) => {
+                (*key == FootprintKey::from(footprint)).then(|| (space.clone(), 0))?
+            }
+            MapSource::Stored(id) => {
+                let version = self.version(id).ok()?;
+                let key = SpaceKey {
+                    map_id: id.clone(),
+                    version,
+                    footprint: footprint.into(),
+                };
+                (self.cache.get(&key)?, version)
+            }
+        };
+        Some(SpaceInfo {
+            space,
+            map_version,
+            cache_hit: true,
+            graph_time: 0.0,
+        })
+    }
+
     /// Runs a shared build of a stored map's configuration space (grown by `footprint`,
     /// whose key it is) and hands the space, cached first, or the error to its waiters.
     pub fn run_build(&self, build: SpaceBuild, footprint: &Footprint) {
@@ -676,8 +722,11 @@ impl Planner {
                 GOAL_ESCAPE_CLEARANCE,
             )?)
         };
-        let (outcome, method) = search_in(&space, query, goal, cancel)?;
-        let search_time = started.elapsed().as_secs_f64();
+        let searched = search_in(&space, query, goal, cancel);
+        let took = started.elapsed();
+        space.note_search(took);
+        let (outcome, method) = searched?;
+        let search_time = took.as_secs_f64();
         let mut built = if cache_hit {
             BuildTimes::default()
         } else {
@@ -843,6 +892,50 @@ struct Pending<X, R> {
     query: PlanQuery,
     extra: X,
     respond: R,
+}
+
+/// How long a plan may search on the caller's own thread before [`plan_prepared`] hands it
+/// to the compute stage, by default ([`Planner::with_quick_budget`]): the caller is an
+/// async worker, which must not be held long.
+pub const QUICK_BUDGET: Duration = Duration::from_micros(300);
+
+/// Plans `query`, prepared already on the caller's thread (a cheap conversion: a stored
+/// map's id), like [`plan_in`]. It is first tried right there when its space is cached, it
+/// needs no visibility graph that is not built yet, and its search ends within
+/// the planner's budget ([`QUICK_BUDGET`]): a repeated plan then costs no hop to a compute thread and back
+/// (docs/planner.md, "Quick plans"). A search that runs over the budget is started again on
+/// the compute stage, and the space's next plans go there at once while its last search
+/// took longer than the budget; the answer is the same either way.
+pub async fn plan_prepared<X, T>(
+    planner: &Arc<Planner>,
+    compute: &ComputeStage,
+    query: PlanQuery,
+    extra: X,
+    respond: impl FnOnce(&PlanReport, &PlanQuery, X) -> T + Send + 'static,
+) -> Result<Result<T, PlannerError>, JobPanicked>
+where
+    X: Send + 'static,
+    T: Send + 'static,
+{
+    if let Some(info) = planner.built_space(&query.map, &query.footprint)
+        && !info.space.needs_graph(query.method, query.graph)
+        && info.space.last_search() < planner.quick_budget
+    {
+        let budget = Cancel::until(Instant::now() + planner.quick_budget);
+        match planner.search(&query, info, &budget) {
+            Err(PlannerError::Cancelled) => {
+                planner
+                    .builds
+                    .quick_over_budget
+                    .fetch_add(1, Ordering::Relaxed);
+            }
+            done => {
+                planner.builds.quick.fetch_add(1, Ordering::Relaxed);
+                return Ok(done.map(|report| respond(&report, &query, extra)));
+            }
+        }
+    }
+    plan_in(planner, compute, move |_, _| Ok((query, extra)), respond).await
 }
 
 /// Plans through the compute stage, sharing builds with concurrent callers and stopping
@@ -1162,6 +1255,62 @@ mod tests {
             )
             .await
         }
+    }
+
+    /// A plan prepared on the caller's thread (`plan_prepared`): searched there once its
+    /// space is cached and while its search is within the budget; over the budget (here
+    /// zero), on the compute stage with the same answer; a first plan builds as `plan_in`.
+    #[tokio::test]
+    async fn prepared_plans_search_on_the_callers_thread_within_the_budget() {
+        let answer = |report: &PlanReport, _: &PlanQuery, ()| match report.outcome {
+            PlanOutcome::Found { length, .. } => (report.cache_hit, length),
+            PlanOutcome::NoPath { .. } => (report.cache_hit, f64::NAN),
+        };
+        let stage = ComputeStage::new(1);
+        let mut lengths = Vec::new();
+        for budget in [QUICK_BUDGET * 1000, Duration::from_nanos(1)] {
+            let planner =
+                Arc::new(Planner::new(MapStore::in_memory(), 4).with_quick_budget(budget));
+            planner
+                .put_map(&raw("grid", &rumbo_geometry::rooms::square_grid(12, 10)))
+                .await
+                .unwrap();
+            let query = grid_query(12, 10);
+            let plan = async || {
+                plan_prepared(&planner, &stage, query.clone(), (), answer)
+                    .await
+                    .unwrap()
+                    .unwrap()
+            };
+            let (first_hit, first) = plan().await;
+            assert!(!first_hit && first.is_finite());
+            let stats = planner.build_stats();
+            assert_eq!(
+                (stats.built, stats.quick, stats.quick_over_budget),
+                (1, 0, 0)
+            );
+            // As if the first search had been short: the next plan tries.
+            let space = planner
+                .built_space(&query.map, &query.footprint)
+                .unwrap()
+                .space;
+            space.note_search(Duration::ZERO);
+            let tiny = budget < QUICK_BUDGET;
+            for k in 1..=3 {
+                assert_eq!(plan().await, (true, first));
+                let stats = planner.build_stats();
+                let (quick, over) = if tiny { (0, 1) } else { (k, 0) };
+                // Over the budget once; the space's last search then says it is long.
+                assert_eq!(
+                    (stats.quick, stats.quick_over_budget),
+                    (quick, over),
+                    "plan {k}"
+                );
+            }
+            assert_eq!(planner.build_stats().built, 1);
+            lengths.push(first);
+        }
+        assert_eq!(lengths[0], lengths[1]);
     }
 
     /// Issue #19: concurrent plans of one (map, version, footprint) wait for one build.

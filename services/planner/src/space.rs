@@ -3,8 +3,9 @@
 //! graph (figure 2.6) built the first time a plan asks for it (Dijkstra or A*, or
 //! `include_graph`). Why and at what cost: docs/planner.md, "Mesh and graph".
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, OnceLock};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rumbo_geometry::{
     Algorithm, Cancel, ConfigSpace, FreeSpace, GeometryError, MeshError, NavMesh, NavMeshStats,
@@ -66,6 +67,9 @@ pub struct Space {
     mesh_stats: Option<NavMeshStats>,
     /// The mesh's and free space's estimated heap memory (bytes).
     mesh_bytes: usize,
+    /// How long the last search on it took (ns): a plan whose last search ran long skips
+    /// the try on the caller's thread (`planner::plan_prepared`).
+    last_search_ns: AtomicU64,
 }
 
 impl std::fmt::Debug for Space {
@@ -128,12 +132,24 @@ impl Space {
             core,
             graph: OnceLock::new(),
             graph_flight: Flights::new(),
+            last_search_ns: AtomicU64::new(0),
             built: BuildTimes {
                 grow,
                 mesh,
                 graph: 0.0,
             },
         })
+    }
+
+    /// Notes how long a search on this space took.
+    pub fn note_search(&self, took: Duration) {
+        let ns = u64::try_from(took.as_nanos()).unwrap_or(u64::MAX);
+        self.last_search_ns.store(ns, Ordering::Relaxed);
+    }
+
+    /// How long the last search on this space took (zero before the first).
+    pub fn last_search(&self) -> Duration {
+        Duration::from_nanos(self.last_search_ns.load(Ordering::Relaxed))
     }
 
     /// The grown obstacles, shrunk bounds and the exact point and segment tests.

@@ -60,6 +60,18 @@ impl From<pb::PlanRequest> for PlanRequest {
     }
 }
 
+impl PlanRequest {
+    /// Whether the plan is on a stored map (by `map_id`): its conversion is cheap, with
+    /// no map to decode or digest.
+    pub fn on_stored_map(&self) -> bool {
+        self.inline_map.is_none()
+            && matches!(
+                self.message.map_source,
+                Some(pb::plan_request::MapSource::MapId(_))
+            )
+    }
+}
+
 impl Message for PlanRequest {
     fn encode_raw(&self, buf: &mut impl BufMut) {
         self.message.encode_raw(buf);
