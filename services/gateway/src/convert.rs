@@ -186,7 +186,7 @@ fn update_state(robot_id: &str, u: &Update) -> Option<common::RobotState> {
         .iter()
         .flat_map(|r| r.iter())
         .map(|r| common::RangeReading {
-            sensor: u32::from(r.sensor),
+            sensor: r.sensor,
             position: Some(common::Vec2 {
                 x: r.position.0,
                 y: r.position.1,

@@ -200,8 +200,8 @@ pub struct Update {
 /// One range sensor's latest reading (an ARCOS robot's sonar).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RangeReading {
-    /// The sensor's number on the robot.
-    pub sensor: u8,
+    /// The sensor's number on the robot (a sonar's in its ring, a lidar's beam).
+    pub sensor: u32,
     /// Where it sits (m, robot frame: x forward, y left).
     pub position: (Real, Real),
     /// Where it points, from the robot's x axis (rad).

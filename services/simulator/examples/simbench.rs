@@ -42,6 +42,7 @@ fn spec(clock: ClockMode, rate_hz: f64, noisy: bool) -> RobotSpec {
         },
         clock,
         space: None,
+        ranging: None,
     }
 }
 

@@ -5,12 +5,12 @@
 use std::sync::Arc;
 
 use rumbo_geometry::{ConfigSpace, Footprint, WorkspaceMap};
-use rumbo_math::{Pose2, Real};
+use rumbo_math::{Point2, Pose2, Real};
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::simulator::v1 as pb;
 use rumbo_robot::{
-    Actuation, InputMode, MocapConfig, Model, OdometryConfig, RobotParams, SimConfig, Slope,
-    Source, Tolerances,
+    Actuation, InputMode, MocapConfig, Model, Mount, OdometryConfig, RangingConfig, RangingError,
+    Reading, RobotParams, Scene, SensorKind, SimConfig, Slope, Source, Tolerances,
 };
 
 use rumbo_edge::check;
@@ -138,6 +138,7 @@ pub fn spawn(req: pb::SpawnRobotRequest) -> Result<(String, RobotSpec), Error> {
         map: workspace,
         footprint: fp,
         velocity_loop_bandwidth,
+        range_sensors,
     } = req;
     let params = params(p.as_ref(), velocity_loop_bandwidth)?;
     let initial_pose = pose(initial_pose.as_ref(), "initial_pose")?.unwrap_or_default();
@@ -164,15 +165,16 @@ pub fn spawn(req: pb::SpawnRobotRequest) -> Result<(String, RobotSpec), Error> {
     };
     let (mocap, odometry) = noise(n.as_ref(), seed)?;
     let footprint = footprint(fp.as_ref())?;
-    let space = match workspace {
-        None => None,
+    let (space, scene) = match workspace {
+        None => (None, None),
         Some(m) => {
             let map = map(&m)?;
             let space = ConfigSpace::build(&map, &footprint)
                 .map_err(|e| Error::invalid("map", e.to_string()))?;
-            Some(Arc::new(space))
+            (Some(Arc::new(space)), Some(scene(&map)?))
         }
     };
+    let ranging = ranging(range_sensors.as_ref(), scene.is_some(), seed)?;
     let spec = RobotSpec {
         sim: SimConfig {
             params,
@@ -186,8 +188,99 @@ pub fn spawn(req: pb::SpawnRobotRequest) -> Result<(String, RobotSpec), Error> {
         odometry,
         clock: clock(c)?,
         space,
+        ranging: ranging.map(|config| (config, scene.unwrap_or_default().into())),
     };
     Ok((robot_id, spec))
+}
+
+/// The walls a robot's range sensors see: its map's obstacles (by id) and bounds.
+fn scene(map: &WorkspaceMap) -> Result<Scene, Error> {
+    let mut scene = Scene::new();
+    let invalid = |e: RangingError| Error::invalid("map", e.to_string());
+    scene.add_bounds(map.bounds.vertices()).map_err(invalid)?;
+    for (id, obstacle) in &map.obstacles {
+        scene
+            .add_polygon(id, obstacle.vertices())
+            .map_err(invalid)?;
+    }
+    Ok(scene)
+}
+
+/// The range sensors of a spawn request: unset, the AmigoBot's sonar for a robot with a
+/// map and none without; their noise drawn from the robot's seed (its own stream).
+fn ranging(
+    r: Option<&pb::RangeSensors>,
+    has_map: bool,
+    seed: u64,
+) -> Result<Option<RangingConfig>, Error> {
+    /// Keeps the sensors' noise apart from the motion capture's of the same seed.
+    const STREAM: u64 = 0x5eed_50a4;
+    let Some(r) = r else {
+        return Ok(has_map.then(|| RangingConfig {
+            seed: seed ^ STREAM,
+            ..RangingConfig::amigo_sonar()
+        }));
+    };
+    let defaults = RangingConfig::amigo_sonar();
+    let or = |v: Real, default: Real| if v == 0.0 { default } else { v };
+    let kind = match &r.kind {
+        None => {
+            return Err(Error::invalid(
+                "range_sensors.kind",
+                "one of sonar, lidar or none is required",
+            ));
+        }
+        Some(pb::range_sensors::Kind::None(_)) => return Ok(None),
+        Some(pb::range_sensors::Kind::Sonar(ring)) => {
+            let SensorKind::Sonar {
+                mounts,
+                beam_width,
+                rays,
+            } = defaults.kind.clone()
+            else {
+                unreachable!("amigo_sonar is a sonar ring")
+            };
+            SensorKind::Sonar {
+                mounts: if ring.mounts.is_empty() {
+                    mounts
+                } else {
+                    ring.mounts
+                        .iter()
+                        .map(|m| {
+                            let p = m.position.unwrap_or_default();
+                            Mount {
+                                position: Point2::new(p.x, p.y),
+                                angle: m.angle,
+                            }
+                        })
+                        .collect()
+                },
+                beam_width: or(ring.beam_width, beam_width),
+                rays: if ring.rays == 0 { rays } else { ring.rays },
+            }
+        }
+        Some(pb::range_sensors::Kind::Lidar(l)) => {
+            let p = l.position.unwrap_or_default();
+            SensorKind::Lidar {
+                beams: l.beams,
+                fov: or(l.fov, std::f64::consts::TAU),
+                position: Point2::new(p.x, p.y),
+            }
+        }
+    };
+    let config = RangingConfig {
+        kind,
+        min_range: or(r.min_range, defaults.min_range),
+        max_range: or(r.max_range, defaults.max_range),
+        rate_hz: or(r.rate_hz, defaults.rate_hz),
+        range_stddev: r.range_stddev,
+        dropout_probability: r.dropout_probability,
+        seed: seed ^ STREAM,
+    };
+    config
+        .validate()
+        .map_err(|e| Error::invalid(format!("range_sensors.{}", e.field()), e.to_string()))?;
+    Ok(Some(config))
 }
 
 /// One Connect message: the robot it names (empty: the stream's), its command (none:
@@ -275,9 +368,29 @@ pub fn observation(robot_id: &str, r: &Report) -> pb::ConnectResponse {
             source: source(r.obs.source) as i32,
             pose_health: None,
             pose_frame: None,
-            ranges: Vec::new(),
+            ranges: r
+                .ranges
+                .iter()
+                .flat_map(|r| r.iter())
+                .map(range_reading)
+                .collect(),
         }),
         collided: r.collided,
+    }
+}
+
+/// A range reading on the contract.
+fn range_reading(r: &Reading) -> common::RangeReading {
+    common::RangeReading {
+        sensor: r.sensor,
+        position: Some(common::Vec2 {
+            x: r.position.x,
+            y: r.position.y,
+        }),
+        angle: r.angle,
+        range: r.range,
+        max_range: r.max_range,
+        t: r.t,
     }
 }
 

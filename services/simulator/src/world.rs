@@ -14,8 +14,9 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use rumbo_geometry::ConfigSpace;
 use rumbo_math::{Point2, Pose2, Real};
 use rumbo_robot::{
-    Actuation, InputMode, Mocap, MocapConfig, Model, Observation, Odometry, OdometryConfig,
-    RobotParams, RobotSim, RobotState, SimConfig, Source, Twist, WheelSpeeds, WheelTorques,
+    Actuation, InputMode, Mocap, MocapConfig, Model, Observation, Odometry, OdometryConfig, Ranger,
+    RangingConfig, Reading, RobotParams, RobotSim, RobotState, Scene, SimConfig, Source, Twist,
+    WheelSpeeds, WheelTorques,
 };
 use tokio::sync::mpsc;
 use tokio::time::Instant;
@@ -50,10 +51,12 @@ pub struct RobotSpec {
     pub clock: ClockMode,
     /// The free configuration space of the robot's footprint in its map, if it has one.
     pub space: Option<Arc<ConfigSpace>>,
+    /// Its range sensors and the walls they see, if it carries any.
+    pub ranging: Option<(RangingConfig, Arc<Scene>)>,
 }
 
 /// One observation as it leaves the world.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Report {
     /// What the sensor measured, and when it took and delivers it (s).
     pub obs: Observation,
@@ -61,6 +64,8 @@ pub struct Report {
     pub torques: Option<WheelTorques>,
     /// Whether the robot had collided when the observation was taken.
     pub collided: bool,
+    /// The range sensors' latest readings (on ODOMETRY, when the robot carries any).
+    pub ranges: Option<Arc<[Reading]>>,
 }
 
 /// Observations published together (one step of one robot).
@@ -114,6 +119,9 @@ pub struct Robot {
     /// Frames waiting for their delivery time, with the collided flag at capture.
     delay: VecDeque<(Observation, bool)>,
     odometry: Odometry,
+    /// The range sensors, and their latest reading per sensor.
+    ranger: Option<Ranger>,
+    ranges: BTreeMap<u32, Reading>,
     /// The state the robot froze in when it collided.
     frozen: Option<RobotState>,
     /// The robot clock, s (the simulation's, or the frozen robot's).
@@ -142,6 +150,13 @@ impl Robot {
         let mocap = Mocap::new(spec.mocap).map_err(|e| Error::invalid("noise", e.to_string()))?;
         let odometry = Odometry::new(spec.odometry, spec.sim.params, &sim.state())
             .map_err(|e| Error::invalid("odometry", e.to_string()))?;
+        let ranger = match &spec.ranging {
+            Some((config, _)) => Some(
+                Ranger::new(config.clone())
+                    .map_err(|e| Error::invalid("range_sensors", e.to_string()))?,
+            ),
+            None => None,
+        };
         let rate = spec.mocap.rate_hz;
         let frame_every = (1.0 / (rate * MAX_CHECK_PERIOD)).ceil().max(1.0) as u64;
         let mut robot = Self {
@@ -153,6 +168,8 @@ impl Robot {
             mocap,
             delay: VecDeque::new(),
             odometry,
+            ranger,
+            ranges: BTreeMap::new(),
             frozen: None,
             t: 0.0,
             samples: Vec::new(),
@@ -279,6 +296,7 @@ impl Robot {
                 self.push_frame(&s, self.frozen.is_some());
             }
         }
+        self.sense(&samples, t0, t1);
         self.samples = samples;
         self.t = t1;
         if self.frozen.is_none() {
@@ -296,9 +314,36 @@ impl Robot {
                 obs,
                 torques: None,
                 collided,
+                ranges: None,
             });
         }
         Ok(())
+    }
+
+    /// The range scans due in (t0, t1], each from the sampled pose nearest its time (the
+    /// samples are at most 10 ms apart; a collided robot's is where it stopped).
+    fn sense(&mut self, samples: &[RobotState], t0: Real, t1: Real) {
+        let (Some(ranger), Some((_, scene))) = (self.ranger.as_mut(), self.spec.ranging.as_ref())
+        else {
+            return;
+        };
+        let frozen = self.frozen;
+        let start = self.sim.state();
+        let pose_at = |t: Real| {
+            if let Some(f) = frozen {
+                return f.pose;
+            }
+            let k = samples.partition_point(|s| s.t < t);
+            let near = [k.checked_sub(1), Some(k)]
+                .into_iter()
+                .flatten()
+                .filter_map(|k| samples.get(k))
+                .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()));
+            near.map_or(start.pose, |s| s.pose)
+        };
+        for reading in ranger.scan_due(scene, pose_at, t0, t1) {
+            self.ranges.insert(reading.sensor, reading);
+        }
     }
 
     fn freeze(&mut self, s: &RobotState) {
@@ -317,15 +362,18 @@ impl Robot {
         let truth = self.truth();
         let collided = self.collided();
         let odo = self.odometry.update(&truth);
+        let ranges = (!self.ranges.is_empty()).then(|| self.ranges.values().copied().collect());
         out.push(Report {
             obs: odo,
             torques: Some(truth.torques),
             collided,
+            ranges,
         });
         out.push(Report {
             obs: Observation::truth(&truth),
             torques: Some(truth.torques),
             collided,
+            ranges: None,
         });
     }
 
@@ -390,6 +438,10 @@ impl Robot {
         self.odometry = Odometry::new(self.spec.odometry, self.spec.sim.params, &self.sim.state())
             .map_err(|e| Error::Internal(e.to_string()))?;
         self.delay.clear();
+        if let Some(ranger) = &mut self.ranger {
+            ranger.reset();
+        }
+        self.ranges.clear();
         self.frozen = None;
         self.t = 0.0;
         self.epoch = now;
@@ -688,6 +740,7 @@ mod tests {
             odometry: OdometryConfig::exact(),
             clock,
             space: None,
+            ranging: None,
         }
     }
 
@@ -814,6 +867,163 @@ mod tests {
             )],
         };
         Arc::new(ConfigSpace::build(&map, &Footprint::disc(0.18)).unwrap())
+    }
+
+    /// A spawn request of a robot at (x, y, heading 0) in the 4 m × 4 m room [0, 4]²
+    /// with `sensors` (unset: the default for a robot with a map).
+    fn room_request(
+        x: f64,
+        y: f64,
+        sensors: Option<rumbo_proto::simulator::v1::RangeSensors>,
+    ) -> rumbo_proto::simulator::v1::SpawnRobotRequest {
+        use rumbo_proto::common::v1 as common;
+        let v = |x: f64, y: f64| common::Vec2 { x, y };
+        rumbo_proto::simulator::v1::SpawnRobotRequest {
+            initial_pose: Some(common::Pose2 { x, y, theta: 0.0 }),
+            map: Some(common::Map {
+                bounds: Some(common::Polygon {
+                    points: vec![v(0.0, 0.0), v(4.0, 0.0), v(4.0, 4.0), v(0.0, 4.0)],
+                }),
+                ..Default::default()
+            }),
+            range_sensors: sensors,
+            ..Default::default()
+        }
+    }
+
+    /// Issue #24: a robot spawned with a map carries the AmigoBot's sonar, ray-cast against
+    /// the map: its ODOMETRY observations carry each sonar's latest reading, taken at
+    /// k / 10 s (the default rate), which equals the distance worked out by hand.
+    #[test]
+    fn a_robot_with_a_map_senses_its_walls_with_the_amigobot_sonar() {
+        let (_, spec) = crate::convert::spawn(room_request(1.0, 2.0, None)).unwrap();
+        let world = World::default();
+        let (sub, _rx) = connect(&world, spec);
+        let stop = Actuation::STOP;
+        let answer = world.actuate(&sub, stop, 0.05).unwrap();
+        assert!(
+            answer.iter().all(|r| r.ranges.is_none()),
+            "no scan before 0.1 s"
+        );
+        let answer = world.actuate(&sub, stop, 0.2).unwrap();
+        let odometry = answer
+            .iter()
+            .find(|r| r.obs.source == Source::Odometry)
+            .unwrap();
+        let ranges = odometry.ranges.as_ref().expect("the sonar's readings");
+        assert_eq!(ranges.len(), 8);
+        assert!(
+            ranges.iter().all(|r| r.t == 0.2 && r.max_range == 5.0),
+            "{ranges:?}"
+        );
+        assert!(
+            answer
+                .iter()
+                .filter(|r| r.obs.source != Source::Odometry)
+                .all(|r| r.ranges.is_none())
+        );
+        let range = |k: u32| ranges.iter().find(|r| r.sensor == k).unwrap().range;
+        // Sonar 2 sits at (0.150, 0.030), points 15° left, its cone 0°..30°: the nearest
+        // echo is straight ahead from x = 1.15 to the wall x = 4.
+        assert!((range(2) - 2.85).abs() < 1e-12, "{}", range(2));
+        // Sonar 0 at (0.076, 0.100) points left (90°): from y = 2.1 to the wall y = 4.
+        assert!((range(0) - 1.9).abs() < 1e-12, "{}", range(0));
+        // Sonars 6 and 7 at x = −0.140 point ±145°, cones 130°..160°: the wall x = 0 is
+        // nearest along the 160° ray, (1 − 0.14) / cos 20°.
+        let rear = (1.0 - 0.14) / 20f64.to_radians().cos();
+        assert!((range(7) - rear).abs() < 1e-12, "{} vs {rear}", range(7));
+        // A reset restarts the sensors' clock.
+        let id = lock(&sub.robot).id.clone();
+        world.reset(&id, None).unwrap();
+        let answer = world.actuate(&sub, stop, 0.05).unwrap();
+        assert!(answer.iter().all(|r| r.ranges.is_none()));
+    }
+
+    /// Sensors chosen in the request: none at all, or a lidar; bad values named.
+    #[test]
+    fn range_sensors_are_chosen_and_checked_at_spawn() {
+        use rumbo_proto::simulator::v1 as pb;
+        let kind = |k| {
+            Some(pb::RangeSensors {
+                kind: Some(k),
+                ..Default::default()
+            })
+        };
+        let (_, spec) = crate::convert::spawn(room_request(
+            1.0,
+            2.0,
+            kind(pb::range_sensors::Kind::None(pb::NoRangeSensors {})),
+        ))
+        .unwrap();
+        assert!(spec.ranging.is_none());
+        let lidar = pb::Lidar {
+            beams: 4,
+            ..Default::default()
+        };
+        let (_, spec) = crate::convert::spawn(room_request(
+            1.0,
+            2.0,
+            kind(pb::range_sensors::Kind::Lidar(lidar)),
+        ))
+        .unwrap();
+        let world = World::default();
+        let (sub, _rx) = connect(&world, spec);
+        let answer = world.actuate(&sub, Actuation::STOP, 0.1).unwrap();
+        let odometry = answer
+            .iter()
+            .find(|r| r.obs.source == Source::Odometry)
+            .unwrap();
+        let ranges: Vec<f64> = odometry
+            .ranges
+            .as_ref()
+            .unwrap()
+            .iter()
+            .map(|r| r.range)
+            .collect();
+        // Four beams over the full turn from the axle centre (1, 2), from −π: behind,
+        // right, ahead, left.
+        let want = [1.0, 2.0, 3.0, 2.0];
+        assert_eq!(ranges.len(), 4);
+        for (got, want) in ranges.iter().zip(want) {
+            assert!((got - want).abs() < 1e-12, "{ranges:?}");
+        }
+        for (sensors, field) in [
+            (pb::RangeSensors::default(), "range_sensors.kind"),
+            (
+                pb::RangeSensors {
+                    kind: Some(pb::range_sensors::Kind::Lidar(pb::Lidar::default())),
+                    ..Default::default()
+                },
+                "range_sensors.beams",
+            ),
+            (
+                pb::RangeSensors {
+                    kind: Some(pb::range_sensors::Kind::Sonar(pb::SonarRing::default())),
+                    max_range: -1.0,
+                    ..Default::default()
+                },
+                "range_sensors.max_range",
+            ),
+            (
+                pb::RangeSensors {
+                    kind: Some(pb::range_sensors::Kind::Sonar(pb::SonarRing {
+                        mounts: vec![pb::SensorMount {
+                            position: None,
+                            angle: f64::NAN,
+                        }],
+                        ..Default::default()
+                    })),
+                    ..Default::default()
+                },
+                "range_sensors.mounts[0].angle",
+            ),
+        ] {
+            let err = crate::convert::spawn(room_request(1.0, 2.0, Some(sensors))).unwrap_err();
+            assert!(
+                matches!(&err, Error::InvalidArgument { field: f, .. } if f == field),
+                "{err:?} should name {field}"
+            );
+        }
     }
 
     #[test]

@@ -95,7 +95,7 @@ impl SonarRing {
             .zip(&self.latest)
             .filter_map(|(m, latest)| {
                 latest.map(|(range, t)| RangeReading {
-                    sensor: m.number,
+                    sensor: u32::from(m.number),
                     position: (m.x_mm / 1000.0, m.y_mm / 1000.0),
                     angle: m.heading_deg.to_radians(),
                     range,

@@ -32,7 +32,9 @@ use tonic::transport::Channel;
 pub use super::simulator_fleet::CALL_TIMEOUT;
 use super::simulator_fleet::{Attached, FleetStreams};
 use super::{Backend, BackendError, CommandReply, Link, LinkEvent, LinkRequest};
-use crate::state::{BackendKind, ClockMode, Command, CommandMode, PoseSource, RobotState, Wheels};
+use crate::state::{
+    BackendKind, ClockMode, Command, CommandMode, PoseSource, RangeReading, RobotState, Wheels,
+};
 
 /// A real-time stream with no observation for this long is lost.
 pub const SILENCE: Duration = Duration::from_secs(2);
@@ -237,6 +239,7 @@ impl SimulatorBackend {
                 PoseSource::Odometry
             },
             merger: Merger::new(self.pose_source),
+            ranges: None,
             events: ev_tx,
             pending: VecDeque::new(),
             collided: info.collided,
@@ -367,6 +370,40 @@ impl Merger {
     }
 }
 
+/// The range readings of one observation, those with a finite range, position and
+/// angle and a positive maximum (others are dropped and logged); none when it has none.
+fn ranges(readings: Vec<common::RangeReading>) -> Option<Arc<[RangeReading]>> {
+    if readings.is_empty() {
+        return None;
+    }
+    let total = readings.len();
+    let kept: Arc<[RangeReading]> = readings
+        .into_iter()
+        .filter_map(|r| {
+            let position = r.position.unwrap_or_default();
+            let reading = RangeReading {
+                sensor: r.sensor,
+                position: (position.x, position.y),
+                angle: r.angle,
+                range: r.range,
+                max_range: r.max_range,
+                t: r.t,
+            };
+            let finite = [position.x, position.y, r.angle, r.range, r.max_range, r.t]
+                .iter()
+                .all(|v| v.is_finite());
+            (finite && r.max_range > 0.0).then_some(reading)
+        })
+        .collect();
+    if kept.len() < total {
+        tracing::warn!(
+            dropped = total - kept.len(),
+            "simulator range readings not finite: dropped"
+        );
+    }
+    Some(kept)
+}
+
 fn observation(o: common::RobotState) -> RobotState {
     let common::RobotState {
         robot_id: _,
@@ -464,6 +501,8 @@ struct Session {
     /// Lock-step commands awaiting the end of their answers, in order.
     pending: VecDeque<Option<oneshot::Sender<CommandReply>>>,
     collided: bool,
+    /// The range sensors' latest readings (the simulator sends them with ODOMETRY).
+    ranges: Option<Arc<[RangeReading]>>,
 }
 
 impl Session {
@@ -539,7 +578,10 @@ impl Session {
             collided,
         } = message;
         self.collided = collided;
-        let Some(obs) = obs else { return };
+        let Some(mut obs) = obs else { return };
+        if let Some(readings) = ranges(std::mem::take(&mut obs.ranges)) {
+            self.ranges = Some(readings);
+        }
         let obs = observation(obs);
         if let Some(state) = self.merger.observe(obs) {
             let _ = self
@@ -547,7 +589,7 @@ impl Session {
                 .send(LinkEvent::State {
                     state,
                     collided,
-                    ranges: None,
+                    ranges: self.ranges.clone(),
                 })
                 .await;
         }
@@ -628,5 +670,36 @@ mod tests {
         assert_eq!(m.observe(obs(PoseSource::Mocap, 0.1, 1.0, 0.0)), None);
         let s = m.observe(obs(PoseSource::Odometry, 0.2, 5.0, 0.3)).unwrap();
         assert_eq!((s.pose.x, s.v, s.source), (5.0, 0.3, PoseSource::Odometry));
+    }
+
+    /// The simulator's range readings become the state's (issue #24 item 2); a reading
+    /// that is not finite is dropped, never forwarded; an observation without readings
+    /// leaves the latest ones standing.
+    #[test]
+    fn simulator_range_readings_become_the_states() {
+        let reading = |sensor: u32, range: f64| common::RangeReading {
+            sensor,
+            position: Some(common::Vec2 { x: 0.15, y: -0.03 }),
+            angle: -0.25,
+            range,
+            max_range: 5.0,
+            t: 0.4,
+        };
+        assert!(ranges(Vec::new()).is_none());
+        let kept = ranges(vec![
+            reading(3, 1.25),
+            reading(4, f64::NAN),
+            reading(300, 5.0),
+        ])
+        .unwrap();
+        assert_eq!(
+            kept.iter().map(|r| (r.sensor, r.range)).collect::<Vec<_>>(),
+            [(3, 1.25), (300, 5.0)]
+        );
+        assert_eq!(kept[0].position, (0.15, -0.03));
+        assert_eq!(
+            (kept[0].angle, kept[0].max_range, kept[0].t),
+            (-0.25, 5.0, 0.4)
+        );
     }
 }
