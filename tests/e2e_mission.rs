@@ -509,6 +509,110 @@ async fn a_collided_robot_is_listed_refused_and_cleared_by_a_reset() {
     lab.stop().await;
 }
 
+/// Issue #24: a 0.3 m box on the mission's path that only the simulated world has (a
+/// 6 m × 3 m room, the robot going straight from (0.5, 1.5) to (5.5, 1.5)). With the
+/// reactive layer the robot's sonar finds it, the pilot stops the robot short of it
+/// ("obstacle sensed"), the mission adds it to its local layer (a Replanning event with the
+/// sensed obstacle over the box's face) and arrives around it without touching it; without
+/// the layer the robot drives into it.
+#[tokio::test]
+async fn an_unmapped_box_is_sensed_and_planned_around() {
+    use pb::mission_event::Event;
+    use rumbo_proto::controller::v1 as ctl;
+    let s = scenario::mission(&scenarios()).unwrap();
+    let v = |x: f64, y: f64| common::Vec2 { x, y };
+    let rect = |(x0, y0): (f64, f64), (x1, y1): (f64, f64)| common::Polygon {
+        points: vec![v(x0, y0), v(x1, y0), v(x1, y1), v(x0, y1)],
+    };
+    let room = common::Map {
+        id: "room".into(),
+        bounds: Some(rect((0.0, 0.0), (6.0, 3.0))),
+        obstacles: Vec::new(),
+    };
+    let (lo, hi) = ((2.85, 1.35), (3.15, 1.65));
+    for reactive in [true, false] {
+        let start = common::Pose2 {
+            x: 0.5,
+            y: 1.5,
+            theta: 0.0,
+        };
+        let mut robot = experiment::robot("r", &s.robot, &s.noise, start).unwrap();
+        let mut world = room.clone();
+        world.obstacles.push(common::Obstacle {
+            id: "box".into(),
+            polygon: Some(rect(lo, hi)),
+        });
+        robot.spawn.map = Some(world);
+        let lab = Lab::start(&bin_dir(), &[robot], "warn").await.unwrap();
+        let mut planner =
+            pb::planner_service_client::PlannerServiceClient::new(lab.planner.channel.clone());
+        planner
+            .put_map(pb::PutMapRequest {
+                map: Some(room.clone()),
+            })
+            .await
+            .unwrap();
+        let events: Vec<pb::NavigateResponse> = planner
+            .navigate(pb::NavigateRequest {
+                robot_id: "r".into(),
+                map_source: Some(pb::navigate_request::MapSource::MapId("room".into())),
+                goal: Some(v(5.5, 1.5)),
+                reactive: reactive.then(ctl::ReactiveLayer::default),
+                ..Default::default()
+            })
+            .await
+            .unwrap()
+            .into_inner()
+            .map(|e| e.unwrap())
+            .collect()
+            .await;
+        let kinds: Vec<_> = events.iter().map(kind).collect();
+        let last = events
+            .last()
+            .and_then(|e| e.event.as_ref())
+            .and_then(|e| e.event.clone());
+        let sensed: Vec<common::Polygon> = events
+            .iter()
+            .filter_map(|e| match e.event.as_ref().and_then(|e| e.event.as_ref()) {
+                Some(Event::Replanning(r)) => r.sensed_obstacle.clone(),
+                _ => None,
+            })
+            .collect();
+        if reactive {
+            assert!(
+                matches!(last, Some(Event::Arrived(_))),
+                "{kinds:?} {last:?} {sensed:?}"
+            );
+            assert_eq!(sensed.len(), 1, "{kinds:?} {sensed:?}");
+            // The sensed obstacle covers the box's face towards the robot (x = 2.85, y from
+            // 1.35 to 1.65) and reaches behind it; its near side is the sonar arcs, which lie
+            // in front of the face.
+            let points = &sensed[0].points;
+            let (min_x, max_x) = points
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                    (a.min(p.x), b.max(p.x))
+                });
+            let (min_y, max_y) = points
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                    (a.min(p.y), b.max(p.y))
+                });
+            assert!(
+                (lo.0 - 0.3..=lo.0).contains(&min_x) && max_x > lo.0 + 0.2,
+                "{points:?}"
+            );
+            assert!(min_y <= lo.1 && max_y >= hi.1, "{points:?}");
+        } else {
+            let Some(Event::Failed(failed)) = &last else {
+                panic!("{kinds:?} {last:?}")
+            };
+            assert!(failed.reason.contains("collided"), "{}", failed.reason);
+        }
+        lab.stop().await;
+    }
+}
+
 /// Issue #18 item 5: a new version of the mission's map that blocks the path ahead makes
 /// the mission re-plan from where the robot is (a Replanning event naming the version,
 /// within 0.2 s of the store), and it arrives around the new wall; a wall across the whole

@@ -10,6 +10,7 @@ use rumbo_math::{Pose2, Real};
 use rumbo_robot::Actuation;
 
 use crate::law::{self, ControllerSpec, Law};
+use crate::reactive::{self, Range, ReactiveParams};
 use crate::vocabulary::{ControllerState, LawError, Measurement, TrackingError};
 
 /// Below this speed (m/s) the robot counts as slow for arrival.
@@ -41,6 +42,23 @@ pub struct FollowPlan {
     pub latency_compensation: bool,
     /// The collision guard, when the Follow was given the map (see [`Guard`]).
     pub guard: Option<Guard>,
+    /// The reactive layer, when the Follow asked for it (see [`Reactive`]).
+    pub reactive: Option<Reactive>,
+}
+
+/// The reactive layer of a Follow ([`crate::reactive`]): the echoes the map does not
+/// explain push the robot away from them, and one on its braking path stops it ("obstacle
+/// sensed"), the echoes kept for the mission ([`Tracker::sensed_obstacle`]).
+#[derive(Clone)]
+pub struct Reactive {
+    /// The gains.
+    pub params: ReactiveParams,
+    /// Signed distance (m) from a point to the map's own obstacles and bounds (negative
+    /// inside), when the Follow was given the map: echoes within `map_tolerance` of it are
+    /// the map's.
+    pub mapped: Option<Arc<dyn Fn(rumbo_math::Point2) -> Real + Send + Sync>>,
+    /// How close to the map an echo is the map's (m).
+    pub map_tolerance: Real,
 }
 
 /// The collision guard (the model is Nav2's collision monitor, in its "approach" mode):
@@ -105,7 +123,7 @@ impl Guard {
 
 /// The pose `t` s after `pose` on the arc of constant (v, Ω) (2.17), any `t`: the chord
 /// v·t·sinc(dθ/2) taken at the mid heading. O(1).
-fn predict_arc(pose: &Pose2, v: Real, omega: Real, t: Real) -> Pose2 {
+pub(crate) fn predict_arc(pose: &Pose2, v: Real, omega: Real, t: Real) -> Pose2 {
     let dtheta = omega * t;
     let half = 0.5 * dtheta;
     let sinc = if half.abs() < 1e-6 {
@@ -372,6 +390,12 @@ pub struct Tracker {
     sum_sq: Real,
     metrics: FollowMetrics,
     periods: PeriodHistogram,
+    /// The range sensors' latest readings ([`Tracker::sense`]).
+    ranges: Vec<Range>,
+    /// The echoes that stopped the robot, once they have.
+    sensed_obstacle: Vec<rumbo_math::Point2>,
+    /// Since when (robot time, s) the reactive layer has held the robot nearly still.
+    held_since: Option<Real>,
 }
 
 impl Tracker {
@@ -394,7 +418,22 @@ impl Tracker {
             sum_sq: 0.0,
             metrics: FollowMetrics::default(),
             periods: PeriodHistogram::default(),
+            ranges: Vec::new(),
+            sensed_obstacle: Vec::new(),
+            held_since: None,
         }
+    }
+
+    /// The range sensors' latest readings, for the next cycles' reactive layer (they stand
+    /// until the next call).
+    pub fn sense(&mut self, ranges: &[Range]) {
+        self.ranges.clear();
+        self.ranges.extend_from_slice(ranges);
+    }
+
+    /// The echoes that stopped the robot ("obstacle sensed"), map frame; empty otherwise.
+    pub fn sensed_obstacle(&self) -> &[rumbo_math::Point2] {
+        &self.sensed_obstacle
     }
 
     /// What this Follow tracks and how.
@@ -507,19 +546,111 @@ impl Tracker {
             m.pose
         };
         let robot = Measurement { t: tau, pose, ..*m };
-        let out = law::step(&plan.spec, &self.state, &robot, &now, &ahead, plan.period())?;
-        if let Some(guard) = &plan.guard {
-            let (v, omega) = match out.command {
-                Actuation::Twist { v, omega } => (v, omega),
-                Actuation::WheelSpeeds { left, right } => {
-                    let t = rumbo_robot::kinematics::twist_from_wheels(
-                        &plan.spec.robot,
-                        rumbo_robot::WheelSpeeds::new(left, right),
-                    );
-                    (t.v, t.omega)
-                }
-                Actuation::WheelTorques { .. } => (m.v, m.omega),
+        let mut out = law::step(&plan.spec, &self.state, &robot, &now, &ahead, plan.period())?;
+        let twist = |command: &Actuation| match *command {
+            Actuation::Twist { v, omega } => (v, omega),
+            Actuation::WheelSpeeds { left, right } => {
+                let t = rumbo_robot::kinematics::twist_from_wheels(
+                    &plan.spec.robot,
+                    rumbo_robot::WheelSpeeds::new(left, right),
+                );
+                (t.v, t.omega)
+            }
+            Actuation::WheelTorques { .. } => (m.v, m.omega),
+        };
+        if let Some(layer) = &plan.reactive
+            && !self.ranges.is_empty()
+        {
+            // Each echo from where the robot was when it was taken (the sonar's 10 Hz lags the
+            // pose: a turn would swing far echoes off the walls they came from).
+            let points = reactive::unmapped_points(
+                |t| predict_arc(&m.pose, m.v, m.omega, t - m.t),
+                &self.ranges,
+                layer.mapped.as_deref().map(|f| f as &dyn Fn(_) -> Real),
+                layer.map_tolerance,
+            );
+            let mut commanded = twist(&out.command);
+            let mut held = false;
+            // The layer acts on the speeds a law commands; a torque command is left as
+            // the law made it (its stop check still runs on the measured twist).
+            if !matches!(out.command, Actuation::WheelTorques { .. }) && !points.is_empty() {
+                let e = reactive::evade(&layer.params, &pose, m.v, commanded, &points);
+                held = commanded.0.abs() > 0.5 * SLOW_SPEED
+                    && e.v.abs() < reactive::HELD_FRACTION * commanded.0.abs();
+                let command = crate::vocabulary::speed_command(
+                    &plan.spec.robot,
+                    plan.spec.resolved_output(),
+                    e.v,
+                    e.omega,
+                );
+                out.command = rumbo_robot::limits::saturate(&plan.spec.robot, command).0;
+                commanded = twist(&out.command);
+            }
+            self.held_since = if held {
+                self.held_since.or(Some(m.t))
+            } else {
+                None
             };
+            // The reference's path over the look-ahead, every 5 cm at its speed (at most
+            // 200 positions; a reference at rest is one).
+            let ahead_t = layer.params.look_ahead.min((duration - tau).max(0.0));
+            let steps = ((ahead_t * now.v.abs().max(0.05)) / 0.05)
+                .ceil()
+                .clamp(1.0, 200.0) as usize;
+            let path = (0..=steps).map(|k| {
+                let r = plan.reference(tau + ahead_t * k as Real / steps as Real);
+                rumbo_math::Point2::new(r.x, r.y)
+            });
+            let blocked = reactive::on_path(&layer.params, path, &points)
+                .map(|(at, on)| {
+                    (format!(
+                        "an echo the map does not explain at ({:.3}, {:.3}) lies on the path ahead, at ({:.3}, {:.3})",
+                        at.x, at.y, on.x, on.y
+                    ), at)
+                })
+                .or_else(|| {
+                    reactive::blocking(
+                        &layer.params,
+                        &pose,
+                        commanded,
+                        plan.period(),
+                        plan.spec.robot.max_accel,
+                        &points,
+                    )
+                    .map(|(at, ahead)| {
+                        (format!(
+                            "an echo the map does not explain at ({:.3}, {:.3}) is in the way {ahead:.3} m ahead",
+                            at.x, at.y
+                        ), at)
+                    })
+                })
+            .or_else(|| {
+                let since = self.held_since?;
+                let centre = rumbo_math::Point2::new(pose.x, pose.y);
+                let nearest = points
+                    .iter()
+                    .min_by(|a, b| (**a - centre).norm().total_cmp(&(**b - centre).norm()))?;
+                (m.t - since >= layer.params.stuck_time - 1e-9).then(|| {
+                    (format!(
+                        "the echoes the map does not explain have held the robot for {:.1} s",
+                        m.t - since
+                    ), *nearest)
+                })
+            });
+            if let Some((why, at)) = blocked {
+                // The echoes of the obstacle in the way: those near the one that blocked.
+                self.sensed_obstacle = points
+                    .into_iter()
+                    .filter(|q| (q - at).norm() <= reactive::CLUSTER)
+                    .collect();
+                return Ok(Cycle::Done(
+                    Outcome::Aborted(format!("obstacle sensed: {why}; stopped")),
+                    feedback(Actuation::STOP),
+                ));
+            }
+        }
+        if let Some(guard) = &plan.guard {
+            let (v, omega) = twist(&out.command);
             if let Some((at, ahead)) = guard.contact(&pose, v, omega, plan.period()) {
                 return Ok(Cycle::Done(
                     Outcome::Aborted(format!(
@@ -590,6 +721,7 @@ mod tests {
             metrics_from: 0.0,
             latency_compensation: true,
             guard: None,
+            reactive: None,
         }
     }
 
@@ -658,6 +790,185 @@ mod tests {
             let mean = window.iter().sum::<Real>() / n;
             approx::assert_relative_eq!(m.rms_position_error, rms, max_relative = 1e-12);
             approx::assert_relative_eq!(m.mean_distance, mean, max_relative = 1e-12);
+        }
+    }
+
+    /// Runs a tracker like [`run`], the robot sensing `scene` with the AmigoBot's sonar
+    /// (exact, 10 Hz); answers the ending, the tracker, the final pose and every command.
+    fn run_sensing(
+        plan: FollowPlan,
+        start: Pose2,
+        scene: &rumbo_robot::Scene,
+    ) -> (Outcome, Tracker, Pose2, Vec<Actuation>) {
+        let dt = plan.period();
+        let mut sim = RobotSim::new(SimConfig {
+            params: RobotParams::amigobot(),
+            model: Model::Dynamic,
+            input_mode: InputMode::WheelSpeed,
+            initial_pose: start,
+            ..SimConfig::default()
+        })
+        .unwrap();
+        let mut ranger =
+            rumbo_robot::Ranger::new(rumbo_robot::RangingConfig::amigo_sonar()).unwrap();
+        let beam = match &ranger.config().kind {
+            rumbo_robot::SensorKind::Sonar { beam_width, .. } => *beam_width,
+            rumbo_robot::SensorKind::Lidar { .. } => 0.0,
+        };
+        let mut tracker = Tracker::new(plan, 0.0);
+        let mut commands = Vec::new();
+        for k in 0..10_000u32 {
+            let tau = Real::from(k) * dt;
+            let s = sim.state();
+            let readings = ranger.scan(scene, s.pose, tau);
+            let ranges: Vec<Range> = readings
+                .iter()
+                .map(|r| Range {
+                    position: r.position,
+                    angle: r.angle,
+                    range: r.range,
+                    max_range: r.max_range,
+                    beam_width: beam,
+                    t: r.t,
+                })
+                .collect();
+            tracker.sense(&ranges);
+            let obs = Observation {
+                measurement: Measurement {
+                    t: tau,
+                    pose: s.pose,
+                    v: s.v,
+                    omega: s.omega,
+                },
+                ..Observation::default()
+            };
+            match tracker.cycle(tau, &obs).unwrap() {
+                Cycle::Command(c, _) => {
+                    commands.push(c);
+                    sim.advance(c, dt).unwrap();
+                }
+                Cycle::Done(outcome, _) => return (outcome, tracker, sim.state().pose, commands),
+            }
+        }
+        panic!("never ended");
+    }
+
+    /// Issue #24: a 0.3 m box on the path that the map lacks is sensed by the sonar, and
+    /// the robot is stopped before its body reaches it ("obstacle sensed"), the echoes
+    /// kept for the mission; the same box in the map is the map's and stops nothing.
+    #[test]
+    fn an_unmapped_box_on_the_path_stops_the_robot_before_contact() {
+        let boxed = |scene: &mut rumbo_robot::Scene| {
+            let (a, b) = (1.5, 1.8);
+            scene
+                .add_polygon(
+                    "box",
+                    &[
+                        Point2::new(a, -0.15),
+                        Point2::new(b, -0.15),
+                        Point2::new(b, 0.15),
+                        Point2::new(a, 0.15),
+                    ],
+                )
+                .unwrap();
+        };
+        let mut scene = rumbo_robot::Scene::new();
+        boxed(&mut scene);
+        for law in [
+            Law::Potential(PotentialParams::rumbo()),
+            Law::DeLuca(DeLucaParams::thesis()),
+        ] {
+            let mut p = plan(law, 15.0);
+            p.max_position_error = 10.0;
+            p.reactive = Some(Reactive {
+                params: ReactiveParams::default(),
+                mapped: None,
+                map_tolerance: 0.05,
+            });
+            let (outcome, tracker, end, _) =
+                run_sensing(p.clone(), Pose2::new(0.0, 0.0, 0.0), &scene);
+            let Outcome::Aborted(reason) = &outcome else {
+                panic!("{law:?}: {outcome:?}")
+            };
+            assert!(reason.starts_with("obstacle sensed"), "{reason}");
+            // The body (0.18 m about the axle) stopped clear of the box's face x = 1.5.
+            assert!(end.x + 0.18 < 1.5, "{law:?}: stopped at {end:?}");
+            // Seen on the path 2 s of reference ahead (0.4 m at 0.2 m/s) plus the room.
+            assert!(end.x > 0.6, "{law:?}: stopped far too early, at {end:?}");
+            let echoes = tracker.sensed_obstacle();
+            assert!(!echoes.is_empty());
+            // The front sonars' arcs at their echo's range: the ray that echoed ends on
+            // the box's face x = 1.5, the rest of each arc lies in front of it.
+            let farthest = echoes
+                .iter()
+                .map(|q| q.x)
+                .fold(Real::NEG_INFINITY, Real::max);
+            assert!((farthest - 1.5).abs() < 1e-9, "{law:?}: {echoes:?}");
+            assert!(echoes.iter().all(|q| q.x > 1.3), "{law:?}: {echoes:?}");
+            // A box beside the path (0.25 m to 0.55 m to its left): unmapped, it pushes the
+            // robot; in the map, its echoes are the map's and every command is the law's.
+            let mut beside = rumbo_robot::Scene::new();
+            let side = [
+                Point2::new(1.5, 0.25),
+                Point2::new(1.8, 0.25),
+                Point2::new(1.8, 0.55),
+                Point2::new(1.5, 0.55),
+            ];
+            beside.add_polygon("box", &side).unwrap();
+            let mut off = p.clone();
+            off.reactive = None;
+            let mut mapped = p.clone();
+            mapped.reactive = Some(Reactive {
+                mapped: Some(Arc::new(|q: Point2| {
+                    let (dx, dy) = ((1.5 - q.x).max(q.x - 1.8), (0.25 - q.y).max(q.y - 0.55));
+                    if dx <= 0.0 && dy <= 0.0 {
+                        dx.max(dy)
+                    } else {
+                        dx.max(0.0).hypot(dy.max(0.0))
+                    }
+                })),
+                ..p.reactive.clone().unwrap()
+            });
+            let start = Pose2::new(0.0, 0.0, 0.0);
+            let (_, _, _, law_only) = run_sensing(off, start, &beside);
+            let (_, _, _, with_map) = run_sensing(mapped, start, &beside);
+            let (_, _, _, unmapped) = run_sensing(p, start, &beside);
+            assert_eq!(law_only, with_map, "{law:?}");
+            assert_ne!(
+                law_only, unmapped,
+                "{law:?}: the unmapped box changed nothing"
+            );
+        }
+    }
+
+    /// Issue #24: with nothing the map lacks, the reactive layer changes no command.
+    #[test]
+    fn with_every_echo_mapped_the_commands_are_the_laws() {
+        let mut scene = rumbo_robot::Scene::new();
+        let room = [
+            Point2::new(-1.0, -1.0),
+            Point2::new(5.0, -1.0),
+            Point2::new(5.0, 1.0),
+            Point2::new(-1.0, 1.0),
+        ];
+        scene.add_bounds(&room).unwrap();
+        let inside = |q: Point2| (q.x + 1.0).min(5.0 - q.x).min(q.y + 1.0).min(1.0 - q.y);
+        for law in [
+            Law::Potential(PotentialParams::rumbo()),
+            Law::DeLuca(DeLucaParams::thesis()),
+        ] {
+            let off = plan(law, 10.0);
+            let mut on = off.clone();
+            on.reactive = Some(Reactive {
+                params: ReactiveParams::default(),
+                mapped: Some(Arc::new(inside)),
+                map_tolerance: 0.05,
+            });
+            let (a, _, _, commands_off) = run_sensing(off, Pose2::new(0.0, 0.0, 0.0), &scene);
+            let (b, _, _, commands_on) = run_sensing(on, Pose2::new(0.0, 0.0, 0.0), &scene);
+            assert_eq!(a, Outcome::Arrived);
+            assert_eq!((a, commands_off.len()), (b, commands_on.len()));
+            assert_eq!(commands_off, commands_on, "{law:?}");
         }
     }
 

@@ -12,6 +12,8 @@
 //!   laws depend on it);
 //! * [`law`]: the spec of which law to run and [`law::step`], the dispatch (it depends on
 //!   the laws and the vocabulary);
+//! * [`reactive`]: the reactive layer, range readings as repulsive potentials (1.36)-(1.40)
+//!   summed with a law's command, and the check that a sensed obstacle blocks the way;
 //! * [`follow`]: one Follow's cycle, [`follow::Tracker`], clocked by the service;
 //! * [`closed_loop`]: a law against rumbo-robot's simulator (the thesis's E1 and E2).
 
@@ -22,5 +24,6 @@ pub mod kanayama;
 pub mod law;
 pub mod open_loop;
 pub mod potential;
+pub mod reactive;
 pub mod turn;
 pub mod vocabulary;

@@ -24,7 +24,8 @@ pub use integrate::{Dopri5, IntegrateError, Tolerances};
 pub use kinematics::{Twist, WheelAngles, WheelSpeeds};
 pub use params::{GRAVITY, ParamError, RobotParams};
 pub use ranging::{
-    AMIGO_SONAR, Mount, Ranger, RangingConfig, RangingError, Reading, Scene, Segment, SensorKind,
+    AMIGO_SONAR, Mount, Ranger, RangingConfig, RangingError, Reading, SONAR_BEAM_WIDTH, Scene,
+    Segment, SensorKind,
 };
 pub use sensors::{
     DelayLine, Mocap, MocapConfig, Observation, Odometry, OdometryConfig, SensorError, Source,

@@ -87,6 +87,10 @@ pub struct RangingConfig {
     pub seed: u64,
 }
 
+/// The full width of a sonar's cone rumbo assumes for the AmigoBot (rad, 30°; a
+/// Polaroid-class transducer's main lobe, not a figure of the robot's manual).
+pub const SONAR_BEAM_WIDTH: Real = 30.0 * PI / 180.0;
+
 impl RangingConfig {
     /// The AmigoBot's sonar ring ([`AMIGO_SONAR`]): 30° cones of 5 rays, 0.1–5 m (ARIA's
     /// sonar default range), 10 Hz, exact, no dropouts, seed 0.
@@ -94,7 +98,7 @@ impl RangingConfig {
         Self {
             kind: SensorKind::Sonar {
                 mounts: AMIGO_SONAR.to_vec(),
-                beam_width: 30.0_f64.to_radians(),
+                beam_width: SONAR_BEAM_WIDTH,
                 rays: 5,
             },
             min_range: 0.1,
@@ -363,6 +367,8 @@ pub struct Reading {
     pub max_range: Real,
     /// When it was taken (robot clock), s.
     pub t: Real,
+    /// The full width of the sensor's cone (rad; 0 for a lidar beam).
+    pub beam_width: Real,
 }
 
 /// A seeded range sensor that scans a [`Scene`] at `k / rate_hz`, k = 1, 2, … s.
@@ -523,6 +529,10 @@ impl Ranger {
     fn measure(&mut self, scene: &Scene, pose: Pose2, t: Real, out: &mut Vec<Reading>) {
         let (c, s) = (pose.theta.cos(), pose.theta.sin());
         let (min, max) = (self.cfg.min_range, self.cfg.max_range);
+        let beam_width = match &self.cfg.kind {
+            SensorKind::Sonar { beam_width, .. } => *beam_width,
+            SensorKind::Lidar { .. } => 0.0,
+        };
         for (i, m) in self.channels.iter().enumerate() {
             let origin = Point2::new(
                 pose.x + c * m.position.x - s * m.position.y,
@@ -548,6 +558,7 @@ impl Ranger {
                 range,
                 max_range: max,
                 t,
+                beam_width,
             });
         }
     }

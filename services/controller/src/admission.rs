@@ -272,5 +272,13 @@ fn plan(q: &FollowQuery, robot: &GatewayRobot) -> Result<FollowPlan, ControllerE
                 braking: spec.robot.max_accel,
                 bounds_deviation: q.deviation_from_clearance,
             }),
+        reactive: q.reactive.clone().map(|r| rumbo_pilot::follow::Reactive {
+            params: r.params,
+            mapped: r.map.map(|space| {
+                std::sync::Arc::new(move |p| space.signed_distance(p))
+                    as std::sync::Arc<dyn Fn(rumbo_math::Point2) -> Real + Send + Sync>
+            }),
+            map_tolerance: r.map_tolerance,
+        }),
     })
 }

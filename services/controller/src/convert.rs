@@ -403,6 +403,72 @@ pub struct FollowQuery {
     /// Whether `max_position_error` was left unset with a map given: the pilot then aborts
     /// at the deviation the reference's clearance allows.
     pub deviation_from_clearance: bool,
+    /// The reactive layer, when asked for.
+    pub reactive: Option<ReactiveQuery>,
+}
+
+/// The reactive layer a Follow asked for.
+#[derive(Debug, Clone)]
+pub struct ReactiveQuery {
+    /// Its gains (the robot's radius: the footprint's reach, or the AmigoBot's 0.18 m).
+    pub params: rumbo_pilot::reactive::ReactiveParams,
+    /// How close to the map an echo is the map's (m).
+    pub map_tolerance: Real,
+    /// The map as it is (not grown), when the Follow gave one.
+    pub map: Option<std::sync::Arc<rumbo_geometry::FreeSpace>>,
+}
+
+/// The request's reactive layer, its zeros the defaults; each bad value named
+/// `reactive.<field>`.
+fn reactive_layer(
+    r: &pb::ReactiveLayer,
+    reach: Option<Real>,
+    map: Option<std::sync::Arc<rumbo_geometry::FreeSpace>>,
+) -> Result<ReactiveQuery, ControllerError> {
+    use rumbo_pilot::reactive::{Damping, ReactiveParams, Repulsion};
+    let d = ReactiveParams::default();
+    let or = |v: Real, default: Real| if v == 0.0 { default } else { v };
+    let repulsion = match pb::Repulsion::try_from(r.repulsion) {
+        Ok(pb::Repulsion::Unspecified | pb::Repulsion::InverseSquared) => Repulsion::InverseSquared,
+        Ok(pb::Repulsion::Inverse) => Repulsion::Inverse,
+        Ok(pb::Repulsion::Linear) => Repulsion::Linear,
+        Err(_) => {
+            return Err(ControllerError::invalid(
+                "reactive.repulsion",
+                format!("{} is not a Repulsion", r.repulsion),
+            ));
+        }
+    };
+    let damping = match pb::Damping::try_from(r.damping) {
+        Ok(pb::Damping::Unspecified | pb::Damping::Linear) => Damping::Linear,
+        Ok(pb::Damping::Quadratic) => Damping::Quadratic,
+        Err(_) => {
+            return Err(ControllerError::invalid(
+                "reactive.damping",
+                format!("{} is not a Damping", r.damping),
+            ));
+        }
+    };
+    let params = ReactiveParams {
+        repulsion,
+        gain: or(r.gain, d.gain),
+        influence: or(r.influence, d.influence),
+        damping,
+        damping_gain: or(r.damping_gain, d.damping_gain),
+        horizon: or(r.horizon, d.horizon),
+        lever: or(r.lever, d.lever),
+        radius: reach.unwrap_or(d.radius),
+        stop_margin: or(r.stop_margin, d.stop_margin),
+        look_ahead: d.look_ahead,
+        stuck_time: d.stuck_time,
+    };
+    params.validate().map_err(ControllerError::from_law)?;
+    let map_tolerance = check::positive_or("reactive.map_tolerance", r.map_tolerance, 0.05)?;
+    Ok(ReactiveQuery {
+        params,
+        map_tolerance,
+        map,
+    })
 }
 
 impl FollowQuery {
@@ -426,6 +492,7 @@ impl FollowQuery {
             heading_tolerance,
             map,
             footprint,
+            reactive,
         } = req;
         check::id("robot_id", id)?;
         let trajectory = trajectory
@@ -445,6 +512,8 @@ impl FollowQuery {
             .check(recording_path)
             .map_err(ControllerError::recording)?;
         let metrics_from = check::positive_or("metrics_from", *metrics_from, 0.0)?;
+        let mut reach = None;
+        let mut raw_map = None;
         let free_space = match (map, footprint) {
             (None, None) => None,
             (None, Some(_)) => {
@@ -464,6 +533,14 @@ impl FollowQuery {
                 let footprint = rumbo_edge::footprint(Some(f), "footprint")?;
                 let space = rumbo_geometry::FreeSpace::build(&map, &footprint)
                     .map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
+                if reactive.is_some() {
+                    // The map itself, for telling its echoes from what it lacks.
+                    let plain =
+                        rumbo_geometry::FreeSpace::build(&map, &rumbo_geometry::Footprint::point())
+                            .map_err(|e| rumbo_edge::geometry_error(e, "map", "footprint"))?;
+                    raw_map = Some(std::sync::Arc::new(plain));
+                    reach = Some(footprint.reach());
+                }
                 Some((std::sync::Arc::new(space), footprint.margin))
             }
         };
@@ -498,6 +575,10 @@ impl FollowQuery {
             deviation_from_clearance: *max_position_error == 0.0 && free_space.is_some(),
             recording,
             free_space,
+            reactive: reactive
+                .as_ref()
+                .map(|r| reactive_layer(r, reach, raw_map))
+                .transpose()?,
         })
     }
 }
@@ -558,6 +639,31 @@ pub fn pb_metrics(m: &FollowMetrics) -> pb::FollowMetrics {
         final_position_error,
         final_heading_error,
     }
+}
+
+/// A robot's range readings as the pilot takes them.
+pub type Ranges = std::sync::Arc<[rumbo_pilot::reactive::Range]>;
+
+/// The range readings of a robot state from the gateway, those with finite values.
+pub fn ranges(s: &common::RobotState) -> Ranges {
+    s.ranges
+        .iter()
+        .filter_map(|r| {
+            let p = r.position.unwrap_or_default();
+            let values = [p.x, p.y, r.angle, r.range, r.max_range, r.beam_width, r.t];
+            values
+                .iter()
+                .all(|v| v.is_finite())
+                .then(|| rumbo_pilot::reactive::Range {
+                    position: rumbo_math::Point2::new(p.x, p.y),
+                    angle: r.angle,
+                    range: r.range,
+                    max_range: r.max_range,
+                    beam_width: r.beam_width.max(0.0),
+                    t: r.t,
+                })
+        })
+        .collect()
 }
 
 /// A robot state from the gateway as an observation; `None` without a finite pose.

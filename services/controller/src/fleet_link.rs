@@ -17,8 +17,8 @@ use tonic::{Code, Status};
 use crate::convert;
 use crate::gateway_client::{GatewayClient, failure_reason};
 
-/// The latest observation of a robot and when it arrived.
-pub type Latest = Option<(Observation, Instant)>;
+/// The latest observation of a robot, when it arrived, and its range sensors' readings.
+pub type Latest = Option<(Observation, Instant, convert::Ranges)>;
 
 /// Most operations in one request message.
 const MAX_BATCH: usize = 1024;
@@ -90,12 +90,17 @@ impl FleetStream {
             self.fail(&update.robot_id, crate::follow_task::COLLIDED.into());
             return;
         }
-        let Some(obs) = update.state.as_ref().and_then(convert::observation) else {
+        let Some(state) = update.state.as_ref() else {
             return;
         };
+        let Some(obs) = convert::observation(state) else {
+            return;
+        };
+        let ranges = convert::ranges(state);
         let robots = self.robots.lock().expect("fleet robots");
         if let Some(slot) = robots.get(&update.robot_id) {
-            slot.latest.send_replace(Some((obs, Instant::now())));
+            slot.latest
+                .send_replace(Some((obs, Instant::now(), ranges)));
         }
     }
 

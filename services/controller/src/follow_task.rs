@@ -125,6 +125,15 @@ impl FollowTask {
             self.stop().await;
         }
         let metrics = tracker.as_ref().map(Tracker::metrics).unwrap_or_default();
+        let sensed_obstacle: Vec<rumbo_proto::common::v1::Vec2> = tracker
+            .as_ref()
+            .map(|t| {
+                t.sensed_obstacle()
+                    .iter()
+                    .map(|p| rumbo_proto::common::v1::Vec2 { x: p.x, y: p.y })
+                    .collect()
+            })
+            .unwrap_or_default();
         tracing::info!(robot = %self.link.robot_id, ?outcome, steps = metrics.steps, max_error = metrics.max_position_error, "follow over");
         // Ends the robot's control on the fleet stream before the lease goes back.
         drop(self.attached.take());
@@ -144,6 +153,7 @@ impl FollowTask {
                 status: status as i32,
                 reason,
                 metrics: Some(convert::pb_metrics(&metrics)),
+                sensed_obstacle,
             }),
         };
         let _ = tokio::time::timeout(CALL_TIMEOUT, tx.send(Ok(last))).await;
@@ -184,7 +194,11 @@ impl FollowTask {
     }
 
     /// One lock-step exchange: the command, then the state after its hold.
-    async fn exchange(&mut self, command: &Actuation, hold: Real) -> Result<Observation, String> {
+    async fn exchange(
+        &mut self,
+        command: &Actuation,
+        hold: Real,
+    ) -> Result<(Observation, convert::Ranges), String> {
         let request = self.link.control(command, hold);
         let (Some(commands), Some(replies)) = (&self.link.commands, self.replies.as_mut()) else {
             return Err("gateway lost: the Control stream is closed".into());
@@ -207,11 +221,12 @@ impl FollowTask {
 
     async fn lockstep(&mut self) -> End {
         let dt = self.plan.period();
-        let first = match self.exchange(&Actuation::STOP, SYNC_HOLD).await {
+        let (first, ranges) = match self.exchange(&Actuation::STOP, SYNC_HOLD).await {
             Ok(o) => o,
             Err(reason) => return self.failed(reason, None),
         };
         let mut tracker = Tracker::new(self.plan.clone(), first.measurement.t);
+        tracker.sense(&ranges);
         let mut obs = first;
         let mut k: u64 = 0;
         loop {
@@ -242,7 +257,10 @@ impl FollowTask {
                         return End::new(Outcome::Cancelled, Some(tracker));
                     }
                     match self.exchange(&command, dt).await {
-                        Ok(o) => obs = o,
+                        Ok((o, ranges)) => {
+                            obs = o;
+                            tracker.sense(&ranges);
+                        }
                         Err(reason) => return self.failed(reason, Some(tracker)),
                     }
                     k += 1;
@@ -273,7 +291,7 @@ impl FollowTask {
         let commander = attached.commander();
         let first = tokio::time::timeout(CALL_TIMEOUT, async {
             loop {
-                if let Some(v) = *latest.borrow_and_update() {
+                if let Some(v) = latest.borrow_and_update().clone() {
                     return Some(v);
                 }
                 if latest.changed().await.is_err() {
@@ -282,7 +300,7 @@ impl FollowTask {
             }
         })
         .await;
-        let Ok(Some((first, _))) = first else {
+        let Ok(Some((first, _, _))) = first else {
             return self.failed("gateway lost: no robot state arrived".into(), None);
         };
         let mut run = RealtimeLoop::new(
@@ -338,14 +356,16 @@ impl FollowTask {
 
 /// The observation in a Control reply; an abort reason when there is none or the robot
 /// collided.
-fn reply_observation(reply: &gw::ControlResponse) -> Result<Observation, String> {
+fn reply_observation(
+    reply: &gw::ControlResponse,
+) -> Result<(Observation, convert::Ranges), String> {
     if reply.health.as_ref().is_some_and(|h| h.collided) {
         return Err(COLLIDED.into());
     }
-    reply
-        .state
-        .as_ref()
+    let state = reply.state.as_ref();
+    state
         .and_then(convert::observation)
+        .map(|obs| (obs, state.map(convert::ranges).unwrap_or_default()))
         .ok_or_else(|| "gateway lost: a Control reply without a usable robot state".into())
 }
 

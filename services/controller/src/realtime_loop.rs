@@ -115,7 +115,7 @@ impl Paced for RealtimeLoop {
         }
         self.last_step = Some(now);
         let tau = (now - self.start).as_secs_f64();
-        let Some((obs, at)) = *self.latest.borrow() else {
+        let Some((obs, at, ranges)) = self.latest.borrow().clone() else {
             return Some(LoopEnd::Failed("gateway lost: no robot state".into()));
         };
         if now.saturating_duration_since(at) > self.stale {
@@ -129,6 +129,7 @@ impl Paced for RealtimeLoop {
                 (now - at).as_secs_f64()
             )));
         }
+        self.tracker.sense(&ranges);
         let cycle = self.tracker.cycle(tau, &obs);
         if let (Some(recorder), Ok(Cycle::Command(_, feedback) | Cycle::Done(_, feedback))) =
             (self.recorder.as_mut(), &cycle)

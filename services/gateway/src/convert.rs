@@ -195,6 +195,7 @@ fn update_state(robot_id: &str, u: &Update) -> Option<common::RobotState> {
             range: r.range,
             max_range: r.max_range,
             t: r.t,
+            beam_width: r.beam_width,
         })
         .collect();
     Some(message)

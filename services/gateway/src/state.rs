@@ -212,4 +212,6 @@ pub struct RangeReading {
     pub max_range: Real,
     /// Time (s, robot clock) of the reading.
     pub t: Real,
+    /// The full width of the sensor's cone (rad; 0 for a single ray).
+    pub beam_width: Real,
 }

@@ -391,6 +391,7 @@ fn range_reading(r: &Reading) -> common::RangeReading {
         range: r.range,
         max_range: r.max_range,
         t: r.t,
+        beam_width: r.beam_width,
     }
 }
 

@@ -101,6 +101,7 @@ impl SonarRing {
                     range,
                     max_range: MAX_RANGE_M,
                     t,
+                    beam_width: rumbo_robot::SONAR_BEAM_WIDTH,
                 })
             })
             .collect();

@@ -388,10 +388,19 @@ fn ranges(readings: Vec<common::RangeReading>) -> Option<Arc<[RangeReading]>> {
                 range: r.range,
                 max_range: r.max_range,
                 t: r.t,
+                beam_width: r.beam_width,
             };
-            let finite = [position.x, position.y, r.angle, r.range, r.max_range, r.t]
-                .iter()
-                .all(|v| v.is_finite());
+            let finite = [
+                position.x,
+                position.y,
+                r.angle,
+                r.range,
+                r.max_range,
+                r.t,
+                r.beam_width,
+            ]
+            .iter()
+            .all(|v| v.is_finite());
             (finite && r.max_range > 0.0).then_some(reading)
         })
         .collect();
@@ -684,6 +693,7 @@ mod tests {
             range,
             max_range: 5.0,
             t: 0.4,
+            beam_width: 0.5,
         };
         assert!(ranges(Vec::new()).is_none());
         let kept = ranges(vec![

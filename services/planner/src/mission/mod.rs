@@ -4,9 +4,11 @@
 //!
 //! - [`request`]: the `NavigateRequest` checked at the edge, into a [`Mission`];
 //! - [`run`]: the run, step by step, and its recording;
+//! - [`local`]: the obstacles the robot sensed that its map lacks, for the re-plans;
 //! - [`events`]: what the caller's stream is told.
 
 pub mod events;
+pub mod local;
 pub mod request;
 pub mod run;
 

@@ -58,6 +58,9 @@ pub struct Mission {
     pub clearance: f64,
     /// How far a goal that is not free may move to the nearest free point (m; 0: none).
     pub goal_escape: f64,
+    /// The pilot's reactive layer, when asked for (its echoes in the way stop the robot and
+    /// the mission plans around them, [`super::local`]).
+    pub reactive: Option<ctl::ReactiveLayer>,
     /// The mission's recording in the planner's recording directory, created at validation
     /// (so an unusable name is refused before the robot moves).
     pub recorder: Option<Recorder>,
@@ -93,6 +96,7 @@ pub fn check(
         heading_tolerance,
         clearance,
         goal_escape,
+        reactive,
     } = req;
     if robot_id.is_empty() {
         return Err(PlannerError::invalid("robot_id", "is required"));
@@ -125,6 +129,7 @@ pub fn check(
             None => DEFAULT_CLEARANCE,
         },
         goal_escape: rumbo_edge::check::non_negative_at_most("goal_escape", goal_escape, 1.0, "m")?,
+        reactive: reactive.map(reactive_layer).transpose()?,
         recorder: None,
         caller,
     };
@@ -133,6 +138,35 @@ pub fn check(
         mission.recorder = Some(target.create().map_err(PlannerError::recording)?);
     }
     Ok(mission)
+}
+
+/// The reactive layer for the pilot: every gain finite and not negative, named
+/// `reactive.<field>` (the pilot checks the rest: which must be positive).
+fn reactive_layer(r: ctl::ReactiveLayer) -> Result<ctl::ReactiveLayer, PlannerError> {
+    for (field, value) in [
+        ("reactive.gain", r.gain),
+        ("reactive.influence", r.influence),
+        ("reactive.damping_gain", r.damping_gain),
+        ("reactive.horizon", r.horizon),
+        ("reactive.lever", r.lever),
+        ("reactive.stop_margin", r.stop_margin),
+        ("reactive.map_tolerance", r.map_tolerance),
+    ] {
+        rumbo_edge::check::non_negative(field, value)?;
+    }
+    if ctl::Repulsion::try_from(r.repulsion).is_err() {
+        return Err(PlannerError::invalid(
+            "reactive.repulsion",
+            format!("{} is not a Repulsion", r.repulsion),
+        ));
+    }
+    if ctl::Damping::try_from(r.damping).is_err() {
+        return Err(PlannerError::invalid(
+            "reactive.damping",
+            format!("{} is not a Damping", r.damping),
+        ));
+    }
+    Ok(r)
 }
 
 /// The goal must lie inside the map's (convex) bounds.

@@ -17,6 +17,7 @@ use rumbo_record::Recorder;
 use tokio_stream::StreamExt;
 
 use super::events::{CallerGone, Events, Sender};
+use super::local::{self, LocalLayer};
 use super::{Mission, MissionClients};
 use crate::compute::ComputeStage;
 use crate::convert;
@@ -26,12 +27,14 @@ use crate::planner::{self, MapSource, PlanQuery, Planner};
 /// How long the gateway has to give the robot's pose.
 const POSE_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// Why the pilot's abort allows a re-plan: the robot deviated, or the collision guard
-/// stopped it before a contact (not a lost link).
+/// Why the pilot's abort allows a re-plan: the robot deviated, the collision guard
+/// stopped it before a contact, or the reactive layer stopped it for an obstacle the map
+/// lacks (not a lost link).
 pub fn is_deviation(result: &ctl::FollowResult) -> bool {
     result.status() == ctl::FollowStatus::Aborted
         && (result.reason.starts_with("tracking error")
-            || result.reason.starts_with("collision guard"))
+            || result.reason.starts_with("collision guard")
+            || result.reason.starts_with("obstacle sensed"))
 }
 
 /// Runs a mission to its end, sending events as they happen, and finishes its recording.
@@ -51,6 +54,7 @@ pub async fn run(
     let footprint_pb = mission.footprint_pb.clone();
     let mut run = Run {
         footprint_pb,
+        local: LocalLayer::default(),
         planner,
         compute,
         clients,
@@ -107,8 +111,12 @@ enum Followed {
 enum Next {
     /// The robot arrived: the mission succeeds with this result.
     Arrived(ctl::FollowResult),
-    /// The robot deviated and a re-plan is left: plan again from where it is.
-    Replan { reason: String },
+    /// The robot deviated and a re-plan is left: plan again from where it is (around the
+    /// echoes that stopped it, if any).
+    Replan {
+        reason: String,
+        sensed: Vec<common::Vec2>,
+    },
     /// The pilot ended without arrival and no re-plan is allowed: the mission fails with
     /// this result.
     Ended(ctl::FollowResult),
@@ -129,6 +137,8 @@ struct Run {
     /// The footprint the current plan kept clear (the mission's, its margin grown by the
     /// clearance the plan kept), as the navigator and the pilot's guard receive it.
     footprint_pb: common::Footprint,
+    /// What the robot sensed that the map lacks, over the mission's map from then on.
+    local: LocalLayer,
 }
 
 /// Waits for the next stored map; forever without a receiver (or once the planner is
@@ -169,6 +179,7 @@ impl Run {
                         reason,
                         pose: None,
                         attempt,
+                        sensed_obstacle: None,
                     };
                     self.events
                         .send(pb::mission_event::Event::Replanning(replan))
@@ -185,13 +196,23 @@ impl Run {
                         .await?;
                     return Ok(());
                 }
-                Next::Replan { reason } => {
+                Next::Replan { reason, sensed } => {
                     attempt += 1;
-                    deviations += 1;
+                    let sensed_obstacle = if sensed.is_empty() {
+                        None
+                    } else {
+                        self.add_sensed(&sensed).await?
+                    };
+                    // A re-plan around a newly sensed obstacle is progress, not a deviation:
+                    // those are bounded by the local layer's size (local::MAX_OBSTACLES).
+                    if sensed_obstacle.is_none() {
+                        deviations += 1;
+                    }
                     let replan = pb::MissionReplanning {
                         reason,
                         pose: None,
                         attempt,
+                        sensed_obstacle,
                     };
                     self.events
                         .send(pb::mission_event::Event::Replanning(replan))
@@ -202,12 +223,49 @@ impl Run {
         }
     }
 
+    /// Adds the obstacle behind `echoes` (seen from where the robot is now) to the local
+    /// layer: its polygon, for the event.
+    async fn add_sensed(
+        &mut self,
+        echoes: &[common::Vec2],
+    ) -> Result<Option<common::Polygon>, Stop> {
+        let (pose, _) = self.locate().await?;
+        let echoes: Vec<Point2> = echoes.iter().map(|p| Point2::new(p.x, p.y)).collect();
+        let hull = self.local.add(&echoes, Point2::new(pose.x, pose.y));
+        if let Some(hull) = &hull {
+            tracing::info!(robot = %self.mission.robot_id, vertices = hull.len(), at = ?(hull[0].x, hull[0].y), "sensed obstacle added to the mission's local layer");
+        }
+        Ok(hull.map(|hull| common::Polygon {
+            points: hull
+                .iter()
+                .map(|p| common::Vec2 { x: p.x, y: p.y })
+                .collect(),
+        }))
+    }
+
+    /// The mission's map as its plans and the pilot's guard take it: the map with the
+    /// local layer over it; without one, the map as it is.
+    fn planning_map(&self) -> (MapSource, common::Map) {
+        if self.local.is_empty() {
+            return (self.mission.map.clone(), self.mission.map_pb.clone());
+        }
+        let over = self.local.over(&self.mission.map_pb);
+        match rumbo_edge::map(&over, "map") {
+            Ok(map) => (MapSource::Inline(map, None), over),
+            Err(e) => {
+                tracing::warn!(error = %e, "the local layer does not fit the map: planning without it");
+                (self.mission.map.clone(), self.mission.map_pb.clone())
+            }
+        }
+    }
+
     /// Step 1: a path from where the robot is, recorded and announced, and the robot's
     /// heading (rad) there.
     async fn plan(&mut self, attempt: u32) -> Result<(pb::Path, f64), Stop> {
         let (pose, t_pose) = self.locate().await?;
+        let (map, _) = self.planning_map();
         let query = PlanQuery {
-            map: self.mission.map.clone(),
+            map,
             start: Point2::new(pose.x, pose.y),
             goal: self.mission.goal,
             footprint: self.mission.footprint.clone(),
@@ -396,8 +454,9 @@ impl Run {
             goal_tolerance: self.mission.goal_tolerance,
             max_position_error: self.mission.max_position_error,
             heading_tolerance: self.mission.goal_heading.map(|(_, t)| t),
-            map: Some(self.mission.map_pb.clone()),
+            map: Some(self.planning_map().1),
             footprint: Some(self.footprint_pb.clone()),
+            reactive: self.mission.reactive,
             ..Default::default()
         };
         let mut feedback = self
@@ -483,11 +542,21 @@ impl Run {
     /// Step 4: arrival, a re-plan (a deviation, with re-plans left after `deviations`),
     /// or failure.
     fn next(&self, result: ctl::FollowResult, deviations: u32) -> Next {
+        let sensed = result.reason.starts_with("obstacle sensed")
+            && !result.sensed_obstacle.is_empty()
+            && self.local.obstacles().len() < local::MAX_OBSTACLES;
         match result.status() {
             ctl::FollowStatus::Arrived => Next::Arrived(result),
-            _ if is_deviation(&result) && deviations < self.mission.max_replans => Next::Replan {
-                reason: result.reason,
-            },
+            _ if is_deviation(&result) && (sensed || deviations < self.mission.max_replans) => {
+                Next::Replan {
+                    sensed: if sensed {
+                        result.sensed_obstacle
+                    } else {
+                        Vec::new()
+                    },
+                    reason: result.reason,
+                }
+            }
             _ => Next::Ended(result),
         }
     }
