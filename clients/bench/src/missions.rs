@@ -5,6 +5,12 @@
 //! random goal pose (random heading) from where the last one ended. Prints arrivals,
 //! collisions, the worst and mean deviation from the reference, the largest commanded v and
 //! ω, and the mean time to goal beside the straight-line lower bound.
+//!
+//! With `--unmapped-boxes N` (issue #24) each mission's planned path gets N boxes of
+//! 0.3 m put into the robot's simulated world (the simulator's PutObstacle) that the
+//! planner's map lacks, and `--reactive` runs the missions with the pilot's reactive layer:
+//! the table then also gives the driven length over the true shortest path around the
+//! boxes.
 
 use std::time::Instant;
 
@@ -38,6 +44,54 @@ pub(crate) struct MissionsArgs {
     /// without one runs at the wall.
     #[arg(long)]
     clearance: Option<f64>,
+    /// Boxes (0.3 m) put on each mission's planned path into the simulated world only.
+    #[arg(long, default_value_t = 0)]
+    unmapped_boxes: usize,
+    /// Run the missions with the pilot's reactive layer (its defaults).
+    #[arg(long)]
+    reactive: bool,
+    /// Print every obstacle the missions sense, with the pilot's reason.
+    #[arg(long)]
+    verbose: bool,
+}
+
+/// The side of an unmapped box (m).
+const BOX: f64 = 0.3;
+
+/// Boxes at even fractions of `path` (its waypoints), each at least 0.8 m along the path
+/// from both ends; fewer when the path is too short.
+fn boxes_on(path: &[Point2], n: usize) -> Vec<Point2> {
+    let length: f64 = path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    (1..=n)
+        .map(|k| length * k as f64 / (n + 1) as f64)
+        .filter(|&s| s >= 0.8 && length - s >= 0.8)
+        .filter_map(|s| {
+            let mut left = s;
+            path.windows(2).find_map(|w| {
+                let d = (w[1] - w[0]).norm();
+                if left <= d && d > 0.0 {
+                    Some(w[0] + (w[1] - w[0]) * (left / d))
+                } else {
+                    left -= d;
+                    None
+                }
+            })
+        })
+        .collect()
+}
+
+/// A box of side [`BOX`] about `c`, as the contract's polygon.
+fn box_pb(c: Point2) -> common::Polygon {
+    let h = BOX / 2.0;
+    let v = |x, y| common::Vec2 { x, y };
+    common::Polygon {
+        points: vec![
+            v(c.x - h, c.y - h),
+            v(c.x + h, c.y - h),
+            v(c.x + h, c.y + h),
+            v(c.x - h, c.y + h),
+        ],
+    }
 }
 
 /// The AmigoBot's planning footprint (the square that bounds it at every heading) with a
@@ -122,6 +176,15 @@ struct Tally {
     max_omega: f64,
     time: f64,
     bound: f64,
+    /// Missions with boxes that arrived: the driven length and the true shortest path
+    /// around the boxes (m).
+    driven: f64,
+    shortest: f64,
+    boxed: usize,
+    boxes: usize,
+    sensed: usize,
+    /// Missions whose boxes left no way to the goal (taken away again).
+    closed: usize,
 }
 
 /// Runs the benchmark and prints its table.
@@ -182,6 +245,66 @@ pub(crate) async fn run(args: MissionsArgs) -> Result<()> {
         let mut at = *start;
         for _ in 0..args.missions {
             let (goal, heading) = free_pose(&mut rng, cs, &spec);
+            // The boxes: on the path the planner would take, in the simulated world only.
+            let mut placed = Vec::new();
+            let mut shortest = None;
+            if args.unmapped_boxes > 0 {
+                let plan = |map: pb::plan_request::MapSource| pb::PlanRequest {
+                    map_source: Some(map),
+                    start: Some(common::Vec2 { x: at.x, y: at.y }),
+                    goal: Some(common::Vec2 {
+                        x: goal.x,
+                        y: goal.y,
+                    }),
+                    footprint: Some(square_pb(args.margin)),
+                    omit_inflated_obstacles: true,
+                    ..Default::default()
+                };
+                let path = planner
+                    .plan(plan(pb::plan_request::MapSource::MapId(id.clone())))
+                    .await?
+                    .into_inner()
+                    .path
+                    .map(|p| p.waypoints)
+                    .unwrap_or_default();
+                let path: Vec<Point2> = path.iter().map(|p| Point2::new(p.x, p.y)).collect();
+                let mut world = map_pb(id, map);
+                for (k, c) in boxes_on(&path, args.unmapped_boxes).into_iter().enumerate() {
+                    let obstacle = common::Obstacle {
+                        id: format!("box-{k}"),
+                        polygon: Some(box_pb(c)),
+                    };
+                    let put = simulator
+                        .put_obstacle(sim::PutObstacleRequest {
+                            robot_id: id.clone(),
+                            obstacle: Some(obstacle.clone()),
+                        })
+                        .await;
+                    if put.is_ok() {
+                        placed.push(obstacle.id.clone());
+                        world.obstacles.push(obstacle);
+                    }
+                }
+                if !placed.is_empty() {
+                    let around = planner
+                        .plan(plan(pb::plan_request::MapSource::Map(world)))
+                        .await?
+                        .into_inner();
+                    shortest = around.path.map(|p| p.length);
+                    if shortest.is_none() {
+                        // The boxes close the way (a doorway): not a mission of this bench.
+                        for obstacle in placed.drain(..) {
+                            simulator
+                                .delete_obstacle(sim::DeleteObstacleRequest {
+                                    robot_id: id.clone(),
+                                    obstacle_id: obstacle,
+                                })
+                                .await?;
+                        }
+                        tally.closed += 1;
+                    }
+                }
+            }
             let request = pb::NavigateRequest {
                 robot_id: id.clone(),
                 map_source: Some(pb::navigate_request::MapSource::MapId(id.clone())),
@@ -192,21 +315,59 @@ pub(crate) async fn run(args: MissionsArgs) -> Result<()> {
                 goal_heading: Some(heading),
                 footprint: Some(square_pb(args.margin)),
                 clearance: args.clearance,
+                reactive: args
+                    .reactive
+                    .then(rumbo_proto::controller::v1::ReactiveLayer::default),
                 ..Default::default()
             };
             let mut events = planner.navigate(request).await?.into_inner();
             let mut last = None;
+            let mut driven = 0.0;
+            let mut previous: Option<Point2> = None;
             while let Some(e) = events.next().await {
                 let e = e?;
-                if let Some(pb::mission_event::Event::Following(f)) =
-                    e.event.as_ref().and_then(|e| e.event.as_ref())
-                    && let Some(c) = f.feedback.as_ref().and_then(|f| f.command.as_ref())
-                {
-                    let (v, omega) = twist(c);
-                    tally.max_v = tally.max_v.max(v.abs());
-                    tally.max_omega = tally.max_omega.max(omega.abs());
+                match e.event.as_ref().and_then(|e| e.event.as_ref()) {
+                    Some(pb::mission_event::Event::Following(f)) => {
+                        if let Some(c) = f.feedback.as_ref().and_then(|f| f.command.as_ref()) {
+                            let (v, omega) = twist(c);
+                            tally.max_v = tally.max_v.max(v.abs());
+                            tally.max_omega = tally.max_omega.max(omega.abs());
+                        }
+                        if let Some(p) = f.feedback.as_ref().and_then(|f| f.pose.as_ref()) {
+                            let p = Point2::new(p.x, p.y);
+                            driven += previous.map_or(0.0, |q| (p - q).norm());
+                            previous = Some(p);
+                        }
+                    }
+                    Some(pb::mission_event::Event::Replanning(r))
+                        if r.sensed_obstacle.is_some() =>
+                    {
+                        tally.sensed += 1;
+                        if args.verbose {
+                            eprintln!(
+                                "{id}: at {at:?} to {goal:?}: sensed {:?} (reason {})",
+                                r.sensed_obstacle, r.reason
+                            );
+                        }
+                    }
+                    _ => {}
                 }
                 last = e.event.and_then(|e| e.event);
+            }
+            for obstacle in &placed {
+                simulator
+                    .delete_obstacle(sim::DeleteObstacleRequest {
+                        robot_id: id.clone(),
+                        obstacle_id: obstacle.clone(),
+                    })
+                    .await?;
+            }
+            tally.boxes += placed.len();
+            if let (Some(pb::mission_event::Event::Arrived(_)), Some(shortest)) = (&last, shortest)
+            {
+                tally.boxed += 1;
+                tally.driven += driven;
+                tally.shortest += shortest;
             }
             tally.missions += 1;
             match last {
@@ -247,6 +408,19 @@ pub(crate) async fn run(args: MissionsArgs) -> Result<()> {
     lab.stop().await;
     let n = tally.arrived.max(1) as f64;
     println!();
+    if args.unmapped_boxes > 0 {
+        println!(
+            "unmapped boxes: {} put on the paths ({} per mission asked; {} missions' boxes left no way and were taken away), reactive layer {}; {} obstacles sensed; arrived missions with boxes: driven {:.2} m over a true shortest path around the boxes of {:.2} m (×{:.3})",
+            tally.boxes,
+            args.unmapped_boxes,
+            tally.closed,
+            if args.reactive { "on" } else { "off" },
+            tally.sensed,
+            tally.driven,
+            tally.shortest,
+            tally.driven / tally.shortest.max(1e-9)
+        );
+    }
     println!(
         "| missions | arrived | collided | failed otherwise | worst deviation (m) | mean deviation (m) | max commanded v (m/s) | max commanded ω (rad/s) | mean time to goal (s) | straight-line bound (s) | wall time (s) |"
     );

@@ -80,6 +80,9 @@ pub struct Guard {
     pub bounds_deviation: bool,
 }
 
+/// How long (s) the reactive layer keeps readings to narrow an obstacle's echoes down.
+pub const HISTORY: Real = 3.0;
+
 /// The least room (m) into the grown obstacles a guard lets the robot: the footprint's
 /// margin, but at least this much, because a path planned without a margin runs along
 /// their boundary and the pilot's tracking error on it is a few centimetres (E3: 2.5 cm at
@@ -394,6 +397,9 @@ pub struct Tracker {
     ranges: Vec<Range>,
     /// The echoes that stopped the robot, once they have.
     sensed_obstacle: Vec<rumbo_math::Point2>,
+    /// The readings of the last [`HISTORY`] s with the poses they were taken from: what
+    /// they show free narrows an obstacle's echoes down ([`reactive::consistent`]).
+    history: Vec<(Range, Pose2)>,
     /// Since when (robot time, s) the reactive layer has held the robot nearly still.
     held_since: Option<Real>,
 }
@@ -420,6 +426,7 @@ impl Tracker {
             periods: PeriodHistogram::default(),
             ranges: Vec::new(),
             sensed_obstacle: Vec::new(),
+            history: Vec::new(),
             held_since: None,
         }
     }
@@ -563,8 +570,19 @@ impl Tracker {
         {
             // Each echo from where the robot was when it was taken (the sonar's 10 Hz lags the
             // pose: a turn would swing far echoes off the walls they came from).
+            let pose_at = |t: Real| predict_arc(&m.pose, m.v, m.omega, t - m.t);
+            for r in &self.ranges {
+                let seen = self
+                    .history
+                    .iter()
+                    .any(|(h, _)| h.t == r.t && h.angle == r.angle && h.position == r.position);
+                if !seen {
+                    self.history.push((*r, pose_at(r.t)));
+                }
+            }
+            self.history.retain(|(h, _)| h.t >= m.t - HISTORY);
             let points = reactive::unmapped_points(
-                |t| predict_arc(&m.pose, m.v, m.omega, t - m.t),
+                pose_at,
                 &self.ranges,
                 layer.mapped.as_deref().map(|f| f as &dyn Fn(_) -> Real),
                 layer.map_tolerance,
@@ -638,11 +656,14 @@ impl Tracker {
                 })
             });
             if let Some((why, at)) = blocked {
-                // The echoes of the obstacle in the way: those near the one that blocked.
-                self.sensed_obstacle = points
+                // The echoes of the obstacle in the way: those near the one that blocked,
+                // less what the other readings show free.
+                let near: Vec<_> = points
                     .into_iter()
                     .filter(|q| (q - at).norm() <= reactive::CLUSTER)
                     .collect();
+                let kept = reactive::consistent(&near, &self.history, layer.map_tolerance);
+                self.sensed_obstacle = if kept.is_empty() { near } else { kept };
                 return Ok(Cycle::Done(
                     Outcome::Aborted(format!("obstacle sensed: {why}; stopped")),
                     feedback(Actuation::STOP),

@@ -75,6 +75,41 @@ pub fn unmapped_points(
     points
 }
 
+/// `points` less those another reading (with the pose it was taken from) rules out: a
+/// sonar's first echo within its cone is
+/// at its range, so nothing lies in its cone nearer than that; an arc point that lies
+/// inside another reading's cone more than `tolerance` nearer than that reading's range
+/// is free (the echo came from elsewhere on its arc). A ray (lidar beam) rules out only
+/// the points on its line. What is left of a wide arc is where the obstacle can be.
+/// O(points · readings).
+pub fn consistent(points: &[Point2], readings: &[(Range, Pose2)], tolerance: Real) -> Vec<Point2> {
+    let sensors: Vec<(Point2, Real, &Range)> = readings
+        .iter()
+        .filter(|(r, _)| r.range.is_finite() && r.range >= 0.0)
+        .map(|(r, pose)| {
+            let (s, c) = pose.theta.sin_cos();
+            let origin = Point2::new(
+                pose.x + c * r.position.x - s * r.position.y,
+                pose.y + s * r.position.x + c * r.position.y,
+            );
+            (origin, pose.theta + r.angle, r)
+        })
+        .collect();
+    points
+        .iter()
+        .copied()
+        .filter(|q| {
+            !sensors.iter().any(|(origin, axis, r)| {
+                let d = q - origin;
+                let distance = d.norm();
+                let off = rumbo_math::wrap_angle(d.y.atan2(d.x) - axis).abs();
+                let half = (0.5 * r.beam_width).max(1e-3);
+                off <= half && distance < r.range - tolerance
+            })
+        })
+        .collect()
+}
+
 /// The obstacle points the readings echo from, in the map frame, for a robot at `pose`:
 /// one per reading below its maximum range (a reading at the maximum saw nothing). O(n).
 pub fn sensed_points(pose: &Pose2, ranges: &[Range]) -> Vec<Point2> {
@@ -391,6 +426,36 @@ mod tests {
             ..sonar(2.0)
         };
         assert_eq!(unmapped_points(|_| pose, &[ray], None, 0.05).len(), 1);
+    }
+
+    /// Of a wide arc, what another sonar's shorter echo shows free is dropped; what no
+    /// reading rules out stays.
+    #[test]
+    fn other_readings_narrow_an_arc_down() {
+        let w = 30f64.to_radians();
+        let sonar = |angle: Real, range: Real| Range {
+            position: Point2::new(0.0, 0.0),
+            angle,
+            range,
+            max_range: 5.0,
+            beam_width: w,
+            t: 0.0,
+        };
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        // Sonar A ahead echoes at 1 m; sonar B, 15° to the left, echoes only at 2 m: the
+        // left half of A's arc is inside B's cone nearer than 2 m, so free.
+        let readings = [sonar(0.0, 1.0), sonar(w / 2.0, 2.0)];
+        let arc = unmapped_points(|_| pose, &readings[..1], None, 0.05);
+        let taken: Vec<(Range, Pose2)> = readings.iter().map(|r| (*r, pose)).collect();
+        let kept = consistent(&arc, &taken, 0.05);
+        assert_eq!(arc.len(), ARC_POINTS);
+        assert!(!kept.is_empty() && kept.len() < arc.len(), "{kept:?}");
+        assert!(
+            kept.iter().all(|q| q.y < 1e-9),
+            "only the right half is left: {kept:?}"
+        );
+        // Alone, nothing rules the arc out (a reading does not rule out its own arc).
+        assert_eq!(consistent(&arc, &taken[..1], 0.05).len(), ARC_POINTS);
     }
 
     /// Each form's magnitude is −dV/dr of the thesis's potential, checked against a

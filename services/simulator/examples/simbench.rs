@@ -43,6 +43,7 @@ fn spec(clock: ClockMode, rate_hz: f64, noisy: bool) -> RobotSpec {
         clock,
         space: None,
         ranging: None,
+        footprint: rumbo_geometry::Footprint::disc(0.18),
     }
 }
 

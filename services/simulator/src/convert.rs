@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use rumbo_geometry::{ConfigSpace, Footprint, WorkspaceMap};
+use rumbo_geometry::{ConfigSpace, Footprint, Polygon, WorkspaceMap};
 use rumbo_math::{Point2, Pose2, Real};
 use rumbo_proto::common::v1 as common;
 use rumbo_proto::simulator::v1 as pb;
@@ -189,8 +189,20 @@ pub fn spawn(req: pb::SpawnRobotRequest) -> Result<(String, RobotSpec), Error> {
         clock: clock(c)?,
         space,
         ranging: ranging.map(|config| (config, scene.unwrap_or_default().into())),
+        footprint,
     };
     Ok((robot_id, spec))
+}
+
+/// An obstacle put into a robot's world: its id and simple polygon, checked as a map's.
+pub fn obstacle(o: Option<&common::Obstacle>) -> Result<(String, Polygon), Error> {
+    let o = o.ok_or_else(|| Error::invalid("obstacle", "is required"))?;
+    rumbo_edge::check::id("obstacle.id", &o.id)?;
+    let points = o.polygon.as_ref().map_or(&[][..], |p| &p.points[..]);
+    let points = rumbo_edge::points_of(points, "obstacle.polygon.points")?;
+    let polygon = Polygon::new_validated(points)
+        .map_err(|e| Error::invalid("obstacle.polygon", e.to_string()))?;
+    Ok((o.id.clone(), polygon))
 }
 
 /// The walls a robot's range sensors see: its map's obstacles (by id) and bounds.

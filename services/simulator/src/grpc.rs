@@ -73,6 +73,28 @@ impl pb::simulator_service_server::SimulatorService for Handler {
         Ok(Response::new(pb::ResetResponse {}))
     }
 
+    async fn put_obstacle(
+        &self,
+        req: Request<pb::PutObstacleRequest>,
+    ) -> Result<Response<pb::PutObstacleResponse>, Status> {
+        let pb::PutObstacleRequest { robot_id, obstacle } = req.into_inner();
+        let (id, polygon) = convert::obstacle(obstacle.as_ref())?;
+        self.world.put_obstacle(&robot_id, &id, polygon)?;
+        Ok(Response::new(pb::PutObstacleResponse {}))
+    }
+
+    async fn delete_obstacle(
+        &self,
+        req: Request<pb::DeleteObstacleRequest>,
+    ) -> Result<Response<pb::DeleteObstacleResponse>, Status> {
+        let pb::DeleteObstacleRequest {
+            robot_id,
+            obstacle_id,
+        } = req.into_inner();
+        self.world.delete_obstacle(&robot_id, &obstacle_id)?;
+        Ok(Response::new(pb::DeleteObstacleResponse {}))
+    }
+
     type ConnectStream = BoxStream<pb::ConnectResponse>;
 
     async fn connect(

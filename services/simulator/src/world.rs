@@ -11,7 +11,7 @@ use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use rumbo_geometry::ConfigSpace;
+use rumbo_geometry::{ConfigSpace, Footprint, FreeSpace, Polygon, WorkspaceMap};
 use rumbo_math::{Point2, Pose2, Real};
 use rumbo_robot::{
     Actuation, InputMode, Mocap, MocapConfig, Model, Observation, Odometry, OdometryConfig, Ranger,
@@ -53,6 +53,9 @@ pub struct RobotSpec {
     pub space: Option<Arc<ConfigSpace>>,
     /// Its range sensors and the walls they see, if it carries any.
     pub ranging: Option<(RangingConfig, Arc<Scene>)>,
+    /// The footprint it collides with (obstacles put into its world at run time are grown
+    /// by it).
+    pub footprint: Footprint,
 }
 
 /// One observation as it leaves the world.
@@ -122,6 +125,10 @@ pub struct Robot {
     /// The range sensors, and their latest reading per sensor.
     ranger: Option<Ranger>,
     ranges: BTreeMap<u32, Reading>,
+    /// Obstacles put into its world at run time ([`World::put_obstacle`]), by id, and
+    /// their free space for its footprint.
+    placed: BTreeMap<String, Polygon>,
+    placed_space: Option<FreeSpace>,
     /// The state the robot froze in when it collided.
     frozen: Option<RobotState>,
     /// The robot clock, s (the simulation's, or the frozen robot's).
@@ -170,6 +177,8 @@ impl Robot {
             odometry,
             ranger,
             ranges: BTreeMap::new(),
+            placed: BTreeMap::new(),
+            placed_space: None,
             frozen: None,
             t: 0.0,
             samples: Vec::new(),
@@ -187,6 +196,16 @@ impl Robot {
     }
 
     fn check_free(&self, pose: Pose2, field: &str) -> Result<(), Error> {
+        let p = Point2::new(pose.x, pose.y);
+        if self.placed_space.as_ref().is_some_and(|s| !s.is_free(p)) {
+            return Err(Error::invalid(
+                field,
+                format!(
+                    "({}, {}) puts the footprint on an obstacle put into the robot's world",
+                    pose.x, pose.y
+                ),
+            ));
+        }
         match &self.spec.space {
             Some(space) if !space.is_free(Point2::new(pose.x, pose.y)) => Err(Error::invalid(
                 field,
@@ -200,10 +219,64 @@ impl Robot {
     }
 
     fn collides(&self, s: &RobotState) -> bool {
+        let p = Point2::new(s.pose.x, s.pose.y);
         self.spec
             .space
             .as_ref()
-            .is_some_and(|space| !space.is_free(Point2::new(s.pose.x, s.pose.y)))
+            .is_some_and(|space| !space.is_free(p))
+            || self
+                .placed_space
+                .as_ref()
+                .is_some_and(|space| !space.is_free(p))
+    }
+
+    /// Puts `polygon` into the robot's world under `obstacle` (replacing one of that id):
+    /// it collides with it and senses it from now on. Refused, naming the robot, when it
+    /// would touch the robot where it stands.
+    fn put_obstacle(&mut self, obstacle: &str, polygon: Polygon) -> Result<(), Error> {
+        let mut placed = self.placed.clone();
+        placed.insert(obstacle.to_owned(), polygon.clone());
+        let space = placed_space(&placed, &self.spec.footprint)?;
+        let pose = self.truth().pose;
+        if !space.is_free(Point2::new(pose.x, pose.y)) {
+            return Err(Error::invalid(
+                "obstacle",
+                format!(
+                    "{obstacle:?} would touch robot {:?} where it stands, at ({:.3}, {:.3})",
+                    self.id, pose.x, pose.y
+                ),
+            ));
+        }
+        if let Some((_, scene)) = self.spec.ranging.as_mut() {
+            Arc::make_mut(scene)
+                .add_polygon(&placed_key(obstacle), polygon.vertices())
+                .map_err(|e| Error::invalid("obstacle.polygon", e.to_string()))?;
+        }
+        self.placed = placed;
+        self.placed_space = Some(space);
+        Ok(())
+    }
+
+    /// Takes the obstacle put under `obstacle` out of the robot's world.
+    fn delete_obstacle(&mut self, obstacle: &str) -> Result<(), Error> {
+        if self.placed.remove(obstacle).is_none() {
+            return Err(Error::invalid(
+                "obstacle_id",
+                format!(
+                    "robot {:?} has no obstacle {obstacle:?} put into its world",
+                    self.id
+                ),
+            ));
+        }
+        if let Some((_, scene)) = self.spec.ranging.as_mut() {
+            Arc::make_mut(scene).remove(&placed_key(obstacle));
+        }
+        self.placed_space = if self.placed.is_empty() {
+            None
+        } else {
+            Some(placed_space(&self.placed, &self.spec.footprint)?)
+        };
+        Ok(())
     }
 
     /// The robot clock now, s.
@@ -464,6 +537,28 @@ impl Robot {
     }
 }
 
+/// The scene's key of an obstacle put at run time (apart from the map's own ids).
+fn placed_key(obstacle: &str) -> String {
+    format!("placed/{obstacle}")
+}
+
+/// The free space of the obstacles put into a robot's world, for its footprint (bounds far
+/// beyond any map: the map's own space holds the robot in).
+fn placed_space(
+    placed: &BTreeMap<String, Polygon>,
+    footprint: &Footprint,
+) -> Result<FreeSpace, Error> {
+    const FAR: Real = 1e6;
+    let map = WorkspaceMap {
+        bounds: Polygon::rectangle(-FAR, -FAR, FAR, FAR).expect("a rectangle"),
+        obstacles: placed
+            .iter()
+            .map(|(id, p)| (id.clone(), p.clone()))
+            .collect(),
+    };
+    FreeSpace::build(&map, footprint).map_err(|e| Error::invalid("obstacle", e.to_string()))
+}
+
 /// World-wide settings.
 #[derive(Debug, Clone, Copy)]
 pub struct WorldConfig {
@@ -614,6 +709,19 @@ impl World {
         robot.reset(pose, Instant::now())
     }
 
+    /// Puts an obstacle into robot `id`'s world, or moves it (the same `obstacle` id):
+    /// the robot collides with it and its sensors see it from now on.
+    pub fn put_obstacle(&self, id: &str, obstacle: &str, polygon: Polygon) -> Result<(), Error> {
+        let robot = self.robot(id)?;
+        lock(&robot).put_obstacle(obstacle, polygon)
+    }
+
+    /// Takes an obstacle put at run time out of robot `id`'s world.
+    pub fn delete_obstacle(&self, id: &str, obstacle: &str) -> Result<(), Error> {
+        let robot = self.robot(id)?;
+        lock(&robot).delete_obstacle(obstacle)
+    }
+
     /// Subscribes to a robot's observations.
     pub fn subscribe(&self, id: &str) -> Result<(Subscription, mpsc::Receiver<Batch>), Error> {
         let arc = self.robot(id)?;
@@ -741,6 +849,7 @@ mod tests {
             clock,
             space: None,
             ranging: None,
+            footprint: Footprint::disc(0.18),
         }
     }
 
@@ -937,6 +1046,105 @@ mod tests {
         world.reset(&id, None).unwrap();
         let answer = world.actuate(&sub, stop, 0.05).unwrap();
         assert!(answer.iter().all(|r| r.ranges.is_none()));
+    }
+
+    /// Issue #24 item 1: an obstacle put into a robot's world at run time is sensed and
+    /// collided with; one on the robot is refused naming it; deleted, it is gone.
+    #[test]
+    fn obstacles_put_at_run_time_are_sensed_and_collided_with() {
+        let (_, spec) = crate::convert::spawn(room_request(1.0, 2.0, None)).unwrap();
+        let world = World::default();
+        let (sub, _rx) = connect(&world, spec);
+        let id = lock(&sub.robot).id.clone();
+        let sonar2 = |answer: &[Report]| {
+            let odometry = answer
+                .iter()
+                .find(|r| r.obs.source == Source::Odometry)
+                .unwrap();
+            odometry
+                .ranges
+                .as_ref()
+                .unwrap()
+                .iter()
+                .find(|r| r.sensor == 2)
+                .unwrap()
+                .range
+        };
+        let answer = world.actuate(&sub, Actuation::STOP, 0.1).unwrap();
+        assert!((sonar2(&answer) - 2.85).abs() < 1e-12, "the wall x = 4");
+        let square =
+            |x0: f64, y0: f64, x1: f64, y1: f64| Polygon::rectangle(x0, y0, x1, y1).unwrap();
+        world
+            .put_obstacle(&id, "box", square(2.0, 1.8, 2.3, 2.2))
+            .unwrap();
+        let answer = world.actuate(&sub, Actuation::STOP, 0.1).unwrap();
+        assert!(
+            (sonar2(&answer) - 0.85).abs() < 1e-12,
+            "{}: the box's face x = 2",
+            sonar2(&answer)
+        );
+        // Moved nearer under the same id.
+        world
+            .put_obstacle(&id, "box", square(1.6, 1.8, 1.9, 2.2))
+            .unwrap();
+        let answer = world.actuate(&sub, Actuation::STOP, 0.1).unwrap();
+        assert!(
+            (sonar2(&answer) - 0.45).abs() < 1e-12,
+            "{}",
+            sonar2(&answer)
+        );
+        // One on the robot is refused, naming it; nothing changes.
+        let err = world
+            .put_obstacle(&id, "rug", square(0.9, 1.9, 1.1, 2.1))
+            .unwrap_err();
+        assert!(err.to_string().contains(&format!("{id:?}")), "{err}");
+        // Driving into the box collides (the footprint, a 0.18 m disc, reaches x = 1.6).
+        let mut collided = false;
+        for _ in 0..40 {
+            let answer = world.actuate(&sub, FORWARD, 0.1).unwrap();
+            if answer.iter().any(|r| r.collided) {
+                collided = true;
+                break;
+            }
+        }
+        assert!(collided);
+        let stopped = lock(&sub.robot).truth().pose.x;
+        assert!((stopped + 0.18 - 1.6).abs() < 0.02, "stopped at {stopped}");
+        // Taken away: the reset robot senses the wall again.
+        world.delete_obstacle(&id, "box").unwrap();
+        assert!(world.delete_obstacle(&id, "box").is_err());
+        world.reset(&id, None).unwrap();
+        let answer = world.actuate(&sub, Actuation::STOP, 0.1).unwrap();
+        assert!((sonar2(&answer) - 2.85).abs() < 1e-12);
+    }
+
+    /// PutObstacle's obstacle is checked at the edge, each bad value named.
+    #[test]
+    fn put_obstacles_are_checked_by_field() {
+        use rumbo_proto::common::v1 as common;
+        let v = |x: f64, y: f64| common::Vec2 { x, y };
+        let obstacle = |id: &str, points: Vec<common::Vec2>| common::Obstacle {
+            id: id.into(),
+            polygon: Some(common::Polygon { points }),
+        };
+        let square = vec![v(0.0, 0.0), v(1.0, 0.0), v(1.0, 1.0), v(0.0, 1.0)];
+        let bowtie = vec![v(0.0, 0.0), v(1.0, 1.0), v(1.0, 0.0), v(0.0, 1.0)];
+        let nan = vec![v(0.0, 0.0), v(f64::NAN, 0.0), v(1.0, 1.0)];
+        let (id, polygon) =
+            crate::convert::obstacle(Some(&obstacle("box", square.clone()))).unwrap();
+        assert_eq!((id.as_str(), polygon.vertices().len()), ("box", 4));
+        for (o, field) in [
+            (None, "obstacle"),
+            (Some(obstacle("", square)), "obstacle.id"),
+            (Some(obstacle("b", nan)), "obstacle.polygon.points[1]"),
+            (Some(obstacle("b", bowtie)), "obstacle.polygon"),
+        ] {
+            let err = crate::convert::obstacle(o.as_ref()).unwrap_err();
+            assert!(
+                matches!(&err, Error::InvalidArgument { field: f, .. } if f == field),
+                "{err:?} should name {field}"
+            );
+        }
     }
 
     /// Sensors chosen in the request: none at all, or a lidar; bad values named.

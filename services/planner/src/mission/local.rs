@@ -75,6 +75,12 @@ impl LocalLayer {
         Some(hull)
     }
 
+    /// Forgets every sensed obstacle but the latest.
+    pub fn keep_latest(&mut self) {
+        let n = self.obstacles.len();
+        self.obstacles.drain(..n.saturating_sub(1));
+    }
+
     /// `map` with the sensed obstacles added.
     pub fn over(&self, map: &common::Map) -> common::Map {
         let mut map = map.clone();

@@ -21,7 +21,7 @@ use super::local::{self, LocalLayer};
 use super::{Mission, MissionClients};
 use crate::compute::ComputeStage;
 use crate::convert;
-use crate::error::{MissionError, PoseError};
+use crate::error::{MissionError, PlannerError, PoseError};
 use crate::planner::{self, MapSource, PlanQuery, Planner};
 
 /// How long the gateway has to give the robot's pose.
@@ -259,10 +259,12 @@ impl Run {
         }
     }
 
-    /// Step 1: a path from where the robot is, recorded and announced, and the robot's
-    /// heading (rad) there.
-    async fn plan(&mut self, attempt: u32) -> Result<(pb::Path, f64), Stop> {
-        let (pose, t_pose) = self.locate().await?;
+    /// The plan's passes (with, then without the clearance) from `pose` on the planning
+    /// map.
+    async fn plan_passes(
+        &self,
+        pose: common::Pose2,
+    ) -> Result<Result<(pb::PlanResponse, planner::PlanReport), PlannerError>, Stop> {
         let (map, _) = self.planning_map();
         let query = PlanQuery {
             map,
@@ -304,9 +306,33 @@ impl Run {
                 .map_err(MissionError::PlanningTask)?,
             );
         }
-        let (response, report) = planned
-            .expect("at least one pass")
-            .map_err(MissionError::Planning)?;
+        Ok(planned.expect("at least one pass"))
+    }
+
+    /// Step 1: a path from where the robot is, recorded and announced, and the robot's
+    /// heading (rad) there.
+    async fn plan(&mut self, attempt: u32) -> Result<(pb::Path, f64), Stop> {
+        let (pose, t_pose) = self.locate().await?;
+        let planned = loop {
+            let planned = self.plan_passes(pose).await?;
+            // Sensed obstacles are estimates from a few echoes: when together they leave
+            // no way, the mission keeps only the latest and tries again (the reactive layer
+            // stops the robot again if the older ones were really there).
+            let closed = match &planned {
+                Ok((_, report)) => matches!(report.outcome, PlanOutcome::NoPath { .. }),
+                Err(e) => matches!(
+                    e.unshared(),
+                    PlannerError::Query(_) | PlannerError::NotFree { .. }
+                ),
+            };
+            if closed && self.local.obstacles().len() > 1 {
+                tracing::info!(robot = %self.mission.robot_id, sensed = self.local.obstacles().len(), "the sensed obstacles leave no way: keeping only the latest");
+                self.local.keep_latest();
+                continue;
+            }
+            break planned;
+        };
+        let (response, report) = planned.map_err(MissionError::Planning)?;
         let (outcome, clearance) = (report.outcome, report.clearance);
         if let Some(recorder) = self.recorder.as_mut() {
             if attempt == 0 {
