@@ -72,6 +72,10 @@ pub(crate) struct NavigateArgs {
     /// How far a goal inside a grown obstacle may move to the nearest free point (m).
     #[arg(long, value_name = "M", default_value_t = 0.0)]
     goal_escape: f64,
+    /// The pilot's reactive layer with its defaults: echoes of the robot's range sensors
+    /// that the map lacks stop the robot, and the mission plans around them.
+    #[arg(long)]
+    reactive: bool,
     /// Address of the planner.
     #[arg(
         long,
@@ -183,6 +187,9 @@ pub(crate) async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
         heading_tolerance: args.heading_tolerance,
         clearance: args.clearance,
         goal_escape: args.goal_escape,
+        reactive: args
+            .reactive
+            .then(rumbo_proto::controller::v1::ReactiveLayer::default),
         ..Default::default()
     };
     let mut events = planner
@@ -254,7 +261,21 @@ pub(crate) async fn run(args: NavigateArgs) -> anyhow::Result<ExitCode> {
                     ));
                 }
             }
-            Some(Event::Replanning(r)) => bar.println(format!("re-planning: {}", r.reason)),
+            Some(Event::Replanning(r)) => {
+                let sensed = r.sensed_obstacle.as_ref().map_or(String::new(), |p| {
+                    let n = p.points.len().max(1) as f64;
+                    let (x, y) = p
+                        .points
+                        .iter()
+                        .fold((0.0, 0.0), |(x, y), q| (x + q.x, y + q.y));
+                    format!(
+                        " (sensed obstacle added around ({:.2}, {:.2}))",
+                        x / n,
+                        y / n
+                    )
+                });
+                bar.println(format!("re-planning: {}{sensed}", r.reason))
+            }
             Some(Event::Arrived(a)) => {
                 bar.finish_and_clear();
                 let m = a.result.and_then(|r| r.metrics).unwrap_or_default();

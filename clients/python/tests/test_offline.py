@@ -144,3 +144,23 @@ def test_simulator_conversions() -> None:
     assert [m.t for m in step.mocap] == [0.05, 0.1] and step.t == 0.1
     assert step.odometry.source == "ODOMETRY" and step.truth is not None and step.truth.source == "TRUTH"
     assert rumbo.SimStep(states[:3], collided=False, raw=[]).truth is None
+
+
+def test_a_replanning_event_carries_the_sensed_obstacle() -> None:
+    from rumbo._planner import MissionEvent
+    from rumbo.planner.v1 import planner_pb2
+
+    e = planner_pb2.MissionEvent(elapsed=1.5)
+    e.replanning.reason = "obstacle sensed: an echo the map does not explain at (1.000, 2.000)"
+    e.replanning.attempt = 1
+    for x, y in [(1.0, 2.0), (1.3, 2.0), (1.3, 2.3)]:
+        p = e.replanning.sensed_obstacle.points.add()
+        p.x, p.y = x, y
+    ev = MissionEvent.from_proto(e)
+    assert ev.kind == "replanning" and ev.attempt == 1
+    assert ev.reason is not None and ev.reason.startswith("obstacle sensed")
+    assert ev.sensed_obstacle is not None
+    assert ev.sensed_obstacle == [(1.0, 2.0), (1.3, 2.0), (1.3, 2.3)]
+    plain = planner_pb2.MissionEvent()
+    plain.replanning.reason = "tracking error 0.2 m"
+    assert MissionEvent.from_proto(plain).sensed_obstacle is None

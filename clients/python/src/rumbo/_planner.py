@@ -148,7 +148,9 @@ class MissionEvent:
     ``kind`` is one of ``planned``, ``trajectory_ready``, ``following``, ``replanning``,
     ``arrived``, ``failed``; the fields that kind carries are set, the others are None.
     ``feedback`` and ``result`` are the controller's messages
-    (``rumbo.controller.v1.FollowFeedback`` / ``FollowResult``).
+    (``rumbo.controller.v1.FollowFeedback`` / ``FollowResult``). A ``replanning`` after the
+    pilot's reactive layer stopped the robot carries ``sensed_obstacle``: the polygon the
+    mission added to its local layer.
     """
 
     elapsed: float
@@ -163,6 +165,7 @@ class MissionEvent:
     result: Optional[controller_pb2.FollowResult] = None
     reason: Optional[str] = None
     pose: Optional[Pose] = None
+    sensed_obstacle: Optional[list[Point]] = None
     raw: Optional[planner_pb2.MissionEvent] = field(default=None, repr=False)
 
     @property
@@ -187,6 +190,8 @@ class MissionEvent:
             ev.reason = e.replanning.reason
             ev.pose = Pose.from_proto(e.replanning.pose)
             ev.attempt = e.replanning.attempt
+            if e.replanning.HasField("sensed_obstacle"):
+                ev.sensed_obstacle = points_of_vecs(e.replanning.sensed_obstacle.points)
         elif kind == "arrived":
             ev.result = e.arrived.result
         elif kind == "failed":
@@ -297,6 +302,7 @@ class Planner(Client):
         heading_tolerance: Optional[float] = None,
         clearance: Optional[float] = None,
         goal_escape: float = 0.0,
+        reactive: Union[bool, controller_pb2.ReactiveLayer] = False,
         record: Optional[Union[str, "os.PathLike[str]"]] = None,
         timeout: Optional[float] = None,
     ) -> Iterator[MissionEvent]:
@@ -305,8 +311,11 @@ class Planner(Client):
         robot ends with an in-place turn and arrives within ``heading_tolerance`` (rad,
         default 0.05) of it. ``clearance`` (m) is the room the path keeps from the grown
         obstacles where it can (server default 0.05); ``goal_escape`` (m) how far a goal
-        inside a grown obstacle may move to the nearest free point. Leaving the loop early (or
-        closing the iterator) cancels the call, which stops the robot.
+        inside a grown obstacle may move to the nearest free point. ``reactive``: the pilot's
+        reactive layer (``True`` for its defaults, or a ``ReactiveLayer`` with gains): echoes
+        of the robot's range sensors that the map lacks stop it and the mission plans around
+        them. Leaving the loop early (or closing the iterator) cancels the call, which stops
+        the robot.
 
         ``record``: a file on this machine to write the mission's MCAP recording to, from
         the events (:class:`~rumbo.recording.MissionRecording`; needs
@@ -342,6 +351,10 @@ class Planner(Client):
         if clearance is not None:
             req.clearance = clearance
         req.goal_escape = goal_escape
+        if isinstance(reactive, controller_pb2.ReactiveLayer):
+            req.reactive.CopyFrom(reactive)
+        elif reactive:
+            req.reactive.SetInParent()
         recording = None
         if record is not None:
             from rumbo.recording import MissionRecording
