@@ -571,16 +571,20 @@ impl Tracker {
             // Each echo from where the robot was when it was taken (the sonar's 10 Hz lags the
             // pose: a turn would swing far echoes off the walls they came from).
             let pose_at = |t: Real| predict_arc(&m.pose, m.v, m.omega, t - m.t);
-            for r in &self.ranges {
-                let seen = self
-                    .history
-                    .iter()
-                    .any(|(h, _)| h.t == r.t && h.angle == r.angle && h.position == r.position);
-                if !seen {
-                    self.history.push((*r, pose_at(r.t)));
-                }
-            }
-            self.history.retain(|(h, _)| h.t >= m.t - HISTORY);
+            // Readings newer than the newest kept (a reading that stands over several
+            // cycles is kept once; O(readings) a cycle).
+            let newest = self.history.last().map_or(Real::NEG_INFINITY, |(h, _)| h.t);
+            let mut fresh: Vec<_> = self
+                .ranges
+                .iter()
+                .filter(|r| r.t > newest)
+                .copied()
+                .collect();
+            fresh.sort_by(|a, b| a.t.total_cmp(&b.t));
+            self.history
+                .extend(fresh.into_iter().map(|r| (r, pose_at(r.t))));
+            let old = self.history.partition_point(|(h, _)| h.t < m.t - HISTORY);
+            self.history.drain(..old);
             let points = reactive::unmapped_points(
                 pose_at,
                 &self.ranges,
