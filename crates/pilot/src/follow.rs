@@ -402,6 +402,9 @@ pub struct Tracker {
     history: Vec<(Range, Pose2)>,
     /// Since when (robot time, s) the reactive layer has held the robot nearly still.
     held_since: Option<Real>,
+    /// The last cycle's unmapped echoes and the repulsive force on the robot (m/s², map
+    /// frame), for recordings.
+    last_reactive: Option<(Vec<rumbo_math::Point2>, (Real, Real))>,
 }
 
 impl Tracker {
@@ -428,6 +431,7 @@ impl Tracker {
             sensed_obstacle: Vec::new(),
             history: Vec::new(),
             held_since: None,
+            last_reactive: None,
         }
     }
 
@@ -436,6 +440,13 @@ impl Tracker {
     pub fn sense(&mut self, ranges: &[Range]) {
         self.ranges.clear();
         self.ranges.extend_from_slice(ranges);
+    }
+
+    /// What the reactive layer saw in the last cycle: the echoes the map does not explain
+    /// and the repulsive force on the robot (m/s², map frame); none without the layer or
+    /// readings.
+    pub fn reactive_view(&self) -> Option<(&[rumbo_math::Point2], (Real, Real))> {
+        self.last_reactive.as_ref().map(|(p, f)| (&p[..], *f))
     }
 
     /// The echoes that stopped the robot ("obstacle sensed"), map frame; empty otherwise.
@@ -593,6 +604,12 @@ impl Tracker {
             );
             let mut commanded = twist(&out.command);
             let mut held = false;
+            let force = reactive::repulsion(
+                &layer.params,
+                rumbo_math::Point2::new(pose.x, pose.y),
+                &points,
+            );
+            self.last_reactive = Some((points.clone(), (force.x, force.y)));
             // The layer acts on the speeds a law commands; a torque command is left as
             // the law made it (its stop check still runs on the measured twist).
             if !matches!(out.command, Actuation::WheelTorques { .. }) && !points.is_empty() {

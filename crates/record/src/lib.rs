@@ -3,7 +3,7 @@
 //! A [`Recorder`] writes one MCAP file ([`Recorder::create`], through the Foxglove SDK,
 //! uncompressed) or serves a live Foxglove WebSocket ([`Recorder::serve`]), with the same
 //! channels either way (`/robot/pose`, `/tf`, `/reference/pose`, `/command`, `/robot/state`,
-//! `/path`, `/obstacles`, `/grown_obstacles`; frame `map`), every message stamped with robot
+//! `/path`, `/obstacles`, `/grown_obstacles`, `/reactive`; frame `map`), every message stamped with robot
 //! time. [`Recorder::finish`] or a drop completes the file. The channel table, endings and
 //! live behaviour: docs/tools.md, "Recordings". Where a server may write one:
 //! [`Recordings`] (module [`dir`]).
@@ -21,8 +21,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use foxglove::messages::{
-    Color, FrameTransform, LinePrimitive, Point3, Pose, PoseInFrame, Quaternion, SceneEntity,
-    SceneUpdate, Timestamp, TriangleListPrimitive, Vector3, line_primitive,
+    ArrowPrimitive, Color, FrameTransform, LinePrimitive, Point3, Pose, PoseInFrame, Quaternion,
+    SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3,
+    line_primitive,
 };
 use foxglove::{Channel, ChannelBuilder, Context, McapWriteOptions, McapWriterHandle};
 use foxglove::{PartialMetadata, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
@@ -53,6 +54,9 @@ pub mod topics {
     pub const OBSTACLES: &str = "/obstacles";
     /// The obstacles grown by the footprint.
     pub const GROWN_OBSTACLES: &str = "/grown_obstacles";
+    /// The pilot's reactive layer: the echoes the map does not explain and the force they
+    /// push the robot with (`foxglove.SceneUpdate`).
+    pub const REACTIVE: &str = "/reactive";
 }
 
 /// What can go wrong with a recording.
@@ -404,6 +408,7 @@ pub struct Recorder {
     path_channel: Channel<SceneUpdate>,
     obstacles: Channel<SceneUpdate>,
     grown: Channel<SceneUpdate>,
+    reactive: Channel<SceneUpdate>,
     command: Arc<RawChannel>,
     state: Arc<RawChannel>,
     counts: BTreeMap<&'static str, u64>,
@@ -522,6 +527,7 @@ impl Recorder {
             path_channel: typed(topics::PATH).build(),
             obstacles: typed(topics::OBSTACLES).build(),
             grown: typed(topics::GROWN_OBSTACLES).build(),
+            reactive: typed(topics::REACTIVE).build(),
             command: json_channel(
                 &ctx,
                 topics::COMMAND,
@@ -680,6 +686,51 @@ impl Recorder {
         self.count(topics::GROWN_OBSTACLES);
     }
 
+    /// The pilot's reactive layer at robot time `t` on `/reactive` (entity `reactive`,
+    /// replaced at every step): the echoes the map does not explain, as 4 cm spheres, and
+    /// the repulsive force on the robot at `robot` (m/s², map frame) as an arrow of 0.5 m
+    /// per m/s² (none when zero).
+    pub fn record_reactive(
+        &mut self,
+        t: Real,
+        robot: &Pose2,
+        echoes: &[Point2],
+        force: (Real, Real),
+    ) {
+        let mut e = entity(t, "reactive");
+        e.spheres = echoes
+            .iter()
+            .map(|q| SpherePrimitive {
+                pose: Some(pose3(&Pose2::new(q.x, q.y, 0.0))),
+                size: Some(Vector3 {
+                    x: 0.04,
+                    y: 0.04,
+                    z: 0.04,
+                }),
+                color: color(0.9, 0.1, 0.9, 1.0),
+            })
+            .collect();
+        let magnitude = force.0.hypot(force.1);
+        if magnitude > 0.0 && magnitude.is_finite() {
+            e.arrows.push(ArrowPrimitive {
+                pose: Some(pose3(&Pose2::new(robot.x, robot.y, force.1.atan2(force.0)))),
+                shaft_length: 0.5 * magnitude,
+                shaft_diameter: 0.02,
+                head_length: 0.05,
+                head_diameter: 0.05,
+                color: color(0.9, 0.1, 0.9, 1.0),
+            });
+        }
+        self.reactive.log_with_time(
+            &SceneUpdate {
+                deletions: Vec::new(),
+                entities: vec![e],
+            },
+            nanos(t),
+        );
+        self.count(topics::REACTIVE);
+    }
+
     /// Writes the summary and footer and closes the file; stops a live view's server.
     pub fn finish(mut self) -> Result<Summary> {
         self.close()?;
@@ -775,6 +826,7 @@ mod tests {
             }],
         );
         r.record_path(1.0, &square);
+        r.record_reactive(1.0, &Pose2::new(0.5, 0.5, 0.0), &square, (-0.2, 0.1));
         for k in 0..10 {
             let t = 1.0 + 0.1 * Real::from(k);
             r.record_pose(t, &Pose2::new(t, 0.0, 0.1));
@@ -817,6 +869,8 @@ mod tests {
         assert_eq!(schemas[topics::PATH], "foxglove.SceneUpdate");
         assert_eq!(schemas[topics::COMMAND], "rumbo.MotionCommand");
         assert_eq!(schemas[topics::STATE], "rumbo.RobotState");
+        assert_eq!(schemas[topics::REACTIVE], "foxglove.SceneUpdate");
+        assert_eq!(summary.counts[topics::REACTIVE], 1);
         let poses: Vec<u64> = messages
             .iter()
             .filter(|(topic, _, _)| topic == topics::POSE)

@@ -241,7 +241,7 @@ impl FollowTask {
             if let (Some(recorder), Ok(Cycle::Command(_, feedback) | Cycle::Done(_, feedback))) =
                 (self.recorder.as_mut(), &cycle)
             {
-                record_step(recorder, &obs, feedback, dt);
+                record_step(recorder, &obs, feedback, dt, tracker.reactive_view());
             }
             match cycle {
                 Err(e) => return self.failed(format!("bad robot state: {e}"), Some(tracker)),

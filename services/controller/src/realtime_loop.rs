@@ -134,7 +134,7 @@ impl Paced for RealtimeLoop {
         if let (Some(recorder), Ok(Cycle::Command(_, feedback) | Cycle::Done(_, feedback))) =
             (self.recorder.as_mut(), &cycle)
         {
-            record_step(recorder, &obs, feedback, dt);
+            record_step(recorder, &obs, feedback, dt, self.tracker.reactive_view());
         }
         match cycle {
             Err(e) => Some(LoopEnd::Failed(format!("bad robot state: {e}"))),

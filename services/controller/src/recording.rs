@@ -12,9 +12,13 @@ pub(crate) fn record_step(
     obs: &Observation,
     feedback: &Feedback,
     hold: Real,
+    reactive: Option<(&[rumbo_math::Point2], (Real, Real))>,
 ) {
     let t = feedback.t;
     recorder.record_pose(t, &feedback.pose);
+    if let Some((echoes, force)) = reactive {
+        recorder.record_reactive(t, &feedback.pose, echoes, force);
+    }
     let r = &feedback.reference;
     recorder.record_reference(t, &rumbo_math::Pose2::new(r.x, r.y, r.theta));
     let wheels = |[left, right]: [Real; 2]| rumbo_record::Wheels { left, right };
