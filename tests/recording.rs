@@ -324,6 +324,49 @@ async fn a_recorded_follow_has_every_step() {
     lab.stop().await;
 }
 
+/// Issue #24: a Follow with the reactive layer records it on `/reactive` at every step it
+/// ran (the robot, spawned in the thesis's room, senses its walls and triangles; the Follow
+/// gives no map, so every echo is unexplained and the robot is stopped "obstacle sensed"),
+/// and its result carries the echoes.
+#[tokio::test]
+async fn a_reactive_follow_records_its_echoes_and_force() {
+    let _one = ONE_LAB.lock().await;
+    let s = scenario::mission(&scenarios()).unwrap();
+    let mut robot =
+        experiment::robot("e3", &s.robot, &s.noise, experiment::mission_start(&s)).unwrap();
+    robot.spawn.map = Some(experiment::bench_map(&scenarios().join(&s.map), "room").unwrap());
+    let lab = Lab::start(&bin_dir(), &[robot], "warn").await.unwrap();
+    let file = recordings(&lab).join("reactive.mcap");
+    let mut controller = ctl::controller_service_client::ControllerServiceClient::new(
+        lab.controller.channel.clone(),
+    );
+    let responses: Vec<ctl::FollowResponse> = controller
+        .follow(ctl::FollowRequest {
+            reactive: Some(ctl::ReactiveLayer::default()),
+            max_position_error: 10.0,
+            ..follow(&s, 8.0, "reactive.mcap")
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .map(|r| r.unwrap())
+        .collect()
+        .await;
+    let result = responses.last().unwrap().result.clone().expect("a result");
+    assert!(
+        result.reason.starts_with("obstacle sensed"),
+        "{}",
+        result.reason
+    );
+    assert!(!result.sensed_obstacle.is_empty());
+    let r = read(&file).unwrap();
+    assert_schema(&r, "/reactive", "foxglove.SceneUpdate", "protobuf");
+    let steps = r.count("/reactive");
+    assert!(steps >= 1 && steps <= r.count("/robot/pose"), "{steps}");
+    assert_non_decreasing(&r, "/reactive");
+    lab.stop().await;
+}
+
 #[tokio::test]
 async fn a_recorded_real_time_follow_has_one_pose_per_step() {
     let _one = ONE_LAB.lock().await;
