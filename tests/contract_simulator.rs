@@ -126,6 +126,8 @@ async fn health_and_reflection() {
             "DeleteRobot",
             "ListRobots",
             "Reset",
+            "PutObstacle",
+            "DeleteObstacle",
             "Connect",
             "ConnectFleet",
         ],

@@ -26,7 +26,8 @@ SERVICES = {
         "ControlFleet", "SetPose",
     },
     "rumbo.simulator.v1.SimulatorService": {
-        "SpawnRobot", "DeleteRobot", "ListRobots", "Reset", "Connect", "ConnectFleet",
+        "SpawnRobot", "DeleteRobot", "ListRobots", "Reset", "PutObstacle", "DeleteObstacle",
+        "Connect", "ConnectFleet",
     },
 }  # fmt: skip
 
