@@ -15,7 +15,7 @@ use rumbo_geometry::rooms::{Rng, RoomSpec, room};
 use rumbo_geometry::{Footprint, FreeSpace};
 use rumbo_math::{Point2, Pose2, Real};
 use rumbo_pilot::reactive::{self, Range, ReactiveParams};
-use rumbo_robot::{Ranger, RangingConfig, Scene, SensorKind};
+use rumbo_robot::{Ranger, RangingConfig, Scene};
 
 /// One step's inputs: the pose and its readings.
 struct Step {
@@ -48,10 +48,6 @@ fn steps(config: &RangingConfig, seed: u64, n: usize) -> (FreeSpace, Vec<Step>) 
         Point2::new(c.x - h, c.y + h),
     ];
     scene.add_polygon("unmapped box", &b).expect("the box");
-    let beam = match &config.kind {
-        SensorKind::Sonar { beam_width, .. } => *beam_width,
-        SensorKind::Lidar { .. } => 0.0,
-    };
     let mut ranger = Ranger::new(config.clone()).expect("the sensors");
     let mut out = Vec::new();
     let mut t = 0.0;
@@ -65,14 +61,7 @@ fn steps(config: &RangingConfig, seed: u64, n: usize) -> (FreeSpace, Vec<Step>) 
         let ranges = ranger
             .scan(&scene, pose, t)
             .iter()
-            .map(|r| Range {
-                position: r.position,
-                angle: r.angle,
-                range: r.range,
-                max_range: r.max_range,
-                beam_width: beam,
-                t: r.t,
-            })
+            .map(Range::from)
             .collect();
         out.push(Step { pose, ranges });
     }

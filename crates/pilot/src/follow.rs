@@ -107,26 +107,44 @@ impl Guard {
         omega: Real,
         period: Real,
     ) -> Option<(Pose2, Real)> {
-        if v.abs() < 1e-9 {
-            return None;
-        }
-        let length = v.abs() * period + v * v / (2.0 * self.braking);
-        let steps = (length / GUARD_STEP).ceil().clamp(1.0, 10_000.0) as usize;
         // A robot already inside (pushed in, or parked against a wall) may move as long as
         // it does not go deeper: it is moving out.
         let floor = (self.clearance)(rumbo_math::Point2::new(pose.x, pose.y)).min(0.0) - 1e-3;
-        (1..=steps).find_map(|k| {
-            let s = length * k as Real / steps as Real;
-            // Travelling s along the arc takes s/|v| at the commanded twist.
-            let p = predict_arc(pose, v, omega, s / v.abs());
-            ((self.clearance)(rumbo_math::Point2::new(p.x, p.y)) < floor).then_some((p, s))
-        })
+        braking_arc(pose, v, omega, period, self.braking)
+            .skip(1)
+            .find(|(p, _)| (self.clearance)(rumbo_math::Point2::new(p.x, p.y)) < floor)
     }
+}
+
+/// The positions, every [`GUARD_STEP`] from the pose itself, of a robot at `pose`
+/// commanded (v, Ω) for `period` s and then braking at `braking` m/s² on the same
+/// curvature (an arc of length |v|·period + v²/(2·braking)), each with the distance along
+/// it (m); none when v = 0 (turning in place moves nothing). What the guard and the
+/// reactive layer look ahead along.
+pub(crate) fn braking_arc(
+    pose: &Pose2,
+    v: Real,
+    omega: Real,
+    period: Real,
+    braking: Real,
+) -> impl Iterator<Item = (Pose2, Real)> + '_ {
+    let moving = v.abs() >= 1e-9;
+    let length = v.abs() * period + v * v / (2.0 * braking);
+    let steps = if moving {
+        (length / GUARD_STEP).ceil().clamp(1.0, 10_000.0) as usize
+    } else {
+        0
+    };
+    (0..=steps).filter(move |_| moving).map(move |k| {
+        let s = length * k as Real / steps as Real;
+        // Travelling s along the arc takes s/|v| at the commanded twist.
+        (predict_arc(pose, v, omega, s / v.abs()), s)
+    })
 }
 
 /// The pose `t` s after `pose` on the arc of constant (v, Ω) (2.17), any `t`: the chord
 /// v·t·sinc(dθ/2) taken at the mid heading. O(1).
-pub(crate) fn predict_arc(pose: &Pose2, v: Real, omega: Real, t: Real) -> Pose2 {
+fn predict_arc(pose: &Pose2, v: Real, omega: Real, t: Real) -> Pose2 {
     let dtheta = omega * t;
     let half = 0.5 * dtheta;
     let sinc = if half.abs() < 1e-6 {
@@ -604,16 +622,12 @@ impl Tracker {
             );
             let mut commanded = twist(&out.command);
             let mut held = false;
-            let force = reactive::repulsion(
-                &layer.params,
-                rumbo_math::Point2::new(pose.x, pose.y),
-                &points,
-            );
-            self.last_reactive = Some((points.clone(), (force.x, force.y)));
+            let mut force = rumbo_math::Vec2::zeros();
             // The layer acts on the speeds a law commands; a torque command is left as
             // the law made it (its stop check still runs on the measured twist).
             if !matches!(out.command, Actuation::WheelTorques { .. }) && !points.is_empty() {
                 let e = reactive::evade(&layer.params, &pose, m.v, commanded, &points);
+                force = e.force;
                 held = commanded.0.abs() > 0.5 * SLOW_SPEED
                     && e.v.abs() < reactive::HELD_FRACTION * commanded.0.abs();
                 let command = crate::vocabulary::speed_command(
@@ -625,6 +639,7 @@ impl Tracker {
                 out.command = rumbo_robot::limits::saturate(&plan.spec.robot, command).0;
                 commanded = twist(&out.command);
             }
+            self.last_reactive = Some((points.clone(), (force.x, force.y)));
             self.held_since = if held {
                 self.held_since.or(Some(m.t))
             } else {
@@ -767,18 +782,23 @@ mod tests {
         }
     }
 
-    /// Runs a tracker against the in-process simulator, exact observations, lock-step;
-    /// answers the ending, the metrics, the steps and every cycle's (t, position error).
-    fn run(plan: FollowPlan, start: Pose2) -> (Outcome, FollowMetrics, u32, Vec<(Real, Real)>) {
-        let dt = plan.period();
-        let mut sim = RobotSim::new(SimConfig {
+    /// The dynamic AmigoBot at `start`, taking wheel speeds.
+    fn amigobot_at(start: Pose2) -> RobotSim {
+        RobotSim::new(SimConfig {
             params: RobotParams::amigobot(),
             model: Model::Dynamic,
             input_mode: InputMode::WheelSpeed,
             initial_pose: start,
             ..SimConfig::default()
         })
-        .unwrap();
+        .unwrap()
+    }
+
+    /// Runs a tracker against the in-process simulator, exact observations, lock-step;
+    /// answers the ending, the metrics, the steps and every cycle's (t, position error).
+    fn run(plan: FollowPlan, start: Pose2) -> (Outcome, FollowMetrics, u32, Vec<(Real, Real)>) {
+        let dt = plan.period();
+        let mut sim = amigobot_at(start);
         let mut tracker = Tracker::new(plan, 0.0);
         let mut errors = Vec::new();
         for k in 0..10_000u32 {
@@ -843,37 +863,16 @@ mod tests {
         scene: &rumbo_robot::Scene,
     ) -> (Outcome, Tracker, Pose2, Vec<Actuation>) {
         let dt = plan.period();
-        let mut sim = RobotSim::new(SimConfig {
-            params: RobotParams::amigobot(),
-            model: Model::Dynamic,
-            input_mode: InputMode::WheelSpeed,
-            initial_pose: start,
-            ..SimConfig::default()
-        })
-        .unwrap();
+        let mut sim = amigobot_at(start);
         let mut ranger =
             rumbo_robot::Ranger::new(rumbo_robot::RangingConfig::amigo_sonar()).unwrap();
-        let beam = match &ranger.config().kind {
-            rumbo_robot::SensorKind::Sonar { beam_width, .. } => *beam_width,
-            rumbo_robot::SensorKind::Lidar { .. } => 0.0,
-        };
         let mut tracker = Tracker::new(plan, 0.0);
         let mut commands = Vec::new();
         for k in 0..10_000u32 {
             let tau = Real::from(k) * dt;
             let s = sim.state();
             let readings = ranger.scan(scene, s.pose, tau);
-            let ranges: Vec<Range> = readings
-                .iter()
-                .map(|r| Range {
-                    position: r.position,
-                    angle: r.angle,
-                    range: r.range,
-                    max_range: r.max_range,
-                    beam_width: beam,
-                    t: r.t,
-                })
-                .collect();
+            let ranges: Vec<Range> = readings.iter().map(Range::from).collect();
             tracker.sense(&ranges);
             let obs = Observation {
                 measurement: Measurement {

@@ -9,6 +9,20 @@ use rumbo_math::{Point2, Pose2, Real, Vec2 as Vector2, check};
 
 use crate::vocabulary::LawError;
 
+impl From<&rumbo_robot::Reading> for Range {
+    /// A simulated sensor's reading.
+    fn from(r: &rumbo_robot::Reading) -> Self {
+        Range {
+            position: r.position,
+            angle: r.angle,
+            range: r.range,
+            max_range: r.max_range,
+            beam_width: r.beam_width,
+            t: r.t,
+        }
+    }
+}
+
 /// One range reading as the pilot takes it (robot frame: x forward, y left).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Range {
@@ -342,15 +356,11 @@ pub fn blocking(
     braking: Real,
     points: &[Point2],
 ) -> Option<(Point2, Real)> {
-    if v.abs() < 1e-9 || points.is_empty() {
+    if points.is_empty() {
         return None;
     }
     let room = params.radius + params.stop_margin;
-    let length = v.abs() * period + v * v / (2.0 * braking.max(1e-9));
-    let steps = (length / 0.01).ceil().clamp(1.0, 10_000.0) as usize;
-    (0..=steps).find_map(|k| {
-        let s = length * k as Real / steps as Real;
-        let p = crate::follow::predict_arc(pose, v, omega, s / v.abs());
+    crate::follow::braking_arc(pose, v, omega, period, braking.max(1e-9)).find_map(|(p, s)| {
         let c = Point2::new(p.x, p.y);
         points
             .iter()

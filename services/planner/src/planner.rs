@@ -371,6 +371,15 @@ impl Planner {
             .ok_or_else(|| PlannerError::MapNotFound(id.to_owned()))
     }
 
+    /// The cache key of stored map `id`'s current version grown by `footprint`.
+    fn stored_key(&self, id: &str, footprint: &Footprint) -> Result<SpaceKey, PlannerError> {
+        Ok(SpaceKey {
+            map_id: id.to_owned(),
+            version: self.version(id)?,
+            footprint: footprint.into(),
+        })
+    }
+
     /// Validates and stores a map under a new version ([`Planner::check_map_until`], then
     /// [`Planner::store_map`]).
     pub async fn put_map(&self, raw: &RawMap) -> Result<Arc<MapRecord>, PlannerError> {
@@ -499,12 +508,8 @@ impl Planner {
                 }))
             }
             MapSource::Stored(id) => {
-                let version = self.version(id)?;
-                let key = SpaceKey {
-                    map_id: id.clone(),
-                    version,
-                    footprint: footprint.into(),
-                };
+                let key = self.stored_key(id, footprint)?;
+                let version = key.version;
                 let lookup = || {
                     self.cache
                         .get(&key)
@@ -535,13 +540,8 @@ impl Planner {
                 (*key == FootprintKey::from(footprint)).then(|| (space.clone(), 0))?
             }
             MapSource::Stored(id) => {
-                let version = self.version(id).ok()?;
-                let key = SpaceKey {
-                    map_id: id.clone(),
-                    version,
-                    footprint: footprint.into(),
-                };
-                (self.cache.get(&key)?, version)
+                let key = self.stored_key(id, footprint).ok()?;
+                (self.cache.get(&key)?, key.version)
             }
         };
         Some(SpaceInfo {
